@@ -1,1 +1,316 @@
-//! (module under construction: wordvec)
+//! Word vectors for category names: readers for the two standard text formats and
+//! the 50-d GloVe vectors the project ships.
+//!
+//! The paper embeds each target name with fastText (100-d) and feeds it to the
+//! semantic branch and to every graph node. This project ships the GloVe 6B 50-d
+//! vectors (public domain, PDDL 1.0) of every word in its class names
+//! (`sim/data/glove.6B.50d.categories.txt`, made by `scripts/extract_word_vectors.sh`),
+//! and reads any full file a user points it at:
+//!
+//! - fastText `.vec`: a first line `N D` (word count, dimension), then `word v1 .. vD`;
+//! - GloVe: the same lines without the header.
+//!
+//! Multi-word names are split at capitals and averaged: `CoffeeMachine` is the mean
+//! of `coffee` and `machine`.
+
+use crate::catalog::{Class, NUM_CATEGORIES};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// The shipped vectors: GloVe 6B 50-d rows for every word of every class name.
+const BUILTIN_TEXT: &str = include_str!("../data/glove.6B.50d.categories.txt");
+
+/// Where the shipped vectors come from, as named in error messages.
+const BUILTIN_ORIGIN: &str = "sim/data/glove.6B.50d.categories.txt";
+
+/// Dimension of the shipped vectors (GloVe 6B comes in 50/100/200/300; 50 keeps
+/// the repository and the model's word-vector layers small).
+pub const BUILTIN_DIM: usize = 50;
+
+/// Everything that can go wrong reading word vectors or embedding a name. Line
+/// numbers are 1-based and count every line of the file, the header included.
+#[derive(Debug, thiserror::Error)]
+pub enum WordVecError {
+    /// The file could not be read.
+    #[error("cannot read word vectors from {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// The file holds no vector at all (nothing, blank lines, or a header only).
+    #[error("{origin}: no word vectors in the file")]
+    Empty { origin: String },
+    /// A line has a different number of values than the dimension (set by the
+    /// header, or by the first vector line of a headerless GloVe file).
+    #[error(
+        "{origin}: line {line}: word '{word}' has {found} values, expected dimension {expected}"
+    )]
+    WrongDimension {
+        origin: String,
+        line: usize,
+        word: String,
+        expected: usize,
+        found: usize,
+    },
+    /// A value on a line is not a finite decimal number.
+    #[error("{origin}: line {line}: malformed number '{token}' for word '{word}'")]
+    MalformedNumber {
+        origin: String,
+        line: usize,
+        word: String,
+        token: String,
+    },
+    /// A fastText header with a zero dimension: no vector can be read against it.
+    #[error("{origin}: line 1: header declares dimension 0")]
+    ZeroDimension { origin: String },
+    /// The fastText header's word count differs from the number of vector lines.
+    #[error("{origin}: header declares {declared} words but the file has {found} vector lines")]
+    HeaderCountMismatch {
+        origin: String,
+        declared: usize,
+        found: usize,
+    },
+    /// A word of a class name has no vector in the loaded file.
+    #[error("{origin}: no vector for word '{word}' of class name '{class_name}'")]
+    MissingWord {
+        origin: String,
+        class_name: String,
+        word: String,
+    },
+    /// A class name with no letters or digits, so nothing to embed.
+    #[error("class name '{class_name}' has no word to embed")]
+    NoWords { class_name: String },
+}
+
+/// A table of word vectors of one dimension.
+#[derive(Clone, Debug)]
+pub struct WordVectors {
+    /// Where the vectors came from (a path or the builtin file), for error messages.
+    origin: String,
+    dim: usize,
+    /// Word -> row in `values`.
+    rows: HashMap<String, usize>,
+    /// [rows.len(), dim] row-major.
+    values: Vec<f32>,
+}
+
+impl WordVectors {
+    /// Parses GloVe or fastText `.vec` text. A first line of exactly two unsigned
+    /// integers (`N D`) is taken as a fastText header; otherwise every non-blank line
+    /// is `word v1 .. vD` and the first one fixes `D`. Blank lines are skipped. When a
+    /// word occurs twice the first vector is kept (GloVe files have no duplicates;
+    /// some crawled fastText files do). `origin` names the text in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<WordVectors, WordVecError> {
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .map(|(i, line)| (i + 1, line.trim_end()))
+            .filter(|(_, line)| !line.trim_start().is_empty())
+            .peekable();
+
+        let header = lines.peek().and_then(|(_, line)| parse_header(line));
+        let mut dim = None;
+        if let Some((_, header_dim)) = header {
+            if header_dim == 0 {
+                return Err(WordVecError::ZeroDimension {
+                    origin: origin.to_string(),
+                });
+            }
+            dim = Some(header_dim);
+            lines.next();
+        }
+
+        let mut table = WordVectors {
+            origin: origin.to_string(),
+            dim: 0,
+            rows: HashMap::new(),
+            values: Vec::new(),
+        };
+        let mut vector_lines = 0usize;
+        for (line_number, line) in lines {
+            let mut tokens = line.split_ascii_whitespace();
+            // The filter above dropped blank lines, so there is a first token.
+            let word = tokens.next().unwrap_or_default();
+            let start = table.values.len();
+            let mut found = 0usize;
+            for token in tokens {
+                let value = token
+                    .parse::<f32>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| WordVecError::MalformedNumber {
+                        origin: origin.to_string(),
+                        line: line_number,
+                        word: word.to_string(),
+                        token: token.to_string(),
+                    })?;
+                table.values.push(value);
+                found += 1;
+            }
+            let expected = *dim.get_or_insert(found);
+            if found != expected || found == 0 {
+                return Err(WordVecError::WrongDimension {
+                    origin: origin.to_string(),
+                    line: line_number,
+                    word: word.to_string(),
+                    expected,
+                    found,
+                });
+            }
+            vector_lines += 1;
+            if table.rows.contains_key(word) {
+                table.values.truncate(start);
+            } else {
+                table.rows.insert(word.to_string(), table.rows.len());
+            }
+        }
+
+        if let Some((declared, _)) = header
+            && declared != vector_lines
+        {
+            return Err(WordVecError::HeaderCountMismatch {
+                origin: origin.to_string(),
+                declared,
+                found: vector_lines,
+            });
+        }
+        if vector_lines == 0 {
+            return Err(WordVecError::Empty {
+                origin: origin.to_string(),
+            });
+        }
+        table.dim = dim.unwrap_or_default();
+        Ok(table)
+    }
+
+    /// Reads a GloVe or fastText `.vec` file (see [`WordVectors::parse`]).
+    pub fn load(path: &Path) -> Result<WordVectors, WordVecError> {
+        let text = std::fs::read_to_string(path).map_err(|source| WordVecError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        WordVectors::parse(&text, &path.display().to_string())
+    }
+
+    /// The shipped GloVe 6B 50-d vectors of every class-name word. Fails only if
+    /// the file compiled into the binary is corrupt (a test parses it).
+    pub fn builtin() -> Result<WordVectors, WordVecError> {
+        WordVectors::parse(BUILTIN_TEXT, BUILTIN_ORIGIN)
+    }
+
+    /// Vector dimension D.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Number of distinct words.
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// True when the table holds no word (never for a parsed table).
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    /// Where the vectors came from (a path, or the builtin file's name).
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    /// The vector of one word, exactly as spelled in the file. [dim]
+    pub fn get(&self, word: &str) -> Option<&[f32]> {
+        let row = *self.rows.get(word)?;
+        self.values.get(row * self.dim..(row + 1) * self.dim)
+    }
+
+    /// Embeds a class name: splits it into words ([`split_class_name`]), looks each
+    /// up in lower case and averages them. [dim]
+    pub fn embed_name(&self, class_name: &str) -> Result<Vec<f32>, WordVecError> {
+        let words = split_class_name(class_name);
+        if words.is_empty() {
+            return Err(WordVecError::NoWords {
+                class_name: class_name.to_string(),
+            });
+        }
+        let mut mean = vec![0.0f32; self.dim];
+        for word in &words {
+            let vector = self.get(word).ok_or_else(|| WordVecError::MissingWord {
+                origin: self.origin.clone(),
+                class_name: class_name.to_string(),
+                word: word.clone(),
+            })?;
+            for (m, v) in mean.iter_mut().zip(vector) {
+                *m += v;
+            }
+        }
+        let scale = 1.0 / words.len() as f32;
+        mean.iter_mut().for_each(|m| *m *= scale);
+        Ok(mean)
+    }
+
+    /// The embedded names of the 53 target categories in graph-node order
+    /// ([`Class::categories`]): row `i` is node `i`. [NUM_CATEGORIES, dim] row-major.
+    pub fn category_table(&self) -> Result<Vec<f32>, WordVecError> {
+        let mut table = Vec::with_capacity(NUM_CATEGORIES * self.dim);
+        for class in Class::categories() {
+            table.extend(self.embed_name(class.name())?);
+        }
+        Ok(table)
+    }
+}
+
+/// Recognises a fastText header: exactly two unsigned integers `N D`.
+fn parse_header(line: &str) -> Option<(usize, usize)> {
+    let mut tokens = line.split_ascii_whitespace();
+    let count = tokens.next()?.parse().ok()?;
+    let dim = tokens.next()?.parse().ok()?;
+    tokens.next().is_none().then_some((count, dim))
+}
+
+/// Splits a class name into lower-case words: a capital letter starts a word, and
+/// anything but a letter or digit separates words (`CoffeeMachine` -> `coffee`,
+/// `machine`; `watering_can` -> `watering`, `can`). The extraction script
+/// (`scripts/extract_word_vectors.py`) uses the same rule.
+pub fn split_class_name(name: &str) -> Vec<String> {
+    let mut words: Vec<String> = Vec::new();
+    let mut current = String::new();
+    for ch in name.chars() {
+        if !ch.is_alphanumeric() {
+            if !current.is_empty() {
+                words.push(std::mem::take(&mut current));
+            }
+            continue;
+        }
+        if ch.is_uppercase() && !current.is_empty() {
+            words.push(std::mem::take(&mut current));
+        }
+        current.extend(ch.to_lowercase());
+    }
+    if !current.is_empty() {
+        words.push(current);
+    }
+    words
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn split_follows_capitals_and_separators() {
+        assert_eq!(split_class_name("CoffeeMachine"), ["coffee", "machine"]);
+        assert_eq!(split_class_name("Mug"), ["mug"]);
+        assert_eq!(split_class_name("watering_can"), ["watering", "can"]);
+        assert_eq!(split_class_name("TV"), ["t", "v"]);
+        assert!(split_class_name("--").is_empty());
+    }
+
+    #[test]
+    fn header_needs_exactly_two_integers() {
+        assert_eq!(parse_header("3 50"), Some((3, 50)));
+        assert_eq!(parse_header("3 50 1"), None);
+        assert_eq!(parse_header("mug 0.5"), None);
+        assert_eq!(parse_header("3 0.5"), None);
+    }
+}
