@@ -1,1 +1,190 @@
-//! (module under construction: appearance)
+//! Frozen appearance vectors: what the agent's "camera" reports for each thing it
+//! sees, and the prototypes the stand-in detector matches against.
+//!
+//! The paper feeds frozen ResNet-50 features; this simulator emits frozen features
+//! directly, built so that related categories look alike and nothing carries a
+//! one-hot identity channel:
+//!
+//! ```text
+//! appearance(instance) = clamp(family_base[family] + class_offset[class] + jitter(scene seed, object index), -1, 1)
+//! prototype(class)     = clamp(family_base[family] + class_offset[class], -1, 1)
+//! ```
+//!
+//! - `family_base`: one fixed vector per [`Family`], each coordinate uniform in
+//!   `[-FAMILY_SPREAD, FAMILY_SPREAD]`, drawn from a fixed seed, so two families are
+//!   far apart on average.
+//! - `class_offset`: one fixed vector per class, each coordinate uniform in
+//!   `[-CLASS_SPREAD, CLASS_SPREAD]`: categories of one family are close but distinct.
+//! - `jitter`: per instance, uniform in `[-JITTER_SPREAD, JITTER_SPREAD]`, seeded from
+//!   `(scene.seed, object index)`, like a texture that differs between scenes.
+//!
+//! All vectors are deterministic: the same (class, dimension) always gives the same
+//! prototype, on every machine, and coordinate `i` does not depend on the dimension
+//! asked for (the first 8 coordinates of a 16-d vector equal the 8-d vector).
+
+use crate::catalog::{Class, Family, detector_classes};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Half-width of a family base coordinate: families sit far apart (mean squared
+/// coordinate difference 0.24 between two families).
+pub const FAMILY_SPREAD: f32 = 0.6;
+/// Half-width of a class offset coordinate: same-family classes differ by a mean
+/// squared coordinate difference of 0.06, a quarter of the between-family one.
+pub const CLASS_SPREAD: f32 = 0.3;
+/// Half-width of a per-instance jitter coordinate: small against [`CLASS_SPREAD`], so
+/// an instance stays recognisably its class.
+pub const JITTER_SPREAD: f32 = 0.05;
+
+/// Seed stream for family bases (an arbitrary fixed constant: changing it changes
+/// every appearance, so it never changes).
+const FAMILY_SEED: u64 = 0xFA41_17B5_0000_0000;
+/// Seed stream for class offsets (fixed for the same reason).
+const CLASS_SEED: u64 = 0xC1A5_5000_0000_0000;
+/// Mixed into the scene seed for instance jitter, so jitter never collides with the
+/// scene generator's own use of that seed.
+const JITTER_SALT: u64 = 0x717E_2000_0000_0000;
+
+/// Fills `out` with uniform values in `[-spread, spread]` drawn from `seed`.
+fn fill_uniform(seed: u64, spread: f32, out: &mut [f32]) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    for v in out.iter_mut() {
+        *v = rng.random_range(-spread..=spread);
+    }
+}
+
+/// Adds the family base and class offset of `class` into `out` (`[A]`), unclamped.
+fn add_class_mean(class: Class, out: &mut [f32]) {
+    let dim = out.len();
+    let mut part = vec![0.0; dim];
+    fill_uniform(
+        FAMILY_SEED ^ family_index(class.info().family),
+        FAMILY_SPREAD,
+        &mut part,
+    );
+    out.iter_mut().zip(&part).for_each(|(o, p)| *o += p);
+    fill_uniform(CLASS_SEED ^ class.index() as u64, CLASS_SPREAD, &mut part);
+    out.iter_mut().zip(&part).for_each(|(o, p)| *o += p);
+}
+
+fn family_index(family: Family) -> u64 {
+    family.index() as u64
+}
+
+fn clamp_unit(v: &mut [f32]) {
+    v.iter_mut().for_each(|x| *x = x.clamp(-1.0, 1.0));
+}
+
+/// The appearance of `class` without instance jitter (the detector prototype), `[dim]`.
+pub fn prototype(class: Class, dim: usize) -> Vec<f32> {
+    let mut v = vec![0.0; dim];
+    add_class_mean(class, &mut v);
+    clamp_unit(&mut v);
+    v
+}
+
+/// The appearance of object number `object_index` of a scene with seed `scene_seed`,
+/// `[dim]`: its class prototype plus a small deterministic jitter.
+pub fn instance_appearance(
+    class: Class,
+    scene_seed: u64,
+    object_index: usize,
+    dim: usize,
+) -> Vec<f32> {
+    let mut v = vec![0.0; dim];
+    add_class_mean(class, &mut v);
+    let mut jitter = vec![0.0; dim];
+    let seed = (scene_seed ^ JITTER_SALT)
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(object_index as u64);
+    fill_uniform(seed, JITTER_SPREAD, &mut jitter);
+    v.iter_mut().zip(&jitter).for_each(|(o, j)| *o += j);
+    clamp_unit(&mut v);
+    v
+}
+
+/// Prototypes of every class, `[NUM_CLASSES * dim]`, row `class.index()`.
+pub fn prototype_table(dim: usize) -> Vec<f32> {
+    Class::all().flat_map(|c| prototype(c, dim)).collect()
+}
+
+/// Prototypes of the detector classes in score-vector order, `[C * dim]`.
+pub fn detector_prototypes(dim: usize) -> Vec<f32> {
+    detector_classes()
+        .flat_map(|(c, _)| prototype(c, dim))
+        .collect()
+}
+
+/// Width of the detector's similarity kernel in mean squared coordinate difference:
+/// an instance against its own prototype (jitter only, ~0.001) scores ~0.97, a
+/// same-family class (~0.06) ~0.14, another family (~0.3) ~0.
+pub const DETECTOR_KERNEL_MSD: f32 = 0.03;
+
+/// Similarity in `[0, 1]` of a seen appearance to a prototype (both `[A]`):
+/// `exp(-mean((seen - proto)^2) / DETECTOR_KERNEL_MSD)`.
+pub fn similarity(seen: &[f32], prototype: &[f32]) -> f32 {
+    let dim = seen.len().max(1) as f32;
+    let msd: f32 = seen
+        .iter()
+        .zip(prototype)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum::<f32>()
+        / dim;
+    (-msd / DETECTOR_KERNEL_MSD).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::catalog::names;
+
+    fn msd(a: &[f32], b: &[f32]) -> f32 {
+        a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>() / a.len() as f32
+    }
+
+    #[test]
+    fn vectors_are_bounded_deterministic_and_prefix_stable() {
+        for class in Class::all() {
+            let p8 = prototype(class, 8);
+            assert_eq!(p8, prototype(class, 8));
+            assert!(p8.iter().all(|v| (-1.0..=1.0).contains(v)));
+            assert_eq!(&prototype(class, 16)[..8], &p8[..]);
+        }
+    }
+
+    #[test]
+    fn related_categories_look_more_alike_than_unrelated_ones() {
+        // Averaged over all pairs, same-family classes are closer than cross-family ones.
+        let protos: Vec<Vec<f32>> = Class::all().map(|c| prototype(c, 8)).collect();
+        let (mut same, mut n_same, mut cross, mut n_cross) = (0.0, 0, 0.0, 0);
+        for a in Class::all() {
+            for b in Class::all().filter(|b| *b > a) {
+                let d = msd(&protos[a.index()], &protos[b.index()]);
+                if a.info().family == b.info().family {
+                    same += d;
+                    n_same += 1;
+                } else {
+                    cross += d;
+                    n_cross += 1;
+                }
+            }
+        }
+        assert!(same / n_same as f32 * 2.0 < cross / n_cross as f32);
+    }
+
+    #[test]
+    fn jitter_is_small_per_instance_and_differs_between_scenes() {
+        let a = instance_appearance(names::Mug, 1, 3, 8);
+        let b = instance_appearance(names::Mug, 2, 3, 8);
+        assert_ne!(a, b);
+        assert_eq!(a, instance_appearance(names::Mug, 1, 3, 8));
+        let proto = prototype(names::Mug, 8);
+        assert!(
+            a.iter()
+                .zip(&proto)
+                .all(|(x, p)| (x - p).abs() <= JITTER_SPREAD + 1e-6)
+        );
+        assert!(similarity(&a, &proto) > 0.9);
+        assert!(similarity(&prototype(names::Fridge, 8), &proto) < 0.5);
+    }
+}
