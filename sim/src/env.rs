@@ -23,6 +23,7 @@
 //! indices into the world's precomputed frames.
 
 use crate::catalog::{Class, RoomType, num_detector_classes};
+use crate::generator::{Split, split_scenes};
 use crate::metrics::EpisodeRecord;
 use crate::scene::Cell;
 use crate::validate::SceneError;
@@ -531,6 +532,22 @@ impl TaskSampler {
             targets,
             cursor: 0,
         })
+    }
+
+    /// Generates and compiles the scenes of `split` for `room` from `world_seed`
+    /// (see [`crate::generator`]) and samples `objects` targets from them.
+    pub fn generate(
+        room: RoomType,
+        split: Split,
+        objects: ObjectSplit,
+        world_seed: u64,
+        cfg: &WorldConfig,
+    ) -> Result<TaskSampler, EnvError> {
+        let worlds = split_scenes(room, split, world_seed)
+            .iter()
+            .map(|scene| World::compile(scene, cfg).map(Arc::new))
+            .collect::<Result<Vec<_>, _>>()?;
+        TaskSampler::from_worlds(worlds, objects)
     }
 
     /// Draws a scene uniformly, then a target uniformly among its split categories.

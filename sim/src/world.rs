@@ -8,8 +8,8 @@
 //!   furniture cells. Free floor = inside and not furniture.
 //! - **Region**: the largest connected component of free floor under the move graph
 //!   (everything the agent can reach); ties are broken by the component holding the
-//!   first cell in row-major order (smallest `(y, x)`). [`World::region_cells`] lists
-//!   it in row-major order.
+//!   lowest cell in `Cell` order (smallest `(x, y)`, as the generator does).
+//!   [`World::region_cells`] lists it in row-major order.
 //! - **Pose**: cell + heading `0..8`, heading 0 = north (`y - 1`), clockwise, 45 degrees
 //!   each: offsets N(0,-1) NE(1,-1) E(1,0) SE(1,1) S(0,1) SW(-1,1) W(-1,0) NW(-1,-1).
 //!   RotateRight = heading + 1. State index = `8 * rank(cell in region) + heading`.
@@ -708,17 +708,20 @@ fn largest_region(grid: &Grid) -> (Vec<Cell>, Vec<u32>) {
     let n = grid.blocked.len();
     let mut component = vec![NONE; n];
     let (mut best, mut best_size, mut count) = (NONE, 0usize, 0u32);
+    let mut best_lowest = (i32::MAX, i32::MAX);
     let mut queue = VecDeque::new();
     for start in 0..n {
         if grid.blocked[start] || component[start] != NONE {
             continue;
         }
         let mut size = 0;
+        let mut lowest = (i32::MAX, i32::MAX);
         component[start] = count;
         queue.push_back(start);
         while let Some(i) = queue.pop_front() {
             size += 1;
             let (x, y) = ((i as i32) % grid.width, (i as i32) / grid.width);
+            lowest = lowest.min((x, y));
             for heading in 0..NUM_HEADINGS {
                 if let Some((nx, ny)) = grid.move_target(x, y, heading) {
                     let j = (ny * grid.width + nx) as usize;
@@ -729,10 +732,12 @@ fn largest_region(grid: &Grid) -> (Vec<Cell>, Vec<u32>) {
                 }
             }
         }
-        // Strictly larger: the earliest component in row-major order wins ties.
-        if size > best_size {
+        // Ties go to the component holding the lowest cell in `Cell` order (x, then
+        // y), as in `generator::reachable_floor_cells`.
+        if size > best_size || (size == best_size && lowest < best_lowest) {
             best = count;
             best_size = size;
+            best_lowest = lowest;
         }
         count += 1;
     }

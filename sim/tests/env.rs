@@ -9,6 +9,7 @@ use sim::catalog::{Class, RoomType, names};
 use sim::env::{
     Action, Env, EnvConfig, EnvError, ObjectSplit, STEP_REWARD, SUCCESS_REWARD, TaskSampler,
 };
+use sim::generator::{DEFAULT_WORLD_SEED, Split};
 use sim::metrics::{self, EpisodeRecord};
 use sim::scene::{Cell, Object, Placement, Scene};
 use sim::world::World;
@@ -487,6 +488,31 @@ fn the_sampler_draws_only_present_split_categories() {
         TaskSampler::from_worlds(vec![], ObjectSplit::Known),
         Err(EnvError::NoTargets { .. })
     ));
+}
+
+#[test]
+fn the_sampler_compiles_generated_splits() {
+    let cfg = EnvConfig::default();
+    for room in RoomType::ALL {
+        let mut sampler = TaskSampler::generate(
+            room,
+            Split::Test,
+            ObjectSplit::Novel,
+            DEFAULT_WORLD_SEED,
+            &cfg.world,
+        )
+        .unwrap();
+        assert_eq!(sampler.room(), room);
+        assert!(!sampler.worlds().is_empty() && sampler.worlds().len() <= 5);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut env = Env::new(&cfg, 0);
+        for _ in 0..20 {
+            let (world, target) = sampler.draw(&mut rng);
+            assert!(room.test_categories().contains(&target));
+            assert!(Split::Test.indices().contains(&world.scene().index));
+            env.reset(world, target, &mut rng).unwrap();
+        }
+    }
 }
 
 #[test]

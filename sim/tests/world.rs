@@ -318,6 +318,17 @@ fn the_region_is_the_largest_component() {
     assert_eq!(world.state_index(Cell::new(1, 1), N), None);
 }
 
+#[test]
+fn equal_components_go_to_the_lowest_cell() {
+    // Two 4-cell pockets: top-right (lowest cell (4, 1)) and bottom-left ((1, 4)).
+    let rows = [
+        "#######", "####..#", "####..#", "#######", "#..####", "#..####", "#######",
+    ];
+    let world = compile(&scene(&rows, vec![]));
+    assert_eq!(world.region_cells().len(), 4);
+    assert_eq!(world.region_cells()[0], Cell::new(1, 4));
+}
+
 /// Exhaustive forward BFS from one state until a state that sees `target`.
 fn brute_force_distance(world: &World, start: usize, target: Class) -> Option<u32> {
     let moves = [
