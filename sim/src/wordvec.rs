@@ -218,14 +218,14 @@ impl WordVectors {
         &self.origin
     }
 
-    /// The vector of one word, exactly as spelled in the file. [dim]
+    /// The vector of one word, exactly as spelled in the file. Shape `[dim]`.
     pub fn get(&self, word: &str) -> Option<&[f32]> {
         let row = *self.rows.get(word)?;
         self.values.get(row * self.dim..(row + 1) * self.dim)
     }
 
     /// Embeds a class name: splits it into words ([`split_class_name`]), looks each
-    /// up in lower case and averages them. [dim]
+    /// up in lower case and averages them. Shape `[dim]`.
     pub fn embed_name(&self, class_name: &str) -> Result<Vec<f32>, WordVecError> {
         let words = split_class_name(class_name);
         if words.is_empty() {
