@@ -1,1 +1,601 @@
-//! (module under construction: priors)
+//! Placement priors as data: one [`RoomPriors`] table per room type, which the
+//! scene generator (`generator`) interprets. Nothing here is code that places
+//! objects; the tables say *what* goes *where* and how likely, so the priors can
+//! be read, reviewed and changed in one place (SPEC 2.3).
+//!
+//! A table holds the room's footprint size range, the counter runs (kitchen
+//! counters, the bathroom vanity), and an ordered list of [`PlacementPrior`]
+//! entries. Each entry names a class, the probability that the entry is present in
+//! a scene, how many instances it places, and weighted [`Spot`] alternatives that
+//! say where an instance goes (on which surface classes, on a wall face near which
+//! class, beside which furniture, ...).
+//!
+//! How the generator reads an entry:
+//! - Furniture entries are placed first (in table order), then wall and surface
+//!   entries (in table order), so that "near X" can refer to anything placed
+//!   earlier and small objects are only put where the agent can see them.
+//! - For each instance, the spots that have at least one free candidate are
+//!   collected and one is drawn in proportion to its weight. A spot that refers to
+//!   an absent anchor (a Mug "near the CoffeeMachine" in a scene without one) has no
+//!   candidate, so the other spots take over: the prior holds whenever the anchor
+//!   exists. An instance with no feasible spot is dropped.
+//! - A class may have several entries (a kitchen's counters and its dining table
+//!   are both TableTop); each entry is present independently.
+//! - "Near" is the Chebyshev distance in cells between the candidate cell and a
+//!   cell of the anchor (for a wall object, the inside cell it hangs from).
+//!
+//! Every category of a room type (train and novel) has entries in its table, and
+//! novel categories are placed by the same kind of rules as known ones. A table
+//! may also place a category of another room type where the real-world prior asks
+//! for it (Blinds over a kitchen window, a Mirror above a bathroom Sink); such
+//! objects are in the scene and visible, but targets are only ever drawn from the
+//! room type's own categories.
+
+use crate::catalog::names::*;
+use crate::catalog::{Class, Mount, RoomType};
+use std::ops::RangeInclusive;
+
+/// The placement priors of one room type.
+#[derive(Debug)]
+pub struct RoomPriors {
+    pub room: RoomType,
+    pub footprint: FootprintPrior,
+    /// Inside cells within this Chebyshev distance of the door's cell stay free
+    /// floor, so the doorway is never blocked.
+    pub door_clearance: u16,
+    /// Counter runs along the walls, laid before any furniture entry; `None` when
+    /// the room has none.
+    pub counters: Option<CounterPrior>,
+    /// Placement entries; furniture entries are placed first, then the others,
+    /// each group in this order.
+    pub entries: &'static [PlacementPrior],
+}
+
+/// Size of the room's bounding rectangle and how often it is L-shaped.
+#[derive(Debug)]
+pub struct FootprintPrior {
+    /// Grid width in cells (x, east).
+    pub width: RangeInclusive<u16>,
+    /// Grid height in cells (y, south).
+    pub height: RangeInclusive<u16>,
+    /// Probability that one corner of the rectangle is cut away (an L-shape).
+    pub l_shape_probability: f64,
+    /// Size of the cut corner, as a percentage of the width and of the height.
+    pub notch_percent: RangeInclusive<u16>,
+}
+
+/// Counter runs: straight lines of cells along walls, one cell deep. Entries with
+/// [`Spot::RunEnd`], [`Spot::InRun`] and [`Spot::RunPieces`] fill them; run cells
+/// that no entry claims become floor again (a gap in the counter).
+#[derive(Debug)]
+pub struct CounterPrior {
+    /// Number of runs, each along a different straight wall.
+    pub runs: RangeInclusive<u8>,
+    /// Cells per run (clipped to the wall's length).
+    pub length: RangeInclusive<u16>,
+}
+
+/// Size of a furniture piece: `along` cells parallel to the wall it stands
+/// against (for free-standing pieces: either axis), `depth` cells away from it.
+#[derive(Debug)]
+pub struct Size {
+    pub along: RangeInclusive<u16>,
+    pub depth: RangeInclusive<u16>,
+}
+
+/// Where an instance can go. Furniture spots give the piece's size; wall and
+/// surface spots place a single-cell object.
+#[derive(Debug)]
+pub enum Spot {
+    // --- Furniture ---------------------------------------------------------------
+    /// At one end of a counter run, covering its last `size.along` run cells and
+    /// reaching `size.depth` cells into the room (the Fridge).
+    RunEnd { size: Size },
+    /// One cell of a counter run that still has an unclaimed run cell beside it;
+    /// when `beside` is not empty, the cell must also touch (4-neighbour) a piece
+    /// of one of those classes (a second StoveBurner next to the first).
+    InRun { beside: &'static [Class] },
+    /// Splits the run cells still unclaimed into pieces of `along` cells and claims
+    /// each piece with probability `share` (under-counter Cabinets, then TableTop
+    /// counter for the rest). The entry's `count` is ignored: as many pieces as fit.
+    RunPieces {
+        along: RangeInclusive<u16>,
+        share: f64,
+    },
+    /// Back against a straight wall.
+    AgainstWall { size: Size },
+    /// Back against a wall and one end against another (a room corner).
+    Corner { size: Size },
+    /// Touching (4-neighbour) a piece of one of the `of` classes, optionally with
+    /// its back against a wall (a Nightstand beside the Bed's head).
+    Beside {
+        of: &'static [Class],
+        against_wall: bool,
+        size: Size,
+    },
+    /// Back against a wall, with a piece of one of the `of` classes in front of it
+    /// (see [`facing`]): a TV stand opposite the Sofa.
+    Facing { of: &'static [Class], size: Size },
+    /// Away from the walls with a ring of free floor around it; when `near` is not
+    /// empty, within `within` cells of a piece of one of those classes.
+    FreeStanding {
+        near: &'static [Class],
+        within: u16,
+        size: Size,
+    },
+    // --- Wall objects ------------------------------------------------------------
+    /// Any free wall face the agent can see.
+    Wall,
+    /// A wall face whose inside cell is furniture of one of the `of` classes
+    /// (a Mirror above the Sink).
+    WallAbove { of: &'static [Class] },
+    /// A wall face whose inside cell is within `within` cells of one of the `of`
+    /// classes.
+    WallNear { of: &'static [Class], within: u16 },
+    /// A wall face looking at a piece of one of the `of` classes (see [`facing`]).
+    WallFacing { of: &'static [Class] },
+    // --- Small objects -------------------------------------------------------------
+    /// A free cell of surface furniture of one of the `on` classes (empty: any
+    /// surface class).
+    Surface { on: &'static [Class] },
+    /// As [`Spot::Surface`], within `within` cells of one of the `of` classes.
+    SurfaceNear {
+        on: &'static [Class],
+        of: &'static [Class],
+        within: u16,
+    },
+    /// As [`Spot::Surface`], on a cell against a wall that looks at a piece of one
+    /// of the `of` classes (a Television on a dresser facing the Bed).
+    SurfaceFacing {
+        on: &'static [Class],
+        of: &'static [Class],
+    },
+}
+
+impl Spot {
+    /// The kind of placement this spot produces.
+    pub fn mount(&self) -> Mount {
+        match self {
+            Spot::RunEnd { .. }
+            | Spot::InRun { .. }
+            | Spot::RunPieces { .. }
+            | Spot::AgainstWall { .. }
+            | Spot::Corner { .. }
+            | Spot::Beside { .. }
+            | Spot::Facing { .. }
+            | Spot::FreeStanding { .. } => Mount::Furniture,
+            Spot::Wall
+            | Spot::WallAbove { .. }
+            | Spot::WallNear { .. }
+            | Spot::WallFacing { .. } => Mount::Wall,
+            Spot::Surface { .. } | Spot::SurfaceNear { .. } | Spot::SurfaceFacing { .. } => {
+                Mount::Surface
+            }
+        }
+    }
+
+    /// The classes this spot refers to as anchors or supports.
+    pub fn referenced_classes(&self) -> impl Iterator<Item = Class> {
+        let (first, second): (&[Class], &[Class]) = match self {
+            Spot::InRun { beside } => (beside, &[]),
+            Spot::Beside { of, .. }
+            | Spot::Facing { of, .. }
+            | Spot::WallAbove { of }
+            | Spot::WallNear { of, .. }
+            | Spot::WallFacing { of } => (of, &[]),
+            Spot::FreeStanding { near, .. } => (near, &[]),
+            Spot::Surface { on } => (on, &[]),
+            Spot::SurfaceNear { on, of, .. } | Spot::SurfaceFacing { on, of } => (on, of),
+            Spot::RunEnd { .. }
+            | Spot::RunPieces { .. }
+            | Spot::AgainstWall { .. }
+            | Spot::Corner { .. }
+            | Spot::Wall => (&[], &[]),
+        };
+        first.iter().chain(second).copied()
+    }
+}
+
+/// A spot with its relative weight among the entry's alternatives.
+#[derive(Debug)]
+pub struct WeightedSpot {
+    pub weight: f64,
+    pub spot: Spot,
+}
+
+/// One line of a room's table.
+#[derive(Debug)]
+pub struct PlacementPrior {
+    pub class: Class,
+    /// Probability that this entry places anything in a scene.
+    pub presence: f64,
+    /// Number of instances when present (drawn uniformly).
+    pub count: RangeInclusive<u8>,
+    /// Weighted alternatives: either all furniture spots, or wall and surface
+    /// spots mixed (a Towel hangs on a wall or lies on the bathtub).
+    pub spots: &'static [WeightedSpot],
+}
+
+impl PlacementPrior {
+    /// True for an entry of furniture spots (placed in the first pass).
+    pub fn is_furniture(&self) -> bool {
+        self.spots
+            .first()
+            .is_some_and(|s| s.spot.mount() == Mount::Furniture)
+    }
+}
+
+/// The placement priors of `room`.
+pub fn table(room: RoomType) -> &'static RoomPriors {
+    match room {
+        RoomType::Kitchen => &KITCHEN,
+        RoomType::LivingRoom => &LIVING_ROOM,
+        RoomType::Bedroom => &BEDROOM,
+        RoomType::Bathroom => &BATHROOM,
+    }
+}
+
+/// True when something at `target` is in front of a wall face: looking from
+/// `face_cell` away from the wall on `wall_side`, `target` is at least
+/// [`FACING_MIN_DISTANCE`] cells ahead and no further to the side than ahead
+/// (inside a 90-degree cone, the agent's field of view).
+pub fn facing(face_cell: (i32, i32), wall_side: (i32, i32), target: (i32, i32)) -> bool {
+    let (into_x, into_y) = (-wall_side.0, -wall_side.1);
+    let (dx, dy) = (target.0 - face_cell.0, target.1 - face_cell.1);
+    let ahead = dx * into_x + dy * into_y;
+    let sideways = (dx * into_y - dy * into_x).abs();
+    ahead >= FACING_MIN_DISTANCE && sideways <= ahead
+}
+
+/// A Television or TV stand "faces" the sofa only from across some floor: 2 cells
+/// (0.5 m) ahead at least.
+pub const FACING_MIN_DISTANCE: i32 = 2;
+
+// ---------------------------------------------------------------------------------
+// The tables (kept out of rustfmt so they read as tables). Shorthands keep them
+// short: `entry(class, presence, count, spots)`, `at(weight, spot)`.
+// ---------------------------------------------------------------------------------
+
+const fn size(along: RangeInclusive<u16>, depth: RangeInclusive<u16>) -> Size {
+    Size { along, depth }
+}
+
+const fn at(weight: f64, spot: Spot) -> WeightedSpot {
+    WeightedSpot { weight, spot }
+}
+
+const fn entry(
+    class: Class,
+    presence: f64,
+    count: RangeInclusive<u8>,
+    spots: &'static [WeightedSpot],
+) -> PlacementPrior {
+    PlacementPrior {
+        class,
+        presence,
+        count,
+        spots,
+    }
+}
+
+/// Kitchen counter surfaces (the counter top and the under-counter cabinets).
+const COUNTER: &[Class] = &[TableTop, Cabinet];
+/// Any surface class.
+const ANY: &[Class] = &[];
+
+/// Food: near the Fridge, on a table, or next to a Bowl *(SPEC 2.3)*.
+#[rustfmt::skip]
+const FOOD_SPOTS: &[WeightedSpot] = &[
+    at(0.4, Spot::SurfaceNear { on: ANY, of: &[Fridge], within: 3 }),
+    at(0.3, Spot::Surface { on: &[TableTop] }),
+    at(0.25, Spot::SurfaceNear { on: ANY, of: &[Bowl], within: 1 }),
+    at(0.05, Spot::Surface { on: ANY }),
+];
+
+/// Countertop appliances: near the CoffeeMachine or the StoveBurner.
+#[rustfmt::skip]
+const APPLIANCE_SPOTS: &[WeightedSpot] = &[
+    at(0.8, Spot::SurfaceNear { on: COUNTER, of: &[CoffeeMachine, StoveBurner], within: 2 }),
+    at(0.2, Spot::Surface { on: COUNTER }),
+];
+
+#[rustfmt::skip]
+static KITCHEN: RoomPriors = RoomPriors {
+    room: RoomType::Kitchen,
+    footprint: FootprintPrior { width: 9..=13, height: 10..=13, l_shape_probability: 0.3, notch_percent: 25..=40 },
+    door_clearance: 1,
+    counters: Some(CounterPrior { runs: 2..=4, length: 6..=12 }),
+    entries: &[
+        // Counter runs: the Fridge ends one, Sink and StoveBurners sit inside, the
+        // rest is under-counter Cabinet and TableTop counter.
+        entry(Fridge, 0.92, 1..=1, &[
+            at(0.85, Spot::RunEnd { size: size(2..=2, 2..=2) }),
+            at(0.15, Spot::Corner { size: size(2..=2, 2..=2) }),
+        ]),
+        entry(Sink, 0.92, 1..=1, &[at(1.0, Spot::InRun { beside: &[] })]),
+        entry(StoveBurner, 0.9, 1..=3, &[
+            at(0.95, Spot::InRun { beside: &[StoveBurner] }),
+            at(0.05, Spot::InRun { beside: &[] }),
+        ]),
+        entry(Cabinet, 0.88, 1..=1, &[at(1.0, Spot::RunPieces { along: 1..=3, share: 0.45 })]),
+        entry(TableTop, 0.95, 1..=1, &[at(1.0, Spot::RunPieces { along: 1..=4, share: 1.0 })]),
+        // A dining table or island.
+        entry(TableTop, 0.7, 1..=1, &[
+            at(1.0, Spot::FreeStanding { near: &[], within: 0, size: size(2..=3, 2..=3) }),
+        ]),
+        // A potted plant on the floor (a second entry puts one on a surface).
+        entry(HousePlant, 0.35, 1..=1, &[at(1.0, Spot::Corner { size: size(1..=1, 1..=1) })]),
+        // Wall objects: the Sink is often under a Window with Blinds.
+        entry(Window, 0.9, 1..=2, &[
+            at(0.75, Spot::WallAbove { of: &[Sink] }),
+            at(0.25, Spot::Wall),
+        ]),
+        entry(Blinds, 0.6, 1..=1, &[at(1.0, Spot::WallNear { of: &[Window], within: 1 })]),
+        // Small objects, most constrained first.
+        entry(StoveKnob, 0.95, 1..=2, &[
+            at(1.0, Spot::SurfaceNear { on: COUNTER, of: &[StoveBurner], within: 1 }),
+        ]),
+        entry(Pan, 0.9, 1..=2, &[
+            at(0.8, Spot::Surface { on: &[StoveBurner] }),
+            at(0.2, Spot::Surface { on: COUNTER }),
+        ]),
+        entry(CoffeeMachine, 0.9, 1..=1, &[at(1.0, Spot::Surface { on: COUNTER })]),
+        entry(HousePlant, 0.75, 1..=1, &[at(1.0, Spot::Surface { on: &[TableTop] })]),
+        entry(Toaster, 0.88, 1..=1, APPLIANCE_SPOTS),
+        entry(Microwave, 0.88, 1..=1, APPLIANCE_SPOTS),
+        entry(Mug, 0.9, 1..=3, &[
+            at(0.55, Spot::SurfaceNear { on: COUNTER, of: &[CoffeeMachine], within: 1 }),
+            at(0.3, Spot::SurfaceNear { on: ANY, of: &[Sink], within: 2 }),
+            at(0.15, Spot::Surface { on: &[TableTop] }),
+        ]),
+        entry(Bowl, 0.88, 1..=2, &[
+            at(0.3, Spot::SurfaceNear { on: ANY, of: &[Sink], within: 2 }),
+            at(0.7, Spot::Surface { on: &[TableTop] }),
+        ]),
+        entry(Plate, 0.88, 1..=3, &[
+            at(0.4, Spot::SurfaceNear { on: ANY, of: &[Sink], within: 2 }),
+            at(0.6, Spot::Surface { on: COUNTER }),
+        ]),
+        entry(Knife, 0.88, 1..=2, &[
+            at(0.5, Spot::SurfaceNear { on: ANY, of: &[Plate], within: 1 }),
+            at(0.5, Spot::Surface { on: COUNTER }),
+        ]),
+        entry(ButterKnife, 0.88, 1..=2, &[
+            at(0.5, Spot::SurfaceNear { on: ANY, of: &[Plate, Bread], within: 1 }),
+            at(0.5, Spot::Surface { on: COUNTER }),
+        ]),
+        entry(Container, 0.88, 1..=2, &[at(1.0, Spot::Surface { on: ANY })]),
+        entry(Bread, 0.88, 1..=2, FOOD_SPOTS),
+        entry(Apple, 0.9, 1..=3, FOOD_SPOTS),
+        entry(Tomato, 0.88, 1..=2, FOOD_SPOTS),
+        entry(Potato, 0.88, 1..=2, FOOD_SPOTS),
+        entry(Lettuce, 0.88, 1..=2, FOOD_SPOTS),
+    ],
+};
+
+#[rustfmt::skip]
+static LIVING_ROOM: RoomPriors = RoomPriors {
+    room: RoomType::LivingRoom,
+    footprint: FootprintPrior { width: 14..=18, height: 15..=19, l_shape_probability: 0.35, notch_percent: 25..=40 },
+    door_clearance: 1,
+    counters: None,
+    entries: &[
+        entry(Sofa, 0.95, 1..=1, &[at(1.0, Spot::AgainstWall { size: size(4..=6, 2..=2) })]),
+        // Coffee table in front of the sofa.
+        entry(TableTop, 0.92, 1..=1, &[
+            at(0.9, Spot::FreeStanding { near: &[Sofa], within: 2, size: size(2..=3, 2..=3) }),
+            at(0.1, Spot::FreeStanding { near: &[], within: 0, size: size(2..=3, 2..=3) }),
+        ]),
+        entry(ArmChair, 0.7, 1..=2, &[
+            at(0.7, Spot::FreeStanding { near: &[TableTop], within: 2, size: size(2..=2, 2..=2) }),
+            at(0.3, Spot::Corner { size: size(2..=2, 2..=2) }),
+        ]),
+        // A TV stand opposite the sofa.
+        entry(Shelf, 0.7, 1..=1, &[at(1.0, Spot::Facing { of: &[Sofa], size: size(3..=4, 1..=1) })]),
+        // A dining or side table, with chairs around it.
+        entry(TableTop, 0.6, 1..=1, &[
+            at(1.0, Spot::FreeStanding { near: &[], within: 0, size: size(2..=3, 2..=3) }),
+        ]),
+        entry(Chair, 0.92, 2..=4, &[
+            at(0.85, Spot::Beside { of: &[TableTop], against_wall: false, size: size(1..=1, 1..=1) }),
+            at(0.15, Spot::AgainstWall { size: size(1..=1, 1..=1) }),
+        ]),
+        entry(Shelf, 0.6, 1..=2, &[at(1.0, Spot::AgainstWall { size: size(2..=4, 1..=1) })]),
+        entry(Dresser, 0.4, 1..=1, &[at(1.0, Spot::AgainstWall { size: size(3..=3, 1..=2) })]),
+        entry(HousePlant, 0.5, 1..=2, &[
+            at(0.6, Spot::Corner { size: size(1..=1, 1..=1) }),
+            at(0.4, Spot::Beside { of: &[Sofa], against_wall: true, size: size(1..=1, 1..=1) }),
+        ]),
+        // Wall objects.
+        entry(Window, 0.9, 1..=3, &[at(1.0, Spot::Wall)]),
+        entry(Television, 0.92, 1..=1, &[
+            at(0.6, Spot::WallFacing { of: &[Sofa] }),
+            at(0.35, Spot::SurfaceFacing { on: &[Shelf, Dresser], of: &[Sofa] }),
+            at(0.05, Spot::Surface { on: &[Shelf, Dresser, TableTop] }),
+        ]),
+        entry(PaintingHanger, 0.88, 1..=2, &[
+            at(0.6, Spot::WallNear { of: &[Sofa], within: 2 }),
+            at(0.4, Spot::Wall),
+        ]),
+        entry(Painting, 0.9, 1..=3, &[
+            at(0.5, Spot::WallNear { of: &[PaintingHanger], within: 1 }),
+            at(0.35, Spot::WallNear { of: &[Sofa], within: 2 }),
+            at(0.15, Spot::Wall),
+        ]),
+        // Small objects.
+        entry(Statue, 0.88, 1..=2, &[
+            at(0.7, Spot::SurfaceNear { on: &[TableTop, Shelf, Dresser], of: &[Painting], within: 3 }),
+            at(0.3, Spot::Surface { on: &[TableTop, Shelf] }),
+        ]),
+        entry(HousePlant, 0.6, 1..=1, &[at(1.0, Spot::Surface { on: &[TableTop, Shelf, Dresser] })]),
+        entry(WateringCan, 0.88, 1..=1, &[
+            at(0.8, Spot::SurfaceNear { on: ANY, of: &[HousePlant], within: 2 }),
+            at(0.2, Spot::Surface { on: ANY }),
+        ]),
+        entry(Box, 0.88, 1..=2, &[
+            at(0.5, Spot::Surface { on: &[Shelf, Dresser] }),
+            at(0.5, Spot::Surface { on: &[TableTop] }),
+        ]),
+        entry(Cloth, 0.88, 1..=2, &[
+            at(0.6, Spot::Surface { on: &[Sofa] }),
+            at(0.4, Spot::Surface { on: &[TableTop, Dresser] }),
+        ]),
+        entry(Newspaper, 0.88, 1..=2, &[
+            at(0.6, Spot::Surface { on: &[TableTop] }),
+            at(0.4, Spot::Surface { on: &[Sofa] }),
+        ]),
+        entry(KeyChain, 0.88, 1..=2, &[
+            at(0.5, Spot::Surface { on: &[TableTop] }),
+            at(0.5, Spot::Surface { on: &[Shelf, Dresser] }),
+        ]),
+    ],
+};
+
+#[rustfmt::skip]
+static BEDROOM: RoomPriors = RoomPriors {
+    room: RoomType::Bedroom,
+    footprint: FootprintPrior { width: 10..=12, height: 10..=14, l_shape_probability: 0.25, notch_percent: 25..=40 },
+    door_clearance: 1,
+    counters: None,
+    entries: &[
+        entry(Bed, 0.95, 1..=1, &[at(1.0, Spot::AgainstWall { size: size(3..=4, 5..=6) })]),
+        entry(Nightstand, 0.9, 1..=2, &[
+            at(1.0, Spot::Beside { of: &[Bed], against_wall: true, size: size(1..=1, 1..=1) }),
+        ]),
+        entry(Dresser, 0.8, 1..=1, &[
+            at(0.6, Spot::Facing { of: &[Bed], size: size(3..=4, 1..=2) }),
+            at(0.4, Spot::AgainstWall { size: size(3..=4, 1..=2) }),
+        ]),
+        // A wardrobe.
+        entry(Cabinet, 0.88, 1..=1, &[at(1.0, Spot::AgainstWall { size: size(2..=3, 1..=2) })]),
+        entry(Desk, 0.7, 1..=1, &[at(1.0, Spot::AgainstWall { size: size(3..=4, 1..=2) })]),
+        entry(Shelf, 0.6, 1..=1, &[at(1.0, Spot::AgainstWall { size: size(2..=3, 1..=1) })]),
+        entry(TableTop, 0.9, 1..=1, &[
+            at(0.5, Spot::FreeStanding { near: &[], within: 0, size: size(2..=2, 2..=2) }),
+            at(0.5, Spot::AgainstWall { size: size(2..=2, 1..=2) }),
+        ]),
+        entry(ArmChair, 0.3, 1..=1, &[at(1.0, Spot::Corner { size: size(2..=2, 2..=2) })]),
+        entry(HousePlant, 0.4, 1..=1, &[at(1.0, Spot::Corner { size: size(1..=1, 1..=1) })]),
+        // Wall objects.
+        entry(Window, 0.9, 1..=2, &[at(1.0, Spot::Wall)]),
+        entry(Blinds, 0.9, 1..=2, &[
+            at(0.9, Spot::WallNear { of: &[Window], within: 1 }),
+            at(0.1, Spot::Wall),
+        ]),
+        entry(LightSwitch, 0.92, 1..=1, &[at(1.0, Spot::WallNear { of: &[Door], within: 2 })]),
+        entry(Painting, 0.9, 1..=2, &[
+            at(0.7, Spot::WallNear { of: &[Bed], within: 2 }),
+            at(0.3, Spot::Wall),
+        ]),
+        entry(Mirror, 0.88, 1..=1, &[
+            at(0.6, Spot::WallAbove { of: &[Dresser] }),
+            at(0.2, Spot::WallNear { of: &[Dresser], within: 1 }),
+            at(0.2, Spot::Wall),
+        ]),
+        entry(Television, 0.88, 1..=1, &[
+            at(0.5, Spot::WallFacing { of: &[Bed] }),
+            at(0.4, Spot::SurfaceFacing { on: &[Dresser, Shelf], of: &[Bed] }),
+            at(0.1, Spot::Surface { on: &[Dresser, Desk, Shelf] }),
+        ]),
+        // Small objects.
+        entry(Lamp, 0.9, 1..=2, &[
+            at(0.6, Spot::Surface { on: &[Nightstand] }),
+            at(0.4, Spot::Surface { on: &[Desk, Dresser] }),
+        ]),
+        entry(AlarmClock, 0.9, 1..=1, &[
+            at(0.7, Spot::Surface { on: &[Nightstand] }),
+            at(0.3, Spot::Surface { on: &[Dresser, Desk, Shelf] }),
+        ]),
+        entry(Laptop, 0.88, 1..=1, &[
+            at(0.5, Spot::Surface { on: &[Desk] }),
+            at(0.4, Spot::Surface { on: &[Bed] }),
+            at(0.1, Spot::Surface { on: &[TableTop] }),
+        ]),
+        entry(CellPhone, 0.88, 1..=2, &[
+            at(0.4, Spot::Surface { on: &[Bed] }),
+            at(0.6, Spot::Surface { on: &[Nightstand, Desk] }),
+        ]),
+        entry(Book, 0.9, 1..=3, &[
+            at(0.4, Spot::Surface { on: &[Shelf] }),
+            at(0.6, Spot::Surface { on: &[Nightstand, Desk, Bed, TableTop] }),
+        ]),
+        entry(Pen, 0.88, 1..=2, &[
+            at(0.6, Spot::SurfaceNear { on: ANY, of: &[Book, Laptop], within: 1 }),
+            at(0.4, Spot::Surface { on: &[Desk, Nightstand] }),
+        ]),
+        entry(Pencil, 0.88, 1..=2, &[
+            at(0.6, Spot::SurfaceNear { on: ANY, of: &[Book, Laptop, Pen], within: 1 }),
+            at(0.4, Spot::Surface { on: &[Desk, Nightstand] }),
+        ]),
+        entry(Statue, 0.88, 1..=1, &[
+            at(0.7, Spot::SurfaceNear { on: &[Shelf, Dresser, TableTop], of: &[Painting], within: 3 }),
+            at(0.3, Spot::Surface { on: &[Shelf, Dresser, TableTop] }),
+        ]),
+        entry(Candle, 0.88, 1..=2, &[at(1.0, Spot::Surface { on: &[Dresser, Nightstand, Shelf, TableTop] })]),
+        entry(CreditCard, 0.88, 1..=1, &[at(1.0, Spot::Surface { on: &[Dresser, Nightstand, Desk, TableTop, Bed] })]),
+        entry(KeyChain, 0.88, 1..=1, &[at(1.0, Spot::Surface { on: &[Dresser, Nightstand, TableTop, Desk, Shelf] })]),
+        entry(Bowl, 0.88, 1..=1, &[at(1.0, Spot::Surface { on: &[TableTop, Dresser, Desk, Shelf, Nightstand] })]),
+        entry(Box, 0.88, 1..=2, &[at(1.0, Spot::Surface { on: &[Shelf, Desk, Dresser, TableTop, Cabinet] })]),
+        entry(HousePlant, 0.75, 1..=1, &[at(1.0, Spot::Surface { on: &[TableTop, Dresser, Shelf, Desk] })]),
+    ],
+};
+
+#[rustfmt::skip]
+static BATHROOM: RoomPriors = RoomPriors {
+    room: RoomType::Bathroom,
+    footprint: FootprintPrior { width: 6..=8, height: 6..=9, l_shape_probability: 0.2, notch_percent: 25..=35 },
+    door_clearance: 1,
+    // The vanity: a short run holding the Sink and its cabinets.
+    counters: Some(CounterPrior { runs: 1..=1, length: 2..=4 }),
+    entries: &[
+        entry(Bathtub, 0.9, 1..=1, &[at(1.0, Spot::Corner { size: size(4..=5, 2..=2) })]),
+        entry(Toilet, 0.95, 1..=1, &[at(1.0, Spot::AgainstWall { size: size(2..=2, 2..=2) })]),
+        entry(Sink, 0.95, 1..=1, &[at(1.0, Spot::InRun { beside: &[] })]),
+        entry(Cabinet, 0.9, 1..=1, &[at(1.0, Spot::RunPieces { along: 1..=3, share: 1.0 })]),
+        entry(Shelf, 0.35, 1..=1, &[at(1.0, Spot::AgainstWall { size: size(1..=2, 1..=1) })]),
+        // Wall objects: a Mirror above the Sink, the Towel by its holder.
+        entry(Mirror, 0.8, 1..=1, &[at(1.0, Spot::WallAbove { of: &[Sink] })]),
+        entry(ShowerDoor, 0.9, 1..=1, &[
+            at(0.85, Spot::WallNear { of: &[Bathtub], within: 1 }),
+            at(0.15, Spot::Wall),
+        ]),
+        entry(TowelHolder, 0.9, 1..=2, &[
+            at(0.5, Spot::WallNear { of: &[ShowerDoor, Bathtub], within: 2 }),
+            at(0.4, Spot::WallNear { of: &[Sink], within: 2 }),
+            at(0.1, Spot::Wall),
+        ]),
+        entry(Towel, 0.88, 1..=2, &[
+            at(0.8, Spot::WallNear { of: &[TowelHolder], within: 1 }),
+            at(0.2, Spot::Surface { on: &[Bathtub, Cabinet, Toilet] }),
+        ]),
+        entry(LightSwitch, 0.9, 1..=1, &[at(1.0, Spot::WallNear { of: &[Door], within: 2 })]),
+        entry(Window, 0.5, 1..=1, &[at(1.0, Spot::Wall)]),
+        entry(Painting, 0.85, 1..=1, &[
+            at(0.5, Spot::WallNear { of: &[Toilet, Bathtub], within: 2 }),
+            at(0.5, Spot::Wall),
+        ]),
+        entry(ToiletPaper, 0.9, 1..=2, &[
+            at(0.5, Spot::WallNear { of: &[Toilet], within: 1 }),
+            at(0.3, Spot::Surface { on: &[Toilet] }),
+            at(0.2, Spot::Surface { on: &[Cabinet, Shelf] }),
+        ]),
+        // Small objects.
+        entry(SoapBottle, 0.9, 1..=2, &[
+            at(0.7, Spot::SurfaceNear { on: &[Sink, Cabinet], of: &[Sink], within: 1 }),
+            at(0.3, Spot::Surface { on: &[Bathtub] }),
+        ]),
+        entry(SoapBar, 0.88, 1..=2, &[
+            at(0.75, Spot::SurfaceNear { on: ANY, of: &[Sink, SoapBottle], within: 1 }),
+            at(0.25, Spot::Surface { on: &[Bathtub] }),
+        ]),
+        entry(SprayBottle, 0.88, 1..=1, &[at(1.0, Spot::Surface { on: &[Cabinet, Shelf, Toilet] })]),
+        entry(Candle, 0.88, 1..=2, &[
+            at(0.5, Spot::Surface { on: &[Bathtub] }),
+            at(0.5, Spot::Surface { on: &[Cabinet, Shelf, Toilet] }),
+        ]),
+        entry(Watch, 0.88, 1..=1, &[
+            at(0.7, Spot::Surface { on: &[Cabinet, Shelf, Sink] }),
+            at(0.3, Spot::Surface { on: &[Toilet, Bathtub] }),
+        ]),
+    ],
+};
