@@ -10,10 +10,12 @@
 //! - [`fnv`]: FNV-1a 64, the stable hash for layout fingerprints and checksums.
 //! - [`params`]: the flat parameter buffer's layout table and seeded initialisation.
 //! - [`layers`]: dense, GCN and GCN-input layers with forward and backward passes.
+//! - [`loss`]: V-trace / n-step targets and the actor-critic loss with its gradients.
 //! - [`model`]: `ModelDims`/`ModelSizes`/`ModelKind`, the A3C and GCN `Model`, `Workspace`,
 //!   the random `Policy`, FLOP counts.
 pub mod fnv;
 pub mod layers;
+pub mod loss;
 pub mod model;
 pub mod params;
 pub mod scalar;
