@@ -1,0 +1,322 @@
+//! `sim`: look at the world. Scene statistics, top-down pictures, the knowledge
+//! graph, and scene files (export, check).
+//!
+//! Thin binary: flags are parsed here; the work lives in the `sim` library.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use serde::Serialize;
+use sim::catalog::{Class, NUM_CATEGORIES, RoomType};
+use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene};
+use sim::graph::KnowledgeGraph;
+use sim::render::{ScenePicture, render_graph_png, render_scene_png};
+use sim::validate::{load_scene, save_scene};
+use sim::world::{World, WorldConfig};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "sim", version, about = "Inspect priornav's simulated rooms and scene priors")]
+struct Cli {
+    /// World seed: with (room, scene index) it determines every generated scene.
+    #[arg(long, global = true, default_value_t = DEFAULT_WORLD_SEED)]
+    world_seed: u64,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Per room type: reachable cells, shortest-path lengths, categories per scene, graph density.
+    Stats {
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Draw a scene top-down as a PNG (walls, furniture, objects, agent and field of view).
+    Render {
+        /// Room type: kitchen, living_room, bedroom, bathroom.
+        #[arg(long, value_parser = parse_room)]
+        room: Option<RoomType>,
+        /// Scene index 1-30 (1-20 train, 21-25 validation, 26-30 test).
+        #[arg(long)]
+        scene: Option<u32>,
+        /// Draw a scene file instead of a generated scene.
+        #[arg(long, conflicts_with_all = ["room", "scene"])]
+        file: Option<PathBuf>,
+        /// Agent pose `x,y,heading` (heading 0-7, 0 = north, clockwise in 45 degree steps).
+        #[arg(long, value_parser = parse_pose)]
+        agent: Option<(u16, u16, u8)>,
+        /// Highlight the instances of this category.
+        #[arg(long, value_parser = parse_class)]
+        target: Option<Class>,
+        /// Output PNG path.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Draw the knowledge graph (PNG, or Graphviz DOT with --dot); novel categories are marked.
+    Graph {
+        /// Output path (PNG unless --dot).
+        #[arg(long)]
+        out: PathBuf,
+        /// Write Graphviz DOT text instead of a PNG.
+        #[arg(long)]
+        dot: bool,
+        /// Mark the novel (test) categories of this room type; default: all rooms' novel categories.
+        #[arg(long, value_parser = parse_room)]
+        room: Option<RoomType>,
+    },
+    /// Write a generated scene as editable JSON.
+    Export {
+        #[arg(long, value_parser = parse_room)]
+        room: RoomType,
+        #[arg(long)]
+        scene: u32,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Validate a scene file: structure, then that every present target can be found.
+    Check { file: PathBuf },
+}
+
+fn parse_room(text: &str) -> Result<RoomType, String> {
+    RoomType::parse(text)
+        .ok_or_else(|| format!("unknown room type '{text}' (kitchen, living_room, bedroom, bathroom)"))
+}
+
+fn parse_class(text: &str) -> Result<Class, String> {
+    Class::from_name(text).ok_or_else(|| format!("unknown category '{text}' (CamelCase, e.g. CoffeeMachine)"))
+}
+
+fn parse_pose(text: &str) -> Result<(u16, u16, u8), String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let [x, y, h] = parts.as_slice() else {
+        return Err(format!("expected x,y,heading, got '{text}'"));
+    };
+    let x = x.parse().map_err(|_| format!("bad x in '{text}'"))?;
+    let y = y.parse().map_err(|_| format!("bad y in '{text}'"))?;
+    let h: u8 = h.parse().map_err(|_| format!("bad heading in '{text}'"))?;
+    if h >= 8 {
+        return Err(format!("heading must be 0-7, got {h}"));
+    }
+    Ok((x, y, h))
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Stats { json } => stats(cli.world_seed, json),
+        Command::Render { room, scene, file, agent, target, out } => {
+            let scene = match (file, room, scene) {
+                (Some(path), _, _) => load_scene(&path)?,
+                (None, Some(room), Some(index)) => generate_scene(room, index, cli.world_seed),
+                _ => bail!("give --room and --scene, or --file"),
+            };
+            let mut picture = ScenePicture::new(&scene);
+            picture.title = format!("{} scene {}", scene.room, scene.index);
+            if let Some((x, y, heading)) = agent {
+                let cell = sim::Cell::new(x, y);
+                if !scene.is_inside(cell) {
+                    bail!("agent cell ({x}, {y}) is not inside the room");
+                }
+                picture.agent = Some((cell, heading));
+                let cfg = WorldConfig::default();
+                picture.fov = Some((cfg.fov_deg, cfg.visibility_m));
+            }
+            picture.target = target;
+            render_scene_png(&picture, &out)?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
+        Command::Graph { out, dot, room } => {
+            let graph = KnowledgeGraph::builtin(cli.world_seed);
+            let novel: Vec<Class> = match room {
+                Some(room) => room.test_categories().to_vec(),
+                None => RoomType::ALL.iter().flat_map(|r| r.test_categories()).copied().collect(),
+            };
+            if dot {
+                std::fs::write(&out, graph.to_dot(&novel))
+                    .with_context(|| format!("cannot write {}", out.display()))?;
+            } else {
+                let names: Vec<&str> = Class::categories().map(Class::name).collect();
+                let edges: Vec<(usize, usize)> =
+                    graph.edges().into_iter().map(|(a, b)| (a.index(), b.index())).collect();
+                let highlighted: Vec<bool> =
+                    Class::categories().map(|c| novel.contains(&c)).collect();
+                let title = format!(
+                    "knowledge graph: {} nodes, {} edges, density {:.1}% (novel categories highlighted)",
+                    graph.num_nodes(),
+                    graph.num_edges(),
+                    100.0 * graph.density()
+                );
+                render_graph_png(&names, &edges, &highlighted, &title, &out)?;
+            }
+            println!("wrote {}", out.display());
+            Ok(())
+        }
+        Command::Export { room, scene, out } => {
+            save_scene(&out, &generate_scene(room, scene, cli.world_seed))?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
+        Command::Check { file } => {
+            let scene = load_scene(&file)?;
+            let world = World::compile(&scene, &WorldConfig::default())?;
+            println!(
+                "{}: ok ({} scene {}, {} reachable cells, {} target categories present)",
+                file.display(),
+                scene.room,
+                scene.index,
+                world.region_cells().len(),
+                world.categories_present().len()
+            );
+            Ok(())
+        }
+    }
+}
+
+/// Summary of one room type's 30 scenes.
+#[derive(Serialize)]
+struct RoomStats {
+    room: RoomType,
+    scenes: usize,
+    reachable_cells: Summary,
+    /// Shortest path (actions, no stop) from every start state to every present category.
+    shortest_path: Summary,
+    /// Share of (start state, category) pairs whose shortest path is at least 5 actions.
+    share_path_at_least_5: f64,
+    categories_per_scene: Summary,
+    generate_ms_per_scene: f64,
+    compile_ms_per_scene: f64,
+}
+
+#[derive(Serialize)]
+struct GraphStats {
+    nodes: usize,
+    edges: usize,
+    density: f64,
+}
+
+#[derive(Serialize)]
+struct Stats {
+    world_seed: u64,
+    rooms: Vec<RoomStats>,
+    graph: GraphStats,
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct Summary {
+    median: f64,
+    min: f64,
+    max: f64,
+    mean: f64,
+}
+
+impl Summary {
+    fn of(values: &mut [f64]) -> Summary {
+        if values.is_empty() {
+            return Summary { median: f64::NAN, min: f64::NAN, max: f64::NAN, mean: f64::NAN };
+        }
+        values.sort_by(f64::total_cmp);
+        let n = values.len();
+        let median = if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) };
+        Summary {
+            median,
+            min: values[0],
+            max: values[n - 1],
+            mean: values.iter().sum::<f64>() / n as f64,
+        }
+    }
+}
+
+fn stats(world_seed: u64, json: bool) -> Result<()> {
+    let cfg = WorldConfig::default();
+    let mut rooms = Vec::new();
+    for room in RoomType::ALL {
+        let (mut cells, mut paths, mut cats) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut gen_s, mut compile_s) = (0.0, 0.0);
+        let mut count = 0;
+        for split in [Split::Train, Split::Val, Split::Test] {
+            for index in split.indices() {
+                let t0 = std::time::Instant::now();
+                let scene = generate_scene(room, index, world_seed);
+                let t1 = std::time::Instant::now();
+                let world = World::compile(&scene, &cfg)
+                    .with_context(|| format!("{room} scene {index} does not compile"))?;
+                gen_s += (t1 - t0).as_secs_f64();
+                compile_s += t1.elapsed().as_secs_f64();
+                count += 1;
+                cells.push(world.region_cells().len() as f64);
+                let present: Vec<Class> = world
+                    .categories_present()
+                    .iter()
+                    .copied()
+                    .filter(|c| room.all_categories().any(|r| r == *c))
+                    .collect();
+                cats.push(present.len() as f64);
+                for &class in &present {
+                    for &state in world.start_states(class) {
+                        if let Some(len) = world.shortest_path_len(state as usize, class, false) {
+                            paths.push(len as f64);
+                        }
+                    }
+                }
+            }
+        }
+        let share5 = paths.iter().filter(|&&l| l >= 5.0).count() as f64 / paths.len().max(1) as f64;
+        rooms.push(RoomStats {
+            room,
+            scenes: count,
+            reachable_cells: Summary::of(&mut cells),
+            shortest_path: Summary::of(&mut paths),
+            share_path_at_least_5: share5,
+            categories_per_scene: Summary::of(&mut cats),
+            generate_ms_per_scene: 1e3 * gen_s / count as f64,
+            compile_ms_per_scene: 1e3 * compile_s / count as f64,
+        });
+    }
+    let graph = KnowledgeGraph::builtin(world_seed);
+    let stats = Stats {
+        world_seed,
+        rooms,
+        graph: GraphStats { nodes: graph.num_nodes(), edges: graph.num_edges(), density: graph.density() },
+    };
+    debug_assert_eq!(stats.graph.nodes, NUM_CATEGORIES);
+    if json {
+        println!("{}", serde_json::to_string_pretty(&stats)?);
+        return Ok(());
+    }
+    println!("world seed {world_seed}: 30 scenes per room type (1-20 train, 21-25 val, 26-30 test)\n");
+    println!(
+        "{:<12} {:>22} {:>24} {:>8} {:>18} {:>10}",
+        "room", "reachable cells", "shortest path (actions)", ">=5", "categories/scene", "ms/scene"
+    );
+    for r in &stats.rooms {
+        println!(
+            "{:<12} {:>22} {:>24} {:>7.0}% {:>18} {:>10.2}",
+            r.room.slug(),
+            format!("{:.0} [{:.0}-{:.0}]", r.reachable_cells.median, r.reachable_cells.min, r.reachable_cells.max),
+            format!("{:.0} [{:.0}-{:.0}]", r.shortest_path.median, r.shortest_path.min, r.shortest_path.max),
+            100.0 * r.share_path_at_least_5,
+            format!("{:.0} [{:.0}-{:.0}]", r.categories_per_scene.median, r.categories_per_scene.min, r.categories_per_scene.max),
+            r.generate_ms_per_scene + r.compile_ms_per_scene,
+        );
+    }
+    println!(
+        "\nknowledge graph: {} nodes, {} edges, density {:.1}% of node pairs",
+        stats.graph.nodes,
+        stats.graph.edges,
+        100.0 * stats.graph.density
+    );
+    println!("(median [min-max]; reachable = free floor the agent can walk; paths from episode start states, without stop)");
+    Ok(())
+}
