@@ -13,9 +13,11 @@
 //! - [`loss`]: V-trace / n-step targets and the actor-critic loss with its gradients.
 //! - [`model`]: `ModelDims`/`ModelSizes`/`ModelKind`, the A3C and GCN `Model`, `Workspace`,
 //!   the random `Policy`, FLOP counts.
+//! - [`optim`]: RMSProp with gradient-norm clipping and linear learning-rate decay.
 pub mod fnv;
 pub mod layers;
 pub mod loss;
 pub mod model;
+pub mod optim;
 pub mod params;
 pub mod scalar;
