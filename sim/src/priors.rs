@@ -376,7 +376,7 @@ static KITCHEN: RoomPriors = RoomPriors {
 #[rustfmt::skip]
 static LIVING_ROOM: RoomPriors = RoomPriors {
     room: RoomType::LivingRoom,
-    footprint: FootprintPrior { width: 14..=18, height: 15..=19, l_shape_probability: 0.35, notch_percent: 25..=40 },
+    footprint: FootprintPrior { width: 14..=18, height: 14..=19, l_shape_probability: 0.35, notch_percent: 25..=40 },
     door_clearance: 1,
     counters: None,
     entries: &[
