@@ -563,3 +563,36 @@ fn compiling_is_deterministic() {
         assert_eq!(a.visible_mask(s), b.visible_mask(s));
     }
 }
+
+#[test]
+fn every_generated_benchmark_scene_compiles_with_usable_tables() {
+    use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene};
+    for room in RoomType::ALL {
+        let mut total_l = 0u64;
+        let mut episodes = 0u64;
+        for split in Split::ALL {
+            for index in split.indices() {
+                let sc = generate_scene(room, index, DEFAULT_WORLD_SEED);
+                let world = World::compile(&sc, &WorldConfig::default())
+                    .unwrap_or_else(|e| panic!("{room} scene {index}: {e}"));
+                for &target in world.categories_present() {
+                    let starts = world.start_states(target);
+                    assert!(!starts.is_empty(), "{room} {index}: {target} has no start");
+                    for &s in starts {
+                        let l = world.shortest_path_len(s as usize, target, true).unwrap();
+                        assert!(l >= 2, "a start state needs a move and a Stop");
+                        total_l += u64::from(l);
+                        episodes += 1;
+                    }
+                }
+            }
+        }
+        let mean_l = total_l as f64 / episodes as f64;
+        eprintln!("{room}: mean shortest path with stop {mean_l:.1}");
+        // Episodes must be solvable well within the step limit on average.
+        assert!(
+            mean_l < f64::from(room.step_limit()) / 4.0,
+            "{room}: mean L {mean_l}"
+        );
+    }
+}
