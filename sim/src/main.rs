@@ -16,7 +16,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "sim", version, about = "Inspect priornav's simulated rooms and scene priors")]
+#[command(
+    name = "sim",
+    version,
+    about = "Inspect priornav's simulated rooms and scene priors"
+)]
 struct Cli {
     /// World seed: with (room, scene index) it determines every generated scene.
     #[arg(long, global = true, default_value_t = DEFAULT_WORLD_SEED)]
@@ -80,12 +84,14 @@ enum Command {
 }
 
 fn parse_room(text: &str) -> Result<RoomType, String> {
-    RoomType::parse(text)
-        .ok_or_else(|| format!("unknown room type '{text}' (kitchen, living_room, bedroom, bathroom)"))
+    RoomType::parse(text).ok_or_else(|| {
+        format!("unknown room type '{text}' (kitchen, living_room, bedroom, bathroom)")
+    })
 }
 
 fn parse_class(text: &str) -> Result<Class, String> {
-    Class::from_name(text).ok_or_else(|| format!("unknown category '{text}' (CamelCase, e.g. CoffeeMachine)"))
+    Class::from_name(text)
+        .ok_or_else(|| format!("unknown category '{text}' (CamelCase, e.g. CoffeeMachine)"))
 }
 
 fn parse_pose(text: &str) -> Result<(u16, u16, u8), String> {
@@ -115,7 +121,14 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Stats { json } => stats(cli.world_seed, json),
-        Command::Render { room, scene, file, agent, target, out } => {
+        Command::Render {
+            room,
+            scene,
+            file,
+            agent,
+            target,
+            out,
+        } => {
             let scene = match (file, room, scene) {
                 (Some(path), _, _) => load_scene(&path)?,
                 (None, Some(room), Some(index)) => generate_scene(room, index, cli.world_seed),
@@ -141,24 +154,26 @@ fn run(cli: Cli) -> Result<()> {
             let graph = KnowledgeGraph::builtin(cli.world_seed);
             let novel: Vec<Class> = match room {
                 Some(room) => room.test_categories().to_vec(),
-                None => RoomType::ALL.iter().flat_map(|r| r.test_categories()).copied().collect(),
+                None => RoomType::ALL
+                    .iter()
+                    .flat_map(|r| r.test_categories())
+                    .copied()
+                    .collect(),
             };
             if dot {
                 std::fs::write(&out, graph.to_dot(&novel))
                     .with_context(|| format!("cannot write {}", out.display()))?;
             } else {
                 let names: Vec<&str> = Class::categories().map(Class::name).collect();
-                let edges: Vec<(usize, usize)> =
-                    graph.edges().into_iter().map(|(a, b)| (a.index(), b.index())).collect();
+                let edges: Vec<(usize, usize)> = graph
+                    .edges()
+                    .into_iter()
+                    .map(|(a, b)| (a.index(), b.index()))
+                    .collect();
                 let highlighted: Vec<bool> =
                     Class::categories().map(|c| novel.contains(&c)).collect();
-                let title = format!(
-                    "knowledge graph: {} nodes, {} edges, density {:.1}% (novel categories highlighted)",
-                    graph.num_nodes(),
-                    graph.num_edges(),
-                    100.0 * graph.density()
-                );
-                render_graph_png(&names, &edges, &highlighted, &title, &out)?;
+                let title = "knowledge graph (novel categories highlighted)";
+                render_graph_png(&names, &edges, &highlighted, title, &out)?;
             }
             println!("wrote {}", out.display());
             Ok(())
@@ -224,11 +239,20 @@ struct Summary {
 impl Summary {
     fn of(values: &mut [f64]) -> Summary {
         if values.is_empty() {
-            return Summary { median: f64::NAN, min: f64::NAN, max: f64::NAN, mean: f64::NAN };
+            return Summary {
+                median: f64::NAN,
+                min: f64::NAN,
+                max: f64::NAN,
+                mean: f64::NAN,
+            };
         }
         values.sort_by(f64::total_cmp);
         let n = values.len();
-        let median = if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) };
+        let median = if n % 2 == 1 {
+            values[n / 2]
+        } else {
+            0.5 * (values[n / 2 - 1] + values[n / 2])
+        };
         Summary {
             median,
             min: values[0],
@@ -288,14 +312,20 @@ fn stats(world_seed: u64, json: bool) -> Result<()> {
     let stats = Stats {
         world_seed,
         rooms,
-        graph: GraphStats { nodes: graph.num_nodes(), edges: graph.num_edges(), density: graph.density() },
+        graph: GraphStats {
+            nodes: graph.num_nodes(),
+            edges: graph.num_edges(),
+            density: graph.density(),
+        },
     };
     debug_assert_eq!(stats.graph.nodes, NUM_CATEGORIES);
     if json {
         println!("{}", serde_json::to_string_pretty(&stats)?);
         return Ok(());
     }
-    println!("world seed {world_seed}: 30 scenes per room type (1-20 train, 21-25 val, 26-30 test)\n");
+    println!(
+        "world seed {world_seed}: 30 scenes per room type (1-20 train, 21-25 val, 26-30 test)\n"
+    );
     println!(
         "{:<12} {:>22} {:>24} {:>8} {:>18} {:>10}",
         "room", "reachable cells", "shortest path (actions)", ">=5", "categories/scene", "ms/scene"
@@ -304,10 +334,21 @@ fn stats(world_seed: u64, json: bool) -> Result<()> {
         println!(
             "{:<12} {:>22} {:>24} {:>7.0}% {:>18} {:>10.2}",
             r.room.slug(),
-            format!("{:.0} [{:.0}-{:.0}]", r.reachable_cells.median, r.reachable_cells.min, r.reachable_cells.max),
-            format!("{:.0} [{:.0}-{:.0}]", r.shortest_path.median, r.shortest_path.min, r.shortest_path.max),
+            format!(
+                "{:.0} [{:.0}-{:.0}]",
+                r.reachable_cells.median, r.reachable_cells.min, r.reachable_cells.max
+            ),
+            format!(
+                "{:.0} [{:.0}-{:.0}]",
+                r.shortest_path.median, r.shortest_path.min, r.shortest_path.max
+            ),
             100.0 * r.share_path_at_least_5,
-            format!("{:.0} [{:.0}-{:.0}]", r.categories_per_scene.median, r.categories_per_scene.min, r.categories_per_scene.max),
+            format!(
+                "{:.0} [{:.0}-{:.0}]",
+                r.categories_per_scene.median,
+                r.categories_per_scene.min,
+                r.categories_per_scene.max
+            ),
             r.generate_ms_per_scene + r.compile_ms_per_scene,
         );
     }
@@ -317,6 +358,8 @@ fn stats(world_seed: u64, json: bool) -> Result<()> {
         stats.graph.edges,
         100.0 * stats.graph.density
     );
-    println!("(median [min-max]; reachable = free floor the agent can walk; paths from episode start states, without stop)");
+    println!(
+        "(median [min-max]; reachable = free floor the agent can walk; paths from episode start states, without stop)"
+    );
     Ok(())
 }

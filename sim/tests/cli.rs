@@ -1,0 +1,165 @@
+//! End-to-end tests of the `sim` binary: what a person types, what they get back.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn sim(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(args)
+        .output()
+        .expect("the sim binary runs")
+}
+
+/// A fresh directory for one test, removed when the guard drops (even on failure).
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> TempDir {
+        let dir = std::env::temp_dir().join(format!("priornav-cli-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        TempDir(dir)
+    }
+    fn path(&self, file: &str) -> PathBuf {
+        self.0.join(file)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+#[test]
+fn stats_json_reports_every_room_near_the_spec_sizes() {
+    let out = sim(&["stats", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stats: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rooms = stats["rooms"].as_array().unwrap();
+    assert_eq!(rooms.len(), 4);
+    // SPEC 2.1 medians of reachable cells, +-30%.
+    let expected = [
+        ("Kitchen", 95.0),
+        ("LivingRoom", 220.0),
+        ("Bedroom", 95.0),
+        ("Bathroom", 35.0),
+    ];
+    for (room, (name, median)) in rooms.iter().zip(expected) {
+        assert_eq!(room["room"], name);
+        assert_eq!(room["scenes"], 30);
+        let got = room["reachable_cells"]["median"].as_f64().unwrap();
+        assert!(
+            (got - median).abs() <= 0.3 * median,
+            "{name}: median {got} vs {median}"
+        );
+        let share = room["share_path_at_least_5"].as_f64().unwrap();
+        assert!(
+            share > 0.1 && share < 1.0,
+            "{name}: share of paths >= 5 is {share}"
+        );
+    }
+    let density = stats["graph"]["density"].as_f64().unwrap();
+    assert_eq!(stats["graph"]["nodes"], 53);
+    assert!((0.05..=0.15).contains(&density), "graph density {density}");
+}
+
+#[test]
+fn render_writes_a_png() {
+    let dir = TempDir::new("render");
+    let png = dir.path("k7.png");
+    let out = sim(&[
+        "render",
+        "--room",
+        "kitchen",
+        "--scene",
+        "7",
+        "--target",
+        "Mug",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+#[test]
+fn exported_scene_checks_and_an_edited_one_names_its_error() {
+    let dir = TempDir::new("export");
+    let file = dir.path("bath26.json");
+    let out = sim(&[
+        "export",
+        "--room",
+        "bathroom",
+        "--scene",
+        "26",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = sim(&["check", file.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("ok"));
+
+    // Move the first object far off the grid: the check must fail, name the object, not panic.
+    let mut scene: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    let first = &mut scene["objects"][0]["placement"];
+    let placement = first.as_object_mut().unwrap().values_mut().next().unwrap();
+    let cell = if placement.get("cells").is_some() {
+        &mut placement["cells"][0]
+    } else {
+        &mut placement["cell"]
+    };
+    *cell = serde_json::json!([500, 500]);
+    let broken = dir.path("broken.json");
+    std::fs::write(&broken, serde_json::to_vec_pretty(&scene).unwrap()).unwrap();
+    let out = sim(&["check", broken.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("object #0") && stderr.contains("(500, 500)"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn missing_scene_file_is_a_clear_error() {
+    let out = sim(&["check", "/nonexistent/scene.json"]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("/nonexistent/scene.json"), "{stderr}");
+}
+
+#[test]
+fn unknown_room_is_rejected_with_the_choices() {
+    let out = sim(&[
+        "render",
+        "--room",
+        "garage",
+        "--scene",
+        "1",
+        "--out",
+        "/tmp/x.png",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("kitchen, living_room"));
+}
