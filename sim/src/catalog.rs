@@ -347,7 +347,6 @@ pub mod names {
     );
 }
 
-#[allow(non_upper_case_globals)]
 use names::*;
 
 static KITCHEN_TRAIN: [Class; 18] = [
