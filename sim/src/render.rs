@@ -143,8 +143,9 @@ impl<'a> ScenePicture<'a> {
     }
 
     /// Width and height in pixels of the PNG [`render_scene_png`] writes: the map
-    /// (`width * cell_px` by `height * cell_px`) plus margins, title, scale bar and
-    /// legend (whose size depends on the classes present).
+    /// (`width * cell_px` by `height * cell_px`) in a one-cell wall frame, plus
+    /// margins, title, cell coordinates, scale bar and legend (whose size depends
+    /// on the classes present).
     pub fn image_size(&self) -> Result<(u32, u32), RenderError> {
         Ok(SceneLayout::new(self)?.image_size)
     }
@@ -153,8 +154,8 @@ impl<'a> ScenePicture<'a> {
     pub fn cell_centre_px(&self, cell: Cell) -> (u32, u32) {
         let c = self.cell_px;
         (
-            MAP_LEFT_PX + cell.x as u32 * c + c / 2,
-            MAP_TOP_PX + cell.y as u32 * c + c / 2,
+            MAP_LEFT_PX + (cell.x as u32 + 1) * c + c / 2,
+            MAP_TOP_PX + (cell.y as u32 + 1) * c + c / 2,
         )
     }
 
@@ -550,11 +551,14 @@ impl SceneLayout {
         let scale_width =
             (CELLS_PER_METRE * cell_px + 10 + text_width_px(SCALE_BAR_TEXT, LEGEND_FONT_PX)?)
                 .max(text_width_px(GRID_NOTE, LEGEND_FONT_PX)?);
-        let map_column = map_size.0.max(scale_width);
+        // The grid is framed by one cell of wall on every side: generated scenes
+        // have no `#` border, and wall objects on the grid's edge hang in the frame.
+        let framed = (map_size.0 + 2 * cell_px, map_size.1 + 2 * cell_px);
+        let map_column = framed.0.max(scale_width);
         let content_width = AXIS_BAND_PX + map_column + LEGEND_GAP_PX + legend_width;
         let width = 2 * MAP_MARGIN_PX + content_width.max(title_width);
         let height = MAP_TOP_PX
-            + (map_size.1 + SCALE_BAR_BAND_PX).max(legend_height.saturating_sub(AXIS_BAND_PX))
+            + (framed.1 + SCALE_BAR_BAND_PX).max(legend_height.saturating_sub(AXIS_BAND_PX))
             + MAP_MARGIN_PX;
         if width > MAX_IMAGE_SIDE_PX || height > MAX_IMAGE_SIDE_PX {
             return Err(RenderError::BadPicture {
@@ -565,7 +569,10 @@ impl SceneLayout {
         }
         Ok(SceneLayout {
             cell_px,
-            map_origin: (MAP_LEFT_PX as i32, MAP_TOP_PX as i32),
+            map_origin: (
+                (MAP_LEFT_PX + cell_px) as i32,
+                (MAP_TOP_PX + cell_px) as i32,
+            ),
             map_size,
             legend_origin: (
                 (MAP_LEFT_PX + map_column + LEGEND_GAP_PX) as i32,
@@ -697,6 +704,12 @@ fn draw_floor_and_grid<'a>(
     layout: &SceneLayout,
 ) -> DrawResult<'a> {
     let c = layout.cell_px as i32;
+    let (mx, my) = layout.map_origin;
+    let (mw, mh) = (layout.map_size.0 as i32, layout.map_size.1 as i32);
+    canvas.draw(&Rectangle::new(
+        [(mx - c, my - c), (mx + mw + c, my + mh + c)],
+        OUTSIDE_COLOUR.filled(),
+    ))?;
     for y in 0..scene.height {
         for x in 0..scene.width {
             let cell = Cell::new(x, y);
@@ -713,8 +726,6 @@ fn draw_floor_and_grid<'a>(
         }
     }
     // Cell lines every 0.25 m, stronger every metre (counted from the grid origin).
-    let (mx, my) = layout.map_origin;
-    let (mw, mh) = (layout.map_size.0 as i32, layout.map_size.1 as i32);
     for i in 0..=scene.width as u32 {
         let x = mx + i as i32 * c;
         let alpha = if i % CELLS_PER_METRE == 0 { 0.30 } else { 0.10 };
@@ -742,13 +753,17 @@ fn draw_axis_labels(canvas: &Canvas, scene: &Scene, layout: &SceneLayout) -> Res
         12.. => 2,
         _ => 4,
     };
-    let (mx, my) = layout.map_origin;
+    let c = layout.cell_f();
+    let (mx, my) = (
+        layout.map_origin.0 as f64 - c,
+        layout.map_origin.1 as f64 - c,
+    );
     let band = AXIS_BAND_PX as f64;
     for x in (0..scene.width).step_by(step) {
         let (cx, _) = layout.cell_centre(Cell::new(x, 0));
         TextMask::new(&x.to_string(), AXIS_FONT_PX)?.draw(
             canvas,
-            (cx, my as f64 - band / 2.0),
+            (cx, my - band / 2.0),
             (1.0, 0.0),
             Align::Centre,
             SECTION_TEXT_COLOUR,
@@ -758,7 +773,7 @@ fn draw_axis_labels(canvas: &Canvas, scene: &Scene, layout: &SceneLayout) -> Res
         let (_, cy) = layout.cell_centre(Cell::new(0, y));
         TextMask::new(&y.to_string(), AXIS_FONT_PX)?.draw(
             canvas,
-            (mx as f64 - 4.0, cy),
+            (mx - 4.0, cy),
             (1.0, 0.0),
             Align::End,
             SECTION_TEXT_COLOUR,
@@ -1020,7 +1035,7 @@ fn draw_wall_objects(canvas: &Canvas, scene: &Scene, layout: &SceneLayout) -> Re
         // The code goes in the wall cell across the face, beyond the bar.
         let (dx, dy) = side.delta();
         let across = cell.offset(dx, dy, scene.width, scene.height);
-        if map_labels_fit(layout.cell_px) && across.is_some_and(|a| !scene.is_inside(a)) {
+        if map_labels_fit(layout.cell_px) && across.is_none_or(|a| !scene.is_inside(a)) {
             let (cx, cy) = layout.cell_centre(cell);
             let distance = c / 2.0 + t + (c - t) / 2.0;
             TextMask::new(&entry.code, map_code_font_px(layout.cell_px))?.draw(
@@ -1270,7 +1285,14 @@ fn draw_target_rings<'a>(
     Ok(())
 }
 
-fn agent_polygon(centre: (f64, f64), heading: u8, c: f64) -> Vec<(i32, i32)> {
+/// The agent marker: a disc on the cell centre with a pointed nose along the
+/// heading, `c` pixels per cell. Reads unambiguously even at small cell sizes.
+fn draw_agent_marker<'a>(
+    canvas: &Canvas<'a>,
+    centre: (f64, f64),
+    heading: u8,
+    c: f64,
+) -> DrawResult<'a> {
     let (dx, dy) = heading_vector(heading);
     let (nx, ny) = (-dy, dx);
     let (cx, cy) = centre;
@@ -1280,12 +1302,15 @@ fn agent_polygon(centre: (f64, f64), heading: u8, c: f64) -> Vec<(i32, i32)> {
             (cy + dy * along * c + ny * across * c).round() as i32,
         )
     };
-    vec![
-        point(0.44, 0.0),
-        point(-0.32, 0.30),
-        point(-0.14, 0.0),
-        point(-0.32, -0.30),
-    ]
+    let body = (cx.round() as i32, cy.round() as i32);
+    let radius = ((0.25 * c).round() as i32).max(2);
+    let nose = vec![point(0.62, 0.0), point(0.0, 0.25), point(0.0, -0.25)];
+    let mut nose_outline = nose.clone();
+    nose_outline.push(nose[0]);
+    canvas.draw(&Circle::new(body, radius + 1, WHITE.filled()))?;
+    canvas.draw(&PathElement::new(nose_outline, WHITE.stroke_width(3)))?;
+    canvas.draw(&Polygon::new(nose, AGENT_COLOUR.filled()))?;
+    canvas.draw(&Circle::new(body, radius, AGENT_COLOUR.filled()))
 }
 
 fn draw_agent<'a>(
@@ -1294,18 +1319,14 @@ fn draw_agent<'a>(
     cell: Cell,
     heading: u8,
 ) -> DrawResult<'a> {
-    let polygon = agent_polygon(layout.cell_centre(cell), heading, layout.cell_f());
-    canvas.draw(&Polygon::new(polygon.clone(), AGENT_COLOUR.filled()))?;
-    let mut outline = polygon;
-    outline.push(outline[0]);
-    canvas.draw(&PathElement::new(outline, WHITE.stroke_width(2)))
+    draw_agent_marker(canvas, layout.cell_centre(cell), heading, layout.cell_f())
 }
 
 fn draw_scale_bar(canvas: &Canvas, layout: &SceneLayout) -> Result<(), String> {
     let e = |err: DrawingAreaErrorKind<_>| err.to_string();
     let c = layout.cell_px as i32;
-    let x0 = layout.map_origin.0;
-    let y0 = layout.map_origin.1 + layout.map_size.1 as i32 + 12;
+    let x0 = layout.map_origin.0 - c;
+    let y0 = layout.map_origin.1 + layout.map_size.1 as i32 + c + 12;
     let bar_height = 8;
     for i in 0..CELLS_PER_METRE as i32 {
         let colour = if i % 2 == 0 { RGBColor(0, 0, 0) } else { WHITE };
@@ -1480,8 +1501,7 @@ fn draw_legend(
 }
 
 fn draw_agent_swatch<'a>(canvas: &Canvas<'a>, centre: (f64, f64)) -> DrawResult<'a> {
-    let polygon = agent_polygon(centre, 2, 22.0);
-    canvas.draw(&Polygon::new(polygon, AGENT_COLOUR.filled()))
+    draw_agent_marker(canvas, (centre.0 - 4.0, centre.1), 2, 20.0)
 }
 
 // ---------------------------------------------------------------------------
@@ -1815,4 +1835,84 @@ fn text_width_px(text: &str, size_px: f64) -> Result<u32, RenderError> {
         .map_err(|err| RenderError::Font {
             message: format!("cannot measure {text:?}: {err}"),
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn short_codes_are_unique_over_every_class() {
+        let classes: Vec<Class> = Class::all().collect();
+        let codes = short_codes(&classes);
+        assert_eq!(codes.len(), classes.len());
+        for (i, code) in codes.iter().enumerate() {
+            assert!((1..=4).contains(&code.chars().count()), "{code:?}");
+            assert!(!codes[..i].contains(code), "{code} given twice");
+        }
+        let code_of = |name| codes[classes.iter().position(|c| c.name() == name).unwrap()].clone();
+        assert_eq!(code_of("CoffeeMachine"), "CM");
+        assert_eq!(code_of("Mug"), "Mu");
+    }
+
+    #[test]
+    fn clipping_keeps_the_part_of_a_polygon_inside_the_rectangle() {
+        // A 10 x 10 square centred on the rectangle's corner keeps one quadrant.
+        let square = [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)];
+        let clipped = clip_polygon_to_rect(&square, (0.0, 0.0), (100.0, 100.0));
+        let area = shoelace_area(&clipped);
+        assert!((area - 25.0).abs() < 1e-9, "{area}");
+        // Entirely outside: nothing left; entirely inside: unchanged.
+        assert!(clip_polygon_to_rect(&square, (20.0, 20.0), (30.0, 30.0)).is_empty());
+        let inside = clip_polygon_to_rect(&square, (-10.0, -10.0), (10.0, 10.0));
+        assert!((shoelace_area(&inside) - 100.0).abs() < 1e-9);
+    }
+
+    fn shoelace_area(polygon: &[(f64, f64)]) -> f64 {
+        let n = polygon.len();
+        (0..n)
+            .map(|i| {
+                let (a, b) = (polygon[i], polygon[(i + 1) % n]);
+                a.0 * b.1 - b.0 * a.1
+            })
+            .sum::<f64>()
+            .abs()
+            / 2.0
+    }
+
+    #[test]
+    fn headings_point_north_then_clockwise() {
+        let close =
+            |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9;
+        assert!(close(heading_vector(0), (0.0, -1.0)), "north is up");
+        assert!(close(heading_vector(2), (1.0, 0.0)), "east is right");
+        assert!(close(heading_vector(4), (0.0, 1.0)), "south is down");
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        assert!(close(heading_vector(7), (-h, -h)), "north-west");
+    }
+
+    #[test]
+    fn text_masks_are_centred_on_their_anchor_line() {
+        ensure_fonts_registered().unwrap();
+        let mask = TextMask::new("Hx", 20.0).unwrap();
+        // Coverage rows of the glyphs: their middle is near `middle_y`.
+        let rows: Vec<usize> = (0..mask.height)
+            .filter(|y| (0..mask.width).any(|x| mask.coverage[y * mask.width + x] > 0.5))
+            .collect();
+        let (top, bottom) = (rows[0] as f64, *rows.last().unwrap() as f64 + 1.0);
+        let middle = (top + bottom) / 2.0;
+        assert!(
+            (middle - mask.middle_y).abs() < 3.0,
+            "ink {top}..{bottom}, middle line {}",
+            mask.middle_y
+        );
+        assert!(
+            mask.advance > 15.0 && mask.advance < 40.0,
+            "{}",
+            mask.advance
+        );
+        let empty = TextMask::new("", 20.0).unwrap();
+        assert_eq!(empty.advance, 0.0);
+        assert!(empty.coverage.iter().all(|v| *v == 0.0));
+    }
 }

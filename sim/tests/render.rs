@@ -188,18 +188,19 @@ fn the_png_has_the_size_the_layout_promises() {
     assert_eq!(png_header(&path), expected);
     let decoded = decode(&path);
     assert_eq!((decoded.width, decoded.height), expected);
-    // The map takes width * cell_px: 8 more px per cell widen the picture by
-    // 8 * width (the legend beside it does not depend on the cell size).
+    // The map takes width * cell_px in a one-cell wall frame: 8 more px per cell
+    // widen the picture by 8 * (width + 2) (the legend beside it does not depend
+    // on the cell size).
     let size = |cell_px| picture.clone().with_cell_px(cell_px).image_size().unwrap();
     let (w32, h32) = size(32);
     let (w40, h40) = size(40);
-    assert_eq!(w40 - w32, 8 * scene.width as u32);
+    assert_eq!(w40 - w32, 8 * (scene.width as u32 + 2));
     assert!(h32 >= 32 * scene.height as u32 && h40 >= h32);
     // Once the map is taller than the legend, height grows with cells too.
     let (w64, h64) = size(64);
     let (w72, h72) = size(72);
-    assert_eq!(w72 - w64, 8 * scene.width as u32);
-    assert_eq!(h72 - h64, 8 * scene.height as u32);
+    assert_eq!(w72 - w64, 8 * (scene.width as u32 + 2));
+    assert_eq!(h72 - h64, 8 * (scene.height as u32 + 2));
 }
 
 #[test]
@@ -456,4 +457,33 @@ fn the_full_53_category_graph_renders() {
     )
     .unwrap();
     assert_eq!(png_header(&path), (GRAPH_IMAGE_PX, GRAPH_IMAGE_PX));
+}
+
+#[test]
+fn objects_off_the_grid_are_skipped_not_a_panic() {
+    // Unvalidated data (a hand-edited file): pictures are for debugging such scenes.
+    let mut scene = kitchen();
+    scene.objects.push(Object {
+        class: Sofa,
+        placement: Placement::Furniture {
+            cells: vec![Cell::new(50, 50), Cell::new(10, 3)],
+        },
+    });
+    scene.objects.push(Object {
+        class: Book,
+        placement: Placement::Surface {
+            cell: Cell::new(99, 0),
+        },
+    });
+    scene.objects.push(Object {
+        class: Mirror,
+        placement: Placement::Wall {
+            cell: Cell::new(0, 200),
+            side: Side::North,
+        },
+    });
+    scene.footprint[2].truncate(4); // a short row reads as outside
+    let picture = ScenePicture::new(&scene).with_target(Sofa);
+    let image = render(&picture, "off-grid.png");
+    assert_eq!((image.width, image.height), picture.image_size().unwrap());
 }
