@@ -6,6 +6,7 @@
 //! comes back as an error naming the problem.
 //!
 //! # Layout
+//! - [`checkpoint`]: the atomic, checksummed checkpoint file (the only bincode user).
 //! - [`scalar`]: the `Real` element type (`f32` in production, `f64` in gradient checks).
 //! - [`fnv`]: FNV-1a 64, the stable hash for layout fingerprints and checksums.
 //! - [`params`]: the flat parameter buffer's layout table and seeded initialisation.
@@ -14,6 +15,7 @@
 //! - [`model`]: `ModelDims`/`ModelSizes`/`ModelKind`, the A3C and GCN `Model`, `Workspace`,
 //!   the random `Policy`, FLOP counts.
 //! - [`optim`]: RMSProp with gradient-norm clipping and linear learning-rate decay.
+pub mod checkpoint;
 pub mod fnv;
 pub mod layers;
 pub mod loss;
