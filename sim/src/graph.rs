@@ -28,6 +28,22 @@ use std::path::{Path, PathBuf};
 /// an edge needs a count strictly greater than this.
 pub const PAPER_THRESHOLD: u32 = 3;
 
+/// Prior-corpus scenes per room type mined by [`KnowledgeGraph::builtin`] (all four
+/// room types together, 800 scenes: the paper mines one graph for all categories).
+/// Chosen with the `density_sweep` test in `sim/tests/graph.rs`: with 200 scenes
+/// per room the edge set is stable under a change of world seed (Jaccard ~0.84,
+/// against ~0.75 at 100 per room and ~0.55 for 10-25 per room at the paper's
+/// threshold 3), and generating plus mining it costs a few hundred milliseconds.
+pub const BUILTIN_CORPUS_SCENES_PER_ROOM: usize = 200;
+
+/// Edge threshold of [`KnowledgeGraph::builtin`]: a relation must occur more than
+/// 40 times in the 800-scene corpus (in about 1 scene in 20). The paper's "more
+/// than 3" is a count over Visual Genome's 108k sparsely annotated images; a
+/// generated scene is far denser in relations, so the threshold is scaled with the
+/// corpus to land in the 5-15% density band the project aims for: 154 of 1378
+/// pairs (11.2%) with the default world seed.
+pub const BUILTIN_THRESHOLD: u32 = 40;
+
 /// Number of node pairs of the graph, n(n-1)/2 = 1378 for 53 nodes.
 pub const NUM_NODE_PAIRS: usize = NUM_CATEGORIES * (NUM_CATEGORIES - 1) / 2;
 
@@ -349,6 +365,25 @@ impl KnowledgeGraph {
             count_scene_relations(scene, &mut counter);
         }
         counter.finish(scenes.len(), threshold)
+    }
+
+    /// The default graph: mined ([`KnowledgeGraph::mine`]) from the prior corpus of
+    /// every room type ([`crate::generator::prior_corpus`], scene indices disjoint
+    /// from the 1..=30 train/val/test scenes), [`BUILTIN_CORPUS_SCENES_PER_ROOM`]
+    /// scenes each, with [`BUILTIN_THRESHOLD`]. Deterministic in `world_seed`.
+    pub fn builtin(world_seed: u64) -> KnowledgeGraph {
+        KnowledgeGraph::builtin_with_report(world_seed).0
+    }
+
+    /// [`KnowledgeGraph::builtin`] and what mining saw (counts, density).
+    pub fn builtin_with_report(world_seed: u64) -> (KnowledgeGraph, MiningReport) {
+        let scenes: Vec<Scene> = crate::catalog::RoomType::ALL
+            .into_iter()
+            .flat_map(|room| {
+                crate::generator::prior_corpus(room, BUILTIN_CORPUS_SCENES_PER_ROOM, world_seed)
+            })
+            .collect();
+        KnowledgeGraph::mine(&scenes, BUILTIN_THRESHOLD)
     }
 
     /// Builds the graph from Visual Genome's `relationships.json`: a JSON array of
@@ -803,7 +838,7 @@ pub struct Synonyms {
 
 impl Default for Synonyms {
     /// Every category's own words (`coffee machine`, and `coffeemachine`) plus
-    /// [`EXTRA_SYNONYMS`]-style common names (`refrigerator` -> Fridge, `tv` ->
+    /// common names from the table below (`refrigerator` -> Fridge, `tv` ->
     /// Television, `table`/`counter` -> TableTop, `plant` -> HousePlant, ...).
     fn default() -> Synonyms {
         let mut synonyms = Synonyms::empty();

@@ -618,3 +618,104 @@ fn dot_output_lists_nodes_edges_and_highlights() {
         .count();
     assert_eq!(node_lines, NUM_CATEGORIES);
 }
+
+/// How the builtin corpus size and threshold were chosen: prints the density of
+/// the graph mined from `n` prior-corpus scenes per room at several thresholds,
+/// and how much of the edge set survives a change of world seed (Jaccard).
+/// Run with `cargo test --release -p sim --test graph density_sweep -- --ignored --nocapture`.
+#[test]
+#[ignore = "prints a table for choosing constants; takes ~30 s"]
+fn density_sweep() {
+    use sim::generator::{DEFAULT_WORLD_SEED, prior_corpus};
+    let corpus = |per_room: usize, world_seed: u64| -> Vec<Scene> {
+        RoomType::ALL
+            .into_iter()
+            .flat_map(|room| prior_corpus(room, per_room, world_seed))
+            .collect()
+    };
+    for per_room in [10, 25, 50, 100, 200] {
+        let (scenes, other_seed) = (corpus(per_room, DEFAULT_WORLD_SEED), corpus(per_room, 7));
+        println!("{per_room} scenes/room:");
+        for threshold in [3, 5, 10, 20, 40, 80] {
+            let (graph, _) = KnowledgeGraph::mine(&scenes, threshold);
+            let (other, _) = KnowledgeGraph::mine(&other_seed, threshold);
+            let common = graph
+                .edges()
+                .iter()
+                .filter(|(a, b)| other.has_edge(*a, *b))
+                .count();
+            let union = graph.num_edges() + other.num_edges() - common;
+            println!(
+                "  threshold {threshold:>2}: {:>3} edges, density {:>4.1}%, Jaccard vs world seed 7: {:.2}",
+                graph.num_edges(),
+                100.0 * graph.density(),
+                common as f64 / union.max(1) as f64
+            );
+        }
+    }
+}
+
+#[test]
+fn builtin_graph_is_deterministic_sensible_and_in_the_density_band() {
+    use sim::generator::DEFAULT_WORLD_SEED;
+    use sim::graph::{BUILTIN_CORPUS_SCENES_PER_ROOM, BUILTIN_THRESHOLD};
+    let (graph, report) = KnowledgeGraph::builtin_with_report(DEFAULT_WORLD_SEED);
+    println!(
+        "builtin graph: {} scenes, threshold {}, {} edges, density {:.1}%",
+        report.scene_count,
+        report.threshold,
+        graph.num_edges(),
+        100.0 * graph.density()
+    );
+    let names = |classes: Vec<Class>| classes.iter().map(|c| c.name()).collect::<Vec<_>>();
+    let isolated: Vec<Class> = Class::categories()
+        .filter(|c| graph.degree(*c) == 0)
+        .collect();
+    println!("isolated nodes: {:?}", names(isolated));
+    for class in Class::categories() {
+        println!("  {class}: {:?}", names(graph.neighbours(class)));
+    }
+    assert_eq!(report.scene_count, 4 * BUILTIN_CORPUS_SCENES_PER_ROOM);
+    assert_eq!(report.threshold, BUILTIN_THRESHOLD);
+    assert!(
+        (0.05..=0.15).contains(&graph.density()),
+        "density {:.3} outside the 5-15% band",
+        graph.density()
+    );
+    assert_eq!(
+        graph,
+        KnowledgeGraph::builtin(DEFAULT_WORLD_SEED),
+        "deterministic"
+    );
+    // Every edge is backed by a count above the threshold.
+    for (a, b) in graph.edges() {
+        assert!(
+            report
+                .pairs
+                .iter()
+                .any(|p| p.a == a && p.b == b && p.count > BUILTIN_THRESHOLD),
+            "{a}-{b}"
+        );
+    }
+    // The strongest placement priors of SPEC 2.3 show up as edges.
+    for (a, b) in [
+        (Pan, StoveBurner),
+        (StoveKnob, StoveBurner),
+        (Mug, CoffeeMachine),
+        (Painting, PaintingHanger),
+        (Towel, TowelHolder),
+        (Mirror, Sink),
+    ] {
+        assert!(graph.has_edge(a, b), "expected edge {a}-{b}");
+    }
+    // Every novel category is connected, so knowledge can reach it.
+    for room in RoomType::ALL {
+        for &novel in room.test_categories() {
+            assert!(graph.degree(novel) > 0, "novel {novel} is isolated");
+        }
+    }
+    // Cross-room nonsense does not.
+    for (a, b) in [(Pan, Bed), (Toaster, ShowerDoor), (Lettuce, Laptop)] {
+        assert!(!graph.has_edge(a, b), "unexpected edge {a}-{b}");
+    }
+}
