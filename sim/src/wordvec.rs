@@ -52,6 +52,13 @@ pub enum WordVecError {
         expected: usize,
         found: usize,
     },
+    /// A line holds a word and no value at all.
+    #[error("{origin}: line {line}: word '{word}' has no values")]
+    NoValues {
+        origin: String,
+        line: usize,
+        word: String,
+    },
     /// A value on a line is not a finite decimal number.
     #[error("{origin}: line {line}: malformed number '{token}' for word '{word}'")]
     MalformedNumber {
@@ -147,8 +154,15 @@ impl WordVectors {
                 table.values.push(value);
                 found += 1;
             }
+            if found == 0 {
+                return Err(WordVecError::NoValues {
+                    origin: origin.to_string(),
+                    line: line_number,
+                    word: word.to_string(),
+                });
+            }
             let expected = *dim.get_or_insert(found);
-            if found != expected || found == 0 {
+            if found != expected {
                 return Err(WordVecError::WrongDimension {
                     origin: origin.to_string(),
                     line: line_number,

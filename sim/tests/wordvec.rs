@@ -135,6 +135,13 @@ fn malformed_number_names_line_and_token() {
 }
 
 #[test]
+fn a_word_without_values_is_rejected() {
+    let error = check_error("mug\n", &["line 1", "'mug' has no values"]);
+    assert!(matches!(error, WordVecError::NoValues { line: 1, .. }));
+    check_error("coffee 1 2\nmug\n", &["line 2", "'mug'"]);
+}
+
+#[test]
 fn header_count_mismatch_is_reported() {
     let error = check_error(
         "5 3\ncoffee 1 2 3\nmug 1 2 3\n",
