@@ -814,11 +814,23 @@ fn lighter(colour: RGBColor, towards_white: f64) -> RGBColor {
     RGBColor(f(colour.0), f(colour.1), f(colour.2))
 }
 
-/// Black or white, whichever reads better on `background` (relative luminance).
+/// Black or white, whichever has the higher WCAG contrast ratio on `background`.
 fn text_colour_on(background: RGBColor) -> RGBColor {
-    let luminance =
-        0.2126 * background.0 as f64 + 0.7152 * background.1 as f64 + 0.0722 * background.2 as f64;
-    if luminance > 140.0 {
+    // WCAG 2 relative luminance: linearise sRGB, then weight the channels.
+    let linear = |v: u8| {
+        let v = v as f64 / 255.0;
+        if v <= 0.04045 {
+            v / 12.92
+        } else {
+            ((v + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    let luminance = 0.2126 * linear(background.0)
+        + 0.7152 * linear(background.1)
+        + 0.0722 * linear(background.2);
+    let contrast_with_black = (luminance + 0.05) / 0.05;
+    let contrast_with_white = 1.05 / (luminance + 0.05);
+    if contrast_with_black >= contrast_with_white {
         TEXT_COLOUR
     } else {
         RGBColor(250, 250, 250)
