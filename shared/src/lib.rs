@@ -3,23 +3,40 @@
 //! learner's update step, and the checkpoint format.
 //!
 //! Nothing here does I/O except [`checkpoint`], and nothing panics on data: bad input
-//! comes back as an error naming the problem.
+//! comes back as an error naming the problem. Input dimensions come from
+//! [`ModelDims`], so this crate does not depend on the simulator's types.
 //!
 //! # Layout
-//! - [`checkpoint`]: the atomic, checksummed checkpoint file (the only bincode user).
 //! - [`scalar`]: the `Real` element type (`f32` in production, `f64` in gradient checks).
 //! - [`fnv`]: FNV-1a 64, the stable hash for layout fingerprints and checksums.
 //! - [`params`]: the flat parameter buffer's layout table and seeded initialisation.
 //! - [`layers`]: dense, GCN and GCN-input layers with forward and backward passes.
+//! - [`model`]: `ModelDims`/`ModelSizes`/`ModelKind`, the A3C and GCN `Model`, its
+//!   `Workspace`, the random `Policy`, FLOP counts.
 //! - [`loss`]: V-trace / n-step targets and the actor-critic loss with its gradients.
-//! - [`model`]: `ModelDims`/`ModelSizes`/`ModelKind`, the A3C and GCN `Model`, `Workspace`,
-//!   the random `Policy`, FLOP counts.
 //! - [`optim`]: RMSProp with gradient-norm clipping and linear learning-rate decay.
+//! - [`trajectory`]: `TrajectoryBatch`, the time-major batch the learner consumes.
+//! - [`learner`]: `Learner::update`: forward, loss, backward, clip, RMSProp (no I/O).
+//! - [`checkpoint`]: the atomic, checksummed checkpoint file (the only bincode user).
+
 pub mod checkpoint;
 pub mod fnv;
 pub mod layers;
+pub mod learner;
 pub mod loss;
 pub mod model;
 pub mod optim;
 pub mod params;
 pub mod scalar;
+pub mod trajectory;
+
+pub use checkpoint::{Checkpoint, CheckpointError, RngState, TrainingCounters};
+pub use learner::{Learner, LearnerConfig, UpdateError, UpdateStats};
+pub use loss::{LossConfig, ReturnMode};
+pub use model::{
+    Model, ModelConstants, ModelDims, ModelError, ModelInputs, ModelKind, ModelOutputs, ModelSizes,
+    Policy, Workspace, flops_per_call, flops_per_frame,
+};
+pub use optim::{RmsProp, RmsPropConfig};
+pub use params::ParamLayout;
+pub use trajectory::{BatchError, TrajectoryBatch};

@@ -1,0 +1,358 @@
+//! The learner's update step: forward, loss, backward, clip, RMSProp. No I/O, no
+//! clocks, no IPC: the serial trainer and the multi-process learner both drive a
+//! [`Learner`] with [`TrajectoryBatch`]es.
+//!
+//! One [`Learner::update`]:
+//! 1. validate the batch (a bad batch is an error and changes nothing);
+//! 2. forward the bootstrap observations (row T of every environment) for V(x_T);
+//! 3. forward the T * B observations the actions were taken in, keeping activations;
+//! 4. the actor-critic loss and its gradients w.r.t. logits and values
+//!    ([`crate::loss`]);
+//! 5. backward into the flat gradient buffer;
+//! 6. RMSProp with global-norm clipping ([`crate::optim`]); a non-finite gradient is
+//!    rejected and changes nothing;
+//! 7. counters: updates + 1, frames + T * B, policy version + 1.
+
+use crate::checkpoint::{Checkpoint, RngState, TrainingCounters};
+use crate::loss::{ActorCriticLoss, LossConfig, LossError, LossGrads, LossStats, Rollout};
+use crate::model::{Model, ModelError, ModelInputs, ModelOutputs, Workspace};
+use crate::optim::{OptimError, RmsProp, RmsPropConfig};
+use crate::trajectory::{BatchError, TrajectoryBatch};
+
+/// Hyperparameters of the update.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LearnerConfig {
+    /// Loss settings.
+    pub loss: LossConfig,
+    /// Optimizer settings.
+    pub optimizer: RmsPropConfig,
+}
+
+impl LearnerConfig {
+    /// The paper's settings for a run of `total_frames` frames.
+    pub fn paper(total_frames: u64) -> Self {
+        Self {
+            loss: LossConfig::default(),
+            optimizer: RmsPropConfig::paper(total_frames),
+        }
+    }
+}
+
+/// Learner version minus behaviour version over the batch's environments
+/// (`train/version_diff_{min,avg,max}`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PolicyLag {
+    /// Smallest lag.
+    pub min: u64,
+    /// Mean lag.
+    pub mean: f64,
+    /// Largest lag.
+    pub max: u64,
+}
+
+/// What one update did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UpdateStats {
+    /// Loss terms.
+    pub loss: LossStats,
+    /// Gradient norm before clipping.
+    pub grad_norm: f64,
+    /// Clip factor applied (1 = not clipped).
+    pub clip_scale: f64,
+    /// Learning rate used.
+    pub learning_rate: f64,
+    /// Frames in this batch.
+    pub frames: u64,
+    /// Counters after the update.
+    pub counters: TrainingCounters,
+    /// Policy lag of the batch, measured against the version before the update.
+    pub policy_lag: PolicyLag,
+}
+
+/// Why an update failed; in every case the weights, optimizer and counters are
+/// unchanged.
+#[derive(Debug, thiserror::Error)]
+pub enum UpdateError {
+    /// The batch is malformed.
+    #[error("rejected batch: {0}")]
+    Batch(#[from] BatchError),
+    /// The model refused its inputs (a bug if the batch validated).
+    #[error("model: {0}")]
+    Model(#[from] ModelError),
+    /// The loss refused its inputs (a bug if the batch validated).
+    #[error("loss: {0}")]
+    Loss(#[from] LossError),
+    /// The optimizer rejected the step (non-finite gradient).
+    #[error("optimizer: {0}")]
+    Optimizer(#[from] OptimError),
+}
+
+/// Why a checkpoint cannot be restored into this learner.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum RestoreError {
+    /// The checkpoint belongs to a different model layout.
+    #[error("checkpoint layout {found:016x} does not match the model's {expected:016x}")]
+    LayoutMismatch {
+        /// Hash in the checkpoint.
+        found: u64,
+        /// This model's hash.
+        expected: u64,
+    },
+    /// The parameter buffer has the wrong length.
+    #[error("checkpoint holds {actual} parameters, the model has {expected}")]
+    ParamLength {
+        /// Model's count.
+        expected: usize,
+        /// Checkpoint's count.
+        actual: usize,
+    },
+    /// Parameters contain NaN or infinity.
+    #[error("checkpoint parameter {index} is not finite")]
+    NonFiniteParam {
+        /// First offending index.
+        index: usize,
+    },
+    /// The optimizer state is unusable.
+    #[error("checkpoint optimizer state: {0}")]
+    Optimizer(#[from] OptimError),
+}
+
+/// Parameters, optimizer and every buffer of the update, reused between updates.
+#[derive(Debug)]
+pub struct Learner {
+    config: LearnerConfig,
+    model: Model<f32>,
+    params: Vec<f32>,
+    /// Same layout as `params`.
+    grads: Vec<f32>,
+    optimizer: RmsProp,
+    workspace: Workspace<f32>,
+    loss: ActorCriticLoss<f32>,
+    /// [T*B, |A|]
+    logits: Vec<f32>,
+    /// [T*B]
+    values: Vec<f32>,
+    /// [B, |A|] (unused, the forward pass writes it)
+    bootstrap_logits: Vec<f32>,
+    /// [B]
+    bootstrap_values: Vec<f32>,
+    /// [T*B, |A|]
+    d_logits: Vec<f32>,
+    /// [T*B]
+    d_values: Vec<f32>,
+    counters: TrainingCounters,
+}
+
+impl Learner {
+    /// A learner with freshly initialised parameters (deterministic in `seed`).
+    pub fn new(model: Model<f32>, config: LearnerConfig, seed: u64) -> Self {
+        let params = model.initial_params(seed);
+        let optimizer = RmsProp::new(config.optimizer, params.len());
+        Self {
+            config,
+            grads: vec![0.0; params.len()],
+            params,
+            optimizer,
+            model,
+            workspace: Workspace::new(),
+            loss: ActorCriticLoss::new(),
+            logits: Vec::new(),
+            values: Vec::new(),
+            bootstrap_logits: Vec::new(),
+            bootstrap_values: Vec::new(),
+            d_logits: Vec::new(),
+            d_values: Vec::new(),
+            counters: TrainingCounters::default(),
+        }
+    }
+
+    /// The model (layers, constants, layout).
+    pub fn model(&self) -> &Model<f32> {
+        &self.model
+    }
+
+    /// Lets the model's large GEMMs use `threads` rayon workers.
+    pub fn set_threads(&mut self, threads: usize) {
+        self.model.set_threads(threads);
+    }
+
+    /// The current weights (what actors receive).
+    pub fn params(&self) -> &[f32] {
+        &self.params
+    }
+
+    /// Progress counters.
+    pub fn counters(&self) -> TrainingCounters {
+        self.counters
+    }
+
+    /// The update's hyperparameters.
+    pub fn config(&self) -> &LearnerConfig {
+        &self.config
+    }
+
+    /// One training step on `batch` (see the module doc).
+    pub fn update(&mut self, batch: &TrajectoryBatch) -> Result<UpdateStats, UpdateError> {
+        let dims = *self.model.dims();
+        batch.validate(&dims)?;
+        let (steps, envs, actions) = (batch.steps, batch.envs, dims.num_actions);
+        let rows = steps * envs;
+        let (visual_len, scores_len) = (dims.visual_len, dims.scores_len);
+        self.logits.resize(rows * actions, 0.0);
+        self.values.resize(rows, 0.0);
+        self.bootstrap_logits.resize(envs * actions, 0.0);
+        self.bootstrap_values.resize(envs, 0.0);
+        self.d_logits.resize(rows * actions, 0.0);
+        self.d_values.resize(rows, 0.0);
+
+        // Bootstrap values V(x_T)
+        let bootstrap_inputs = ModelInputs {
+            batch: envs,
+            visual: &batch.visual[rows * visual_len..],
+            scores: &batch.scores[rows * scores_len..],
+            targets: &batch.targets[rows..],
+        };
+        self.model.forward(
+            &self.params,
+            &mut self.workspace,
+            bootstrap_inputs,
+            ModelOutputs {
+                logits: &mut self.bootstrap_logits,
+                values: &mut self.bootstrap_values,
+            },
+        )?;
+        // Forward over the T * B acting observations
+        let inputs = ModelInputs {
+            batch: rows,
+            visual: &batch.visual[..rows * visual_len],
+            scores: &batch.scores[..rows * scores_len],
+            targets: &batch.targets[..rows],
+        };
+        self.model.forward(
+            &self.params,
+            &mut self.workspace,
+            inputs,
+            ModelOutputs {
+                logits: &mut self.logits,
+                values: &mut self.values,
+            },
+        )?;
+        // Loss and its gradients
+        let rollout = Rollout {
+            steps,
+            envs,
+            actions: &batch.actions,
+            rewards: &batch.rewards,
+            dones: &batch.dones,
+            behaviour_log_probs: &batch.behaviour_log_probs,
+        };
+        let loss = self.loss.compute(
+            &self.config.loss,
+            &rollout,
+            (&self.logits, &self.values, &self.bootstrap_values),
+            LossGrads {
+                d_logits: &mut self.d_logits,
+                d_values: &mut self.d_values,
+            },
+        )?;
+        // Backward
+        self.grads.fill(0.0);
+        self.model.backward(
+            &self.params,
+            &mut self.workspace,
+            inputs,
+            (&self.d_logits, &self.d_values),
+            &mut self.grads,
+        )?;
+        // Clip and RMSProp
+        let step = self
+            .optimizer
+            .step(&mut self.params, &self.grads, self.counters.frames)?;
+
+        let policy_lag = self.policy_lag(&batch.policy_versions);
+        self.counters.updates += 1;
+        self.counters.frames += batch.frames();
+        self.counters.policy_version += 1;
+        Ok(UpdateStats {
+            loss,
+            grad_norm: step.grad_norm,
+            clip_scale: step.clip_scale,
+            learning_rate: step.learning_rate,
+            frames: batch.frames(),
+            counters: self.counters,
+            policy_lag,
+        })
+    }
+
+    /// Lag of each environment's behaviour policy behind the current weights. A
+    /// behaviour version ahead of the learner (which only a restarted learner that
+    /// lost updates could see) counts as lag 0.
+    fn policy_lag(&self, versions: &[u64]) -> PolicyLag {
+        let current = self.counters.policy_version;
+        let lags = versions
+            .iter()
+            .map(|&version| current.saturating_sub(version));
+        let (min, max, sum) = lags.fold((u64::MAX, 0, 0u64), |(min, max, sum), lag| {
+            (min.min(lag), max.max(lag), sum + lag)
+        });
+        PolicyLag {
+            min,
+            mean: sum as f64 / versions.len().max(1) as f64,
+            max,
+        }
+    }
+
+    /// A checkpoint of the learner's state, with the caller's RNG and config.
+    pub fn checkpoint(&self, rng: RngState, config_json: String) -> Checkpoint {
+        Checkpoint {
+            layout_hash: self.model.layout().layout_hash(),
+            counters: self.counters,
+            rng,
+            config_json,
+            params: self.params.clone(),
+            optimizer_square_avg: self.optimizer.square_avg().to_vec(),
+            optimizer_steps: self.optimizer.steps(),
+        }
+    }
+
+    /// Replaces weights, optimizer state and counters with a checkpoint's. On error
+    /// nothing changes.
+    pub fn restore(&mut self, checkpoint: Checkpoint) -> Result<(), RestoreError> {
+        let expected = self.model.layout().layout_hash();
+        if checkpoint.layout_hash != expected {
+            return Err(RestoreError::LayoutMismatch {
+                found: checkpoint.layout_hash,
+                expected,
+            });
+        }
+        if checkpoint.params.len() != self.params.len() {
+            return Err(RestoreError::ParamLength {
+                expected: self.params.len(),
+                actual: checkpoint.params.len(),
+            });
+        }
+        if let Some(index) = checkpoint
+            .params
+            .iter()
+            .position(|value| !value.is_finite())
+        {
+            return Err(RestoreError::NonFiniteParam { index });
+        }
+        if checkpoint.optimizer_square_avg.len() != self.params.len() {
+            return Err(RestoreError::Optimizer(OptimError::Length {
+                what: "square_avg",
+                expected: self.params.len(),
+                actual: checkpoint.optimizer_square_avg.len(),
+            }));
+        }
+        let optimizer = RmsProp::from_state(
+            self.config.optimizer,
+            checkpoint.optimizer_square_avg,
+            checkpoint.optimizer_steps,
+        )?;
+        self.optimizer = optimizer;
+        self.params = checkpoint.params;
+        self.counters = checkpoint.counters;
+        Ok(())
+    }
+}
