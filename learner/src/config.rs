@@ -1,0 +1,186 @@
+//! The run configuration: every hyperparameter declared once, with the doc comment
+//! that is its `--help` text, saved as `config.json` in every run directory.
+
+use clap::Args;
+use serde::{Deserialize, Serialize};
+use shared::loss::ReturnMode;
+use shared::model::{ModelKind, ModelSizes};
+use sim::RoomType;
+use sim::graph::GraphVariant;
+use std::path::PathBuf;
+
+/// Which hidden widths to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// Sized for 2-core machines (see `shared::model::ModelSizes::COMPACT`).
+    Compact,
+    /// The paper's widths: E = 512, G = 1024, H = 512.
+    Paper,
+}
+
+impl Preset {
+    pub fn sizes(self) -> ModelSizes {
+        match self {
+            Preset::Compact => ModelSizes::COMPACT,
+            Preset::Paper => ModelSizes::PAPER,
+        }
+    }
+}
+
+/// Command-line spelling of [`ModelKind`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModelArg {
+    /// The A3C baseline (no graph).
+    A3c,
+    /// A3C plus the GCN over the knowledge graph (the paper's model).
+    Gcn,
+}
+
+impl From<ModelArg> for ModelKind {
+    fn from(m: ModelArg) -> ModelKind {
+        match m {
+            ModelArg::A3c => ModelKind::A3c,
+            ModelArg::Gcn => ModelKind::Gcn,
+        }
+    }
+}
+
+/// Command-line spelling of [`ReturnMode`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReturnArg {
+    /// V-trace targets (IMPALA), correcting for policy lag.
+    Vtrace,
+    /// Plain n-step returns (A3C).
+    Nstep,
+}
+
+impl From<ReturnArg> for ReturnMode {
+    fn from(r: ReturnArg) -> ReturnMode {
+        match r {
+            ReturnArg::Vtrace => ReturnMode::VTrace,
+            ReturnArg::Nstep => ReturnMode::NStep,
+        }
+    }
+}
+
+pub fn parse_room(text: &str) -> Result<RoomType, String> {
+    RoomType::parse(text).ok_or_else(|| {
+        format!("unknown room type '{text}' (kitchen, living_room, bedroom, bathroom)")
+    })
+}
+
+fn parse_graph(text: &str) -> Result<GraphVariant, String> {
+    text.parse::<GraphVariant>().map_err(|e| e.to_string())
+}
+
+/// Flags shared by every way of training (serial now; multi-process later).
+#[derive(Args, Clone, Debug)]
+pub struct TrainArgs {
+    /// Room type to train on (one model per room type, as in the paper).
+    #[arg(long, default_value = "kitchen", value_parser = parse_room)]
+    pub room: RoomType,
+    /// Network: the A3C baseline or the GCN scene-priors model.
+    #[arg(long, value_enum, default_value_t = ModelArg::Gcn)]
+    pub model: ModelArg,
+    /// Hidden widths.
+    #[arg(long, value_enum, default_value_t = Preset::Compact)]
+    pub preset: Preset,
+    /// Training budget in environment frames (steps that reach the learner).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub frames: u64,
+    /// Environments stepped in lockstep (one batched forward pass per step).
+    #[arg(long, default_value_t = 16)]
+    pub envs: usize,
+    /// Trajectory length T (steps per environment per update).
+    #[arg(long, default_value_t = 20)]
+    pub rollout: usize,
+    /// Train with the Stop action (episodes end at Stop, success iff the target is visible).
+    #[arg(long)]
+    pub stop: bool,
+    /// Run seed: initialisation, environments, action sampling.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// World seed: with (room, index) it determines every scene.
+    #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
+    pub world_seed: u64,
+    /// Initial RMSProp learning rate, decayed linearly to 0 over the run (paper: 7e-4).
+    #[arg(long, default_value_t = 7e-4)]
+    pub lr: f64,
+    /// Value targets: V-trace or plain n-step returns.
+    #[arg(long, value_enum, default_value_t = ReturnArg::Vtrace)]
+    pub returns: ReturnArg,
+    /// Knowledge graph: mined, drop-nodes:F, drop-edges:F, full, random[:SEED].
+    #[arg(long, default_value = "mined", value_parser = parse_graph)]
+    pub graph: GraphVariant,
+    /// Run directory (config.json, metrics.csv, checkpoints/); default runs/<room>-<model>-s<seed>.
+    #[arg(long)]
+    pub run_dir: Option<PathBuf>,
+    /// Seconds between progress lines.
+    #[arg(long, default_value_t = 5.0)]
+    pub log_every: f64,
+}
+
+/// The resolved configuration of a run, as saved in `config.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    pub room: RoomType,
+    pub model: ModelKind,
+    pub preset: Preset,
+    pub sizes: ModelSizes,
+    pub frames: u64,
+    pub envs: usize,
+    pub rollout: usize,
+    pub with_stop: bool,
+    pub seed: u64,
+    pub world_seed: u64,
+    pub learning_rate: f64,
+    pub return_mode: ReturnMode,
+    pub graph: GraphVariant,
+    pub run_dir: PathBuf,
+    pub log_every_s: f64,
+}
+
+impl RunConfig {
+    /// Resolves flags into a run configuration (derived values computed here, once).
+    pub fn from_args(args: &TrainArgs) -> Result<RunConfig, String> {
+        if args.envs == 0 || args.rollout == 0 {
+            return Err("--envs and --rollout must be at least 1".into());
+        }
+        if !(args.lr.is_finite() && args.lr > 0.0) {
+            return Err(format!("--lr must be a positive number, got {}", args.lr));
+        }
+        let model: ModelKind = args.model.into();
+        let run_dir = args.run_dir.clone().unwrap_or_else(|| {
+            PathBuf::from("runs").join(format!(
+                "{}-{}{}-s{}",
+                args.room.slug(),
+                model.slug(),
+                if args.stop { "-stop" } else { "" },
+                args.seed
+            ))
+        });
+        Ok(RunConfig {
+            room: args.room,
+            model,
+            preset: args.preset,
+            sizes: args.preset.sizes(),
+            frames: args.frames,
+            envs: args.envs,
+            rollout: args.rollout,
+            with_stop: args.stop,
+            seed: args.seed,
+            world_seed: args.world_seed,
+            learning_rate: args.lr,
+            return_mode: args.returns.into(),
+            graph: args.graph.clone(),
+            run_dir,
+            log_every_s: args.log_every,
+        })
+    }
+
+    /// Frames per update: every environment contributes one trajectory of T steps.
+    pub fn frames_per_update(&self) -> u64 {
+        (self.envs * self.rollout) as u64
+    }
+}

@@ -1,0 +1,189 @@
+//! Training progress: a rolling window over finished episodes (success rate, SPL,
+//! length) and the `metrics.csv` writer. Plumbing only: no math beyond averages.
+
+use anyhow::{Context, Result};
+use sim::metrics::EpisodeRecord;
+use std::collections::VecDeque;
+use std::io::Write;
+use std::path::Path;
+
+/// The last `capacity` finished episodes.
+#[derive(Debug)]
+pub struct EpisodeWindow {
+    capacity: usize,
+    episodes: VecDeque<EpisodeRecord>,
+    /// Episodes seen since the start, including those that left the window.
+    total: u64,
+}
+
+impl EpisodeWindow {
+    pub fn new(capacity: usize) -> EpisodeWindow {
+        EpisodeWindow {
+            capacity: capacity.max(1),
+            episodes: VecDeque::with_capacity(capacity.max(1)),
+            total: 0,
+        }
+    }
+
+    pub fn push(&mut self, episode: EpisodeRecord) {
+        if self.episodes.len() == self.capacity {
+            self.episodes.pop_front();
+        }
+        self.episodes.push_back(episode);
+        self.total += 1;
+    }
+
+    /// Episodes in the window.
+    pub fn len(&self) -> usize {
+        self.episodes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.episodes.is_empty()
+    }
+
+    /// Episodes finished since the start.
+    pub fn total(&self) -> u64 {
+        self.total
+    }
+
+    /// Success rate over the window, in [0, 1]; NaN when empty.
+    pub fn success_rate(&self) -> f64 {
+        self.mean(|e| f64::from(u8::from(e.success)))
+    }
+
+    /// SPL over the window *(paper)*; NaN when empty.
+    pub fn spl(&self) -> f64 {
+        self.mean(EpisodeRecord::spl_term)
+    }
+
+    /// Mean episode length in actions; NaN when empty.
+    pub fn mean_length(&self) -> f64 {
+        self.mean(|e| f64::from(e.actions))
+    }
+
+    fn mean(&self, f: impl Fn(&EpisodeRecord) -> f64) -> f64 {
+        if self.episodes.is_empty() {
+            return f64::NAN;
+        }
+        self.episodes.iter().map(f).sum::<f64>() / self.episodes.len() as f64
+    }
+}
+
+/// One row of `metrics.csv`.
+#[derive(Clone, Debug, Default)]
+pub struct MetricsRow {
+    pub wall_s: f64,
+    pub frames: u64,
+    pub updates: u64,
+    pub frames_per_s: f64,
+    pub episodes: u64,
+    pub success_rate: f64,
+    pub spl: f64,
+    pub episode_length: f64,
+    pub policy_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub grad_norm: f64,
+    pub learning_rate: f64,
+    pub policy_lag_min: f64,
+    pub policy_lag_avg: f64,
+    pub policy_lag_max: f64,
+}
+
+/// Column names, in the order [`MetricsRow::csv_line`] writes them.
+pub const CSV_HEADER: &str = "wall_s,frames,updates,frames_per_s,episodes,success_rate,spl,\
+episode_length,policy_loss,value_loss,entropy,grad_norm,learning_rate,\
+policy_lag_min,policy_lag_avg,policy_lag_max";
+
+impl MetricsRow {
+    pub fn csv_line(&self) -> String {
+        format!(
+            "{:.3},{},{},{:.1},{},{:.5},{:.5},{:.2},{:.6},{:.6},{:.6},{:.4},{:.3e},{},{:.3},{}",
+            self.wall_s,
+            self.frames,
+            self.updates,
+            self.frames_per_s,
+            self.episodes,
+            self.success_rate,
+            self.spl,
+            self.episode_length,
+            self.policy_loss,
+            self.value_loss,
+            self.entropy,
+            self.grad_norm,
+            self.learning_rate,
+            self.policy_lag_min,
+            self.policy_lag_avg,
+            self.policy_lag_max,
+        )
+    }
+}
+
+/// Appends rows to `metrics.csv`, writing the header when the file is new, and
+/// flushing every row so a killed run keeps what it logged.
+#[derive(Debug)]
+pub struct MetricsCsv {
+    file: std::fs::File,
+}
+
+impl MetricsCsv {
+    pub fn open(path: &Path) -> Result<MetricsCsv> {
+        let is_new = !path.exists()
+            || std::fs::metadata(path)
+                .map(|m| m.len() == 0)
+                .unwrap_or(true);
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .with_context(|| format!("cannot open metrics file {}", path.display()))?;
+        if is_new {
+            writeln!(file, "{CSV_HEADER}")
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+        Ok(MetricsCsv { file })
+    }
+
+    pub fn append(&mut self, row: &MetricsRow) -> Result<()> {
+        writeln!(self.file, "{}", row.csv_line()).context("cannot append to metrics.csv")?;
+        self.file.flush().context("cannot flush metrics.csv")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sim::catalog::names;
+
+    fn episode(success: bool, actions: u32, shortest: u32) -> EpisodeRecord {
+        EpisodeRecord {
+            success,
+            actions,
+            shortest,
+            target: names::Mug,
+            scene_index: 1,
+        }
+    }
+
+    #[test]
+    fn window_keeps_the_latest_episodes_and_averages_them() {
+        let mut window = EpisodeWindow::new(2);
+        assert!(window.success_rate().is_nan());
+        window.push(episode(false, 100, 5));
+        window.push(episode(true, 10, 5));
+        window.push(episode(true, 5, 5));
+        assert_eq!(window.len(), 2);
+        assert_eq!(window.total(), 3);
+        assert_eq!(window.success_rate(), 1.0);
+        // SPL terms 5/10 and 5/5.
+        assert!((window.spl() - 0.75).abs() < 1e-12);
+        assert_eq!(window.mean_length(), 7.5);
+    }
+
+    #[test]
+    fn csv_line_has_one_field_per_header_column() {
+        let columns = CSV_HEADER.split(',').count();
+        assert_eq!(MetricsRow::default().csv_line().split(',').count(), columns);
+    }
+}

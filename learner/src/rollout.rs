@@ -1,0 +1,274 @@
+//! Collecting trajectories: E environments stepped in lockstep, one batched policy
+//! forward pass per step, T steps per trajectory, written time-major into reusable
+//! buffers. This is the actor's half of training; the serial trainer runs it in the
+//! learner's process.
+//!
+//! After [`RolloutCollector::collect`], slot `t < T` of every buffer holds step `t`
+//! (the observation the action was chosen from, the action, its reward, whether the
+//! episode ended with it) and observation slot `T` is the bootstrap observation. An
+//! environment whose episode ended at step `t` is reset at once, so slot `t + 1`
+//! holds the next episode's first observation; the loss cuts the return at `done`.
+
+use rand::{Rng, RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use shared::model::{ModelInputs, ModelOutputs, Policy, Workspace};
+use sim::env::{Action, Env, EnvConfig, EnvError, ObservationLayout, TaskSampler};
+use sim::metrics::EpisodeRecord;
+
+/// One batch of trajectories, time-major `[T][E]` (flat index `t * E + e`).
+#[derive(Clone, Debug, Default)]
+pub struct RolloutBuffers {
+    /// T.
+    pub steps: usize,
+    /// E.
+    pub envs: usize,
+    /// `[T + 1][E][V]`: stacked frames; slot T is the bootstrap observation.
+    pub visual: Vec<f32>,
+    /// `[T + 1][E][C]`: detector scores.
+    pub scores: Vec<f32>,
+    /// `[T + 1][E]`: target category (graph node index) of the observation's episode.
+    pub targets: Vec<u32>,
+    /// `[T][E]`: action index taken.
+    pub actions: Vec<u32>,
+    /// `[T][E]`: reward received for the action.
+    pub rewards: Vec<f32>,
+    /// `[T][E]`: the episode ended with this step.
+    pub dones: Vec<bool>,
+    /// `[T][E]`: log μ(a_t | x_t) under the behaviour policy.
+    pub behaviour_log_probs: Vec<f32>,
+    /// Policy version (updates) of the weights that acted.
+    pub policy_version: u64,
+}
+
+impl RolloutBuffers {
+    pub fn new(steps: usize, envs: usize, layout: &ObservationLayout) -> RolloutBuffers {
+        let obs = (steps + 1) * envs;
+        RolloutBuffers {
+            steps,
+            envs,
+            visual: vec![0.0; obs * layout.visual_len],
+            scores: vec![0.0; obs * layout.scores_len],
+            targets: vec![0; obs],
+            actions: vec![0; steps * envs],
+            rewards: vec![0.0; steps * envs],
+            dones: vec![false; steps * envs],
+            behaviour_log_probs: vec![0.0; steps * envs],
+            policy_version: 0,
+        }
+    }
+
+    /// Observations of slot `t`: `(visual [E][V], scores [E][C], targets [E])`.
+    pub fn observation(&self, t: usize) -> (&[f32], &[f32], &[u32]) {
+        let (v, c) = (self.visual_len(), self.scores_len());
+        let e = self.envs;
+        (
+            &self.visual[t * e * v..(t + 1) * e * v],
+            &self.scores[t * e * c..(t + 1) * e * c],
+            &self.targets[t * e..(t + 1) * e],
+        )
+    }
+
+    pub fn visual_len(&self) -> usize {
+        self.visual.len() / ((self.steps + 1) * self.envs).max(1)
+    }
+
+    pub fn scores_len(&self) -> usize {
+        self.scores.len() / ((self.steps + 1) * self.envs).max(1)
+    }
+}
+
+/// E environments, the task sampler that feeds them, and the scratch the policy needs.
+#[derive(Debug)]
+pub struct RolloutCollector {
+    envs: Vec<Env>,
+    sampler: TaskSampler,
+    layout: ObservationLayout,
+    actions: &'static [Action],
+    rng: ChaCha8Rng,
+    workspace: Workspace<f32>,
+    /// `[E][|A|]`
+    logits: Vec<f32>,
+    /// `[E]`
+    values: Vec<f32>,
+}
+
+impl RolloutCollector {
+    /// `envs` environments over `sampler`'s scenes, seeded from `seed`, each already
+    /// reset into its first episode.
+    pub fn new(
+        env_config: &EnvConfig,
+        sampler: TaskSampler,
+        envs: usize,
+        seed: u64,
+    ) -> Result<RolloutCollector, EnvError> {
+        env_config.check()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut sampler = sampler;
+        let mut list = Vec::with_capacity(envs);
+        for _ in 0..envs {
+            let mut env = Env::new(env_config, rng.random());
+            let (world, target) = sampler.draw(&mut rng);
+            env.reset(world, target, &mut rng)?;
+            list.push(env);
+        }
+        let actions = Action::action_set(env_config.with_stop);
+        Ok(RolloutCollector {
+            envs: list,
+            sampler,
+            layout: ObservationLayout::new(env_config),
+            actions,
+            rng,
+            workspace: Workspace::new(),
+            logits: vec![0.0; envs * actions.len()],
+            values: vec![0.0; envs],
+        })
+    }
+
+    pub fn layout(&self) -> &ObservationLayout {
+        &self.layout
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn num_actions(&self) -> usize {
+        self.actions.len()
+    }
+
+    /// Fresh buffers sized for `steps` steps of these environments.
+    pub fn buffers(&self, steps: usize) -> RolloutBuffers {
+        RolloutBuffers::new(steps, self.envs.len(), &self.layout)
+    }
+
+    /// Runs `out.steps` lockstep steps with `policy(params)`, writing them into `out`
+    /// and every finished episode into `finished`.
+    pub fn collect(
+        &mut self,
+        policy: &Policy<f32>,
+        params: &[f32],
+        policy_version: u64,
+        out: &mut RolloutBuffers,
+        finished: &mut Vec<EpisodeRecord>,
+    ) -> Result<(), CollectError> {
+        let (e, a) = (self.envs.len(), self.actions.len());
+        if out.envs != e {
+            return Err(CollectError::Shape(format!(
+                "buffers hold {} environments, the collector has {e}",
+                out.envs
+            )));
+        }
+        out.policy_version = policy_version;
+        for t in 0..out.steps {
+            self.write_observations(out, t);
+            {
+                let (visual, scores, targets) = out.observation(t);
+                policy.forward(
+                    params,
+                    &mut self.workspace,
+                    ModelInputs {
+                        batch: e,
+                        visual,
+                        scores,
+                        targets,
+                    },
+                    ModelOutputs {
+                        logits: &mut self.logits,
+                        values: &mut self.values,
+                    },
+                )?;
+            }
+            for (env_index, env) in self.envs.iter_mut().enumerate() {
+                let logits = &self.logits[env_index * a..(env_index + 1) * a];
+                let (action, log_prob) = sample_action(logits, &mut self.rng);
+                let outcome = env.step(self.actions[action]);
+                let slot = t * e + env_index;
+                out.actions[slot] = action as u32;
+                out.rewards[slot] = outcome.reward;
+                out.dones[slot] = outcome.done;
+                out.behaviour_log_probs[slot] = log_prob;
+                if outcome.done {
+                    if let Some(record) = outcome.episode {
+                        finished.push(record);
+                    }
+                    let (world, target) = self.sampler.draw(&mut self.rng);
+                    env.reset(world, target, &mut self.rng)?;
+                }
+            }
+        }
+        self.write_observations(out, out.steps);
+        Ok(())
+    }
+
+    fn write_observations(&self, out: &mut RolloutBuffers, t: usize) {
+        let (v, c, e) = (
+            self.layout.visual_len,
+            self.layout.scores_len,
+            self.envs.len(),
+        );
+        for (env_index, env) in self.envs.iter().enumerate() {
+            let slot = t * e + env_index;
+            env.write_observation(
+                &mut out.visual[slot * v..(slot + 1) * v],
+                &mut out.scores[slot * c..(slot + 1) * c],
+            );
+            out.targets[slot] = env.target().index() as u32;
+        }
+    }
+}
+
+/// Samples an action index from `softmax(logits)`; returns it with its log-probability.
+pub fn sample_action<R: Rng + ?Sized>(logits: &[f32], rng: &mut R) -> (usize, f32) {
+    let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let total: f32 = logits.iter().map(|&l| (l - max).exp()).sum();
+    let log_total = total.ln();
+    let mut u = rng.random::<f32>() * total;
+    let mut chosen = logits.len() - 1;
+    for (i, &l) in logits.iter().enumerate() {
+        let w = (l - max).exp();
+        if u < w {
+            chosen = i;
+            break;
+        }
+        u -= w;
+    }
+    (chosen, logits[chosen] - max - log_total)
+}
+
+/// Why collecting a rollout failed.
+#[derive(Debug, thiserror::Error)]
+pub enum CollectError {
+    /// The policy rejected its inputs (wrong parameter count, dimensions).
+    #[error("policy forward pass failed: {0}")]
+    Model(#[from] shared::model::ModelError),
+    /// An environment could not be reset.
+    #[error("environment reset failed: {0}")]
+    Env(#[from] EnvError),
+    /// Buffers and collector disagree on their shape.
+    #[error("rollout buffers do not match the collector: {0}")]
+    Shape(String),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampled_actions_follow_the_softmax() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let logits = [0.0f32, (3.0f32).ln(), f32::NEG_INFINITY, 0.0];
+        let mut counts = [0usize; 4];
+        for _ in 0..50_000 {
+            let (a, log_p) = sample_action(&logits, &mut rng);
+            counts[a] += 1;
+            let expected = [0.2f32, 0.6, 0.0, 0.2][a].ln();
+            assert!(
+                (log_p - expected).abs() < 1e-5,
+                "log p {log_p} vs {expected}"
+            );
+        }
+        assert_eq!(counts[2], 0);
+        let share = counts[1] as f64 / 50_000.0;
+        assert!((share - 0.6).abs() < 0.01, "share of action 1: {share}");
+    }
+}
