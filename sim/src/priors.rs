@@ -418,14 +418,15 @@ static LIVING_ROOM: RoomPriors = RoomPriors {
             at(0.4, Spot::Wall),
         ]),
         entry(Painting, 0.9, 1..=3, &[
-            at(0.5, Spot::WallNear { of: &[PaintingHanger], within: 1 }),
-            at(0.35, Spot::WallNear { of: &[Sofa], within: 2 }),
-            at(0.15, Spot::Wall),
+            at(0.4, Spot::WallNear { of: &[PaintingHanger], within: 1 }),
+            at(0.25, Spot::WallNear { of: &[Sofa], within: 2 }),
+            at(0.3, Spot::WallNear { of: &[Shelf, Dresser], within: 1 }),
+            at(0.05, Spot::Wall),
         ]),
         // Small objects.
         entry(Statue, 0.88, 1..=2, &[
-            at(0.7, Spot::SurfaceNear { on: &[TableTop, Shelf, Dresser], of: &[Painting], within: 3 }),
-            at(0.3, Spot::Surface { on: &[TableTop, Shelf] }),
+            at(0.8, Spot::SurfaceNear { on: &[TableTop, Shelf, Dresser], of: &[Painting], within: 3 }),
+            at(0.2, Spot::Surface { on: &[TableTop, Shelf] }),
         ]),
         entry(HousePlant, 0.6, 1..=1, &[at(1.0, Spot::Surface { on: &[TableTop, Shelf, Dresser] })]),
         entry(WateringCan, 0.88, 1..=1, &[
@@ -460,7 +461,7 @@ static BEDROOM: RoomPriors = RoomPriors {
     entries: &[
         entry(Bed, 0.95, 1..=1, &[at(1.0, Spot::AgainstWall { size: size(3..=4, 5..=6) })]),
         entry(Nightstand, 0.9, 1..=2, &[
-            at(1.0, Spot::Beside { of: &[Bed], against_wall: true, size: size(1..=1, 1..=1) }),
+            at(1.0, Spot::Beside { of: &[Bed], against_wall: true, size: size(1..=2, 1..=1) }),
         ]),
         entry(Dresser, 0.8, 1..=1, &[
             at(0.6, Spot::Facing { of: &[Bed], size: size(3..=4, 1..=2) }),
@@ -484,8 +485,9 @@ static BEDROOM: RoomPriors = RoomPriors {
         ]),
         entry(LightSwitch, 0.92, 1..=1, &[at(1.0, Spot::WallNear { of: &[Door], within: 2 })]),
         entry(Painting, 0.9, 1..=2, &[
-            at(0.7, Spot::WallNear { of: &[Bed], within: 2 }),
-            at(0.3, Spot::Wall),
+            at(0.55, Spot::WallNear { of: &[Bed], within: 2 }),
+            at(0.3, Spot::WallNear { of: &[Dresser, Shelf, Desk], within: 1 }),
+            at(0.15, Spot::Wall),
         ]),
         entry(Mirror, 0.88, 1..=1, &[
             at(0.6, Spot::WallAbove { of: &[Dresser] }),
@@ -528,8 +530,8 @@ static BEDROOM: RoomPriors = RoomPriors {
             at(0.4, Spot::Surface { on: &[Desk, Nightstand] }),
         ]),
         entry(Statue, 0.88, 1..=1, &[
-            at(0.7, Spot::SurfaceNear { on: &[Shelf, Dresser, TableTop], of: &[Painting], within: 3 }),
-            at(0.3, Spot::Surface { on: &[Shelf, Dresser, TableTop] }),
+            at(0.8, Spot::SurfaceNear { on: &[Shelf, Dresser, TableTop, Desk], of: &[Painting], within: 3 }),
+            at(0.2, Spot::Surface { on: &[Shelf, Dresser, TableTop] }),
         ]),
         entry(Candle, 0.88, 1..=2, &[at(1.0, Spot::Surface { on: &[Dresser, Nightstand, Shelf, TableTop] })]),
         entry(CreditCard, 0.88, 1..=1, &[at(1.0, Spot::Surface { on: &[Dresser, Nightstand, Desk, TableTop, Bed] })]),
