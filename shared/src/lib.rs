@@ -17,6 +17,7 @@
 //! - [`optim`]: RMSProp with gradient-norm clipping and linear learning-rate decay.
 //! - [`trajectory`]: `TrajectoryBatch`, the time-major batch the learner consumes.
 //! - [`learner`]: `Learner::update`: forward, loss, backward, clip, RMSProp (no I/O).
+//! - [`transport`]: the zero-copy iceoryx2 transport: messages, validation, ports, shutdown.
 //! - [`checkpoint`]: the atomic, checksummed checkpoint file (the only bincode user).
 
 pub mod checkpoint;
@@ -29,6 +30,7 @@ pub mod optim;
 pub mod params;
 pub mod scalar;
 pub mod trajectory;
+pub mod transport;
 
 pub use checkpoint::{Checkpoint, CheckpointError, RngState, TrainingCounters};
 pub use learner::{Learner, LearnerConfig, UpdateError, UpdateStats};

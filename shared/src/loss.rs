@@ -229,9 +229,9 @@ pub fn vtrace_targets<T: Real>(
     );
     let one = T::from_f64(1.0);
     let min = |a: T, b: T| if a < b { a } else { b };
-    for env in 0..envs {
-        let mut next_value = bootstrap_values[env];
-        let mut next_target = bootstrap_values[env];
+    for (env, &bootstrap) in bootstrap_values.iter().enumerate() {
+        let mut next_value = bootstrap;
+        let mut next_target = bootstrap;
         for step in (0..steps).rev() {
             let index = step * envs + env;
             let (rho, c) = match config.return_mode {
@@ -300,7 +300,7 @@ pub fn policy_value_loss<T: Real>(
     grads: LossGrads<'_, T>,
 ) -> Result<LossStats, LossError> {
     let len = values.len();
-    let num_actions = if len == 0 { 0 } else { log_probs.len() / len };
+    let num_actions = log_probs.len().checked_div(len).unwrap_or(0);
     if len == 0 || envs == 0 || num_actions == 0 {
         return Err(LossError::Empty {
             steps: len / envs.max(1),

@@ -1033,8 +1033,8 @@ pub enum Policy<T> {
         /// The empty layout (zero parameters).
         layout: ParamLayout,
     },
-    /// An A3C or GCN network.
-    Network(Model<T>),
+    /// An A3C or GCN network (boxed: a model is much larger than the random variant).
+    Network(Box<Model<T>>),
 }
 
 impl<T: Real> Policy<T> {
@@ -1044,6 +1044,11 @@ impl<T: Real> Policy<T> {
             num_actions,
             layout: ParamLayout::new("random"),
         }
+    }
+
+    /// A network policy.
+    pub fn network(model: Model<T>) -> Self {
+        Policy::Network(Box::new(model))
     }
 
     /// The parameter layout (empty for the random policy).

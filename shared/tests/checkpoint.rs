@@ -3,7 +3,7 @@
 //! must name the file.
 
 use std::fs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -47,12 +47,12 @@ fn written(test: &str) -> (PathBuf, Vec<u8>) {
     (path, bytes)
 }
 
-fn read_bytes(path: &PathBuf, bytes: &[u8]) -> Result<Checkpoint, CheckpointError> {
+fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Checkpoint, CheckpointError> {
     fs::write(path, bytes).unwrap();
     Checkpoint::read(path, LAYOUT)
 }
 
-fn assert_names_file(error: &CheckpointError, path: &PathBuf) {
+fn assert_names_file(error: &CheckpointError, path: &Path) {
     assert!(
         error.to_string().contains(&path.display().to_string()),
         "error does not name the file: {error}"

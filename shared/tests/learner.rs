@@ -83,8 +83,8 @@ fn bandit_batch(learner: &Learner, rng: &mut ChaCha8Rng) -> TrajectoryBatch {
     let mut batch = TrajectoryBatch::zeros(STEPS, ENVS, &dims);
     let rows = (STEPS + 1) * ENVS;
     let mut correct = vec![0; rows];
-    for row in 0..rows {
-        correct[row] = observe(
+    for (row, correct) in correct.iter_mut().enumerate() {
+        *correct = observe(
             rng,
             &mut batch.visual[row * dims.visual_len..][..dims.visual_len],
             &mut batch.scores[row * dims.scores_len..][..dims.scores_len],

@@ -155,9 +155,7 @@ fn vtrace_matches_the_explicit_sum_definition_off_policy() {
     assert_all_close("v_s", &targets.values, &vs);
     assert_all_close("advantage", &targets.advantages, &advantages);
     // The test data really is off-policy: some weights are truncated, some are not.
-    assert!(
-        targets.rhos.iter().any(|rho| *rho == 1.0) && targets.rhos.iter().any(|rho| *rho < 0.9)
-    );
+    assert!(targets.rhos.contains(&1.0) && targets.rhos.iter().any(|rho| *rho < 0.9));
 }
 
 /// n-step return from the definition: G_s = Σ_k γ^k r_{s+k} up to the episode end or T,
