@@ -5,6 +5,7 @@
 //! # Layout
 //! - [`config`]: every hyperparameter, declared once; the run's `config.json`.
 //! - [`rollout`]: E environments in lockstep with one batched forward pass per step.
+//! - [`serial`]: the single-process trainer (reference and baseline).
 //! - [`metrics`]: rolling success rate / SPL and the `metrics.csv` writer.
 //! - [`setup`]: builds env config, task samplers and the model from a run config.
 //! - [`info`]: `model-info`, parameter count and FLOPs per frame.
@@ -14,5 +15,7 @@ pub mod config;
 pub mod eval;
 pub mod info;
 pub mod metrics;
+pub mod plots;
 pub mod rollout;
+pub mod serial;
 pub mod setup;

@@ -17,8 +17,19 @@ struct Cli {
     command: Command,
 }
 
+#[derive(clap::Args)]
+struct TrainCommand {
+    /// Run environments and updates in this one process (the reference trainer).
+    #[arg(long)]
+    serial: bool,
+    #[command(flatten)]
+    args: learner::config::TrainArgs,
+}
+
 #[derive(Subcommand)]
 enum Command {
+    /// Train a model. `--serial` runs actors and learner in this one process.
+    Train(TrainCommand),
     /// Print a model's parameter count and FLOPs per frame.
     ModelInfo(learner::info::ModelInfoArgs),
 }
@@ -35,6 +46,15 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Train(train) => {
+            let cfg = learner::config::RunConfig::from_args(&train.args).map_err(anyhow::Error::msg)?;
+            anyhow::ensure!(
+                train.serial,
+                "only the serial trainer exists so far: pass --serial"
+            );
+            learner::serial::train_serial(&cfg, true)?;
+            Ok(())
+        }
         Command::ModelInfo(args) => learner::info::model_info(&args),
     }
 }

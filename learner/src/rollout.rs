@@ -12,70 +12,9 @@
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use shared::model::{ModelInputs, ModelOutputs, Policy, Workspace};
+use shared::trajectory::TrajectoryBatch;
 use sim::env::{Action, Env, EnvConfig, EnvError, ObservationLayout, TaskSampler};
 use sim::metrics::EpisodeRecord;
-
-/// One batch of trajectories, time-major `[T][E]` (flat index `t * E + e`).
-#[derive(Clone, Debug, Default)]
-pub struct RolloutBuffers {
-    /// T.
-    pub steps: usize,
-    /// E.
-    pub envs: usize,
-    /// `[T + 1][E][V]`: stacked frames; slot T is the bootstrap observation.
-    pub visual: Vec<f32>,
-    /// `[T + 1][E][C]`: detector scores.
-    pub scores: Vec<f32>,
-    /// `[T + 1][E]`: target category (graph node index) of the observation's episode.
-    pub targets: Vec<u32>,
-    /// `[T][E]`: action index taken.
-    pub actions: Vec<u32>,
-    /// `[T][E]`: reward received for the action.
-    pub rewards: Vec<f32>,
-    /// `[T][E]`: the episode ended with this step.
-    pub dones: Vec<bool>,
-    /// `[T][E]`: log μ(a_t | x_t) under the behaviour policy.
-    pub behaviour_log_probs: Vec<f32>,
-    /// Policy version (updates) of the weights that acted.
-    pub policy_version: u64,
-}
-
-impl RolloutBuffers {
-    pub fn new(steps: usize, envs: usize, layout: &ObservationLayout) -> RolloutBuffers {
-        let obs = (steps + 1) * envs;
-        RolloutBuffers {
-            steps,
-            envs,
-            visual: vec![0.0; obs * layout.visual_len],
-            scores: vec![0.0; obs * layout.scores_len],
-            targets: vec![0; obs],
-            actions: vec![0; steps * envs],
-            rewards: vec![0.0; steps * envs],
-            dones: vec![false; steps * envs],
-            behaviour_log_probs: vec![0.0; steps * envs],
-            policy_version: 0,
-        }
-    }
-
-    /// Observations of slot `t`: `(visual [E][V], scores [E][C], targets [E])`.
-    pub fn observation(&self, t: usize) -> (&[f32], &[f32], &[u32]) {
-        let (v, c) = (self.visual_len(), self.scores_len());
-        let e = self.envs;
-        (
-            &self.visual[t * e * v..(t + 1) * e * v],
-            &self.scores[t * e * c..(t + 1) * e * c],
-            &self.targets[t * e..(t + 1) * e],
-        )
-    }
-
-    pub fn visual_len(&self) -> usize {
-        self.visual.len() / ((self.steps + 1) * self.envs).max(1)
-    }
-
-    pub fn scores_len(&self) -> usize {
-        self.scores.len() / ((self.steps + 1) * self.envs).max(1)
-    }
-}
 
 /// E environments, the task sampler that feeds them, and the scratch the policy needs.
 #[derive(Debug)]
@@ -136,41 +75,60 @@ impl RolloutCollector {
         self.actions.len()
     }
 
-    /// Fresh buffers sized for `steps` steps of these environments.
-    pub fn buffers(&self, steps: usize) -> RolloutBuffers {
-        RolloutBuffers::new(steps, self.envs.len(), &self.layout)
+    /// A batch sized for `steps` steps of these environments.
+    pub fn batch(&self, steps: usize) -> TrajectoryBatch {
+        let e = self.envs.len();
+        let (rows, observed) = (steps * e, (steps + 1) * e);
+        TrajectoryBatch {
+            steps,
+            envs: e,
+            visual: vec![0.0; observed * self.layout.visual_len],
+            scores: vec![0.0; observed * self.layout.scores_len],
+            targets: vec![0; observed],
+            actions: vec![0; rows],
+            rewards: vec![0.0; rows],
+            dones: vec![false; rows],
+            behaviour_log_probs: vec![0.0; rows],
+            policy_versions: vec![0; e],
+        }
     }
 
     /// Runs `out.steps` lockstep steps with `policy(params)`, writing them into `out`
-    /// and every finished episode into `finished`.
+    /// (which must come from [`RolloutCollector::batch`]) and every finished episode
+    /// into `finished`.
     pub fn collect(
         &mut self,
         policy: &Policy<f32>,
         params: &[f32],
         policy_version: u64,
-        out: &mut RolloutBuffers,
+        out: &mut TrajectoryBatch,
         finished: &mut Vec<EpisodeRecord>,
     ) -> Result<(), CollectError> {
         let (e, a) = (self.envs.len(), self.actions.len());
-        if out.envs != e {
+        let (v, c) = (self.layout.visual_len, self.layout.scores_len);
+        if out.envs != e
+            || out.visual.len() != (out.steps + 1) * e * v
+            || out.scores.len() != (out.steps + 1) * e * c
+        {
             return Err(CollectError::Shape(format!(
-                "buffers hold {} environments, the collector has {e}",
-                out.envs
+                "batch of {} environments x {} steps does not match {e} environments with \
+                 {v} visual and {c} score values",
+                out.envs, out.steps
             )));
         }
-        out.policy_version = policy_version;
+        out.policy_versions.fill(policy_version);
         for t in 0..out.steps {
             self.write_observations(out, t);
             {
-                let (visual, scores, targets) = out.observation(t);
+                let (v, c) = (self.layout.visual_len, self.layout.scores_len);
                 policy.forward(
                     params,
                     &mut self.workspace,
                     ModelInputs {
                         batch: e,
-                        visual,
-                        scores,
-                        targets,
+                        visual: &out.visual[t * e * v..(t + 1) * e * v],
+                        scores: &out.scores[t * e * c..(t + 1) * e * c],
+                        targets: &out.targets[t * e..(t + 1) * e],
                     },
                     ModelOutputs {
                         logits: &mut self.logits,
@@ -200,7 +158,7 @@ impl RolloutCollector {
         Ok(())
     }
 
-    fn write_observations(&self, out: &mut RolloutBuffers, t: usize) {
+    fn write_observations(&self, out: &mut TrajectoryBatch, t: usize) {
         let (v, c, e) = (
             self.layout.visual_len,
             self.layout.scores_len,

@@ -1,1 +1,0 @@
-//! The evaluation protocol (module under construction).

@@ -1,0 +1,477 @@
+//! The paper's evaluation protocol *(paper §5, SPEC 6)*: separate models per room
+//! type, four settings (seen/unseen scenes x known/novel objects), 250 fixed episodes
+//! per room type per setting, success rate and SPL, and the results tables in the
+//! layout of the paper's Tables 1 (with Stop) and 2 (without Stop), mean ± std over
+//! training seeds.
+//!
+//! Flow: [`episodes`] draws a fixed episode list per (room, setting) from the eval
+//! seed, identical for every method; [`runner`] runs a list with a policy (actions
+//! sampled from its softmax, per-episode seeded RNGs) in lockstep batches and
+//! measures it; [`report`] saves what one evaluation measured and aggregates many
+//! into tables. [`evaluate_policy_all_settings`] does the four settings for one
+//! (policy, params); the `learner eval` subcommand loads a checkpoint and calls it
+//! with [`EvalArgs`].
+//!
+//! # Layout
+//! - [`episodes`]: [`EvalSetting`], [`EpisodeSpec`], [`SceneSet`], [`episode_specs`].
+//! - [`runner`]: [`evaluate`], [`EpisodeActor`], [`PolicyActor`], [`SettingResult`].
+//! - [`report`]: [`EvalReport`], [`aggregate`], [`markdown_table`], [`plain_table`].
+
+pub mod episodes;
+pub mod report;
+pub mod runner;
+
+pub use episodes::{
+    DEFAULT_EPISODES, DEFAULT_EVAL_SEED, EpisodeSpec, EvalSetting, SceneSet, SceneSplit,
+    draw_episode_specs, episode_specs,
+};
+pub use report::{
+    AverageCell, EvalReport, MeanStd, PAPER_METHODS, Table, TableCell, TableEntry, aggregate,
+    canonical_method, markdown_table, plain_table,
+};
+pub use runner::{
+    DEFAULT_BATCH, EpisodeActor, EvalOptions, PolicyActor, SettingResult, evaluate, evaluate_with,
+};
+
+use crate::config::parse_room;
+use shared::model::{ModelError, ModelKind, Policy};
+use sim::RoomType;
+use sim::env::{EnvConfig, EnvError};
+use sim::validate::SceneError;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Why an evaluation could not run (or a report could not be read or written).
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// An episode list of zero episodes was requested or given.
+    #[error("evaluation needs at least one episode, got none")]
+    NoEpisodes,
+    /// The lockstep batch size is 0.
+    #[error("the evaluation batch size must be at least 1")]
+    ZeroBatch,
+    /// No scene of the setting holds a target category of its object split.
+    #[error("no {room} scene of setting {setting} holds a target of its object split")]
+    NoTargets { room: RoomType, setting: EvalSetting },
+    /// An episode names a scene that is not in the scene set being evaluated.
+    #[error("episode scene {scene_index} is not among the {scenes} {room} scenes being evaluated")]
+    UnknownScene {
+        room: RoomType,
+        scenes: SceneSplit,
+        scene_index: u32,
+    },
+    /// A scene set was given a world whose index lies outside its split.
+    #[error("scene {scene_index} does not belong to the {scenes} split")]
+    SceneOutsideSplit { scene_index: u32, scenes: SceneSplit },
+    /// A scene set was given a world of another room type.
+    #[error("scene {scene_index} is a {found} scene, but the scene set is for {expected}")]
+    MixedRooms {
+        expected: RoomType,
+        found: RoomType,
+        scene_index: u32,
+    },
+    /// The setting's scene split is not the scene set's.
+    #[error("setting {setting} runs in {} scenes, but the scene set holds {scenes} scenes", setting.scenes)]
+    SettingMismatch {
+        setting: EvalSetting,
+        scenes: SceneSplit,
+    },
+    /// The actor (policy) chooses among a different number of actions than the
+    /// environment's action set has.
+    #[error(
+        "the policy has {actor} actions, but the action set {} Stop has {expected}",
+        if *with_stop { "with" } else { "without" }
+    )]
+    ActionCount {
+        actor: usize,
+        with_stop: bool,
+        expected: usize,
+    },
+    /// The actor returned an action index outside the action set.
+    #[error("the policy chose action {action}, but the action set has {num_actions} actions")]
+    ActionOutOfRange { action: usize, num_actions: usize },
+    /// An episode never produced a record (an evaluator bug, reported instead of panicking).
+    #[error("episode {episode} ended without an episode record")]
+    EpisodeUnfinished { episode: usize },
+    /// The policy's forward pass rejected its inputs (parameter count, dimensions).
+    #[error("policy forward pass failed: {0}")]
+    Model(#[from] ModelError),
+    /// An environment could not start an episode (bad pose, config mismatch).
+    #[error("environment: {0}")]
+    Env(#[from] EnvError),
+    /// A scene could not be compiled.
+    #[error("scene: {0}")]
+    Scene(#[from] SceneError),
+    /// A report file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// A report file is not a valid report.
+    #[error("{}: not a valid evaluation report: {source}", path.display())]
+    Json {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+}
+
+/// SplitMix64 finaliser (Steele, Lea, Flood 2014): a fixed, well-mixing bijection
+/// on u64 for deriving independent seeds from (seed, room, setting, episode).
+pub(crate) fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Everything that fixes what an evaluation measures, apart from the policy and the
+/// environment configuration.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct EvalProtocol {
+    /// Episodes per setting *(paper: 250)*.
+    pub episodes: usize,
+    /// Seed of the episode lists.
+    pub eval_seed: u64,
+    /// World seed the scenes are generated from (the run's).
+    pub world_seed: u64,
+    /// Lockstep width and action-sampling seed.
+    pub options: EvalOptions,
+}
+
+impl Default for EvalProtocol {
+    fn default() -> EvalProtocol {
+        EvalProtocol {
+            episodes: DEFAULT_EPISODES,
+            eval_seed: DEFAULT_EVAL_SEED,
+            world_seed: sim::generator::DEFAULT_WORLD_SEED,
+            options: EvalOptions::default(),
+        }
+    }
+}
+
+/// Which policy a report describes.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ReportIdentity {
+    /// `Random`, `A3C`, `GCN`, or an ablation's name.
+    pub method: String,
+    /// Training seed; `None` for the random baseline.
+    pub seed: Option<u64>,
+    /// Frames trained; `None` for the random baseline.
+    pub frames_trained: Option<u64>,
+}
+
+impl ReportIdentity {
+    /// The random baseline.
+    pub fn random() -> ReportIdentity {
+        ReportIdentity {
+            method: PAPER_METHODS[0].to_string(),
+            seed: None,
+            frames_trained: None,
+        }
+    }
+
+    /// A trained network of `kind`.
+    pub fn trained(kind: ModelKind, seed: u64, frames_trained: u64) -> ReportIdentity {
+        ReportIdentity {
+            method: method_name(kind).to_string(),
+            seed: Some(seed),
+            frames_trained: Some(frames_trained),
+        }
+    }
+}
+
+/// The table name of a network kind: `A3C` or `GCN`.
+pub fn method_name(kind: ModelKind) -> &'static str {
+    match kind {
+        ModelKind::A3c => PAPER_METHODS[1],
+        ModelKind::Gcn => PAPER_METHODS[2],
+    }
+}
+
+/// Evaluates `policy(params)` in `room` on each of `settings` (fixed episode lists
+/// from `protocol.eval_seed`), generating each scene split once. The action set and
+/// step limit follow `env_config` (the run's own stop setting).
+pub fn evaluate_policy_settings(
+    policy: &Policy<f32>,
+    params: &[f32],
+    room: RoomType,
+    settings: &[EvalSetting],
+    env_config: &EnvConfig,
+    protocol: &EvalProtocol,
+    identity: ReportIdentity,
+) -> Result<EvalReport, EvalError> {
+    env_config.check()?;
+    let mut scene_sets: Vec<SceneSet> = Vec::new();
+    let mut results = Vec::with_capacity(settings.len());
+    for setting in settings {
+        let scenes = match scene_sets.iter().position(|s| s.scenes() == setting.scenes) {
+            Some(index) => &scene_sets[index],
+            None => {
+                scene_sets.push(SceneSet::generate(
+                    room,
+                    setting.scenes,
+                    protocol.world_seed,
+                    &env_config.world,
+                )?);
+                &scene_sets[scene_sets.len() - 1]
+            }
+        };
+        let specs = draw_episode_specs(
+            scenes,
+            setting.objects,
+            protocol.episodes,
+            protocol.eval_seed,
+        )?;
+        results.push(evaluate(
+            policy,
+            params,
+            scenes,
+            *setting,
+            &specs,
+            env_config,
+            &protocol.options,
+        )?);
+    }
+    Ok(EvalReport {
+        room,
+        method: identity.method,
+        seed: identity.seed,
+        with_stop: env_config.with_stop,
+        frames_trained: identity.frames_trained,
+        eval_seed: protocol.eval_seed,
+        action_seed: protocol.options.action_seed,
+        world_seed: protocol.world_seed,
+        settings: results,
+    })
+}
+
+/// The paper's four settings ([`EvalSetting::PAPER`]) for one (policy, params).
+pub fn evaluate_policy_all_settings(
+    policy: &Policy<f32>,
+    params: &[f32],
+    room: RoomType,
+    env_config: &EnvConfig,
+    protocol: &EvalProtocol,
+    identity: ReportIdentity,
+) -> Result<EvalReport, EvalError> {
+    evaluate_policy_settings(
+        policy,
+        params,
+        room,
+        &EvalSetting::PAPER,
+        env_config,
+        protocol,
+        identity,
+    )
+}
+
+/// The random baseline (uniform over the action set) on the paper's four settings.
+pub fn evaluate_random_baseline(
+    room: RoomType,
+    env_config: &EnvConfig,
+    protocol: &EvalProtocol,
+) -> Result<EvalReport, EvalError> {
+    let policy = Policy::random(env_config.num_actions());
+    evaluate_policy_all_settings(
+        &policy,
+        &[],
+        room,
+        env_config,
+        protocol,
+        ReportIdentity::random(),
+    )
+}
+
+/// One line per setting: "seen-known  SPL 2.4%  SR 3.5%  mean length 12.3 (L 8.1)  N 250".
+pub fn report_summary(report: &EvalReport) -> String {
+    let mut out = format!(
+        "{} {} ({} stop{}{})\n",
+        report.method,
+        report.room,
+        if report.with_stop { "with" } else { "without" },
+        report.seed.map_or(String::new(), |s| format!(", seed {s}")),
+        report
+            .frames_trained
+            .map_or(String::new(), |f| format!(", {f} frames")),
+    );
+    for result in &report.settings {
+        let _ = writeln!(
+            out,
+            "  {:<18} SPL {:5.1}%  SR {:5.1}%  mean length {:6.1} (L {:4.1})  N {}",
+            result.setting.slug(),
+            100.0 * result.spl,
+            100.0 * result.success_rate,
+            result.mean_length,
+            result.mean_shortest,
+            result.episodes
+        );
+    }
+    out
+}
+
+/// Flags that fix the protocol, shared by `eval` and `eval-random`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ProtocolArgs {
+    /// Episodes per setting (paper: 250 per room type per setting).
+    #[arg(long, default_value_t = DEFAULT_EPISODES)]
+    pub episodes: usize,
+    /// Seed of the fixed episode lists; keep it equal across the methods you compare.
+    #[arg(long, default_value_t = DEFAULT_EVAL_SEED)]
+    pub eval_seed: u64,
+    /// Seed of the stochastic action sampling (actions are drawn from the softmax).
+    #[arg(long, default_value_t = 1)]
+    pub action_seed: u64,
+    /// Episodes stepped in lockstep (one batched forward pass per step).
+    #[arg(long, default_value_t = DEFAULT_BATCH)]
+    pub batch: usize,
+}
+
+impl ProtocolArgs {
+    /// The protocol, with the scenes of `world_seed` (the run's world seed).
+    pub fn protocol(&self, world_seed: u64) -> Result<EvalProtocol, EvalError> {
+        if self.episodes == 0 {
+            return Err(EvalError::NoEpisodes);
+        }
+        if self.batch == 0 {
+            return Err(EvalError::ZeroBatch);
+        }
+        Ok(EvalProtocol {
+            episodes: self.episodes,
+            eval_seed: self.eval_seed,
+            world_seed,
+            options: EvalOptions {
+                batch: self.batch,
+                action_seed: self.action_seed,
+            },
+        })
+    }
+}
+
+/// `learner eval`: evaluate a trained run's checkpoint on the paper's four settings
+/// (or on the validation setting, to pick the checkpoint).
+#[derive(clap::Args, Clone, Debug)]
+pub struct EvalArgs {
+    /// Run directory of the trained model (its config.json and checkpoints/).
+    #[arg(long)]
+    pub run_dir: PathBuf,
+    /// Checkpoint file to evaluate; default the run's latest valid checkpoint.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Evaluate on the validation scenes with known objects only (checkpoint selection).
+    #[arg(long)]
+    pub validation: bool,
+    /// Where to write the JSON report; default <run_dir>/eval.json (eval-validation.json).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub protocol: ProtocolArgs,
+}
+
+impl EvalArgs {
+    /// The settings to evaluate: the paper's four, or validation only.
+    pub fn settings(&self) -> Vec<EvalSetting> {
+        if self.validation {
+            vec![EvalSetting::validation()]
+        } else {
+            EvalSetting::PAPER.to_vec()
+        }
+    }
+
+    /// Where the report goes.
+    pub fn report_path(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| {
+            self.run_dir.join(if self.validation {
+                "eval-validation.json"
+            } else {
+                "eval.json"
+            })
+        })
+    }
+}
+
+/// `learner eval-random`: the random baseline of one room type.
+#[derive(clap::Args, Clone, Debug)]
+pub struct RandomBaselineArgs {
+    /// Room type.
+    #[arg(long, default_value = "kitchen", value_parser = parse_room)]
+    pub room: RoomType,
+    /// Use the action set with Stop (Table 1); without it, Table 2.
+    #[arg(long)]
+    pub stop: bool,
+    /// World seed the scenes are generated from (use the trained runs' value).
+    #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
+    pub world_seed: u64,
+    /// Where to write the JSON report; default runs/eval-random-<room>[-stop].json.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub protocol: ProtocolArgs,
+}
+
+impl RandomBaselineArgs {
+    /// Runs the baseline and writes its report; returns it.
+    pub fn run(&self) -> Result<EvalReport, EvalError> {
+        let env_config = crate::setup::env_config(self.stop);
+        let protocol = self.protocol.protocol(self.world_seed)?;
+        let report = evaluate_random_baseline(self.room, &env_config, &protocol)?;
+        report.save(&self.report_path())?;
+        Ok(report)
+    }
+
+    /// Where the report goes.
+    pub fn report_path(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| {
+            PathBuf::from("runs").join(format!(
+                "eval-random-{}{}.json",
+                self.room.slug(),
+                if self.stop { "-stop" } else { "" }
+            ))
+        })
+    }
+}
+
+/// `learner table`: aggregate saved reports into the paper's tables.
+#[derive(clap::Args, Clone, Debug)]
+pub struct TableArgs {
+    /// Report files (eval.json of each run and the random baselines).
+    #[arg(required = true)]
+    pub reports: Vec<PathBuf>,
+    /// Write the Markdown tables (Table 1 with Stop, Table 2 without) to this file;
+    /// the plain-text tables are printed either way.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+impl TableArgs {
+    /// Loads the reports, prints nothing; returns (plain text, Markdown) of the
+    /// tables for the stop settings present, writing the Markdown to `--out`.
+    pub fn run(&self) -> Result<(String, String), EvalError> {
+        let reports = self
+            .reports
+            .iter()
+            .map(|path| EvalReport::load(path))
+            .collect::<Result<Vec<_>, _>>()?;
+        let table = aggregate(&reports);
+        let (mut plain, mut markdown) = (String::new(), String::new());
+        for with_stop in [true, false] {
+            if reports.iter().any(|r| r.with_stop == with_stop) {
+                plain.push_str(&plain_table(&table, with_stop));
+                plain.push('\n');
+                markdown.push_str(&markdown_table(&table, with_stop));
+                markdown.push('\n');
+            }
+        }
+        if let Some(path) = &self.out {
+            write_text(path, &markdown)?;
+        }
+        Ok((plain, markdown))
+    }
+}
+
+fn write_text(path: &Path, text: &str) -> Result<(), EvalError> {
+    std::fs::write(path, text).map_err(|source| EvalError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}

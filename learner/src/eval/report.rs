@@ -1,0 +1,438 @@
+//! Evaluation reports and the paper's results tables.
+//!
+//! An [`EvalReport`] is what one evaluation of one policy (one method, one training
+//! seed, one room type, with or without Stop) measured, saved as JSON. [`aggregate`]
+//! groups many reports by (method, room, stop setting, evaluation setting) and gives
+//! mean ± sample standard deviation over seeds of SPL and success rate in percent;
+//! [`markdown_table`] and [`plain_table`] lay a [`Table`] out like the paper's Tables 1
+//! and 2: rows are setting x method (Random, A3C, GCN, then any other method by
+//! name), columns Kitchen, Living room, Bedroom, Bathroom and Avg., cells
+//! "SPL / SR".
+//!
+//! The Avg. column is the mean of the four room cells; its ± is the standard
+//! deviation of that mean when the rooms are independent runs, sqrt(Σ σ_r²) / 4 (a
+//! room's model is trained separately, so seeds are not paired across rooms). It is
+//! shown only when all four rooms have data.
+
+use super::EvalError;
+use super::episodes::EvalSetting;
+use super::runner::SettingResult;
+use serde::{Deserialize, Serialize};
+use sim::RoomType;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The method names of the paper's tables, in its row order. Reports name their
+/// method with one of these (matched case-insensitively); any other name (an
+/// ablation such as `GCN drop-edges:0.2`) gets rows after them.
+pub const PAPER_METHODS: [&str; 3] = ["Random", "A3C", "GCN"];
+
+/// Seeds per method in the paper (and this project's protocol); cells with another
+/// count are marked `(n=k)`.
+pub const PAPER_SEEDS: usize = 3;
+
+/// Column labels, in the paper's column order (the order of `RoomType::ALL`).
+const ROOM_LABELS: [&str; 4] = ["Kitchen", "Living room", "Bedroom", "Bathroom"];
+
+/// What one evaluation of one trained policy (or the random baseline) measured.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalReport {
+    pub room: RoomType,
+    /// `Random`, `A3C`, `GCN`, or an ablation's name.
+    pub method: String,
+    /// Training seed of the evaluated model; `None` for the random baseline.
+    pub seed: Option<u64>,
+    /// Whether the action set had Stop (Table 1) or not (Table 2).
+    pub with_stop: bool,
+    /// Environment frames the model was trained on; `None` for the random baseline.
+    pub frames_trained: Option<u64>,
+    /// Seed of the episode lists (the same for every compared method).
+    pub eval_seed: u64,
+    /// Seed of the stochastic action sampling.
+    pub action_seed: u64,
+    /// World seed the scenes were generated from.
+    pub world_seed: u64,
+    pub settings: Vec<SettingResult>,
+}
+
+impl EvalReport {
+    /// The result of `setting`, if it was evaluated.
+    pub fn setting(&self, setting: EvalSetting) -> Option<&SettingResult> {
+        self.settings.iter().find(|s| s.setting == setting)
+    }
+
+    /// Writes the report as pretty JSON (via a temporary file and a rename, so a
+    /// reader never sees half a report).
+    pub fn save(&self, path: &Path) -> Result<(), EvalError> {
+        let io = |source| EvalError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let text = serde_json::to_string_pretty(self).map_err(|source| EvalError::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent).map_err(io)?;
+        }
+        let mut temporary = path.as_os_str().to_owned();
+        temporary.push(".tmp");
+        std::fs::write(&temporary, text + "\n").map_err(io)?;
+        std::fs::rename(&temporary, path).map_err(io)
+    }
+
+    /// Reads a report written by [`EvalReport::save`].
+    pub fn load(path: &Path) -> Result<EvalReport, EvalError> {
+        let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        serde_json::from_str(&text).map_err(|source| EvalError::Json {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+}
+
+/// The canonical spelling of a method name: one of [`PAPER_METHODS`] when it
+/// matches one case-insensitively, otherwise the name itself.
+pub fn canonical_method(name: &str) -> String {
+    PAPER_METHODS
+        .iter()
+        .find(|m| m.eq_ignore_ascii_case(name.trim()))
+        .map_or_else(|| name.trim().to_string(), |m| m.to_string())
+}
+
+/// Mean and sample standard deviation of n samples.
+#[derive(Copy, Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MeanStd {
+    pub mean: f64,
+    /// Sample standard deviation (divisor n - 1); 0 when n = 1.
+    pub std: f64,
+    pub n: usize,
+}
+
+impl MeanStd {
+    /// `None` for no samples.
+    pub fn of(samples: &[f64]) -> Option<MeanStd> {
+        let n = samples.len();
+        if n == 0 {
+            return None;
+        }
+        let mean = samples.iter().sum::<f64>() / n as f64;
+        let std = if n < 2 {
+            0.0
+        } else {
+            let squares: f64 = samples.iter().map(|x| (x - mean) * (x - mean)).sum();
+            (squares / (n - 1) as f64).sqrt()
+        };
+        Some(MeanStd { mean, std, n })
+    }
+}
+
+/// One cell of a results table: SPL and success rate in percent, over seeds.
+#[derive(Copy, Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TableCell {
+    pub spl: MeanStd,
+    pub success_rate: MeanStd,
+}
+
+/// One aggregated group of reports.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TableEntry {
+    /// Canonical method name (see [`canonical_method`]).
+    pub method: String,
+    pub room: RoomType,
+    pub with_stop: bool,
+    pub setting: EvalSetting,
+    pub cell: TableCell,
+}
+
+/// The Avg. column's content for one row.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum AverageCell {
+    /// No room has data.
+    NotRun,
+    /// Some rooms have data, not all four (this many).
+    Incomplete { rooms: usize },
+    /// Mean of the four room means; ± is sqrt(Σ σ²) / 4; n is the smallest room n.
+    Complete(TableCell),
+}
+
+/// Aggregated results: one entry per (method, room, stop setting, eval setting).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Table {
+    pub entries: Vec<TableEntry>,
+}
+
+impl Table {
+    /// The cell of (method, room, stop setting, eval setting), if any report had it.
+    pub fn cell(
+        &self,
+        method: &str,
+        room: RoomType,
+        with_stop: bool,
+        setting: EvalSetting,
+    ) -> Option<&TableCell> {
+        let method = canonical_method(method);
+        self.entries
+            .iter()
+            .find(|e| {
+                e.method == method
+                    && e.room == room
+                    && e.with_stop == with_stop
+                    && e.setting == setting
+            })
+            .map(|e| &e.cell)
+    }
+
+    /// The Avg. column of a row.
+    pub fn average(&self, method: &str, with_stop: bool, setting: EvalSetting) -> AverageCell {
+        let cells: Vec<&TableCell> = RoomType::ALL
+            .iter()
+            .filter_map(|room| self.cell(method, *room, with_stop, setting))
+            .collect();
+        match cells.len() {
+            0 => AverageCell::NotRun,
+            rooms if rooms < RoomType::ALL.len() => AverageCell::Incomplete { rooms },
+            rooms => {
+                let combine = |part: fn(&TableCell) -> MeanStd| {
+                    let parts: Vec<MeanStd> = cells.iter().map(|c| part(c)).collect();
+                    MeanStd {
+                        mean: parts.iter().map(|p| p.mean).sum::<f64>() / rooms as f64,
+                        std: parts.iter().map(|p| p.std * p.std).sum::<f64>().sqrt()
+                            / rooms as f64,
+                        n: parts.iter().map(|p| p.n).min().unwrap_or(0),
+                    }
+                };
+                AverageCell::Complete(TableCell {
+                    spl: combine(|c| c.spl),
+                    success_rate: combine(|c| c.success_rate),
+                })
+            }
+        }
+    }
+
+    /// The rows of the table for one stop setting: the paper's four settings (and
+    /// validation when present) x the paper's methods (and any other method present,
+    /// by name), in the paper's order.
+    pub fn rows(&self, with_stop: bool) -> Vec<(EvalSetting, String)> {
+        let mut settings: Vec<EvalSetting> = EvalSetting::PAPER.to_vec();
+        let mut methods: Vec<String> = PAPER_METHODS.iter().map(|m| m.to_string()).collect();
+        let mut extra_methods: Vec<String> = Vec::new();
+        for entry in self.entries.iter().filter(|e| e.with_stop == with_stop) {
+            if !settings.contains(&entry.setting) {
+                settings.push(entry.setting);
+            }
+            if !methods.contains(&entry.method) && !extra_methods.contains(&entry.method) {
+                extra_methods.push(entry.method.clone());
+            }
+        }
+        settings.sort_by_key(|s| s.row_rank());
+        extra_methods.sort();
+        methods.extend(extra_methods);
+        settings
+            .iter()
+            .flat_map(|s| methods.iter().map(move |m| (*s, m.clone())))
+            .collect()
+    }
+}
+
+/// Groups `reports` by (method, room, stop setting, eval setting) and gives, per
+/// group, mean ± sample std over the reports (seeds) of SPL and SR in percent.
+pub fn aggregate(reports: &[EvalReport]) -> Table {
+    type Key = (String, RoomType, bool, EvalSetting);
+    let mut groups: Vec<(Key, Vec<f64>, Vec<f64>)> = Vec::new();
+    for report in reports {
+        let method = canonical_method(&report.method);
+        for result in &report.settings {
+            let key = (method.clone(), report.room, report.with_stop, result.setting);
+            let index = match groups.iter().position(|(k, _, _)| *k == key) {
+                Some(index) => index,
+                None => {
+                    groups.push((key, Vec::new(), Vec::new()));
+                    groups.len() - 1
+                }
+            };
+            groups[index].1.push(100.0 * result.spl);
+            groups[index].2.push(100.0 * result.success_rate);
+        }
+    }
+    let entries = groups
+        .into_iter()
+        .filter_map(|((method, room, with_stop, setting), spl, sr)| {
+            Some(TableEntry {
+                method,
+                room,
+                with_stop,
+                setting,
+                cell: TableCell {
+                    spl: MeanStd::of(&spl)?,
+                    success_rate: MeanStd::of(&sr)?,
+                },
+            })
+        })
+        .collect();
+    Table { entries }
+}
+
+/// "38.5 ± 1.2 / 51.0 ± 2.0", with " (n=k)" when k is not [`PAPER_SEEDS`].
+pub fn format_cell(cell: &TableCell) -> String {
+    let mut text = format!(
+        "{:.1} ± {:.1} / {:.1} ± {:.1}",
+        cell.spl.mean, cell.spl.std, cell.success_rate.mean, cell.success_rate.std
+    );
+    let n = cell.spl.n.min(cell.success_rate.n);
+    if n != PAPER_SEEDS {
+        let _ = write!(text, " (n={n})");
+    }
+    text
+}
+
+/// Text of a room cell: the numbers, or "not run".
+fn room_cell_text(
+    table: &Table,
+    method: &str,
+    room: RoomType,
+    with_stop: bool,
+    setting: EvalSetting,
+) -> String {
+    table
+        .cell(method, room, with_stop, setting)
+        .map_or_else(|| "not run".to_string(), format_cell)
+}
+
+fn average_cell_text(table: &Table, method: &str, with_stop: bool, setting: EvalSetting) -> String {
+    match table.average(method, with_stop, setting) {
+        AverageCell::NotRun => "not run".to_string(),
+        AverageCell::Incomplete { rooms } => format!("incomplete ({rooms}/4 rooms)"),
+        AverageCell::Complete(cell) => format_cell(&cell),
+    }
+}
+
+/// The table's text grid: header row, then one row per (setting, method), the
+/// setting label only on a group's first row.
+fn grid(table: &Table, with_stop: bool) -> Vec<Vec<String>> {
+    let mut rows = vec![
+        ["Setting", "Method"]
+            .into_iter()
+            .chain(ROOM_LABELS)
+            .chain(["Avg."])
+            .map(str::to_string)
+            .collect::<Vec<_>>(),
+    ];
+    let mut previous: Option<EvalSetting> = None;
+    for (setting, method) in table.rows(with_stop) {
+        let mut row = vec![
+            if previous == Some(setting) {
+                String::new()
+            } else {
+                setting.label()
+            },
+            method.clone(),
+        ];
+        previous = Some(setting);
+        for room in RoomType::ALL {
+            row.push(room_cell_text(table, &method, room, with_stop, setting));
+        }
+        row.push(average_cell_text(table, &method, with_stop, setting));
+        rows.push(row);
+    }
+    rows
+}
+
+fn caption(with_stop: bool) -> String {
+    let (number, what) = if with_stop {
+        (1, "with the stop action")
+    } else {
+        (2, "without the stop action")
+    };
+    format!(
+        "Table {number}: results {what}. SPL / success rate (%), mean ± sample std over \
+         seeds; (n=k) marks cells with other than {PAPER_SEEDS} seeds (n=1 has std 0)."
+    )
+}
+
+/// The paper's table layout in Markdown.
+pub fn markdown_table(table: &Table, with_stop: bool) -> String {
+    let rows = grid(table, with_stop);
+    let mut out = format!("{}\n\n", caption(with_stop));
+    for (index, row) in rows.iter().enumerate() {
+        let _ = writeln!(out, "| {} |", row.join(" | "));
+        if index == 0 {
+            let _ = writeln!(out, "|{}", "---|".repeat(row.len()));
+        }
+    }
+    out
+}
+
+/// The same table as aligned plain text, for the terminal.
+pub fn plain_table(table: &Table, with_stop: bool) -> String {
+    let rows = grid(table, with_stop);
+    let columns = rows.first().map_or(0, Vec::len);
+    let widths: Vec<usize> = (0..columns)
+        .map(|c| {
+            rows.iter()
+                .map(|r| r[c].chars().count())
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut out = format!("{}\n", caption(with_stop));
+    for (index, row) in rows.iter().enumerate() {
+        let line: Vec<String> = row
+            .iter()
+            .zip(&widths)
+            .map(|(text, width)| {
+                let pad = width - text.chars().count();
+                format!("{text}{}", " ".repeat(pad))
+            })
+            .collect();
+        let _ = writeln!(out, "{}", line.join("  ").trim_end());
+        if index == 0 {
+            let total = widths.iter().sum::<usize>() + 2 * columns.saturating_sub(1);
+            let _ = writeln!(out, "{}", "-".repeat(total));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sample_std_uses_n_minus_one() {
+        let stats = MeanStd::of(&[2.0, 4.0, 9.0]).unwrap();
+        assert!((stats.mean - 5.0).abs() < 1e-12);
+        // Σ (x - 5)² = 9 + 1 + 16 = 26; 26 / 2 = 13.
+        assert!((stats.std - 13f64.sqrt()).abs() < 1e-12);
+        assert_eq!(stats.n, 3);
+        let single = MeanStd::of(&[7.5]).unwrap();
+        assert_eq!((single.mean, single.std, single.n), (7.5, 0.0, 1));
+        assert!(MeanStd::of(&[]).is_none());
+    }
+
+    #[test]
+    fn method_names_are_canonicalised() {
+        assert_eq!(canonical_method("gcn"), "GCN");
+        assert_eq!(canonical_method(" random "), "Random");
+        assert_eq!(canonical_method("a3C"), "A3C");
+        assert_eq!(canonical_method("GCN full"), "GCN full");
+    }
+
+    #[test]
+    fn cells_mark_seed_counts_other_than_three() {
+        let stats = |mean, std, n| MeanStd { mean, std, n };
+        let three = TableCell {
+            spl: stats(38.46, 1.23, 3),
+            success_rate: stats(51.0, 2.0, 3),
+        };
+        assert_eq!(format_cell(&three), "38.5 ± 1.2 / 51.0 ± 2.0");
+        let one = TableCell {
+            spl: stats(2.4, 0.0, 1),
+            success_rate: stats(3.5, 0.0, 1),
+        };
+        assert_eq!(format_cell(&one), "2.4 ± 0.0 / 3.5 ± 0.0 (n=1)");
+    }
+}
