@@ -107,7 +107,11 @@ impl EvalSetting {
 
     /// The paper's row label: "Seen scenes, known objects".
     pub fn label(self) -> String {
-        format!("{}, {} objects", self.scenes.label(), objects_slug(self.objects))
+        format!(
+            "{}, {} objects",
+            self.scenes.label(),
+            objects_slug(self.objects)
+        )
     }
 
     /// Position in the table: the paper's four first, then validation.

@@ -52,7 +52,10 @@ pub enum EvalError {
     ZeroBatch,
     /// No scene of the setting holds a target category of its object split.
     #[error("no {room} scene of setting {setting} holds a target of its object split")]
-    NoTargets { room: RoomType, setting: EvalSetting },
+    NoTargets {
+        room: RoomType,
+        setting: EvalSetting,
+    },
     /// An episode names a scene that is not in the scene set being evaluated.
     #[error("episode scene {scene_index} is not among the {scenes} {room} scenes being evaluated")]
     UnknownScene {
@@ -62,7 +65,10 @@ pub enum EvalError {
     },
     /// A scene set was given a world whose index lies outside its split.
     #[error("scene {scene_index} does not belong to the {scenes} split")]
-    SceneOutsideSplit { scene_index: u32, scenes: SceneSplit },
+    SceneOutsideSplit {
+        scene_index: u32,
+        scenes: SceneSplit,
+    },
     /// A scene set was given a world of another room type.
     #[error("scene {scene_index} is a {found} scene, but the scene set is for {expected}")]
     MixedRooms {

@@ -200,8 +200,7 @@ impl Table {
                     let parts: Vec<MeanStd> = cells.iter().map(|c| part(c)).collect();
                     MeanStd {
                         mean: parts.iter().map(|p| p.mean).sum::<f64>() / rooms as f64,
-                        std: parts.iter().map(|p| p.std * p.std).sum::<f64>().sqrt()
-                            / rooms as f64,
+                        std: parts.iter().map(|p| p.std * p.std).sum::<f64>().sqrt() / rooms as f64,
                         n: parts.iter().map(|p| p.n).min().unwrap_or(0),
                     }
                 };
@@ -246,7 +245,12 @@ pub fn aggregate(reports: &[EvalReport]) -> Table {
     for report in reports {
         let method = canonical_method(&report.method);
         for result in &report.settings {
-            let key = (method.clone(), report.room, report.with_stop, result.setting);
+            let key = (
+                method.clone(),
+                report.room,
+                report.with_stop,
+                result.setting,
+            );
             let index = match groups.iter().position(|(k, _, _)| *k == key) {
                 Some(index) => index,
                 None => {
@@ -371,12 +375,7 @@ pub fn plain_table(table: &Table, with_stop: bool) -> String {
     let rows = grid(table, with_stop);
     let columns = rows.first().map_or(0, Vec::len);
     let widths: Vec<usize> = (0..columns)
-        .map(|c| {
-            rows.iter()
-                .map(|r| r[c].chars().count())
-                .max()
-                .unwrap_or(0)
-        })
+        .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
         .collect();
     let mut out = format!("{}\n", caption(with_stop));
     for (index, row) in rows.iter().enumerate() {

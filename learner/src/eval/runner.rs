@@ -21,8 +21,8 @@ use serde::{Deserialize, Serialize};
 use shared::model::{ModelInputs, ModelOutputs, Policy, Workspace};
 use sim::env::{Action, Env, EnvConfig, ObservationLayout};
 use sim::metrics::{self, EpisodeRecord};
-use std::sync::Arc;
 use sim::world::World;
+use std::sync::Arc;
 
 /// Episodes stepped in lockstep unless configured: large enough that the batched
 /// forward pass runs at GEMM speed, small enough that the tail of a list (when fewer
