@@ -42,11 +42,16 @@ use crate::layers::{
 use crate::params::{ParamError, ParamInit, ParamLayout};
 use crate::scalar::Real;
 
-/// Products smaller than this many multiply-adds run single-threaded: below it, waking
-/// rayon workers and splitting the product costs more than it saves. Measured with the
-/// `model` benchmark on the 2-core development machine (see the crate README section in
-/// `shared/benches/model.rs`): a 64x128x128 product (1M MACs) takes ~10 µs on one core,
-/// about the cost of a rayon fork-join round trip.
+/// Products smaller than this many multiply-adds run single-threaded even when the model
+/// is given several threads ([`Model::set_threads`]): below ~2M MACs (~20 µs on one
+/// core), a rayon fork-join costs a noticeable fraction of the product itself.
+///
+/// Measured with `cargo bench -p shared --bench model` on the shared 2-core machine:
+/// two threads were *slower* than one for every model at batches 64 and 160 (compact
+/// GCN forward+backward at 160: 3.5k vs 5.2k samples/s; A3C: 93k vs 114k), because the
+/// other core is busy with other work. So models default to one thread; use process-level
+/// parallelism (actors, learner) instead, and enable threads only on an otherwise idle
+/// machine.
 pub const PARALLEL_MIN_MACS: usize = 1 << 21;
 
 /// Input and output dimensions of a model (from the simulator's observation layout).
@@ -85,16 +90,22 @@ impl ModelSizes {
 
     /// The default preset for 2-core machines: E = 128, G = 128, H = 128.
     ///
-    /// Chosen by measurement (`cargo bench -p shared --bench model`, 2 shared cores):
-    /// the GCN's cost is dominated by layer 2 (`2 N G^2` FLOPs per frame), which at the
-    /// paper's G = 1024 is ~0.11 GFLOP per frame forward, ~0.35 GFLOP with backward:
-    /// ~1k frames/s at best, so 1M frames would take hours. G = E = H = 128 brings the
-    /// GCN to ~4.6 MFLOP forward / ~14 MFLOP with backward per frame (FLOP counts from
-    /// [`flops_per_frame`]), which at the measured ~60-100 GFLOP/s per core leaves room
-    /// for the actors' inference and the simulator within a 10-20 minute, 1M-frame run.
-    /// Widths of 128 keep every layer well above the inputs' information content (the
-    /// 53-node graph vector, 29 scores, 50-d words, a 1088-d visual input that is
-    /// 16 rays of 17 features) so the model is not capacity-starved.
+    /// Chosen by measurement (`cargo bench -p shared --bench model`, one core of the shared
+    /// 2-core machine, observation dims V = 1088, C = 29, D = 50, N = 53):
+    /// - The GCN's cost is dominated by layer 2, `2 N G²` FLOPs per frame. At the paper's
+    ///   G = 1024 the GCN needs 121 MFLOP forward + 241 MFLOP backward per frame and ran at
+    ///   ~210 samples/s forward+backward (batch 160): 1M frames would take ~80 core-minutes
+    ///   of learner time alone.
+    /// - At 128/128/128 it needs 2.9 + 5.6 MFLOP per frame (plus 3.1 + 4.9 MFLOP per call,
+    ///   shared by the batch) and measured 5.2k-8.2k samples/s forward+backward at batch
+    ///   160 and 22k-32k samples/s forward at batch 8 (actor inference). 1M frames then
+    ///   cost ~3-4 core-minutes of model math, leaving most of a 10-20 minute, 2-core
+    ///   run to the simulator, IPC and the other processes. G = 256 would roughly
+    ///   quadruple layer 2 and make the 10-minute end of that range doubtful on a shared
+    ///   machine.
+    /// - 128 still keeps every layer wider than its inputs' information content: the
+    ///   53-node graph vector, 29 scores, 50-d words, and a 1088-d visual input that is
+    ///   4 x 16 rays x 17 features (the paper compresses 8192 -> 512, 16x; this is 8.5x).
     pub const COMPACT: ModelSizes = ModelSizes {
         embed: 128,
         gcn_hidden: 128,
