@@ -12,6 +12,7 @@
 //! - [`eval`]: the paper's evaluation protocol (seen/unseen scenes x known/novel objects).
 
 pub mod config;
+pub mod episode_picture;
 pub mod eval;
 pub mod info;
 pub mod metrics;

@@ -35,8 +35,8 @@ pub const CURVE_GRID_POINTS: usize = 200;
 /// a 0-100 % axis with 10 % steps and a two-line legend.
 pub const PANEL_WIDTH_PX: u32 = 640;
 pub const PANEL_HEIGHT_PX: u32 = 420;
-/// Band above everything holding the figure's title.
-pub const TITLE_BAND_PX: u32 = 56;
+/// Band above everything holding the figure's title and subtitle.
+pub const TITLE_BAND_PX: u32 = 76;
 /// Band above each metric's block of panels holding its name.
 pub const SECTION_BAND_PX: u32 = 40;
 /// Panels per row: four rooms make the 2 x 2 grid of the brief.
@@ -59,11 +59,22 @@ pub fn method_label(method: ModelKind) -> &'static str {
     }
 }
 
+/// A room type as a figure names it ("Living room", not `living_room`).
+pub fn room_title(room: RoomType) -> &'static str {
+    match room {
+        RoomType::Kitchen => "Kitchen",
+        RoomType::LivingRoom => "Living room",
+        RoomType::Bedroom => "Bedroom",
+        RoomType::Bathroom => "Bathroom",
+    }
+}
+
 /// Opacity of the +- 1 std band: light enough that two overlapping bands and both
 /// mean lines stay readable.
 const BAND_OPACITY: f64 = 0.22;
 const LINE_WIDTH_PX: u32 = 3;
 const TITLE_FONT_PX: u32 = 26;
+const SUBTITLE_FONT_PX: u32 = 17;
 const SECTION_FONT_PX: u32 = 22;
 const CAPTION_FONT_PX: u32 = 20;
 const AXIS_LABEL_FONT_PX: u32 = 16;
@@ -196,7 +207,9 @@ pub enum PlotError {
     },
     /// Two runs of one room and method differ in a setting the curves do not
     /// separate (stop action, graph variant), so averaging them would mix experiments.
-    #[error("{first} and {second} are both {room} {method} but differ in `{setting}`: plot them separately")]
+    #[error(
+        "{first} and {second} are both {room} {method} but differ in `{setting}`: plot them separately"
+    )]
     MixedSettings {
         first: PathBuf,
         second: PathBuf,
@@ -227,7 +240,10 @@ pub enum PlotError {
     },
     /// Two groups have the same room and method.
     #[error("two curve groups are both {room} {method}: merge their runs")]
-    DuplicateGroup { room: RoomType, method: &'static str },
+    DuplicateGroup {
+        room: RoomType,
+        method: &'static str,
+    },
     /// The bundled font or the output path is unusable.
     #[error(transparent)]
     Render(#[from] RenderError),
@@ -717,15 +733,23 @@ fn draw_figure(root: &Area, panels: &[Panel], rooms: usize) -> Result<(), String
     } else {
         format!("{fewest}-{most}")
     };
-    let title = format!(
-        "Learning curves: mean over {seeds_text} seeds, band = \u{b1}1 std (success rate above, SPL below)"
-    );
+    // Two short lines, so the title fits the one-room figure (one panel wide).
+    let subtitle = format!("mean over {seeds_text} seeds, shaded band = \u{b1}1 std");
     let (title_band, body) = root.split_vertically(TITLE_BAND_PX);
     title_band
         .draw(&Text::new(
-            title,
-            (16, 16),
+            "Learning curves",
+            (16, 12),
             ("sans-serif", TITLE_FONT_PX).into_font().color(&BLACK),
+        ))
+        .map_err(text)?;
+    title_band
+        .draw(&Text::new(
+            subtitle,
+            (16, 12 + TITLE_FONT_PX as i32 + 8),
+            ("sans-serif", SUBTITLE_FONT_PX)
+                .into_font()
+                .color(&RGBColor(60, 60, 60)),
         ))
         .map_err(text)?;
     let rows = rooms.div_ceil(PANEL_COLUMNS) as u32;
@@ -734,7 +758,9 @@ fn draw_figure(root: &Area, panels: &[Panel], rooms: usize) -> Result<(), String
     let (top, bottom) = body.split_vertically(block_height);
     for (block, panels) in [top, bottom].iter().zip(panels.chunks(rooms)) {
         let (section, grid) = block.split_vertically(SECTION_BAND_PX);
-        let metric = panels.first().map_or(CurveMetric::SuccessRate, |p| p.metric);
+        let metric = panels
+            .first()
+            .map_or(CurveMetric::SuccessRate, |p| p.metric);
         let heading = match metric {
             CurveMetric::SuccessRate => "Success rate (%)",
             CurveMetric::Spl => "SPL: success weighted by path length (%)",
@@ -765,7 +791,7 @@ fn draw_panel(area: &Area, panel: &Panel) -> Result<(), String> {
         .fold(1.0f64, f64::max);
     let mut chart = ChartBuilder::on(area)
         .caption(
-            format!("{}: {}", panel.room, panel.metric.name()),
+            format!("{}: {}", room_title(panel.room), panel.metric.name()),
             ("sans-serif", CAPTION_FONT_PX),
         )
         .margin(12)
@@ -784,7 +810,8 @@ fn draw_panel(area: &Area, panel: &Panel) -> Result<(), String> {
         .y_label_formatter(&|y| format!("{y:.0}"))
         .axis_desc_style(("sans-serif", AXIS_LABEL_FONT_PX))
         .label_style(("sans-serif", TICK_FONT_PX))
-        .light_line_style(RGBColor(235, 235, 235))
+        .max_light_lines(1)
+        .light_line_style(RGBColor(240, 240, 240))
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()
         .map_err(text)?;
@@ -815,7 +842,7 @@ fn draw_panel(area: &Area, panel: &Panel) -> Result<(), String> {
         let colour = method_colour(*method);
         let style = colour.stroke_width(LINE_WIDTH_PX);
         let label = format!(
-            "{} ({} seed{})",
+            "{}, {} seed{}",
             method_label(*method),
             curve.runs,
             if curve.runs == 1 { "" } else { "s" }

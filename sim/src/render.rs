@@ -1200,7 +1200,32 @@ fn draw_path<'a>(canvas: &Canvas<'a>, layout: &SceneLayout, path: &[(Cell, u8)])
         }
     }
     let stroke = ((c / 10.0).round() as u32).max(2);
-    canvas.draw(&PathElement::new(line, PATH_COLOUR.stroke_width(stroke)))?;
+    // Each distinct segment on its own, joints rounded with a dot: plotters' wide
+    // polyline mitres a doubling-back joint (MoveAhead then MoveBack) into a long
+    // spike that looks like a step to a cell the agent never visited.
+    let mut segments: Vec<((i32, i32), (i32, i32))> = Vec::with_capacity(line.len());
+    for pair in line.windows(2) {
+        let (a, b) = (pair[0].min(pair[1]), pair[0].max(pair[1]));
+        if !segments.contains(&(a, b)) {
+            segments.push((a, b));
+        }
+    }
+    for &(a, b) in &segments {
+        canvas.draw(&PathElement::new(
+            vec![a, b],
+            PATH_COLOUR.stroke_width(stroke),
+        ))?;
+    }
+    let mut joints = line.clone();
+    joints.sort_unstable();
+    joints.dedup();
+    for joint in joints {
+        canvas.draw(&Circle::new(
+            joint,
+            stroke.div_ceil(2),
+            PATH_COLOUR.filled(),
+        ))?;
+    }
     // A tick per state shows the heading (rotations in place fan out).
     for &(cell, heading) in path {
         let (cx, cy) = layout.cell_centre(cell);
