@@ -178,7 +178,12 @@ impl std::fmt::Debug for TrajectoryHeader {
 
 impl TrajectoryHeader {
     /// A valid header for `layout` with no episodes, sequence 0 and policy version 0.
-    pub fn new(layout: &TrajectoryLayout, layout_hash: u64, actor_id: u32, num_actions: u32) -> Self {
+    pub fn new(
+        layout: &TrajectoryLayout,
+        layout_hash: u64,
+        actor_id: u32,
+        num_actions: u32,
+    ) -> Self {
         TrajectoryHeader {
             magic: TRAJECTORY_MAGIC,
             version: MESSAGE_VERSION,
@@ -690,7 +695,11 @@ fn max_episode_actions() -> u32 {
         .unwrap_or(u32::MAX)
 }
 
-fn check_episode(index: usize, episode: &EpisodeSummary, max_actions: u32) -> Result<(), MessageError> {
+fn check_episode(
+    index: usize,
+    episode: &EpisodeSummary,
+    max_actions: u32,
+) -> Result<(), MessageError> {
     let bad = |field, value, reason| {
         Err(MessageError::BadEpisode {
             index,
@@ -703,7 +712,11 @@ fn check_episode(index: usize, episode: &EpisodeSummary, max_actions: u32) -> Re
         return bad("success", episode.success, "must be 0 or 1");
     }
     if episode.actions == 0 || episode.actions > max_actions {
-        return bad("actions", episode.actions, "must be in 1..=longest step limit");
+        return bad(
+            "actions",
+            episode.actions,
+            "must be in 1..=longest step limit",
+        );
     }
     if episode.shortest == 0 {
         return bad("shortest", episode.shortest, "must be at least 1");
@@ -751,8 +764,16 @@ pub fn validate<'a>(
     let want = &expected.layout;
     expect_eq("steps", want.steps as u64, header.steps as u64)?;
     expect_eq("envs", want.envs as u64, header.envs as u64)?;
-    expect_eq("visual_len", want.visual_len as u64, header.visual_len as u64)?;
-    expect_eq("scores_len", want.scores_len as u64, header.scores_len as u64)?;
+    expect_eq(
+        "visual_len",
+        want.visual_len as u64,
+        header.visual_len as u64,
+    )?;
+    expect_eq(
+        "scores_len",
+        want.scores_len as u64,
+        header.scores_len as u64,
+    )?;
     expect_eq(
         "num_actions",
         expected.num_actions as u64,

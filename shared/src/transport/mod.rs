@@ -33,7 +33,10 @@
 //! - A blocking backpressure strategy leaves publishers blocked on a killed subscriber
 //!   until dead nodes are cleaned: the trajectory publisher retries for at most
 //!   [`TransportConfig::send_timeout`] and then discards ([`open_services`] documents it),
-//!   and [`cleanup_dead_nodes`] frees the dead ports.
+//!   and [`cleanup_dead_nodes`] frees the dead ports. (Measured here: a subscriber
+//!   only counts as connected once it has called `receive`; a full queue towards one
+//!   that never did is dropped at once with 0 recipients, no wait. A killed learner
+//!   that had received keeps its queue connected, and then the bounded wait applies.)
 //! - The default `max_publishers` is 2 and a service's shared memory is
 //!   (subscribers × (buffer + borrowed) + history + loaned) × sample size: both services
 //!   are sized from [`TransportConfig`] ([`TransportConfig::weights_memory_bytes`]).

@@ -21,9 +21,9 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use super::TransportError;
 use super::messages::{
-    EpisodeSummary, Expectation, MESSAGE_VERSION, MessageError, TRAJECTORY_MAGIC,
-    TrajectoryHeader, TrajectoryLayout, TrajectoryRegionsMut, TrajectoryView, WEIGHTS_MAGIC,
-    WeightsExpectation, WeightsHeader, WeightsView, validate, validate_weights,
+    EpisodeSummary, Expectation, MESSAGE_VERSION, MessageError, TRAJECTORY_MAGIC, TrajectoryHeader,
+    TrajectoryLayout, TrajectoryRegionsMut, TrajectoryView, WeightsExpectation, WeightsHeader,
+    WeightsView, validate, validate_weights,
 };
 use super::shutdown::ShutdownFlag;
 
@@ -89,9 +89,8 @@ impl TransportConfig {
     /// preallocates subscribers × (buffer + borrowed) + history (0) + loaned (1)
     /// samples of the message size (header + payload).
     pub fn trajectory_memory_bytes(&self, layout: &TrajectoryLayout) -> usize {
-        let samples = self.trajectory_subscribers()
-            * (self.trajectory_buffer + self.trajectory_borrowed)
-            + 1;
+        let samples =
+            self.trajectory_subscribers() * (self.trajectory_buffer + self.trajectory_borrowed) + 1;
         samples * (size_of::<TrajectoryHeader>() + layout.total_len() * size_of::<f32>())
     }
 
@@ -690,7 +689,11 @@ pub struct WeightsPublisher {
 impl WeightsPublisher {
     /// Copies `params` into a loaned sample and publishes it as `policy_version`.
     /// Returns the number of actors that received it.
-    pub fn publish(&mut self, policy_version: u64, params: &[f32]) -> Result<usize, TransportError> {
+    pub fn publish(
+        &mut self,
+        policy_version: u64,
+        params: &[f32],
+    ) -> Result<usize, TransportError> {
         if params.len() != self.expectation.len {
             return Err(TransportError::WeightsLength {
                 expected: self.expectation.len,
