@@ -10,7 +10,8 @@
 //! measures it; [`report`] saves what one evaluation measured and aggregates many
 //! into tables. [`evaluate_policy_all_settings`] does the four settings for one
 //! (policy, params); the `learner eval` subcommand loads a checkpoint and calls it
-//! with [`EvalArgs`].
+//! with [`EvalArgs`]; [`best_on_validation`] picks the checkpoint from validation
+//! results.
 //!
 //! # Layout
 //! - [`episodes`]: [`EvalSetting`], [`EpisodeSpec`], [`SceneSet`], [`episode_specs`].
@@ -289,6 +290,23 @@ pub fn evaluate_random_baseline(
     )
 }
 
+/// Picks the checkpoint to report *(paper §5: "we select the models which perform
+/// best on the validation set")*: the candidate with the highest validation SPL (the
+/// paper's main metric), ties broken by success rate, then by the earlier candidate.
+/// `None` for no candidates.
+pub fn best_on_validation<T>(candidates: &[(T, SettingResult)]) -> Option<&T> {
+    let mut best: Option<&(T, SettingResult)> = None;
+    for candidate in candidates {
+        let better = best.is_none_or(|(_, current)| {
+            (candidate.1.spl, candidate.1.success_rate) > (current.spl, current.success_rate)
+        });
+        if better {
+            best = Some(candidate);
+        }
+    }
+    best.map(|(item, _)| item)
+}
+
 /// One line per setting: "seen-known  SPL 2.4%  SR 3.5%  mean length 12.3 (L 8.1)  N 250".
 pub fn report_summary(report: &EvalReport) -> String {
     let mut out = format!(
@@ -480,4 +498,65 @@ fn write_text(path: &Path, text: &str) -> Result<(), EvalError> {
         path: path.to_path_buf(),
         source,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sim::catalog::names;
+    use sim::metrics::EpisodeRecord;
+
+    fn result(successes: &[(bool, u32, u32)]) -> SettingResult {
+        let records = successes
+            .iter()
+            .map(|&(success, actions, shortest)| EpisodeRecord {
+                success,
+                actions,
+                shortest,
+                target: names::Bed,
+                scene_index: 21,
+            })
+            .collect();
+        SettingResult::from_records(EvalSetting::validation(), records)
+    }
+
+    #[test]
+    fn the_best_validation_spl_picks_the_checkpoint() {
+        let candidates = vec![
+            ("early", result(&[(true, 10, 5), (false, 100, 5)])), // SPL 0.25, SR 0.5
+            ("middle", result(&[(true, 5, 5), (false, 100, 5)])), // SPL 0.5, SR 0.5
+            ("late", result(&[(true, 10, 5), (true, 10, 5)])),    // SPL 0.5, SR 1.0
+            ("last", result(&[(true, 10, 5), (true, 10, 5)])),    // tie with "late"
+        ];
+        assert_eq!(best_on_validation(&candidates), Some(&"late"));
+        assert_eq!(best_on_validation(&candidates[..2]), Some(&"middle"));
+        assert_eq!(best_on_validation::<&str>(&[]), None);
+    }
+
+    #[test]
+    fn protocol_flags_reject_zero_episodes_and_batches() {
+        let flags = ProtocolArgs {
+            episodes: 0,
+            eval_seed: 1,
+            action_seed: 1,
+            batch: 4,
+        };
+        assert!(matches!(flags.protocol(5), Err(EvalError::NoEpisodes)));
+        let flags = ProtocolArgs {
+            episodes: 10,
+            batch: 0,
+            ..flags
+        };
+        assert!(matches!(flags.protocol(5), Err(EvalError::ZeroBatch)));
+        let flags = ProtocolArgs { batch: 4, ..flags };
+        let protocol = flags.protocol(5).unwrap();
+        assert_eq!(
+            (
+                protocol.episodes,
+                protocol.world_seed,
+                protocol.options.batch
+            ),
+            (10, 5, 4)
+        );
+    }
 }
