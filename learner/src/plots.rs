@@ -252,6 +252,47 @@ pub enum PlotError {
     Draw { path: PathBuf, message: String },
 }
 
+/// `learner plot-curves`: the learning curves of finished or running trainings.
+#[derive(clap::Args, Debug, Clone)]
+pub struct PlotCurvesArgs {
+    /// Run directories, each with config.json and metrics.csv; the seeds of one room
+    /// type and model are averaged.
+    #[arg(required = true)]
+    pub run_dirs: Vec<PathBuf>,
+    /// The PNG to write.
+    #[arg(long, default_value = "learning_curves.png")]
+    pub out: PathBuf,
+}
+
+/// Reads the runs, writes the PNG, and prints each group's final mean +- std.
+pub fn plot_curves(args: &PlotCurvesArgs) -> Result<(), PlotError> {
+    let groups = curves_from_run_dirs(&args.run_dirs)?;
+    learning_curves_png(&groups, &args.out)?;
+    for group in &groups {
+        let mut line = format!(
+            "{:<12} {:<19} {} run{}",
+            room_title(group.room),
+            method_label(group.method),
+            group.runs.len(),
+            if group.runs.len() == 1 { "" } else { "s" }
+        );
+        for metric in [CurveMetric::SuccessRate, CurveMetric::Spl] {
+            let curve = mean_curve(group, metric, CURVE_GRID_POINTS)?;
+            let last = curve.frames.len() - 1;
+            line.push_str(&format!(
+                " | {} {:.1} \u{b1} {:.1} % at {} frames",
+                metric.name(),
+                curve.mean[last],
+                curve.std[last],
+                format_frames(curve.frames[last])
+            ));
+        }
+        println!("{line}");
+    }
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
 // ---------------------------------------------------------------------------
 // Reading runs
 // ---------------------------------------------------------------------------

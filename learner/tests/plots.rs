@@ -10,9 +10,9 @@ use learner::episode_picture::{
 };
 use learner::metrics::{CSV_HEADER, MetricsCsv, MetricsRow};
 use learner::plots::{
-    CurveGroup, CurveMetric, MetricsPoint, PlotError, curves_from_run_dirs, format_frames,
-    interpolate_at, learning_curves_png, learning_curves_size, mean_curve, read_metrics_csv,
-    run_series,
+    CurveGroup, CurveMetric, MetricsPoint, PlotCurvesArgs, PlotError, curves_from_run_dirs,
+    format_frames, interpolate_at, learning_curves_png, learning_curves_size, mean_curve,
+    plot_curves, read_metrics_csv, run_series,
 };
 use shared::model::{ModelKind, ModelSizes, Policy};
 use sim::catalog::Class;
@@ -511,6 +511,35 @@ fn the_learning_curves_png_has_the_promised_size() {
         .unwrap_err()
         .to_string();
     assert!(message.contains("no_such_dir"), "{message}");
+}
+
+#[test]
+fn the_plot_curves_command_writes_the_png_of_its_run_directories() {
+    let root = scratch_dir("plot_command");
+    let run_dirs = vec![
+        make_run(
+            &root,
+            &["--room", "bathroom", "--model", "a3c", "--seed", "1"],
+            0.4,
+        ),
+        make_run(
+            &root,
+            &["--room", "bathroom", "--model", "gcn", "--seed", "1"],
+            0.6,
+        ),
+        make_run(
+            &root,
+            &["--room", "living_room", "--model", "gcn", "--seed", "4"],
+            0.3,
+        ),
+    ];
+    let out = root.join("curves.png");
+    plot_curves(&PlotCurvesArgs {
+        run_dirs,
+        out: out.clone(),
+    })
+    .unwrap();
+    assert_eq!(png_size(&out), learning_curves_size(2));
 }
 
 // ---------------------------------------------------------------------------
