@@ -119,6 +119,11 @@ pub struct TrainArgs {
     /// Seconds between progress lines.
     #[arg(long, default_value_t = 5.0)]
     pub log_every: f64,
+    /// Threads for the learner's large matrix products. 1 by default: on 2 cores the
+    /// compact model trains ~1.9x faster single-threaded (rayon fork-join overhead
+    /// outweighs the split; measured with `learner train --serial`, 60k frames).
+    #[arg(long, default_value_t = 1)]
+    pub learner_threads: usize,
 }
 
 /// The resolved configuration of a run, as saved in `config.json`.
@@ -139,6 +144,7 @@ pub struct RunConfig {
     pub graph: GraphVariant,
     pub run_dir: PathBuf,
     pub log_every_s: f64,
+    pub learner_threads: usize,
 }
 
 impl RunConfig {
@@ -173,9 +179,10 @@ impl RunConfig {
             world_seed: args.world_seed,
             learning_rate: args.lr,
             return_mode: args.returns.into(),
-            graph: args.graph.clone(),
+            graph: args.graph,
             run_dir,
             log_every_s: args.log_every,
+            learner_threads: args.learner_threads.max(1),
         })
     }
 

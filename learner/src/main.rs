@@ -30,6 +30,12 @@ struct TrainCommand {
 enum Command {
     /// Train a model. `--serial` runs actors and learner in this one process.
     Train(TrainCommand),
+    /// Evaluate a trained run on the paper's four settings (seen/unseen x known/novel).
+    Eval(learner::eval::EvalArgs),
+    /// Evaluate the random baseline of a room type on the same protocol.
+    EvalRandom(learner::eval::RandomBaselineArgs),
+    /// Aggregate evaluation reports into the paper's tables (mean +- std over seeds).
+    Table(learner::eval::TableArgs),
     /// Print a model's parameter count and FLOPs per frame.
     ModelInfo(learner::info::ModelInfoArgs),
 }
@@ -47,12 +53,25 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Train(train) => {
-            let cfg = learner::config::RunConfig::from_args(&train.args).map_err(anyhow::Error::msg)?;
+            let cfg =
+                learner::config::RunConfig::from_args(&train.args).map_err(anyhow::Error::msg)?;
             anyhow::ensure!(
                 train.serial,
                 "only the serial trainer exists so far: pass --serial"
             );
             learner::serial::train_serial(&cfg, true)?;
+            Ok(())
+        }
+        Command::Eval(args) => learner::evaluate_run::eval_command(&args).map(|_| ()),
+        Command::EvalRandom(args) => {
+            let report = args.run()?;
+            print!("{}", learner::eval::report_summary(&report));
+            println!("report: {}", args.report_path().display());
+            Ok(())
+        }
+        Command::Table(args) => {
+            let (plain, _) = args.run()?;
+            print!("{plain}");
             Ok(())
         }
         Command::ModelInfo(args) => learner::info::model_info(&args),

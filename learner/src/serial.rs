@@ -22,6 +22,7 @@ use shared::optim::RmsPropConfig;
 use sim::env::ObjectSplit;
 use sim::generator::Split;
 use std::path::PathBuf;
+
 use std::time::Instant;
 
 /// Finished episodes the rolling success rate and SPL average over.
@@ -84,7 +85,7 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
     let model = setup::model_for_run(cfg)?;
     let policy = Policy::Network(Box::new(model.clone()));
     let mut learner = Learner::new(model, learner_config(cfg), cfg.seed);
-    learner.set_threads(std::thread::available_parallelism().map_or(1, |n| n.get()));
+    learner.set_threads(cfg.learner_threads);
     let mut collector =
         RolloutCollector::new(&env_config, sampler, cfg.envs, cfg.seed ^ ENV_SEED_SALT)
             .context("starting the environments")?;
@@ -114,7 +115,13 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
     while learner.counters().frames < cfg.frames {
         let version = learner.counters().policy_version;
         finished.clear();
-        collector.collect(&policy, learner.params(), version, &mut batch, &mut finished)?;
+        collector.collect(
+            &policy,
+            learner.params(),
+            version,
+            &mut batch,
+            &mut finished,
+        )?;
         for &episode in &finished {
             window.push(episode);
         }
@@ -141,12 +148,12 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
     // Final checkpoint (the learner's own RNG state is not used by the serial loop;
     // the collector's stream is captured so a resumed run could continue it).
     let counters = learner.counters();
-    let checkpoint = cfg
-        .run_dir
-        .join("checkpoints")
-        .join(format!("checkpoint-{:08}.ckpt", counters.updates));
+    let checkpoint = crate::run_dir::checkpoint_path(&cfg.run_dir, counters.updates);
     learner
-        .checkpoint(RngState::capture(&ChaCha8Rng::seed_from_u64(cfg.seed)), config_json)
+        .checkpoint(
+            RngState::capture(&ChaCha8Rng::seed_from_u64(cfg.seed)),
+            config_json,
+        )
         .write(&checkpoint)
         .with_context(|| format!("cannot write checkpoint {}", checkpoint.display()))?;
     let summary = SerialSummary {
@@ -170,14 +177,22 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
             window.len(),
             100.0 * summary.success_rate,
             100.0 * summary.spl,
-            last.map_or(String::new(), |s| format!(", final lr {:.2e}", s.learning_rate))
+            last.map_or(String::new(), |s| format!(
+                ", final lr {:.2e}",
+                s.learning_rate
+            ))
         );
         println!("checkpoint: {}", summary.checkpoint.display());
     }
     Ok(summary)
 }
 
-fn metrics_row(wall_s: f64, frames_per_s: f64, window: &EpisodeWindow, stats: &UpdateStats) -> MetricsRow {
+fn metrics_row(
+    wall_s: f64,
+    frames_per_s: f64,
+    window: &EpisodeWindow,
+    stats: &UpdateStats,
+) -> MetricsRow {
     MetricsRow {
         wall_s,
         frames: stats.counters.frames,
