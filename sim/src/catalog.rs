@@ -170,6 +170,7 @@ use Family::*;
 
 /// All classes. The first 53 are the targets in graph-node order (kitchen's,
 /// then the living room's new ones, bedroom's, bathroom's); then structural classes.
+#[rustfmt::skip]
 pub static CLASSES: [ClassInfo; 64] = [
     // --- Kitchen (22) ---
     c("HousePlant", Decor, &[Mount::Furniture, Mount::Surface], false, None),
@@ -336,6 +337,7 @@ pub mod names {
     macro_rules! named {
         ($($id:ident),* $(,)?) => { $(pub const $id: Class = Class::named(stringify!($id));)* };
     }
+    #[rustfmt::skip]
     named!(
         HousePlant, StoveKnob, Sink, TableTop, Potato, Bread, Tomato, Knife, Cabinet, Fridge,
         Container, ButterKnife, Lettuce, Pan, Bowl, CoffeeMachine, StoveBurner, Plate, Mug,
@@ -349,25 +351,33 @@ pub mod names {
 
 use names::*;
 
+#[rustfmt::skip]
 static KITCHEN_TRAIN: [Class; 18] = [
     HousePlant, StoveKnob, Sink, TableTop, Potato, Bread, Tomato, Knife, Cabinet, Fridge,
     Container, ButterKnife, Lettuce, Pan, Bowl, CoffeeMachine, StoveBurner, Plate,
 ];
+#[rustfmt::skip]
 static KITCHEN_TEST: [Class; 4] = [Mug, Apple, Microwave, Toaster];
+#[rustfmt::skip]
 static LIVING_ROOM_TRAIN: [Class; 10] = [
     Television, HousePlant, Chair, TableTop, Box, Cloth, Newspaper, KeyChain, WateringCan,
     PaintingHanger,
 ];
+#[rustfmt::skip]
 static LIVING_ROOM_TEST: [Class; 2] = [Painting, Statue];
+#[rustfmt::skip]
 static BEDROOM_TRAIN: [Class; 19] = [
     Painting, HousePlant, CellPhone, LightSwitch, Candle, TableTop, Bed, Lamp, Statue, Book,
     CreditCard, KeyChain, Bowl, Pen, Box, Pencil, Blinds, Laptop, AlarmClock,
 ];
+#[rustfmt::skip]
 static BEDROOM_TEST: [Class; 3] = [Television, Mirror, Cabinet];
+#[rustfmt::skip]
 static BATHROOM_TRAIN: [Class; 11] = [
     SprayBottle, Painting, Candle, LightSwitch, Sink, Cabinet, TowelHolder, Watch, ToiletPaper,
     ShowerDoor, SoapBottle,
 ];
+#[rustfmt::skip]
 static BATHROOM_TEST: [Class; 2] = [SoapBar, Towel];
 
 /// Names of the detector classes (the stand-in for ImageNet-1k scores), in
