@@ -2,31 +2,13 @@
 //! that is its `--help` text, saved as `config.json` in every run directory.
 
 use clap::Args;
-use serde::{Deserialize, Serialize};
 use shared::loss::ReturnMode;
-use shared::model::{ModelKind, ModelSizes};
+use shared::model::ModelKind;
 use sim::RoomType;
 use sim::graph::GraphVariant;
 use std::path::PathBuf;
 
-/// Which hidden widths to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Preset {
-    /// Sized for 2-core machines (see `shared::model::ModelSizes::COMPACT`).
-    Compact,
-    /// The paper's widths: E = 512, G = 1024, H = 512.
-    Paper,
-}
-
-impl Preset {
-    pub fn sizes(self) -> ModelSizes {
-        match self {
-            Preset::Compact => ModelSizes::COMPACT,
-            Preset::Paper => ModelSizes::PAPER,
-        }
-    }
-}
+pub use shared::run_config::{Preset, RunConfig};
 
 /// Command-line spelling of [`ModelKind`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -126,30 +108,10 @@ pub struct TrainArgs {
     pub learner_threads: usize,
 }
 
-/// The resolved configuration of a run, as saved in `config.json`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RunConfig {
-    pub room: RoomType,
-    pub model: ModelKind,
-    pub preset: Preset,
-    pub sizes: ModelSizes,
-    pub frames: u64,
-    pub envs: usize,
-    pub rollout: usize,
-    pub with_stop: bool,
-    pub seed: u64,
-    pub world_seed: u64,
-    pub learning_rate: f64,
-    pub return_mode: ReturnMode,
-    pub graph: GraphVariant,
-    pub run_dir: PathBuf,
-    pub log_every_s: f64,
-    pub learner_threads: usize,
-}
-
-impl RunConfig {
+impl TrainArgs {
     /// Resolves flags into a run configuration (derived values computed here, once).
-    pub fn from_args(args: &TrainArgs) -> Result<RunConfig, String> {
+    pub fn resolve(&self) -> Result<RunConfig, String> {
+        let args = self;
         if args.envs == 0 || args.rollout == 0 {
             return Err("--envs and --rollout must be at least 1".into());
         }
@@ -184,10 +146,5 @@ impl RunConfig {
             log_every_s: args.log_every,
             learner_threads: args.learner_threads.max(1),
         })
-    }
-
-    /// Frames per update: every environment contributes one trajectory of T steps.
-    pub fn frames_per_update(&self) -> u64 {
-        (self.envs * self.rollout) as u64
     }
 }

@@ -53,8 +53,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Train(train) => {
-            let cfg =
-                learner::config::RunConfig::from_args(&train.args).map_err(anyhow::Error::msg)?;
+            let cfg = train.args.resolve().map_err(anyhow::Error::msg)?;
             anyhow::ensure!(
                 train.serial,
                 "only the serial trainer exists so far: pass --serial"

@@ -14,7 +14,7 @@
 //! The learning rate is 2e-3 rather than the paper's 7e-4 because the budget is ~50x
 //! shorter than a real run; with 7e-4 the GCN is still near random at 100k frames.
 
-use learner::config::{ModelArg, Preset, ReturnArg, RunConfig, TrainArgs};
+use learner::config::{ModelArg, Preset, ReturnArg, TrainArgs};
 use learner::eval::{self, EvalOptions, EvalProtocol, EvalSetting, ReportIdentity};
 use learner::evaluate_run::load_run;
 use learner::serial::train_serial;
@@ -80,7 +80,7 @@ fn check_learns(model: ModelArg, name: &str) {
     let dir = RunDir(
         std::env::temp_dir().join(format!("priornav-learning-{name}-{}", std::process::id())),
     );
-    let cfg = RunConfig::from_args(&train_args(model, &dir.0)).unwrap();
+    let cfg = train_args(model, &dir.0).resolve().unwrap();
     let summary = train_serial(&cfg, false).unwrap();
     assert!(summary.frames >= FRAMES);
 

@@ -4,7 +4,7 @@
 //! follow the world's transition graph.
 
 use clap::Parser;
-use learner::config::{RunConfig, TrainArgs};
+use learner::config::TrainArgs;
 use learner::episode_picture::{
     EpisodeError, EpisodeTrace, episode_picture, render_episode_png, trace_episode,
 };
@@ -332,7 +332,7 @@ fn make_run(root: &Path, flags: &[&str], final_sr: f64) -> PathBuf {
     let mut argv = vec!["train"];
     argv.extend_from_slice(flags);
     let cli = TrainCli::parse_from(argv);
-    let mut cfg = RunConfig::from_args(&cli.args).unwrap();
+    let mut cfg = cli.args.resolve().unwrap();
     let dir = root.join(format!(
         "{}-{}-{}-s{}",
         cfg.room.slug(),

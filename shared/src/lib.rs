@@ -18,6 +18,11 @@
 //! - [`trajectory`]: `TrajectoryBatch`, the time-major batch the learner consumes.
 //! - [`learner`]: `Learner::update`: forward, loss, backward, clip, RMSProp (no I/O).
 //! - [`transport`]: the zero-copy iceoryx2 transport: messages, validation, ports, shutdown.
+//! - [`run_config`]: `RunConfig`, the run's `config.json` (one source for every process).
+//! - [`setup`]: builds env config, task samplers and the model from a run config.
+//! - [`rollout`]: E environments in lockstep, one batched forward per step, into a
+//!   `TrajectoryBatch` (used by the actor process and the serial trainer).
+//! - [`run_dir`]: run-directory layout, checkpoint discovery with fallback, pruning.
 //! - [`checkpoint`]: the atomic, checksummed checkpoint file (the only bincode user).
 
 pub mod checkpoint;
@@ -28,7 +33,11 @@ pub mod loss;
 pub mod model;
 pub mod optim;
 pub mod params;
+pub mod rollout;
+pub mod run_config;
+pub mod run_dir;
 pub mod scalar;
+pub mod setup;
 pub mod trajectory;
 pub mod transport;
 

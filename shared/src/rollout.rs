@@ -9,10 +9,10 @@
 //! environment whose episode ended at step `t` is reset at once, so slot `t + 1`
 //! holds the next episode's first observation; the loss cuts the return at `done`.
 
+use crate::model::{ModelInputs, ModelOutputs, Policy, Workspace};
+use crate::trajectory::TrajectoryBatch;
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use shared::model::{ModelInputs, ModelOutputs, Policy, Workspace};
-use shared::trajectory::TrajectoryBatch;
 use sim::env::{Action, Env, EnvConfig, EnvError, ObservationLayout, TaskSampler};
 use sim::metrics::EpisodeRecord;
 
@@ -198,7 +198,7 @@ pub fn sample_action<R: Rng + ?Sized>(logits: &[f32], rng: &mut R) -> (usize, f3
 pub enum CollectError {
     /// The policy rejected its inputs (wrong parameter count, dimensions).
     #[error("policy forward pass failed: {0}")]
-    Model(#[from] shared::model::ModelError),
+    Model(#[from] crate::model::ModelError),
     /// An environment could not be reset.
     #[error("environment reset failed: {0}")]
     Env(#[from] EnvError),

@@ -3,9 +3,9 @@
 //! of the 53 categories and the Kipf-normalised knowledge graph). Shared by the serial
 //! trainer, evaluation and `model-info`, so every entry point builds the same model.
 
-use crate::config::RunConfig;
+use crate::model::{Model, ModelConstants, ModelDims, ModelKind, ModelSizes};
+use crate::run_config::RunConfig;
 use anyhow::{Context, Result};
-use shared::model::{Model, ModelConstants, ModelDims, ModelKind, ModelSizes};
 use sim::RoomType;
 use sim::catalog::NUM_CATEGORIES;
 use sim::env::{EnvConfig, ObjectSplit, ObservationLayout, TaskSampler};

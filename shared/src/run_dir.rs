@@ -11,9 +11,9 @@
 //! (torn, corrupt, wrong layout) is reported and the next older one is tried, so a
 //! damaged newest checkpoint never loses more than one checkpoint interval.
 
-use crate::config::RunConfig;
+use crate::checkpoint::{Checkpoint, CheckpointError};
+use crate::run_config::RunConfig;
 use anyhow::{Context, Result, bail};
-use shared::checkpoint::{Checkpoint, CheckpointError};
 use std::path::{Path, PathBuf};
 
 /// File name prefix and extension of checkpoints.
