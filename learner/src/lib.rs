@@ -8,6 +8,8 @@
 //! - [`metrics`]: rolling success rate / SPL and the `metrics.csv` writer.
 //! - [`info`]: `model-info`, parameter count and FLOPs per frame.
 //! - [`evaluate_run`]: `learner eval`, a run directory's checkpoint through the protocol.
+//! - [`plots`]: learning curves (SR and SPL vs frames, mean +- std over seeds) as PNG.
+//! - [`episode_picture`]: one episode traced and drawn top-down.
 //! - [`eval`]: the paper's evaluation protocol (seen/unseen scenes x known/novel objects).
 
 pub mod config;

@@ -36,6 +36,8 @@ enum Command {
     EvalRandom(learner::eval::RandomBaselineArgs),
     /// Aggregate evaluation reports into the paper's tables (mean +- std over seeds).
     Table(learner::eval::TableArgs),
+    /// Plot learning curves (SR and SPL vs frames, mean +- std over seeds) of run directories.
+    PlotCurves(learner::plots::PlotCurvesArgs),
     /// Print a model's parameter count and FLOPs per frame.
     ModelInfo(learner::info::ModelInfoArgs),
 }
@@ -73,6 +75,7 @@ fn run(cli: Cli) -> Result<()> {
             print!("{plain}");
             Ok(())
         }
+        Command::PlotCurves(args) => Ok(learner::plots::plot_curves(&args)?),
         Command::ModelInfo(args) => learner::info::model_info(&args),
     }
 }

@@ -115,13 +115,8 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
     while learner.counters().frames < cfg.frames {
         let version = learner.counters().policy_version;
         finished.clear();
-        collector.collect(
-            &policy,
-            learner.params(),
-            version,
-            &mut batch,
-            &mut finished,
-        )?;
+        batch.policy_versions.fill(version);
+        collector.collect(&policy, learner.params(), &mut batch, &mut finished)?;
         for &episode in &finished {
             window.push(episode);
         }

@@ -11,10 +11,104 @@
 
 use crate::model::{ModelInputs, ModelOutputs, Policy, Workspace};
 use crate::trajectory::TrajectoryBatch;
+use crate::transport::messages::{TrajectoryRegionsMut, encode_index};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sim::env::{Action, Env, EnvConfig, EnvError, ObservationLayout, TaskSampler};
 use sim::metrics::EpisodeRecord;
+
+/// Where a rollout is written, time-major: the serial trainer's [`TrajectoryBatch`],
+/// or the regions of a loaned shared-memory sample (written in place, no copy).
+pub trait RolloutSink {
+    /// T.
+    fn steps(&self) -> usize;
+    /// E.
+    fn envs(&self) -> usize;
+    /// Visual `[E][V]` and scores `[E][C]` of observation slot `t` (`t <= T`).
+    fn observation_mut(&mut self, t: usize) -> (&mut [f32], &mut [f32]);
+    /// The same, read-only (the policy's input).
+    fn observation(&self, t: usize) -> (&[f32], &[f32]);
+    /// Target of observation `slot = t * E + e`.
+    fn set_target(&mut self, slot: usize, target: u32);
+    /// Action, reward, done and behaviour log-probability of step `slot = t * E + e`.
+    fn set_step(&mut self, slot: usize, action: u32, reward: f32, done: bool, log_prob: f32);
+}
+
+impl RolloutSink for TrajectoryBatch {
+    fn steps(&self) -> usize {
+        self.steps
+    }
+    fn envs(&self) -> usize {
+        self.envs
+    }
+    fn observation_mut(&mut self, t: usize) -> (&mut [f32], &mut [f32]) {
+        let (v, c) = (self.visual.len(), self.scores.len());
+        let rows = (self.steps + 1) * self.envs;
+        let (v, c) = (v / rows * self.envs, c / rows * self.envs);
+        (
+            &mut self.visual[t * v..(t + 1) * v],
+            &mut self.scores[t * c..(t + 1) * c],
+        )
+    }
+    fn observation(&self, t: usize) -> (&[f32], &[f32]) {
+        let rows = (self.steps + 1) * self.envs;
+        let (v, c) = (
+            self.visual.len() / rows * self.envs,
+            self.scores.len() / rows * self.envs,
+        );
+        (
+            &self.visual[t * v..(t + 1) * v],
+            &self.scores[t * c..(t + 1) * c],
+        )
+    }
+    fn set_target(&mut self, slot: usize, target: u32) {
+        self.targets[slot] = target;
+    }
+    fn set_step(&mut self, slot: usize, action: u32, reward: f32, done: bool, log_prob: f32) {
+        self.actions[slot] = action;
+        self.rewards[slot] = reward;
+        self.dones[slot] = done;
+        self.behaviour_log_probs[slot] = log_prob;
+    }
+}
+
+/// The regions of a trajectory message: E and T come from the region lengths.
+impl RolloutSink for TrajectoryRegionsMut<'_> {
+    fn steps(&self) -> usize {
+        self.rewards.len() / self.envs()
+    }
+    fn envs(&self) -> usize {
+        // targets: (T + 1) E, rewards: T E  =>  E = targets - rewards.
+        self.targets.len() - self.rewards.len()
+    }
+    fn observation_mut(&mut self, t: usize) -> (&mut [f32], &mut [f32]) {
+        let rows = self.targets.len();
+        let e = self.envs();
+        let (v, c) = (self.visual.len() / rows * e, self.scores.len() / rows * e);
+        (
+            &mut self.visual[t * v..(t + 1) * v],
+            &mut self.scores[t * c..(t + 1) * c],
+        )
+    }
+    fn observation(&self, t: usize) -> (&[f32], &[f32]) {
+        let rows = self.targets.len();
+        let e = self.envs();
+        let (v, c) = (self.visual.len() / rows * e, self.scores.len() / rows * e);
+        (
+            &self.visual[t * v..(t + 1) * v],
+            &self.scores[t * c..(t + 1) * c],
+        )
+    }
+    fn set_target(&mut self, slot: usize, target: u32) {
+        self.targets[slot] = encode_index(target);
+    }
+    fn set_step(&mut self, slot: usize, action: u32, reward: f32, done: bool, log_prob: f32) {
+        self.actions[slot] = encode_index(action);
+        self.rewards[slot] = reward;
+        self.dones[slot] = if done { 1.0 } else { 0.0 };
+        self.behaviour_log_probs[slot] = log_prob;
+    }
+}
 
 /// E environments, the task sampler that feeds them, and the scratch the policy needs.
 #[derive(Debug)]
@@ -29,6 +123,8 @@ pub struct RolloutCollector {
     logits: Vec<f32>,
     /// `[E]`
     values: Vec<f32>,
+    /// `[E]`: targets of the current observation slot (the policy's input).
+    targets: Vec<u32>,
 }
 
 impl RolloutCollector {
@@ -60,6 +156,7 @@ impl RolloutCollector {
             workspace: Workspace::new(),
             logits: vec![0.0; envs * actions.len()],
             values: vec![0.0; envs],
+            targets: vec![0; envs],
         })
     }
 
@@ -93,42 +190,40 @@ impl RolloutCollector {
         }
     }
 
-    /// Runs `out.steps` lockstep steps with `policy(params)`, writing them into `out`
-    /// (which must come from [`RolloutCollector::batch`]) and every finished episode
-    /// into `finished`.
-    pub fn collect(
+    /// Runs `out.steps()` lockstep steps with `policy(params)`, writing them into `out`
+    /// and every finished episode into `finished`. Does not allocate once warm.
+    pub fn collect<S: RolloutSink + ?Sized>(
         &mut self,
         policy: &Policy<f32>,
         params: &[f32],
-        policy_version: u64,
-        out: &mut TrajectoryBatch,
+        out: &mut S,
         finished: &mut Vec<EpisodeRecord>,
     ) -> Result<(), CollectError> {
         let (e, a) = (self.envs.len(), self.actions.len());
         let (v, c) = (self.layout.visual_len, self.layout.scores_len);
-        if out.envs != e
-            || out.visual.len() != (out.steps + 1) * e * v
-            || out.scores.len() != (out.steps + 1) * e * c
+        if out.envs() != e
+            || out.observation(0).0.len() != e * v
+            || out.observation(0).1.len() != e * c
         {
             return Err(CollectError::Shape(format!(
-                "batch of {} environments x {} steps does not match {e} environments with \
+                "sink of {} environments x {} steps does not match {e} environments with \
                  {v} visual and {c} score values",
-                out.envs, out.steps
+                out.envs(),
+                out.steps()
             )));
         }
-        out.policy_versions.fill(policy_version);
-        for t in 0..out.steps {
+        for t in 0..out.steps() {
             self.write_observations(out, t);
             {
-                let (v, c) = (self.layout.visual_len, self.layout.scores_len);
+                let (visual, scores) = out.observation(t);
                 policy.forward(
                     params,
                     &mut self.workspace,
                     ModelInputs {
                         batch: e,
-                        visual: &out.visual[t * e * v..(t + 1) * e * v],
-                        scores: &out.scores[t * e * c..(t + 1) * e * c],
-                        targets: &out.targets[t * e..(t + 1) * e],
+                        visual,
+                        scores,
+                        targets: &self.targets,
                     },
                     ModelOutputs {
                         logits: &mut self.logits,
@@ -140,11 +235,13 @@ impl RolloutCollector {
                 let logits = &self.logits[env_index * a..(env_index + 1) * a];
                 let (action, log_prob) = sample_action(logits, &mut self.rng);
                 let outcome = env.step(self.actions[action]);
-                let slot = t * e + env_index;
-                out.actions[slot] = action as u32;
-                out.rewards[slot] = outcome.reward;
-                out.dones[slot] = outcome.done;
-                out.behaviour_log_probs[slot] = log_prob;
+                out.set_step(
+                    t * e + env_index,
+                    action as u32,
+                    outcome.reward,
+                    outcome.done,
+                    log_prob,
+                );
                 if outcome.done {
                     if let Some(record) = outcome.episode {
                         finished.push(record);
@@ -154,23 +251,27 @@ impl RolloutCollector {
                 }
             }
         }
-        self.write_observations(out, out.steps);
+        let steps = out.steps();
+        self.write_observations(out, steps);
         Ok(())
     }
 
-    fn write_observations(&self, out: &mut TrajectoryBatch, t: usize) {
+    fn write_observations<S: RolloutSink + ?Sized>(&mut self, out: &mut S, t: usize) {
         let (v, c, e) = (
             self.layout.visual_len,
             self.layout.scores_len,
             self.envs.len(),
         );
+        let (visual, scores) = out.observation_mut(t);
         for (env_index, env) in self.envs.iter().enumerate() {
-            let slot = t * e + env_index;
             env.write_observation(
-                &mut out.visual[slot * v..(slot + 1) * v],
-                &mut out.scores[slot * c..(slot + 1) * c],
+                &mut visual[env_index * v..(env_index + 1) * v],
+                &mut scores[env_index * c..(env_index + 1) * c],
             );
-            out.targets[slot] = env.target().index() as u32;
+            self.targets[env_index] = env.target().index() as u32;
+        }
+        for env_index in 0..e {
+            out.set_target(t * e + env_index, self.targets[env_index]);
         }
     }
 }
