@@ -145,6 +145,7 @@ impl TrainArgs {
             run_dir,
             log_every_s: args.log_every,
             learner_threads: args.learner_threads.max(1),
+            runtime: shared::run_config::RuntimeConfig::default(),
         })
     }
 }

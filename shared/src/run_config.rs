@@ -47,11 +47,54 @@ pub struct RunConfig {
     pub run_dir: PathBuf,
     pub log_every_s: f64,
     pub learner_threads: usize,
+    /// Multi-process runtime settings (absent in serial runs' older config files).
+    #[serde(default)]
+    pub runtime: RuntimeConfig,
+}
+
+/// Settings of the multi-process system (actors + learner + supervisor).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RuntimeConfig {
+    /// Names this run's iceoryx2 services (`priornav/<run_id>/...`), so two runs on
+    /// one machine never meet. Set by the supervisor when it creates the run.
+    pub run_id: String,
+    /// Actor processes the supervisor starts (each owns `envs` environments).
+    pub actors: usize,
+    /// Trajectory messages (one per actor rollout, `envs` environments each) per update.
+    pub messages_per_update: usize,
+    /// Seconds between checkpoints (a final one is always written on shutdown).
+    pub checkpoint_every_s: f64,
+    /// Checkpoints kept in `checkpoints/` (older ones are deleted).
+    pub keep_checkpoints: usize,
+    /// Most actors that may ever be attached at once (sizes the shared memory).
+    pub max_actors: usize,
+}
+
+impl Default for RuntimeConfig {
+    /// Two actors (measured best on 2 cores: one core each for the learner and for
+    /// the actors' inference), one message from each per update, a checkpoint every
+    /// 30 s, the last 3 kept.
+    fn default() -> Self {
+        RuntimeConfig {
+            run_id: String::new(),
+            actors: 2,
+            messages_per_update: 2,
+            checkpoint_every_s: 30.0,
+            keep_checkpoints: 3,
+            max_actors: 8,
+        }
+    }
 }
 
 impl RunConfig {
-    /// Frames per update: every environment contributes one trajectory of T steps.
+    /// Frames per update in the serial trainer: every environment contributes one
+    /// trajectory of T steps.
     pub fn frames_per_update(&self) -> u64 {
         (self.envs * self.rollout) as u64
+    }
+
+    /// Reads and checks a `config.json`.
+    pub fn from_json(text: &str) -> Result<RunConfig, serde_json::Error> {
+        serde_json::from_str(text)
     }
 }
