@@ -86,6 +86,18 @@ impl Default for RuntimeConfig {
     }
 }
 
+impl RuntimeConfig {
+    /// The transport settings every process of this run opens the services with (the
+    /// services are created by whoever comes first, so all must agree): `max_actors`
+    /// from this config, queue sizes and the send timeout at their defaults.
+    pub fn transport_config(&self) -> crate::transport::TransportConfig {
+        crate::transport::TransportConfig {
+            max_actors: self.max_actors,
+            ..crate::transport::TransportConfig::default()
+        }
+    }
+}
+
 impl RunConfig {
     /// Frames per update in the serial trainer: every environment contributes one
     /// trajectory of T steps.

@@ -1,0 +1,420 @@
+//! The actor process's plumbing: iceoryx2 ports, waiting for the learner, the
+//! loan → rollout in place → send loop, status lines and the idle clock. The stepping
+//! itself is [`Actor`]'s.
+//!
+//! # Protocol ([`run_actor`])
+//! 1. Open the run's node and services (names from `runtime.run_id`, sizes from
+//!    [`RuntimeConfig::transport_config`](shared::run_config::RuntimeConfig::transport_config)),
+//!    a trajectory publisher and a weights subscriber.
+//! 2. Wait (bounded, shutdown checked) for the first valid weights. History 1 delivers
+//!    the learner's latest at once. A bad weights message (layout hash, length,
+//!    non-finite) is counted, logged once, and ignored.
+//! 3. Handshake: wait for the learner's trajectory subscriber before streaming (iceoryx2
+//!    0.10: sends right after a publisher is created can reach nobody).
+//! 4. Loop: take the newest weights if any (non-blocking), loan a sample stamped with
+//!    the acting policy version, run the rollout straight into the sample's regions
+//!    (zero copy), add the finished episodes' summaries, send. A send that reaches 0
+//!    learners (learner gone, restarting, or stuck with a full queue) is counted; the
+//!    actor cleans dead nodes (a killed learner's port) and waits for a learner to
+//!    subscribe again, then carries on with whatever weights the new learner publishes.
+//! 5. Exit: on SIGINT/SIGTERM ([`ShutdownFlag`]) the loop ends after the rollout in hand
+//!    ([`ActorExit::Shutdown`], exit code 0); when no trajectory has reached a learner
+//!    for `max_idle` ([`ActorExit::LearnerAbsent`], exit code 3). Ports and node are
+//!    dropped on return, which removes this process's shared memory.
+//!
+//! Every wait is a [`TransportNode::wait`] of at most [`CYCLE`], so the shutdown flag is
+//! checked at least every 100 ms and no wait outlives a dead peer.
+
+use std::time::{Duration, Instant};
+
+use shared::run_config::RunConfig;
+use shared::transport::{
+    ServiceNames, ShutdownFlag, TrajectoryPublisher, TransportError, TransportNode,
+    WeightsSubscriber, open_services,
+};
+
+use crate::stepping::{Actor, ActorError, episode_summary};
+
+/// Longest single wait: the shutdown flag is checked at least this often.
+pub const CYCLE: Duration = Duration::from_millis(100);
+
+/// Default `--max-idle-s`: ten minutes covers a learner restart with backoff, a slow
+/// checkpoint resume, and a supervisor restarting everything, while an orphaned actor
+/// still goes away on its own.
+pub const DEFAULT_MAX_IDLE: Duration = Duration::from_secs(600);
+
+/// Default interval of the status line on stderr.
+pub const DEFAULT_STATUS_EVERY: Duration = Duration::from_secs(10);
+
+/// Shortest interval between two dead-node cleanups while sends reach nobody: often
+/// enough to free a killed learner's port quickly, rare enough to cost nothing.
+const CLEANUP_EVERY: Duration = Duration::from_secs(1);
+
+/// How long one dead-node cleanup may wait on a node another process is cleaning.
+const CLEANUP_TIMEOUT: Duration = Duration::from_millis(50);
+
+/// Settings of the process loop (the run's settings are in its `RunConfig`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ActorOptions {
+    /// Give up (exit code 3) when no trajectory has reached a learner for this long.
+    pub max_idle: Duration,
+    /// Interval of the status line on stderr.
+    pub status_every: Duration,
+}
+
+impl Default for ActorOptions {
+    fn default() -> Self {
+        ActorOptions {
+            max_idle: DEFAULT_MAX_IDLE,
+            status_every: DEFAULT_STATUS_EVERY,
+        }
+    }
+}
+
+/// Why [`run_actor`] returned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ActorExit {
+    /// SIGINT, SIGTERM or an in-process request: a clean stop.
+    Shutdown,
+    /// No learner took a trajectory (or published weights) for `waited`.
+    LearnerAbsent {
+        /// How long the actor waited.
+        waited: Duration,
+    },
+}
+
+impl ActorExit {
+    /// The process exit code of the contract: 0 for a clean stop, 3 for giving up.
+    pub fn exit_code(self) -> u8 {
+        match self {
+            ActorExit::Shutdown => 0,
+            ActorExit::LearnerAbsent { .. } => 3,
+        }
+    }
+}
+
+/// Counters of one actor process, also printed in its status lines.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ActorCounters {
+    /// Environment steps taken (including those of undelivered trajectories).
+    pub frames: u64,
+    /// Trajectories that reached at least one learner.
+    pub delivered: u64,
+    /// Trajectories that reached nobody (learner gone, restarting, or stuck).
+    pub undelivered: u64,
+    /// Valid weights messages loaded.
+    pub weights_loaded: u64,
+    /// Invalid weights messages ignored.
+    pub weights_rejected: u64,
+    /// Episodes that ended (and were summarised in a trajectory header).
+    pub episodes: u64,
+    /// Episodes that ended but whose summary could not be sent (inconsistent record
+    /// or a full episode table; never expected).
+    pub summaries_dropped: u64,
+    /// Times the learner vanished and the actor waited for one to subscribe again.
+    pub learner_losses: u64,
+}
+
+/// What [`run_actor`] reports when it returns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ActorReport {
+    /// Why it returned.
+    pub exit: ActorExit,
+    /// The final counters.
+    pub counters: ActorCounters,
+    /// Version of the weights it acted with last, if it ever got any.
+    pub policy_version: Option<u64>,
+}
+
+/// Why the actor process failed (exit code 1).
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    /// Building or running the stepping logic failed.
+    #[error(transparent)]
+    Actor(#[from] ActorError),
+    /// The iceoryx2 transport failed (names, services, ports, loan, send).
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+}
+
+/// The ports of one actor, opened by [`open_ports`] (all wiring in one place).
+struct Ports {
+    /// Dropped last: the node owns the ports' resources.
+    node: TransportNode,
+    trajectories: TrajectoryPublisher,
+    weights: WeightsSubscriber,
+}
+
+/// Opens actor `actor`'s node and the run's services, with a trajectory publisher for
+/// its message layout and a weights subscriber expecting its model.
+fn open_ports(cfg: &RunConfig, actor: &Actor) -> Result<Ports, TransportError> {
+    let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
+    let node = TransportNode::create(&format!("priornav-actor-{}", actor.id()))?;
+    let services = open_services(&node, &names, &cfg.runtime.transport_config())?;
+    let trajectories = services.trajectory_publisher(
+        actor.id(),
+        actor.trajectory_layout(),
+        actor.layout_hash(),
+        actor.num_actions(),
+    )?;
+    let weights = services.weights_subscriber(actor.weights_expectation())?;
+    Ok(Ports {
+        node,
+        trajectories,
+        weights,
+    })
+}
+
+/// The process loop's state: the actor, its ports, counters and clocks.
+struct ActorProcess<'a> {
+    actor: Actor,
+    ports: Ports,
+    options: &'a ActorOptions,
+    shutdown: &'a ShutdownFlag,
+    counters: ActorCounters,
+    /// Last time a learner was known to be there (a delivery, or the start).
+    last_contact: Instant,
+    last_cleanup: Option<Instant>,
+    last_status: Instant,
+    frames_at_last_status: u64,
+    rejection_logged: bool,
+}
+
+impl ActorProcess<'_> {
+    fn log(&self, line: &str) {
+        eprintln!("actor {}: {line}", self.actor.id());
+    }
+
+    /// Idle time so far, or the exit if it passed `max_idle`.
+    fn idle_exit(&self) -> Option<ActorExit> {
+        let waited = self.last_contact.elapsed();
+        (waited >= self.options.max_idle).then_some(ActorExit::LearnerAbsent { waited })
+    }
+
+    /// Takes the newest valid weights, if any arrived, into the actor; counts and
+    /// logs (once) rejected messages.
+    fn take_weights(&mut self) -> Result<bool, ProcessError> {
+        let previous = self.actor.policy_version();
+        let mut loaded = None;
+        if let Some(view) = self.ports.weights.latest()? {
+            self.actor.load_weights(view.policy_version, view.params)?;
+            loaded = Some(view.policy_version);
+        }
+        let rejected = self.ports.weights.rejected();
+        if rejected > self.counters.weights_rejected {
+            if !self.rejection_logged {
+                let why = self
+                    .ports
+                    .weights
+                    .last_rejection()
+                    .map_or_else(String::new, |error| format!(": {error}"));
+                self.log(&format!(
+                    "ignored an invalid weights message{why} (further ones are only counted)"
+                ));
+                self.rejection_logged = true;
+            }
+            self.counters.weights_rejected = rejected;
+        }
+        let Some(version) = loaded else {
+            return Ok(false);
+        };
+        self.counters.weights_loaded += 1;
+        match previous {
+            None => self.log(&format!("got weights v{version}")),
+            Some(old) if version < old => self.log(&format!(
+                "weights went back from v{old} to v{version} (the learner restarted from a checkpoint)"
+            )),
+            Some(_) => {}
+        }
+        Ok(true)
+    }
+
+    /// Step 2: waits for the first valid weights. `None` when they came.
+    fn wait_for_first_weights(&mut self) -> Result<Option<ActorExit>, ProcessError> {
+        loop {
+            if self.take_weights()? {
+                return Ok(None);
+            }
+            if self.shutdown.requested() {
+                return Ok(Some(ActorExit::Shutdown));
+            }
+            if let Some(exit) = self.idle_exit() {
+                return Ok(Some(exit));
+            }
+            self.ports.node.wait(CYCLE);
+        }
+    }
+
+    /// Steps 3 and 4: waits until a learner subscribes to the trajectories (the
+    /// handshake), cleaning dead nodes now and then so a killed learner's port goes
+    /// away. `None` when one is there.
+    fn wait_for_learner(&mut self) -> Result<Option<ActorExit>, ProcessError> {
+        loop {
+            if self.shutdown.requested() {
+                return Ok(Some(ActorExit::Shutdown));
+            }
+            if let Some(exit) = self.idle_exit() {
+                return Ok(Some(exit));
+            }
+            if self.ports.trajectories.wait_for_subscriber(
+                &self.ports.node,
+                CYCLE,
+                Some(self.shutdown),
+            )? {
+                return Ok(None);
+            }
+            self.take_weights()?;
+            self.print_status_if_due();
+        }
+    }
+
+    /// After a send reached nobody: frees a killed learner's ports (rate-limited), then
+    /// waits for a learner to (re)subscribe.
+    fn recover_learner(&mut self) -> Result<Option<ActorExit>, ProcessError> {
+        let due = self
+            .last_cleanup
+            .is_none_or(|at| at.elapsed() >= CLEANUP_EVERY);
+        if due {
+            self.ports.node.cleanup_dead_nodes(CLEANUP_TIMEOUT);
+            self.last_cleanup = Some(Instant::now());
+        }
+        if self.ports.trajectories.subscriber_count() == 0 {
+            self.counters.learner_losses += 1;
+            self.log("no learner subscribed: waiting for one");
+            let exit = self.wait_for_learner()?;
+            if exit.is_none() {
+                self.log(&format!(
+                    "a learner subscribed after {:.1} s",
+                    self.last_contact.elapsed().as_secs_f64()
+                ));
+            }
+            return Ok(exit);
+        }
+        // A learner port is there but the send reached nobody: a learner that has not
+        // received yet, or a stuck or dead one whose queue stayed full. Carry on; the
+        // idle clock ends this if it never takes a trajectory again.
+        Ok(self.idle_exit())
+    }
+
+    /// One rollout written in place into a loaned sample and sent.
+    fn send_rollout(&mut self) -> Result<usize, ProcessError> {
+        let version = self.actor.policy_version().ok_or(ActorError::NoWeights)?;
+        let mut loan = self.ports.trajectories.loan(version)?;
+        let finished = {
+            let mut regions = loan.regions();
+            self.actor.rollout(&mut regions)?
+        };
+        for record in finished {
+            self.counters.episodes += 1;
+            let pushed = episode_summary(record).is_some_and(|s| loan.push_episode(s).is_ok());
+            if !pushed {
+                self.counters.summaries_dropped += 1;
+            }
+        }
+        self.counters.frames = self.actor.frames();
+        Ok(loan.send()?)
+    }
+
+    fn print_status_if_due(&mut self) {
+        let elapsed = self.last_status.elapsed();
+        if elapsed < self.options.status_every {
+            return;
+        }
+        let c = self.counters;
+        let rate = (c.frames - self.frames_at_last_status) as f64 / elapsed.as_secs_f64();
+        let version = self
+            .actor
+            .policy_version()
+            .map_or_else(|| "none".to_string(), |v| format!("v{v}"));
+        self.log(&format!(
+            "frames {} ({rate:.0} f/s) | sent {} undelivered {} | weights {version} \
+             (rejected {}) | episodes {}",
+            c.frames, c.delivered, c.undelivered, c.weights_rejected, c.episodes
+        ));
+        self.last_status = Instant::now();
+        self.frames_at_last_status = c.frames;
+    }
+
+    /// The whole protocol (see the module doc).
+    fn run(&mut self) -> Result<ActorExit, ProcessError> {
+        if let Some(exit) = self.wait_for_first_weights()? {
+            return Ok(exit);
+        }
+        if let Some(exit) = self.wait_for_learner()? {
+            return Ok(exit);
+        }
+        self.last_contact = Instant::now();
+        while !self.shutdown.requested() {
+            self.take_weights()?;
+            if self.send_rollout()? > 0 {
+                self.counters.delivered += 1;
+                self.last_contact = Instant::now();
+            } else {
+                self.counters.undelivered += 1;
+                if let Some(exit) = self.recover_learner()? {
+                    return Ok(exit);
+                }
+            }
+            self.print_status_if_due();
+        }
+        Ok(ActorExit::Shutdown)
+    }
+}
+
+/// Runs actor `id` of the run `cfg` until shutdown or until the learner has been
+/// absent for `options.max_idle` (see the module doc for the protocol). Prints a start
+/// line and a status line every `options.status_every` to stderr.
+pub fn run_actor(
+    cfg: &RunConfig,
+    id: u32,
+    options: &ActorOptions,
+    shutdown: &ShutdownFlag,
+) -> Result<ActorReport, ProcessError> {
+    let start = Instant::now();
+    let actor = Actor::new(cfg, id)?;
+    let ports = open_ports(cfg, &actor)?;
+    let layout = actor.trajectory_layout();
+    eprintln!(
+        "actor {id}: run {} | {} {} {:?}, {} parameters | {} envs x T={} | ready in {:.2} s, \
+         waiting for weights (gives up after {} s without a learner)",
+        cfg.runtime.run_id,
+        cfg.room,
+        cfg.model.slug(),
+        cfg.preset,
+        actor.num_params(),
+        layout.envs,
+        layout.steps,
+        start.elapsed().as_secs_f64(),
+        options.max_idle.as_secs_f64(),
+    );
+    let mut process = ActorProcess {
+        actor,
+        ports,
+        options,
+        shutdown,
+        counters: ActorCounters::default(),
+        last_contact: Instant::now(),
+        last_cleanup: None,
+        last_status: Instant::now(),
+        frames_at_last_status: 0,
+        rejection_logged: false,
+    };
+    let exit = process.run()?;
+    let report = ActorReport {
+        exit,
+        counters: process.counters,
+        policy_version: process.actor.policy_version(),
+    };
+    let c = report.counters;
+    let reason = match exit {
+        ActorExit::Shutdown => "shutdown requested".to_string(),
+        ActorExit::LearnerAbsent { waited } => {
+            format!("no learner for {:.1} s, giving up", waited.as_secs_f64())
+        }
+    };
+    process.log(&format!(
+        "{reason}: frames {} | sent {} undelivered {} | episodes {}",
+        c.frames, c.delivered, c.undelivered, c.episodes
+    ));
+    Ok(report)
+}

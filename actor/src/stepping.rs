@@ -1,0 +1,264 @@
+//! The actor's stepping logic, with no IPC, clock or signal in it: [`Actor`] owns E
+//! environments of the run's room (train scenes, known objects) through a
+//! [`RolloutCollector`], the policy network, and its own copy of the newest weights
+//! with their policy version. [`Actor::rollout`] runs T lockstep steps into any
+//! [`RolloutSink`] (in the actor process: the regions of a loaned shared-memory sample,
+//! written in place) and hands back the episodes that ended in them.
+//!
+//! The plumbing around it (services, waiting, sending, status lines) is
+//! [`crate::process`]; keeping the two apart lets tests drive an `Actor` into a plain
+//! `TrajectoryBatch`.
+
+use shared::model::Policy;
+use shared::rollout::{CollectError, RolloutCollector, RolloutSink};
+use shared::run_config::RunConfig;
+use shared::setup;
+use shared::transport::{EpisodeSummary, MessageError, TrajectoryLayout, WeightsExpectation};
+use sim::env::{ObjectSplit, ObservationLayout};
+use sim::generator::Split;
+use sim::metrics::EpisodeRecord;
+
+/// Added to the run seed before mixing in the actor id, so an actor's environment and
+/// action-sampling stream never coincides with the learner's initialisation stream
+/// (seeded by the run seed itself) nor with the serial trainer's stream.
+const ACTOR_SEED_SALT: u64 = 0xa5a5_1f2e_3d4c_5b6a;
+
+/// Odd 64-bit constant (2^64 / golden ratio) that spreads consecutive actor ids over
+/// the seed space.
+const ACTOR_SEED_STRIDE: u64 = 0x9e37_79b9_7f4a_7c15;
+
+/// The seed of actor `id`'s environments and action sampling in a run seeded `seed`:
+/// distinct per actor, the same on every restart of that actor.
+pub fn actor_seed(seed: u64, id: u32) -> u64 {
+    (seed ^ ACTOR_SEED_SALT).wrapping_add((u64::from(id) + 1).wrapping_mul(ACTOR_SEED_STRIDE))
+}
+
+/// Why the actor's stepping logic failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ActorError {
+    /// Building the scenes, word vectors, graph or model from the run config failed.
+    #[error("cannot build the actor's {what}: {source:#}")]
+    Setup {
+        /// What was being built ("scenes", "model", "environments").
+        what: &'static str,
+        /// The underlying error.
+        source: anyhow::Error,
+    },
+    /// The run's rollout (E environments x T steps, observation sizes) does not fit a
+    /// trajectory message.
+    #[error("the run's rollout of {envs} environments x {steps} steps cannot be sent: {source}")]
+    MessageShape {
+        /// E.
+        envs: usize,
+        /// T.
+        steps: usize,
+        /// The transport's reason.
+        source: MessageError,
+    },
+    /// Weights of the wrong length were loaded.
+    #[error("weights hold {got} floats, the model has {expected} parameters")]
+    WeightsLength {
+        /// The model's parameter count.
+        expected: usize,
+        /// The given slice's length.
+        got: usize,
+    },
+    /// Weights with a NaN or infinite value were loaded.
+    #[error("weights value {value} at index {index} is not finite")]
+    NonFiniteWeights {
+        /// Flat parameter index.
+        index: usize,
+        /// The value.
+        value: f32,
+    },
+    /// A rollout was asked for before any weights were loaded.
+    #[error("no weights loaded yet: the actor cannot act before the learner publishes")]
+    NoWeights,
+    /// The environments or the policy failed while stepping.
+    #[error(transparent)]
+    Collect(#[from] CollectError),
+}
+
+/// E environments, the policy and its weights (see the module doc).
+#[derive(Debug)]
+pub struct Actor {
+    id: u32,
+    collector: RolloutCollector,
+    policy: Policy<f32>,
+    /// [P] the newest weights loaded (zeros until the first load).
+    params: Vec<f32>,
+    /// Version of `params`; `None` until the first load.
+    policy_version: Option<u64>,
+    layout_hash: u64,
+    trajectory_layout: TrajectoryLayout,
+    /// Episodes that ended in the last rollout (reused, no allocation once warm).
+    finished: Vec<EpisodeRecord>,
+    /// Environment steps taken so far (E per lockstep step).
+    frames: u64,
+}
+
+impl Actor {
+    /// Actor `id` of the run `cfg`: `cfg.envs` environments over the room's train
+    /// scenes with known objects, seeded from `cfg.seed` and `id`, and the run's model.
+    pub fn new(cfg: &RunConfig, id: u32) -> Result<Actor, ActorError> {
+        let env_config = setup::env_config(cfg.with_stop);
+        let sampler = setup::task_sampler(
+            cfg.room,
+            Split::Train,
+            ObjectSplit::Known,
+            cfg.world_seed,
+            &env_config,
+        )
+        .map_err(|source| ActorError::Setup {
+            what: "scenes",
+            source,
+        })?;
+        let model = setup::model_for_run(cfg).map_err(|source| ActorError::Setup {
+            what: "model",
+            source,
+        })?;
+        let observation = ObservationLayout::new(&env_config);
+        let trajectory_layout = TrajectoryLayout::new(
+            cfg.rollout,
+            cfg.envs,
+            observation.visual_len,
+            observation.scores_len,
+        )
+        .map_err(|source| ActorError::MessageShape {
+            envs: cfg.envs,
+            steps: cfg.rollout,
+            source,
+        })?;
+        let collector =
+            RolloutCollector::new(&env_config, sampler, cfg.envs, actor_seed(cfg.seed, id))
+                .map_err(|error| ActorError::Setup {
+                    what: "environments",
+                    source: error.into(),
+                })?;
+        let layout_hash = model.layout().layout_hash();
+        let params = vec![0.0; model.layout().len()];
+        Ok(Actor {
+            id,
+            collector,
+            policy: Policy::network(model),
+            params,
+            policy_version: None,
+            layout_hash,
+            trajectory_layout,
+            // At most one episode ends per environment step.
+            finished: Vec::with_capacity(cfg.envs * cfg.rollout),
+            frames: 0,
+        })
+    }
+
+    /// This actor's id.
+    pub fn id(&self) -> u32 {
+        self.id
+    }
+
+    /// The model's parameter layout hash (stamped on every trajectory, checked on
+    /// every weights message).
+    pub fn layout_hash(&self) -> u64 {
+        self.layout_hash
+    }
+
+    /// T, E, V, C of this actor's trajectory messages.
+    pub fn trajectory_layout(&self) -> TrajectoryLayout {
+        self.trajectory_layout
+    }
+
+    /// |A|.
+    pub fn num_actions(&self) -> u32 {
+        // At most 5 actions (with stop).
+        self.collector.num_actions() as u32
+    }
+
+    /// P, the model's parameter count.
+    pub fn num_params(&self) -> usize {
+        self.params.len()
+    }
+
+    /// What a weights message for this actor's model must look like.
+    pub fn weights_expectation(&self) -> WeightsExpectation {
+        WeightsExpectation {
+            layout_hash: self.layout_hash,
+            len: self.params.len(),
+        }
+    }
+
+    /// Version of the weights the next rollout acts with, if any were loaded.
+    pub fn policy_version(&self) -> Option<u64> {
+        self.policy_version
+    }
+
+    /// Environment steps taken so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Environment steps in one rollout: E x T.
+    pub fn frames_per_rollout(&self) -> u64 {
+        (self.trajectory_layout.envs * self.trajectory_layout.steps) as u64
+    }
+
+    /// Copies `params` into the actor's own buffer as `policy_version`. Refuses (and
+    /// keeps the previous weights) on a wrong length or a non-finite value, so bad
+    /// weights never act even if they bypassed transport validation.
+    pub fn load_weights(&mut self, policy_version: u64, params: &[f32]) -> Result<(), ActorError> {
+        if params.len() != self.params.len() {
+            return Err(ActorError::WeightsLength {
+                expected: self.params.len(),
+                got: params.len(),
+            });
+        }
+        if let Some((index, &value)) = params.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(ActorError::NonFiniteWeights { index, value });
+        }
+        self.params.copy_from_slice(params);
+        self.policy_version = Some(policy_version);
+        Ok(())
+    }
+
+    /// Runs T lockstep steps with the current weights, writing them time-major into
+    /// `sink` (T and E must match the run's), and returns the episodes that ended in
+    /// them. Does not allocate once warm.
+    pub fn rollout<S: RolloutSink + ?Sized>(
+        &mut self,
+        sink: &mut S,
+    ) -> Result<&[EpisodeRecord], ActorError> {
+        if self.policy_version.is_none() {
+            return Err(ActorError::NoWeights);
+        }
+        if sink.steps() != self.trajectory_layout.steps {
+            return Err(ActorError::Collect(CollectError::Shape(format!(
+                "sink holds {} steps, the run's rollout is {}",
+                sink.steps(),
+                self.trajectory_layout.steps
+            ))));
+        }
+        self.finished.clear();
+        self.collector
+            .collect(&self.policy, &self.params, sink, &mut self.finished)?;
+        self.frames += self.frames_per_rollout();
+        Ok(&self.finished)
+    }
+}
+
+/// The summary of a finished episode as a trajectory header carries it, or `None` when
+/// the record could never pass the learner's validation (0 actions or a 0 shortest
+/// path: impossible for episodes started out of sight of the target), so that one odd
+/// record cannot get a whole trajectory refused.
+pub fn episode_summary(record: &EpisodeRecord) -> Option<EpisodeSummary> {
+    let summary = EpisodeSummary {
+        success: u32::from(record.success),
+        actions: record.actions,
+        shortest: record.shortest,
+        // At most 53 categories.
+        target: record.target.index() as u32,
+        scene_index: record.scene_index,
+    };
+    let consistent = summary.actions >= 1
+        && summary.shortest >= 1
+        && !(record.success && summary.shortest > summary.actions);
+    consistent.then_some(summary)
+}
