@@ -233,7 +233,9 @@ fn main() {
         writer.flush().expect("flush");
         wait_ack(&mut ack);
     });
+    // Both handles of the near end must close for the server to see end of stream.
     drop(writer);
+    drop(ack);
     server.join().expect("server thread");
     rows.push(Row {
         case: format!(
@@ -301,6 +303,7 @@ fn main() {
             wait_ack(&mut ack);
         });
         drop(writer);
+        drop(ack);
         server.join().expect("server thread");
         rows.push(Row {
             case: format!(
