@@ -40,6 +40,9 @@ enum Command {
     PlotCurves(learner::plots::PlotCurvesArgs),
     /// Print a model's parameter count and FLOPs per frame.
     ModelInfo(learner::info::ModelInfoArgs),
+    /// The learner process of a multi-process run (started by `learner train`).
+    #[command(hide = true)]
+    Serve(learner::serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -77,5 +80,6 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::PlotCurves(args) => Ok(learner::plots::plot_curves(&args)?),
         Command::ModelInfo(args) => learner::info::model_info(&args),
+        Command::Serve(args) => learner::serve::serve(&args).map(|_| ()),
     }
 }

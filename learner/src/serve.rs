@@ -1,0 +1,660 @@
+//! `learner serve --run-dir DIR`: the learner process of the multi-process system.
+//!
+//! Plumbing only (event loop, IPC, signals, clocks, files); every number is computed by
+//! [`shared::learner::Learner`]. One cycle:
+//!
+//! ```text
+//!   receive every queued trajectory ──validate──> bad: counted by reason, dropped
+//!        │ valid
+//!        v
+//!   copy_message_into_batch(view, slot)   M = messages_per_update slots of E columns
+//!        │ M slots filled
+//!        v
+//!   Learner::update(batch) ──> publish weights (version = policy_version)
+//!        │
+//!   every log_every_s: progress line + metrics.csv row
+//!   every checkpoint_every_s: atomic checkpoint, prune to keep_checkpoints
+//! ```
+//!
+//! Shutdown protocol: the loop ends when the frame budget is reached or SIGINT/SIGTERM
+//! sets the [`ShutdownFlag`] (checked every cycle; an idle cycle sleeps at most
+//! [`RECEIVE_CYCLE`] in `node.wait`, which a signal interrupts). A partly filled batch
+//! is discarded, a final checkpoint is written, `final: updates N frames F` is printed,
+//! and the ports are dropped (removing this process's shared memory). Exit code 0.
+//!
+//! Resume: the newest checkpoint that reads cleanly is restored (weights, optimizer,
+//! counters: the update count and policy version continue from it). Newer checkpoints
+//! that fail to read are reported and renamed to `*.ckpt.corrupt`, so that neither the
+//! next resume nor pruning ever considers them again.
+
+use crate::metrics::{EpisodeWindow, MetricsCsv, MetricsRow};
+use crate::run_dir;
+use crate::serial::{EPISODE_WINDOW, learner_config, progress_line};
+use crate::setup;
+use anyhow::{Context, Result};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use shared::checkpoint::RngState;
+use shared::learner::{Learner, UpdateStats};
+use shared::run_config::RunConfig;
+use shared::trajectory::TrajectoryBatch;
+use shared::transport::{
+    EpisodeSummary, Expectation, MessageError, ServiceNames, ShutdownFlag, TrajectoryLayout,
+    TrajectoryView, TransportNode, WeightsExpectation, open_services,
+};
+use sim::catalog::Class;
+use sim::metrics::EpisodeRecord;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Sleep of an idle cycle (no trajectory queued): short enough that a message waits at
+/// most 10 ms and the shutdown flag is checked 100 times a second, long enough that an
+/// idle learner costs no CPU.
+pub const RECEIVE_CYCLE: Duration = Duration::from_millis(10);
+
+/// Seconds without a valid trajectory before the learner says it is waiting (once per
+/// interval), so a run without actors is visible in the log.
+const WAITING_NOTICE_S: f64 = 10.0;
+
+/// Flags of the hidden `learner serve` subcommand.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ServeArgs {
+    /// Run directory holding config.json (written by `learner train`).
+    #[arg(long)]
+    pub run_dir: PathBuf,
+}
+
+/// Why a valid message could not be copied into the batch (a mismatch between the
+/// message and the batch it was meant for; the message is dropped).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum BatchCopyError {
+    /// A dimension of the message differs from the batch's.
+    #[error("message `{field}` = {message}, the batch holds {batch}")]
+    ShapeMismatch {
+        /// Which dimension (steps, envs, visual_len, scores_len).
+        field: &'static str,
+        /// The message's value.
+        message: usize,
+        /// What the batch needs (per message slot for `envs`).
+        batch: usize,
+    },
+    /// The slot is not below the number of message slots of the batch.
+    #[error("message slot {slot} is not below the batch's {slots} slots")]
+    SlotOutOfRange {
+        /// The requested slot.
+        slot: usize,
+        /// B / E.
+        slots: usize,
+    },
+}
+
+/// Copies one validated message (T steps of E environments) into message slot `slot`
+/// of `batch` (T steps of B = slots × E environments): the message's environment `e`
+/// becomes batch column `slot * E + e`. Both are time-major, so for every time step the
+/// message's E rows land contiguously inside the batch's B rows of that step:
+///
+/// ```text
+///   batch row t: [ slot 0: E columns | slot 1: E columns | ... ]   (B = M x E)
+/// ```
+///
+/// Visual `[T+1][B][V]`, scores `[T+1][B][C]`, targets `[T+1][B]`, actions, rewards,
+/// dones and behaviour log-probs `[T][B]`, and `policy_versions[slot*E..(slot+1)*E]`
+/// = the message's policy version. No allocation.
+pub fn copy_message_into_batch(
+    view: &TrajectoryView<'_>,
+    slot: usize,
+    batch: &mut TrajectoryBatch,
+) -> Result<(), BatchCopyError> {
+    let TrajectoryLayout {
+        steps,
+        envs,
+        visual_len,
+        scores_len,
+    } = view.layout();
+    let mismatch = |field, message, batch| {
+        Err(BatchCopyError::ShapeMismatch {
+            field,
+            message,
+            batch,
+        })
+    };
+    if steps != batch.steps {
+        return mismatch("steps", steps, batch.steps);
+    }
+    if batch.envs == 0 || !batch.envs.is_multiple_of(envs) {
+        return mismatch("envs", envs, batch.envs);
+    }
+    let observed_rows = (batch.steps + 1) * batch.envs;
+    if batch.visual.len() != observed_rows * visual_len {
+        return mismatch("visual_len", visual_len, batch.visual.len() / observed_rows);
+    }
+    if batch.scores.len() != observed_rows * scores_len {
+        return mismatch("scores_len", scores_len, batch.scores.len() / observed_rows);
+    }
+    let slots = batch.envs / envs;
+    if slot >= slots {
+        return Err(BatchCopyError::SlotOutOfRange { slot, slots });
+    }
+    let b = batch.envs;
+    let column = slot * envs;
+
+    // Observations: T + 1 rows per environment.
+    let (visual, scores) = (view.visual(), view.scores());
+    let mut targets = view.targets();
+    for t in 0..=steps {
+        let src = t * envs;
+        let dst = t * b + column;
+        batch.visual[dst * visual_len..(dst + envs) * visual_len]
+            .copy_from_slice(&visual[src * visual_len..(src + envs) * visual_len]);
+        batch.scores[dst * scores_len..(dst + envs) * scores_len]
+            .copy_from_slice(&scores[src * scores_len..(src + envs) * scores_len]);
+        for (out, target) in batch.targets[dst..dst + envs].iter_mut().zip(&mut targets) {
+            *out = target;
+        }
+    }
+    // Per-step values: T rows per environment.
+    let (rewards, log_probs) = (view.rewards(), view.behaviour_log_probs());
+    let mut actions = view.actions();
+    let mut dones = view.dones();
+    for t in 0..steps {
+        let src = t * envs;
+        let dst = t * b + column;
+        batch.rewards[dst..dst + envs].copy_from_slice(&rewards[src..src + envs]);
+        batch.behaviour_log_probs[dst..dst + envs].copy_from_slice(&log_probs[src..src + envs]);
+        for (out, action) in batch.actions[dst..dst + envs].iter_mut().zip(&mut actions) {
+            *out = action;
+        }
+        for (out, done) in batch.dones[dst..dst + envs].iter_mut().zip(&mut dones) {
+            *out = done;
+        }
+    }
+    batch.policy_versions[column..column + envs].fill(view.policy_version());
+    Ok(())
+}
+
+/// Why the learner dropped a message: the coarse class of its [`MessageError`] (or of
+/// a failure after validation). Counted per class and shown in the progress line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum DropReason {
+    /// Not a trajectory (wrong magic).
+    Magic,
+    /// Written by an incompatible message version.
+    Version,
+    /// Another model or observation layout (layout hash).
+    Layout,
+    /// T, E, V, C or |A| differ, or are out of bounds, or the batch refused the shape.
+    Shape,
+    /// Payload length differs from the header's dimensions.
+    Length,
+    /// The episode table is too long or holds an impossible episode.
+    Episodes,
+    /// NaN or infinity in the payload.
+    NonFinite,
+    /// An action, target, done flag or log-probability outside its range.
+    OutOfRange,
+    /// The update refused the batch the message was part of (counted per message).
+    UpdateRejected,
+}
+
+impl DropReason {
+    /// Every reason, in display order.
+    pub const ALL: [DropReason; 9] = [
+        DropReason::Magic,
+        DropReason::Version,
+        DropReason::Layout,
+        DropReason::Shape,
+        DropReason::Length,
+        DropReason::Episodes,
+        DropReason::NonFinite,
+        DropReason::OutOfRange,
+        DropReason::UpdateRejected,
+    ];
+
+    /// The class of a validation failure.
+    pub fn of(error: &MessageError) -> DropReason {
+        match error {
+            MessageError::WrongMagic { .. } => DropReason::Magic,
+            MessageError::WrongVersion { .. } => DropReason::Version,
+            MessageError::LayoutHashMismatch { .. } => DropReason::Layout,
+            MessageError::DimensionMismatch { .. } | MessageError::DimensionOutOfBounds { .. } => {
+                DropReason::Shape
+            }
+            MessageError::PayloadLength { .. } => DropReason::Length,
+            MessageError::TooManyEpisodes { .. } | MessageError::BadEpisode { .. } => {
+                DropReason::Episodes
+            }
+            MessageError::NonFinite { .. } => DropReason::NonFinite,
+            MessageError::ActionOutOfRange { .. }
+            | MessageError::TargetOutOfRange { .. }
+            | MessageError::BadDone { .. }
+            | MessageError::PositiveLogProb { .. } => DropReason::OutOfRange,
+        }
+    }
+
+    /// Short name for the progress line.
+    pub fn name(self) -> &'static str {
+        match self {
+            DropReason::Magic => "magic",
+            DropReason::Version => "version",
+            DropReason::Layout => "layout",
+            DropReason::Shape => "shape",
+            DropReason::Length => "length",
+            DropReason::Episodes => "episodes",
+            DropReason::NonFinite => "non-finite",
+            DropReason::OutOfRange => "out-of-range",
+            DropReason::UpdateRejected => "update-rejected",
+        }
+    }
+}
+
+/// Dropped messages, counted by [`DropReason`].
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct DropCounts {
+    counts: [u64; DropReason::ALL.len()],
+}
+
+impl DropCounts {
+    /// Counts one dropped message.
+    pub fn count(&mut self, reason: DropReason) {
+        self.counts[reason as usize] += 1;
+    }
+
+    /// Messages dropped for `reason`.
+    pub fn get(&self, reason: DropReason) -> u64 {
+        self.counts[reason as usize]
+    }
+
+    /// Messages dropped in all.
+    pub fn total(&self) -> u64 {
+        self.counts.iter().sum()
+    }
+
+    /// `"layout 2, non-finite 1"`: the non-zero counts; empty when nothing was dropped.
+    pub fn breakdown(&self) -> String {
+        DropReason::ALL
+            .iter()
+            .filter(|&&reason| self.get(reason) > 0)
+            .map(|&reason| format!("{} {}", reason.name(), self.get(reason)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// Detects lost messages from each actor's sequence numbers (the actor's send reached
+/// nobody, e.g. while the learner was down, or the queue stayed full).
+#[derive(Clone, Debug, Default)]
+pub struct SequenceGaps {
+    /// actor id -> the sequence number expected next.
+    next: BTreeMap<u32, u64>,
+    /// Messages missing in the sequences seen so far.
+    lost: u64,
+}
+
+impl SequenceGaps {
+    /// Records a received message; returns how many of this actor's messages were
+    /// skipped before it. A sequence number below the expected one means the actor
+    /// restarted (its counter began again at 0) and is not a loss.
+    pub fn observe(&mut self, actor_id: u32, sequence: u64) -> u64 {
+        let gap = match self.next.get(&actor_id) {
+            Some(&expected) if sequence > expected => sequence - expected,
+            _ => 0,
+        };
+        self.next.insert(actor_id, sequence + 1);
+        self.lost += gap;
+        gap
+    }
+
+    /// Messages lost so far.
+    pub fn lost(&self) -> u64 {
+        self.lost
+    }
+}
+
+/// An episode summary from a message header as the metrics window records it.
+pub fn episode_record(summary: &EpisodeSummary) -> EpisodeRecord {
+    EpisodeRecord {
+        success: summary.success == 1,
+        actions: summary.actions,
+        shortest: summary.shortest,
+        // Validation guarantees target < 53, so it fits a u8.
+        target: Class(summary.target.min(u32::from(u8::MAX)) as u8),
+        scene_index: summary.scene_index,
+    }
+}
+
+/// Why the serve loop ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    /// `config.frames` frames were trained.
+    BudgetReached,
+    /// SIGINT or SIGTERM.
+    Signal,
+}
+
+/// What a finished `learner serve` reports.
+#[derive(Clone, Debug)]
+pub struct ServeSummary {
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// Update counter at the end (continues across resumes).
+    pub updates: u64,
+    /// Frames trained at the end (continues across resumes).
+    pub frames: u64,
+    /// Updates done by this process.
+    pub updates_this_process: u64,
+    /// Messages dropped by this process.
+    pub dropped: DropCounts,
+    /// The final checkpoint.
+    pub checkpoint: PathBuf,
+}
+
+/// Resumes the learner from the newest readable checkpoint of `run_dir` (or leaves it
+/// fresh), printing the contract's log lines. Returns the RNG state to carry on.
+fn resume(learner: &mut Learner, run_dir: &Path, cfg: &RunConfig) -> Result<RngState> {
+    let layout_hash = learner.model().layout().layout_hash();
+    match run_dir::newest_valid_checkpoint(run_dir, layout_hash)? {
+        Some((path, checkpoint, skipped)) => {
+            for skip in skipped {
+                println!(
+                    "skipped corrupt checkpoint {}: {}",
+                    skip.path.display(),
+                    skip.error
+                );
+                set_aside_corrupt(&skip.path);
+            }
+            let rng = checkpoint.rng;
+            learner
+                .restore(checkpoint)
+                .with_context(|| format!("cannot restore {}", path.display()))?;
+            println!(
+                "resumed from {} at update {}",
+                path.display(),
+                learner.counters().updates
+            );
+            Ok(rng)
+        }
+        None => {
+            println!("starting fresh");
+            Ok(RngState::capture(&ChaCha8Rng::seed_from_u64(cfg.seed)))
+        }
+    }
+}
+
+/// Renames an unreadable checkpoint to `*.corrupt` so that it is kept for inspection
+/// but no longer listed (a later checkpoint with the same update count may replace
+/// it, and pruning by update count must not keep it instead of good ones).
+fn set_aside_corrupt(path: &Path) {
+    let mut aside = path.as_os_str().to_owned();
+    aside.push(".corrupt");
+    if let Err(error) = std::fs::rename(path, &aside) {
+        eprintln!("warning: cannot rename {}: {error}", path.display());
+    }
+}
+
+/// Writes an atomic checkpoint after `learner.counters().updates` updates and prunes
+/// old ones. Returns its path.
+fn write_checkpoint(
+    learner: &Learner,
+    rng: &RngState,
+    config_json: &str,
+    run_dir: &Path,
+    keep: usize,
+) -> Result<PathBuf> {
+    let path = run_dir::checkpoint_path(run_dir, learner.counters().updates);
+    learner
+        .checkpoint(*rng, config_json.to_string())
+        .write(&path)
+        .with_context(|| format!("cannot write checkpoint {}", path.display()))?;
+    run_dir::prune_checkpoints(run_dir, keep.max(1))?;
+    Ok(path)
+}
+
+fn metrics_row(
+    wall_s: f64,
+    frames_per_s: f64,
+    window: &EpisodeWindow,
+    stats: &UpdateStats,
+) -> MetricsRow {
+    MetricsRow {
+        wall_s,
+        frames: stats.counters.frames,
+        updates: stats.counters.updates,
+        frames_per_s,
+        episodes: window.total(),
+        success_rate: window.success_rate(),
+        spl: window.spl(),
+        episode_length: window.mean_length(),
+        policy_loss: stats.loss.policy_loss,
+        value_loss: stats.loss.value_loss,
+        entropy: stats.loss.mean_entropy,
+        grad_norm: stats.grad_norm,
+        learning_rate: stats.learning_rate,
+        policy_lag_min: stats.policy_lag.min as f64,
+        policy_lag_avg: stats.policy_lag.mean,
+        policy_lag_max: stats.policy_lag.max as f64,
+    }
+}
+
+/// The serial trainer's progress line plus the multi-process counters.
+fn serve_progress_line(
+    row: &MetricsRow,
+    dropped: &DropCounts,
+    gaps: &SequenceGaps,
+    actors: usize,
+) -> String {
+    let breakdown = dropped.breakdown();
+    format!(
+        "{} | dropped {}{} | lost {} | actors {}",
+        progress_line(row),
+        dropped.total(),
+        if breakdown.is_empty() {
+            String::new()
+        } else {
+            format!(" ({breakdown})")
+        },
+        gaps.lost(),
+        actors
+    )
+}
+
+/// `learner serve`: runs the learner process until the budget or a signal (see the
+/// module doc). Installs the signal handlers first.
+pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
+    let shutdown = ShutdownFlag::install()?;
+    let run_dir = args.run_dir.as_path();
+    let cfg = run_dir::read_config(run_dir)?;
+    let config_json = serde_json::to_string_pretty(&cfg)?;
+
+    // Model, learner, resume.
+    let model = setup::model_for_run(&cfg)?;
+    let dims = *model.dims();
+    let layout_hash = model.layout().layout_hash();
+    let mut learner = Learner::new(model, learner_config(&cfg), cfg.seed);
+    learner.set_threads(cfg.learner_threads);
+    // The learner process draws no random numbers: the state is carried unchanged
+    // from checkpoint to checkpoint.
+    let rng = resume(&mut learner, run_dir, &cfg)?;
+
+    // Transport: one node, the run's two services, our two ports.
+    let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
+    let node = TransportNode::create("learner")?;
+    let services = open_services(&node, &names, &cfg.runtime.transport_config())?;
+    let layout = TrajectoryLayout::new(cfg.rollout, cfg.envs, dims.visual_len, dims.scores_len)?;
+    let expectation = Expectation {
+        layout_hash,
+        layout,
+        num_actions: dims.num_actions as u32,
+    };
+    let trajectories = services.trajectory_subscriber(expectation)?;
+    let mut weights = services.weights_publisher(WeightsExpectation {
+        layout_hash,
+        len: learner.params().len(),
+    })?;
+    weights.publish(learner.counters().policy_version, learner.params())?;
+
+    // Buffers, reused for the whole run.
+    let messages_per_update = cfg.runtime.messages_per_update.max(1);
+    let mut batch = TrajectoryBatch::zeros(cfg.rollout, messages_per_update * cfg.envs, &dims);
+    let mut window = EpisodeWindow::new(EPISODE_WINDOW);
+    let mut csv = MetricsCsv::open(&run_dir.join("metrics.csv"))?;
+    let mut dropped = DropCounts::default();
+    let mut gaps = SequenceGaps::default();
+
+    println!(
+        "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {} frames; run {}",
+        cfg.room,
+        cfg.model.slug(),
+        cfg.preset,
+        learner.params().len(),
+        messages_per_update,
+        cfg.envs,
+        cfg.rollout,
+        cfg.frames,
+        cfg.runtime.run_id
+    );
+
+    let start = Instant::now();
+    let start_updates = learner.counters().updates;
+    let mut last_log = Instant::now();
+    let mut last_log_frames = learner.counters().frames;
+    let mut last_checkpoint = Instant::now();
+    let mut last_checkpoint_updates = learner.counters().updates;
+    let mut last_message = Instant::now();
+    let mut last: Option<UpdateStats> = None;
+    let mut logged_stats_updates = learner.counters().updates;
+    let mut filled = 0usize;
+
+    let stop = loop {
+        if shutdown.requested() {
+            break StopReason::Signal;
+        }
+        if learner.counters().frames >= cfg.frames {
+            break StopReason::BudgetReached;
+        }
+        // A (re)started actor gets the latest weights from history at once.
+        weights.update_connections()?;
+
+        // Drain the queue until a batch is complete.
+        let mut received_any = false;
+        while let Some(received) = trajectories.receive()? {
+            received_any = true;
+            let copied = match received.view() {
+                Ok(view) => {
+                    gaps.observe(view.actor_id(), view.sequence());
+                    for summary in view.episodes() {
+                        window.push(episode_record(summary));
+                    }
+                    copy_message_into_batch(&view, filled, &mut batch)
+                        .map_err(|_| DropReason::Shape)
+                }
+                Err(error) => Err(DropReason::of(&error)),
+            };
+            drop(received);
+            match copied {
+                Ok(()) => {
+                    filled += 1;
+                    last_message = Instant::now();
+                }
+                Err(reason) => dropped.count(reason),
+            }
+            if filled == messages_per_update {
+                filled = 0;
+                match learner.update(&batch) {
+                    Ok(stats) => {
+                        last = Some(stats);
+                        weights.publish(stats.counters.policy_version, learner.params())?;
+                    }
+                    Err(error) => {
+                        eprintln!("dropped a batch of {messages_per_update} messages: {error}");
+                        for _ in 0..messages_per_update {
+                            dropped.count(DropReason::UpdateRejected);
+                        }
+                    }
+                }
+                break;
+            }
+        }
+
+        // Progress line and CSV row.
+        let counters = learner.counters();
+        if let Some(stats) = &last {
+            let done = counters.frames >= cfg.frames;
+            let due = last_log.elapsed().as_secs_f64() >= cfg.log_every_s;
+            if counters.updates > logged_stats_updates && (done || due) {
+                let elapsed = last_log.elapsed().as_secs_f64().max(1e-9);
+                let row = metrics_row(
+                    start.elapsed().as_secs_f64(),
+                    (counters.frames - last_log_frames) as f64 / elapsed,
+                    &window,
+                    stats,
+                );
+                csv.append(&row)?;
+                println!(
+                    "{}",
+                    serve_progress_line(&row, &dropped, &gaps, trajectories.publisher_count())
+                );
+                last_log = Instant::now();
+                last_log_frames = counters.frames;
+                logged_stats_updates = counters.updates;
+            }
+        }
+        if last_message.elapsed().as_secs_f64() >= WAITING_NOTICE_S {
+            println!(
+                "waiting for trajectories: {} actor(s) connected, dropped {}",
+                trajectories.publisher_count(),
+                dropped.total()
+            );
+            last_message = Instant::now();
+        }
+
+        // Periodic checkpoint.
+        if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s
+            && counters.updates > last_checkpoint_updates
+        {
+            write_checkpoint(
+                &learner,
+                &rng,
+                &config_json,
+                run_dir,
+                cfg.runtime.keep_checkpoints,
+            )?;
+            last_checkpoint = Instant::now();
+            last_checkpoint_updates = counters.updates;
+        }
+
+        if !received_any {
+            node.wait(RECEIVE_CYCLE);
+        }
+    };
+
+    // Final checkpoint, always (also on a signal: nothing newer than it is lost).
+    let checkpoint = write_checkpoint(
+        &learner,
+        &rng,
+        &config_json,
+        run_dir,
+        cfg.runtime.keep_checkpoints,
+    )?;
+    let counters = learner.counters();
+    println!(
+        "checkpoint {} ({})",
+        checkpoint.display(),
+        match stop {
+            StopReason::BudgetReached => "budget reached",
+            StopReason::Signal => "stopped by signal",
+        }
+    );
+    println!(
+        "final: updates {} frames {}",
+        counters.updates, counters.frames
+    );
+    Ok(ServeSummary {
+        stop,
+        updates: counters.updates,
+        frames: counters.frames,
+        updates_this_process: counters.updates - start_updates,
+        dropped,
+        checkpoint,
+    })
+}
