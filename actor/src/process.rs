@@ -178,6 +178,8 @@ struct ActorProcess<'a> {
     last_status: Instant,
     frames_at_last_status: u64,
     rejection_logged: bool,
+    /// Weights the transport accepted but [`Actor::load_weights`] refused.
+    refused_by_actor: u64,
 }
 
 impl ActorProcess<'_> {
@@ -196,11 +198,25 @@ impl ActorProcess<'_> {
     fn take_weights(&mut self) -> Result<bool, ProcessError> {
         let previous = self.actor.policy_version();
         let mut loaded = None;
+        let mut refused_here = 0;
         if let Some(view) = self.ports.weights.latest()? {
-            self.actor.load_weights(view.policy_version, view.params)?;
-            loaded = Some(view.policy_version);
+            // The subscriber already validated them against the same expectation, so
+            // the actor's own check cannot fail; if it ever did, the weights are
+            // treated like any other invalid message rather than ending the process.
+            let version = view.policy_version;
+            match self.actor.load_weights(version, view.params) {
+                Ok(()) => loaded = Some(version),
+                Err(error) => {
+                    refused_here = 1;
+                    eprintln!(
+                        "actor {}: ignored weights v{version}: {error}",
+                        self.actor.id()
+                    );
+                }
+            }
         }
-        let rejected = self.ports.weights.rejected();
+        let rejected = self.ports.weights.rejected() + self.refused_by_actor + refused_here;
+        self.refused_by_actor += refused_here;
         if rejected > self.counters.weights_rejected {
             if !self.rejection_logged {
                 let why = self
@@ -398,6 +414,7 @@ pub fn run_actor(
         last_status: Instant::now(),
         frames_at_last_status: 0,
         rejection_logged: false,
+        refused_by_actor: 0,
     };
     let exit = process.run()?;
     let report = ActorReport {
