@@ -6,6 +6,7 @@
 //! - [`config`]: every hyperparameter, declared once; the run's `config.json`.
 //! - [`serial`]: the single-process trainer (reference and baseline).
 //! - [`serve`]: `learner serve`, the learner process of the multi-process system.
+//! - [`supervisor`]: `learner train`, starts and restarts the learner and actor processes.
 //! - [`metrics`]: rolling success rate / SPL and the `metrics.csv` writer.
 //! - [`info`]: `model-info`, parameter count and FLOPs per frame.
 //! - [`evaluate_run`]: `learner eval`, a run directory's checkpoint through the protocol.
@@ -22,6 +23,7 @@ pub mod metrics;
 pub mod plots;
 pub mod serial;
 pub mod serve;
+pub mod supervisor;
 
 // Moved to `shared` (the actor process needs them too); re-exported for existing paths.
 pub use shared::{rollout, run_dir, setup};

@@ -22,13 +22,25 @@ struct TrainCommand {
     /// Run environments and updates in this one process (the reference trainer).
     #[arg(long)]
     serial: bool,
+    /// Actor processes (multi-process training; default 2: on 2 cores one core for the
+    /// learner, one shared by the actors' inference). With --resume: the run's own.
+    #[arg(long, conflicts_with = "serial")]
+    actors: Option<usize>,
+    /// Continue the run in this directory with its own config.json (the training flags
+    /// are then ignored); the learner resumes from its newest valid checkpoint.
+    #[arg(long, conflicts_with = "serial")]
+    resume: Option<std::path::PathBuf>,
+    /// Skip the evaluation on the paper's protocol at the end of a finished run.
+    #[arg(long, conflicts_with = "serial")]
+    skip_eval: bool,
     #[command(flatten)]
     args: learner::config::TrainArgs,
 }
 
 #[derive(Subcommand)]
 enum Command {
-    /// Train a model. `--serial` runs actors and learner in this one process.
+    /// Train a model: a supervisor starts 1 learner and N actor processes (restarting
+    /// any that die); `--serial` runs actors and learner in this one process instead.
     Train(TrainCommand),
     /// Evaluate a trained run on the paper's four settings (seen/unseen x known/novel).
     Eval(learner::eval::EvalArgs),
@@ -57,13 +69,18 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Train(train) => {
+        Command::Train(train) if train.serial => {
             let cfg = train.args.resolve().map_err(anyhow::Error::msg)?;
-            anyhow::ensure!(
-                train.serial,
-                "only the serial trainer exists so far: pass --serial"
-            );
             learner::serial::train_serial(&cfg, true)?;
+            Ok(())
+        }
+        Command::Train(train) => {
+            let options = learner::supervisor::SupervisorOptions {
+                actors: train.actors,
+                resume: train.resume,
+                skip_eval: train.skip_eval,
+            };
+            learner::supervisor::train_supervised(&train.args, &options)?;
             Ok(())
         }
         Command::Eval(args) => learner::evaluate_run::eval_command(&args).map(|_| ()),

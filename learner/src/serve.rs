@@ -464,6 +464,8 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let shutdown = ShutdownFlag::install()?;
     let run_dir = args.run_dir.as_path();
     let cfg = run_dir::read_config(run_dir)?;
+    std::fs::create_dir_all(run_dir.join("checkpoints"))
+        .with_context(|| format!("cannot create {}/checkpoints", run_dir.display()))?;
     let config_json = serde_json::to_string_pretty(&cfg)?;
 
     // Model, learner, resume.
