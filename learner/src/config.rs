@@ -68,8 +68,10 @@ pub struct TrainArgs {
     /// Hidden widths.
     #[arg(long, value_enum, default_value_t = Preset::Compact)]
     pub preset: Preset,
-    /// Training budget in environment frames (steps that reach the learner).
-    #[arg(long, default_value_t = 1_000_000)]
+    /// Training budget in environment frames (steps that reach the learner). The default
+    /// takes about 10 minutes on 2 cores for the compact GCN: `learner train` (2 actors)
+    /// measured 4.2k-5.2k frames/s end to end on a loaded 2-core machine (kitchen).
+    #[arg(long, default_value_t = 3_000_000)]
     pub frames: u64,
     /// Environments stepped in lockstep (one batched forward pass per step).
     #[arg(long, default_value_t = 16)]
