@@ -1,7 +1,7 @@
 //! Tests of the actor process against a learner played by the test with the transport
 //! API: the spawned `actor` binary streams valid trajectories stamped with the version
 //! of the weights it was given, ignores bad weights, carries episode summaries, stops
-//! with exit code 0 on SIGTERM and gives up with exit code 3 when no learner exists;
+//! with exit code 0 on SIGTERM (and on SIGINT while waiting for weights) and gives up with exit code 3 when no learner exists;
 //! an in-process actor thread keeps running across a learner restart.
 //!
 //! Every test has its own run id, so the tests run in parallel without meeting.
@@ -242,4 +242,21 @@ fn actor_thread_keeps_running_across_a_learner_restart() {
     assert_eq!(c.frames, (c.delivered + c.undelivered) * 10, "{c:?}");
     assert_eq!(c.weights_rejected, 0);
     drop(second);
+}
+
+#[test]
+fn spawned_actor_waiting_for_weights_stops_on_sigint_with_exit_code_0() {
+    let run = TestRun::new("sigint", ModelKind::A3c, 2, 5);
+    let mut actor = ActorChild::spawn(&run, 0, &[]);
+    let log = run.log_path("actor-0");
+    assert!(
+        wait_until(STARTUP, || read_log(&log).contains("waiting for weights")),
+        "actor never started:\n{}",
+        read_log(&log)
+    );
+    actor.signal("-INT");
+    let status = actor
+        .wait_within(Duration::from_secs(5))
+        .expect("actor still running 5 s after SIGINT");
+    assert_eq!(status.code(), Some(0), "log:\n{}", read_log(&log));
 }
