@@ -1,8 +1,9 @@
 //! Tests of the actor process against a learner played by the test with the transport
 //! API: the spawned `actor` binary streams valid trajectories stamped with the version
 //! of the weights it was given, ignores bad weights, carries episode summaries, stops
-//! with exit code 0 on SIGTERM (and on SIGINT while waiting for weights) and gives up with exit code 3 when no learner exists;
-//! an in-process actor thread keeps running across a learner restart.
+//! with exit code 0 on SIGTERM (and on SIGINT while waiting for weights) and gives up
+//! with exit code 3 when no learner exists; an in-process actor thread keeps running
+//! across a learner restart.
 //!
 //! Every test has its own run id, so the tests run in parallel without meeting.
 
