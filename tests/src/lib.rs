@@ -606,6 +606,12 @@ impl TestRun {
         }
     }
 
+    /// SIGINT, then [`Self::expect_clean_exit`] within `timeout`.
+    pub fn interrupt_and_expect_clean_exit(&mut self, proc: Proc, timeout: Duration) {
+        self.signal(proc, "INT");
+        self.expect_clean_exit(proc, timeout);
+    }
+
     /// Everything the process wrote so far (stdout and stderr).
     pub fn log(&self, proc: Proc) -> String {
         let path = &self.children[proc.0].log;
