@@ -410,9 +410,6 @@ pub fn train_supervised(
     options: &SupervisorOptions,
 ) -> Result<SupervisorSummary> {
     let shutdown = ShutdownFlag::install()?;
-    let cfg = prepare_run(args, options)?;
-    let run_dir = cfg.run_dir.clone();
-    let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
 
     let learner_exe = std::env::current_exe().context("cannot locate the learner executable")?;
     let actor_exe = learner_exe.with_file_name("actor");
@@ -422,6 +419,10 @@ pub fn train_supervised(
             actor_exe.display()
         );
     }
+    // Only now touch the run directory (a missing binary must not leave a half-made run).
+    let cfg = prepare_run(args, options)?;
+    let run_dir = cfg.run_dir.clone();
+    let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
     let logs = run_dir.join("logs");
     let dir_arg = run_dir.to_string_lossy().into_owned();
     let mut learner = Supervised::new(
