@@ -1,0 +1,164 @@
+//! System tests of the supervisor, `learner train`: it restarts an actor killed with
+//! SIGKILL, and a learner killed with SIGKILL, which then resumes from its newest
+//! checkpoint while the actors go on streaming to it.
+//!
+//! The test writes the run's `config.json` itself (tiny A3C run, 2 actors, one message
+//! from each per update, a checkpoint every second, its own run id) and starts
+//! `learner train --resume <run> --skip-eval`, which keeps that config. The
+//! supervisor's children are found by their arguments (they name the run directory,
+//! which is unique to the test); the harness kills any that outlive a failing test.
+
+use std::time::Duration;
+
+use system_tests::{Proc, TestRun, binaries, process_alive, processes_mentioning, wait_until};
+
+/// Upper bound for the supervisor to start its children and the first updates.
+const STARTUP: Duration = Duration::from_secs(45);
+/// Upper bound for the supervisor to stop everything after SIGINT.
+const SHUTDOWN: Duration = Duration::from_secs(45);
+
+/// A supervised run of 2 actors.
+fn start_supervised(name: &str) -> (TestRun, Proc) {
+    let mut run = TestRun::new(name);
+    run.config.runtime.actors = 2;
+    run.config.runtime.messages_per_update = 2;
+    run.write_config();
+    let run_dir = run.run_dir_arg();
+    let supervisor = run.spawn(
+        "supervisor",
+        &binaries().learner,
+        &["train", "--resume", &run_dir, "--skip-eval"],
+    );
+    (run, supervisor)
+}
+
+/// The one live process of the run whose arguments contain all of `args` (besides the
+/// run directory), e.g. `["serve"]` or `["--id", "1"]`.
+fn child_pid(run: &TestRun, args: &[&str]) -> Option<u32> {
+    let run_dir = run.run_dir_arg();
+    let mut wanted = vec![run_dir.as_str()];
+    wanted.extend_from_slice(args);
+    let found = processes_mentioning(&wanted);
+    match found.as_slice() {
+        [pid] => Some(*pid),
+        _ => None,
+    }
+}
+
+/// SIGINT to the supervisor: it stops its children and exits 0; none is left.
+fn stop_supervised(run: &mut TestRun, supervisor: Proc) {
+    run.interrupt_and_expect_clean_exit(supervisor, SHUTDOWN);
+    let run_dir = run.run_dir_arg();
+    assert!(
+        wait_until(Duration::from_secs(5), || processes_mentioning(&[&run_dir])
+            .is_empty()),
+        "children outlived the supervisor: {:?}\n{}",
+        processes_mentioning(&[&run_dir]),
+        run.all_logs()
+    );
+}
+
+#[test]
+fn supervisor_restarts_a_killed_actor_and_updates_continue() {
+    let (mut run, supervisor) = start_supervised("supervisor-actor");
+    let before = run
+        .wait_for_metrics(STARTUP, |row| row.updates() >= 5)
+        .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
+    let mut victim = None;
+    assert!(
+        wait_until(STARTUP, || {
+            victim = child_pid(&run, &["--id", "1"]);
+            victim.is_some()
+        }),
+        "actor 1 not found:\n{}",
+        run.all_logs()
+    );
+    let victim = victim.unwrap();
+
+    system_tests::signal(victim, "KILL");
+    let restart_note = run
+        .wait_for_line(supervisor, "restarting actor-1", STARTUP)
+        .unwrap_or_else(|| panic!("no restart noted:\n{}", run.all_logs()));
+    assert!(restart_note.contains("signal 9"), "{restart_note}");
+    let mut successor = None;
+    assert!(
+        wait_until(STARTUP, || {
+            successor = child_pid(&run, &["--id", "1"]).filter(|&pid| pid != victim);
+            successor.is_some()
+        }),
+        "actor 1 was not restarted:\n{}",
+        run.all_logs()
+    );
+    assert!(!process_alive(victim));
+
+    let after = run
+        .wait_for_metrics(STARTUP, |row| row.updates() >= before.updates() + 20)
+        .unwrap_or_else(|| panic!("updates stopped after the restart:\n{}", run.all_logs()));
+    assert!(after.frames() > before.frames());
+    // Two messages of 10 frames per update.
+    assert_eq!(after.frames(), after.updates() * 20, "{after:?}");
+    stop_supervised(&mut run, supervisor);
+}
+
+#[test]
+fn supervisor_restarts_a_killed_learner_which_resumes_from_its_checkpoint() {
+    let (mut run, supervisor) = start_supervised("supervisor-learner");
+    assert!(
+        wait_until(STARTUP, || run.checkpoints().len() >= 2),
+        "fewer than 2 checkpoints:\n{}",
+        run.all_logs()
+    );
+    let learner = child_pid(&run, &["serve"])
+        .unwrap_or_else(|| panic!("no learner process:\n{}", run.all_logs()));
+    let frames_at_kill = run.last_metrics().map_or(0, |row| row.frames());
+
+    system_tests::signal(learner, "KILL");
+    assert!(
+        wait_until(Duration::from_secs(5), || !process_alive(learner)),
+        "the learner survived SIGKILL"
+    );
+    // Nothing writes checkpoints now (the successor starts after a backoff and first
+    // writes one a second after its first update), so this is what it must find.
+    let before = run.checkpoints();
+    let (newest_updates, newest_path) = before.last().cloned().expect("checkpoints");
+
+    run.wait_for_line(supervisor, "restarting learner", STARTUP)
+        .unwrap_or_else(|| panic!("no restart noted:\n{}", run.all_logs()));
+    let resumed = run
+        .wait_for_line(supervisor, "resumed from", STARTUP)
+        .unwrap_or_else(|| panic!("the new learner did not resume:\n{}", run.all_logs()));
+    assert!(
+        resumed.ends_with(&format!(
+            "resumed from {} at update {newest_updates}",
+            newest_path.display()
+        )),
+        "{resumed}"
+    );
+
+    // The actors (not restarted) stream to the new learner: frames keep growing.
+    let row = run
+        .wait_for_metrics(STARTUP, |row| {
+            row.updates() >= newest_updates + 10 && row.frames() > frames_at_kill
+        })
+        .unwrap_or_else(|| panic!("no updates after the restart:\n{}", run.all_logs()));
+    assert_eq!(row.frames(), row.updates() * 20, "{row:?}");
+    assert!(
+        wait_until(STARTUP, || run
+            .checkpoints()
+            .iter()
+            .any(|checkpoint| !before.contains(checkpoint))),
+        "the new learner wrote no checkpoint:\n{}",
+        run.all_logs()
+    );
+    let first_new = run
+        .checkpoints()
+        .into_iter()
+        .filter(|checkpoint| !before.contains(checkpoint))
+        .min()
+        .expect("a new checkpoint");
+    assert!(
+        first_new.0 > newest_updates,
+        "first new checkpoint {first_new:?} after resuming at {newest_updates}"
+    );
+    stop_supervised(&mut run, supervisor);
+}
