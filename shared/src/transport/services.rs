@@ -181,6 +181,9 @@ impl TransportNode {
             name: name.to_string(),
             message: format!("{error:?}"),
         })?;
+        // iceoryx2 warns on every start that no config file was loaded (we configure
+        // every service in code); show only its errors unless IOX2_LOG_LEVEL says else.
+        iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
         let node = NodeBuilder::new()
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
