@@ -97,6 +97,33 @@ episode_length,policy_loss,value_loss,entropy,grad_norm,learning_rate,\
 policy_lag_min,policy_lag_avg,policy_lag_max";
 
 impl MetricsRow {
+    /// The row after an update: its stats, the rolling episode window, the clock.
+    pub fn from_update(
+        wall_s: f64,
+        frames_per_s: f64,
+        window: &EpisodeWindow,
+        stats: &shared::learner::UpdateStats,
+    ) -> MetricsRow {
+        MetricsRow {
+            wall_s,
+            frames: stats.counters.frames,
+            updates: stats.counters.updates,
+            frames_per_s,
+            episodes: window.total(),
+            success_rate: window.success_rate(),
+            spl: window.spl(),
+            episode_length: window.mean_length(),
+            policy_loss: stats.loss.policy_loss,
+            value_loss: stats.loss.value_loss,
+            entropy: stats.loss.mean_entropy,
+            grad_norm: stats.grad_norm,
+            learning_rate: stats.learning_rate,
+            policy_lag_min: stats.policy_lag.min as f64,
+            policy_lag_avg: stats.policy_lag.mean,
+            policy_lag_max: stats.policy_lag.max as f64,
+        }
+    }
+
     pub fn csv_line(&self) -> String {
         format!(
             "{:.3},{},{},{:.1},{},{:.5},{:.5},{:.2},{:.6},{:.6},{:.6},{:.4},{:.3e},{},{:.3},{}",

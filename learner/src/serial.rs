@@ -125,7 +125,7 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
         let done = learner.counters().frames >= cfg.frames;
         if done || last_log.elapsed().as_secs_f64() >= cfg.log_every_s {
             let frames = learner.counters().frames;
-            let row = metrics_row(
+            let row = MetricsRow::from_update(
                 start.elapsed().as_secs_f64(),
                 (frames - last_log_frames) as f64 / last_log.elapsed().as_secs_f64().max(1e-9),
                 &window,
@@ -180,32 +180,6 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
         println!("checkpoint: {}", summary.checkpoint.display());
     }
     Ok(summary)
-}
-
-fn metrics_row(
-    wall_s: f64,
-    frames_per_s: f64,
-    window: &EpisodeWindow,
-    stats: &UpdateStats,
-) -> MetricsRow {
-    MetricsRow {
-        wall_s,
-        frames: stats.counters.frames,
-        updates: stats.counters.updates,
-        frames_per_s,
-        episodes: window.total(),
-        success_rate: window.success_rate(),
-        spl: window.spl(),
-        episode_length: window.mean_length(),
-        policy_loss: stats.loss.policy_loss,
-        value_loss: stats.loss.value_loss,
-        entropy: stats.loss.mean_entropy,
-        grad_norm: stats.grad_norm,
-        learning_rate: stats.learning_rate,
-        policy_lag_min: stats.policy_lag.min as f64,
-        policy_lag_avg: stats.policy_lag.mean,
-        policy_lag_max: stats.policy_lag.max as f64,
-    }
 }
 
 /// One human-readable progress line.

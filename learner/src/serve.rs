@@ -410,32 +410,6 @@ fn write_checkpoint(
     Ok(path)
 }
 
-fn metrics_row(
-    wall_s: f64,
-    frames_per_s: f64,
-    window: &EpisodeWindow,
-    stats: &UpdateStats,
-) -> MetricsRow {
-    MetricsRow {
-        wall_s,
-        frames: stats.counters.frames,
-        updates: stats.counters.updates,
-        frames_per_s,
-        episodes: window.total(),
-        success_rate: window.success_rate(),
-        spl: window.spl(),
-        episode_length: window.mean_length(),
-        policy_loss: stats.loss.policy_loss,
-        value_loss: stats.loss.value_loss,
-        entropy: stats.loss.mean_entropy,
-        grad_norm: stats.grad_norm,
-        learning_rate: stats.learning_rate,
-        policy_lag_min: stats.policy_lag.min as f64,
-        policy_lag_avg: stats.policy_lag.mean,
-        policy_lag_max: stats.policy_lag.max as f64,
-    }
-}
-
 /// The serial trainer's progress line plus the multi-process counters.
 fn serve_progress_line(
     row: &MetricsRow,
@@ -585,7 +559,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             let due = last_log.elapsed().as_secs_f64() >= cfg.log_every_s;
             if counters.updates > logged_stats_updates && (done || due) {
                 let elapsed = last_log.elapsed().as_secs_f64().max(1e-9);
-                let row = metrics_row(
+                let row = MetricsRow::from_update(
                     start.elapsed().as_secs_f64(),
                     (counters.frames - last_log_frames) as f64 / elapsed,
                     &window,

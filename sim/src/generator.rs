@@ -240,17 +240,8 @@ pub fn reachable_floor_cells(scene: &Scene) -> Vec<Cell> {
     best
 }
 
-/// The agent's 8 move directions.
-const MOVES: [(i32, i32); 8] = [
-    (0, -1),
-    (1, -1),
-    (1, 0),
-    (1, 1),
-    (0, 1),
-    (-1, 1),
-    (-1, 0),
-    (-1, -1),
-];
+/// The agent's 8 move directions (the world's headings).
+const MOVES: [(i32, i32); 8] = crate::world::HEADING_OFFSETS;
 
 // ---------------------------------------------------------------------------------
 // One generation attempt.
