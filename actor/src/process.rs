@@ -328,7 +328,17 @@ impl ActorProcess<'_> {
             }
         }
         self.counters.frames = self.actor.frames();
-        Ok(loan.send()?)
+        match loan.send() {
+            Ok(recipients) => Ok(recipients),
+            // A send can fail inside iceoryx2 while the learner's port is being torn
+            // down (seen when SIGINT reaches the actor and the learner at the same
+            // moment). The trajectory is lost like one that reached nobody: count it
+            // as undelivered and let the learner-recovery path decide, never exit 1.
+            Err(error) => {
+                self.log(&format!("send failed, counted as undelivered: {error}"));
+                Ok(0)
+            }
+        }
     }
 
     fn print_status_if_due(&mut self) {
