@@ -49,7 +49,11 @@ fn message(message: usize, policy_version: u64) -> (TrajectoryHeader, Vec<f32>, 
             let i = t * E + e;
             regions.actions[i] = encode_index(((message + i) % NUM_ACTIONS as usize) as u32);
             regions.rewards[i] = tag(message, t, e, 0);
-            regions.dones[i] = if (message + i).is_multiple_of(3) { 1.0 } else { 0.0 };
+            regions.dones[i] = if (message + i).is_multiple_of(3) {
+                1.0
+            } else {
+                0.0
+            };
             regions.behaviour_log_probs[i] = -tag(message, t, e, 1);
         }
     }
