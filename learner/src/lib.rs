@@ -12,6 +12,7 @@
 //! - [`evaluate_run`]: `learner eval`, a run directory's checkpoint through the protocol.
 //! - [`plots`]: learning curves (SR and SPL vs frames, mean +- std over seeds) as PNG.
 //! - [`episode_picture`]: one episode traced and drawn top-down.
+//! - [`render_episode`]: `render-episode`, one traced episode as a PNG.
 //! - [`eval`]: the paper's evaluation protocol (seen/unseen scenes x known/novel objects).
 
 pub mod config;
@@ -21,6 +22,7 @@ pub mod evaluate_run;
 pub mod info;
 pub mod metrics;
 pub mod plots;
+pub mod render_episode;
 pub mod serial;
 pub mod serve;
 pub mod supervisor;

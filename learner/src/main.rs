@@ -50,6 +50,8 @@ enum Command {
     Table(learner::eval::TableArgs),
     /// Plot learning curves (SR and SPL vs frames, mean +- std over seeds) of run directories.
     PlotCurves(learner::plots::PlotCurvesArgs),
+    /// Trace one episode of a run's policy (or the random one) and draw it top-down.
+    RenderEpisode(learner::render_episode::RenderEpisodeArgs),
     /// Print a model's parameter count and FLOPs per frame.
     ModelInfo(learner::info::ModelInfoArgs),
     /// The learner process of a multi-process run (started by `learner train`).
@@ -96,6 +98,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::PlotCurves(args) => Ok(learner::plots::plot_curves(&args)?),
+        Command::RenderEpisode(args) => learner::render_episode::render_episode(&args),
         Command::ModelInfo(args) => learner::info::model_info(&args),
         Command::Serve(args) => learner::serve::serve(&args).map(|_| ()),
     }

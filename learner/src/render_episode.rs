@@ -1,0 +1,131 @@
+//! `learner render-episode`: one episode of a trained run (or of the random policy)
+//! traced and drawn top-down: the path with headings, the target ringed, start and
+//! end marked, the outcome in the title (like the paper's appendix D).
+
+use crate::episode_picture::{render_episode_png, trace_episode};
+use crate::evaluate_run::load_run;
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use rand::SeedableRng;
+use rand::seq::IndexedRandom;
+use rand_chacha::ChaCha8Rng;
+use shared::model::Policy;
+use shared::setup;
+use sim::generator::generate_scene;
+use sim::world::World;
+use sim::{Cell, Class, RoomType};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(Args, Debug)]
+pub struct RenderEpisodeArgs {
+    /// Trained run to take the policy from; without it the random policy acts.
+    #[arg(long)]
+    pub run_dir: Option<PathBuf>,
+    /// Room type (only without --run-dir; a run has its own).
+    #[arg(long, value_parser = crate::config::parse_room, default_value = "kitchen")]
+    pub room: RoomType,
+    /// With the Stop action (only without --run-dir).
+    #[arg(long)]
+    pub stop: bool,
+    /// Scene index 1-30 (26-30 are the unseen test scenes).
+    #[arg(long, default_value_t = 26)]
+    pub scene: u32,
+    /// Target category (CamelCase); default: the first of the room's novel categories
+    /// present in the scene.
+    #[arg(long)]
+    pub target: Option<String>,
+    /// Start pose `x,y,heading`; default: drawn from the target's start states.
+    #[arg(long)]
+    pub start: Option<String>,
+    /// Seed of the start draw and the action sampling.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output PNG.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn render_episode(args: &RenderEpisodeArgs) -> Result<()> {
+    let (policy, params, room, with_stop, world_seed) = match &args.run_dir {
+        Some(dir) => {
+            let run = load_run(dir, None)?;
+            let (room, stop, seed) = (run.config.room, run.config.with_stop, run.config.world_seed);
+            (run.policy, run.params, room, stop, seed)
+        }
+        None => {
+            let actions = setup::env_config(args.stop).num_actions();
+            let seed = sim::generator::DEFAULT_WORLD_SEED;
+            (
+                Policy::random(actions),
+                Vec::new(),
+                args.room,
+                args.stop,
+                seed,
+            )
+        }
+    };
+    let env_config = setup::env_config(with_stop);
+    let scene = generate_scene(room, args.scene, world_seed);
+    let world = Arc::new(World::compile(&scene, &env_config.world)?);
+    let target = match &args.target {
+        Some(name) => Class::from_name(name).with_context(|| {
+            format!("unknown category '{name}' (CamelCase, e.g. CoffeeMachine)")
+        })?,
+        None => *room
+            .test_categories()
+            .iter()
+            .chain(room.train_categories())
+            .find(|c| world.categories_present().contains(c))
+            .context("no target category is present in this scene")?,
+    };
+    if !world.categories_present().contains(&target) {
+        bail!("{target} is not present in {room} scene {}", args.scene);
+    }
+    let (cell, heading) = match &args.start {
+        Some(text) => parse_pose(text)?,
+        None => {
+            let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+            let state = *world
+                .start_states(target)
+                .choose(&mut rng)
+                .context("the target is visible from everywhere: no start state")?;
+            let pose = world.pose(state as usize);
+            (pose.cell, pose.heading)
+        }
+    };
+    let trace = trace_episode(
+        &policy,
+        &params,
+        Arc::clone(&world),
+        &env_config,
+        target,
+        cell,
+        heading,
+        args.seed,
+    )?;
+    render_episode_png(&trace, &world, &args.out)?;
+    println!("{}", trace.title());
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+fn parse_pose(text: &str) -> Result<(Cell, u8)> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let [x, y, h] = parts.as_slice() else {
+        bail!("expected --start x,y,heading, got '{text}'");
+    };
+    let heading: u8 = h
+        .parse()
+        .with_context(|| format!("bad heading in '{text}'"))?;
+    if heading >= 8 {
+        bail!("heading must be 0-7, got {heading}");
+    }
+    Ok((
+        Cell::new(
+            x.parse().with_context(|| format!("bad x in '{text}'"))?,
+            y.parse().with_context(|| format!("bad y in '{text}'"))?,
+        ),
+        heading,
+    ))
+}
