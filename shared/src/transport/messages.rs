@@ -734,6 +734,34 @@ fn check_episode(
     Ok(())
 }
 
+/// The checks every message starts with: magic (what kind of message), format version,
+/// and layout hash (which model and observation layout it belongs to).
+fn check_identity(
+    (magic, expected_magic): (u64, u64),
+    version: u32,
+    (layout_hash, expected_hash): (u64, u64),
+) -> Result<(), MessageError> {
+    if magic != expected_magic {
+        return Err(MessageError::WrongMagic {
+            expected: expected_magic,
+            got: magic,
+        });
+    }
+    if version != MESSAGE_VERSION {
+        return Err(MessageError::WrongVersion {
+            expected: MESSAGE_VERSION,
+            got: version,
+        });
+    }
+    if layout_hash != expected_hash {
+        return Err(MessageError::LayoutHashMismatch {
+            expected: expected_hash,
+            got: layout_hash,
+        });
+    }
+    Ok(())
+}
+
 /// Checks a received trajectory and returns a view of it. Checks, in order: magic,
 /// version, layout hash, T/E/V/C/|A| against `expected`, bounds, payload length,
 /// episode table, then every payload value (finite floats, actions < |A|, targets < 53,
@@ -743,24 +771,11 @@ pub fn validate<'a>(
     payload: &'a [f32],
     expected: &Expectation,
 ) -> Result<TrajectoryView<'a>, MessageError> {
-    if header.magic != TRAJECTORY_MAGIC {
-        return Err(MessageError::WrongMagic {
-            expected: TRAJECTORY_MAGIC,
-            got: header.magic,
-        });
-    }
-    if header.version != MESSAGE_VERSION {
-        return Err(MessageError::WrongVersion {
-            expected: MESSAGE_VERSION,
-            got: header.version,
-        });
-    }
-    if header.layout_hash != expected.layout_hash {
-        return Err(MessageError::LayoutHashMismatch {
-            expected: expected.layout_hash,
-            got: header.layout_hash,
-        });
-    }
+    check_identity(
+        (header.magic, TRAJECTORY_MAGIC),
+        header.version,
+        (header.layout_hash, expected.layout_hash),
+    )?;
     let want = &expected.layout;
     expect_eq("steps", want.steps as u64, header.steps as u64)?;
     expect_eq("envs", want.envs as u64, header.envs as u64)?;
@@ -873,24 +888,11 @@ pub fn validate_weights<'a>(
     payload: &'a [f32],
     expected: &WeightsExpectation,
 ) -> Result<WeightsView<'a>, MessageError> {
-    if header.magic != WEIGHTS_MAGIC {
-        return Err(MessageError::WrongMagic {
-            expected: WEIGHTS_MAGIC,
-            got: header.magic,
-        });
-    }
-    if header.version != MESSAGE_VERSION {
-        return Err(MessageError::WrongVersion {
-            expected: MESSAGE_VERSION,
-            got: header.version,
-        });
-    }
-    if header.layout_hash != expected.layout_hash {
-        return Err(MessageError::LayoutHashMismatch {
-            expected: expected.layout_hash,
-            got: header.layout_hash,
-        });
-    }
+    check_identity(
+        (header.magic, WEIGHTS_MAGIC),
+        header.version,
+        (header.layout_hash, expected.layout_hash),
+    )?;
     expect_eq("len", expected.len as u64, header.len)?;
     if payload.len() != expected.len {
         return Err(MessageError::PayloadLength {
