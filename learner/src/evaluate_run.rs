@@ -1,14 +1,22 @@
 //! `learner eval`: loads a trained run (its `config.json` and a checkpoint), rebuilds
 //! the exact model it trained, and runs the evaluation protocol on it. The glue
 //! between the run directory (files) and [`crate::eval`] (the protocol).
+//!
+//! Model selection *(paper §5: "we select the models which perform best on the
+//! validation set")*: by default every selection snapshot and kept checkpoint of the
+//! run is evaluated on the validation scenes with known objects, the one with the best
+//! success rate is evaluated on the four settings, and the candidates' validation
+//! figures are written to `<run_dir>/selection.json`.
 
-use crate::eval::{self, EvalArgs, EvalReport, ReportIdentity};
+use crate::eval::{self, EvalArgs, EvalReport, EvalSetting, ReportIdentity, SettingResult};
 use crate::run_dir;
 use crate::setup;
 use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
 use shared::checkpoint::Checkpoint;
-use shared::model::Policy;
-use std::path::Path;
+use shared::model::{ModelKind, Policy};
+use sim::graph::GraphVariant;
+use std::path::{Path, PathBuf};
 
 /// A trained policy and its weights, loaded from a run directory.
 #[derive(Debug)]
@@ -17,7 +25,7 @@ pub struct LoadedRun {
     pub policy: Policy<f32>,
     pub params: Vec<f32>,
     pub frames_trained: u64,
-    pub checkpoint: std::path::PathBuf,
+    pub checkpoint: PathBuf,
 }
 
 /// Loads `run_dir`'s config and the given checkpoint, or its newest readable one
@@ -47,12 +55,154 @@ pub fn load_run(run_dir: &Path, checkpoint: Option<&Path>) -> Result<LoadedRun> 
     })
 }
 
+/// One checkpoint model selection considered, and how it did on validation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SelectionCandidate {
+    pub checkpoint: PathBuf,
+    pub frames: u64,
+    pub updates: u64,
+    /// Validation success rate and SPL, in [0, 1].
+    pub success_rate: f64,
+    pub spl: f64,
+}
+
+/// What model selection saw and chose: `<run_dir>/selection.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Selection {
+    /// The validation setting, episodes per candidate and the episode-list seed.
+    pub setting: String,
+    pub episodes: usize,
+    pub eval_seed: u64,
+    pub candidates: Vec<SelectionCandidate>,
+    /// Index into `candidates` of the chosen checkpoint.
+    pub chosen: usize,
+}
+
+/// The run's selection candidates: its snapshots and kept checkpoints, oldest first,
+/// one per update count.
+fn selection_candidates(run_dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
+    let mut all = run_dir::list_snapshots(run_dir)?;
+    for (updates, path) in run_dir::list_checkpoints(run_dir)? {
+        if !all.iter().any(|(u, _)| *u == updates) {
+            all.push((updates, path));
+        }
+    }
+    all.sort();
+    Ok(all)
+}
+
+/// Model selection: evaluates every candidate checkpoint of `run_dir` on the
+/// validation setting and loads the best (see [`eval::best_on_validation`]).
+/// Unreadable candidates are reported and skipped. Writes `selection.json`.
+pub fn select_on_validation(run_dir: &Path, args: &EvalArgs) -> Result<LoadedRun> {
+    let config = run_dir::read_config(run_dir)?;
+    let model = setup::model_for_run(&config)?;
+    let layout_hash = model.layout().layout_hash();
+    let policy = Policy::Network(Box::new(model));
+    let env_config = setup::env_config(config.with_stop);
+    let protocol = args.protocol.protocol(config.world_seed)?;
+    let setting = EvalSetting::validation();
+
+    let mut scored: Vec<(SelectionCandidate, SettingResult)> = Vec::new();
+    for (updates, path) in selection_candidates(run_dir)? {
+        let checkpoint = match Checkpoint::read(&path, layout_hash) {
+            Ok(checkpoint) => checkpoint,
+            Err(error) => {
+                eprintln!("warning: skipping unreadable checkpoint: {error}");
+                continue;
+            }
+        };
+        let report = eval::evaluate_policy_settings(
+            &policy,
+            &checkpoint.params,
+            config.room,
+            &[setting],
+            &env_config,
+            &protocol,
+            ReportIdentity::random(),
+        )
+        .with_context(|| format!("validating {}", path.display()))?;
+        let result = report.settings.into_iter().next().context("no result")?;
+        println!(
+            "validation {:>9} frames: SR {:5.1}% SPL {:5.1}%  ({})",
+            checkpoint.counters.frames,
+            100.0 * result.success_rate,
+            100.0 * result.spl,
+            path.display()
+        );
+        let candidate = SelectionCandidate {
+            checkpoint: path,
+            frames: checkpoint.counters.frames,
+            updates,
+            success_rate: result.success_rate,
+            spl: result.spl,
+        };
+        scored.push((candidate, result));
+    }
+    let Some(best) = eval::best_on_validation(&scored) else {
+        bail!(
+            "{} has no readable checkpoint to select from",
+            run_dir.display()
+        );
+    };
+    let chosen = scored
+        .iter()
+        .position(|(c, _)| c.checkpoint == best.checkpoint)
+        .unwrap_or(0);
+    let selection = Selection {
+        setting: setting.slug(),
+        episodes: protocol.episodes,
+        eval_seed: protocol.eval_seed,
+        candidates: scored.into_iter().map(|(c, _)| c).collect(),
+        chosen,
+    };
+    let path = run_dir.join("selection.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&selection)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    let chosen = &selection.candidates[selection.chosen];
+    println!(
+        "selected {} ({} frames, validation SR {:.1}%)",
+        chosen.checkpoint.display(),
+        chosen.frames,
+        100.0 * chosen.success_rate
+    );
+    load_run(run_dir, Some(&chosen.checkpoint))
+}
+
+/// The checkpoint model selection chose for `run_dir` (its `selection.json`), if it
+/// has been run and the file is readable.
+pub fn selected_checkpoint(run_dir: &Path) -> Option<PathBuf> {
+    let text = std::fs::read_to_string(run_dir.join("selection.json")).ok()?;
+    let selection: Selection = serde_json::from_str(&text).ok()?;
+    let chosen = selection.candidates.get(selection.chosen)?;
+    Some(chosen.checkpoint.clone())
+}
+
+/// The table name of a trained run: `A3C`, `GCN`, or for a graph ablation
+/// `GCN <variant>` (e.g. `GCN drop-edges:0.2`).
+pub fn run_method_name(kind: ModelKind, graph: &GraphVariant) -> String {
+    match (kind, graph) {
+        (ModelKind::Gcn, GraphVariant::Mined) | (ModelKind::A3c, _) => {
+            eval::method_name(kind).to_string()
+        }
+        (ModelKind::Gcn, variant) => format!("{} {variant}", eval::method_name(kind)),
+    }
+}
+
 /// Evaluates a run on the protocol `args` describes; writes and returns the report.
 pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
-    let run = load_run(&args.run_dir, args.checkpoint.as_deref())?;
+    let run = if args.checkpoint.is_some() || args.latest || args.validation {
+        load_run(&args.run_dir, args.checkpoint.as_deref())?
+    } else {
+        select_on_validation(&args.run_dir, args)?
+    };
     let env_config = setup::env_config(run.config.with_stop);
     let protocol = args.protocol.protocol(run.config.world_seed)?;
-    let identity = ReportIdentity::trained(run.config.model, run.config.seed, run.frames_trained);
+    let identity = ReportIdentity {
+        method: run_method_name(run.config.model, &run.config.graph),
+        seed: Some(run.config.seed),
+        frames_trained: Some(run.frames_trained),
+    };
     let report = eval::evaluate_policy_settings(
         &run.policy,
         &run.params,

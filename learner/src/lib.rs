@@ -3,6 +3,7 @@
 //! must beat), the evaluation protocol, and the command-line entry point.
 //!
 //! # Layout
+//! - [`checkpoints`]: resume, periodic checkpoints and selection snapshots (both trainers).
 //! - [`config`]: every hyperparameter, declared once; the run's `config.json`.
 //! - [`serial`]: the single-process trainer (reference and baseline).
 //! - [`serve`]: `learner serve`, the learner process of the multi-process system.
@@ -13,8 +14,10 @@
 //! - [`plots`]: learning curves (SR and SPL vs frames, mean +- std over seeds) as PNG.
 //! - [`episode_picture`]: one episode traced and drawn top-down.
 //! - [`render_episode`]: `render-episode`, one traced episode as a PNG.
+//! - [`results`]: `learner results`, RESULTS.md regenerated from a results directory.
 //! - [`eval`]: the paper's evaluation protocol (seen/unseen scenes x known/novel objects).
 
+pub mod checkpoints;
 pub mod config;
 pub mod episode_picture;
 pub mod eval;
@@ -23,6 +26,7 @@ pub mod info;
 pub mod metrics;
 pub mod plots;
 pub mod render_episode;
+pub mod results;
 pub mod serial;
 pub mod serve;
 pub mod supervisor;

@@ -2,7 +2,7 @@
 //!
 //! Thin binary: flags are parsed here; the work lives in the `learner` library.
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
@@ -28,7 +28,7 @@ struct TrainCommand {
     actors: Option<usize>,
     /// Continue the run in this directory with its own config.json (the training flags
     /// are then ignored); the learner resumes from its newest valid checkpoint.
-    #[arg(long, conflicts_with = "serial")]
+    #[arg(long)]
     resume: Option<std::path::PathBuf>,
     /// Skip the evaluation on the paper's protocol at the end of a finished run.
     #[arg(long, conflicts_with = "serial")]
@@ -48,6 +48,8 @@ enum Command {
     EvalRandom(learner::eval::RandomBaselineArgs),
     /// Aggregate evaluation reports into the paper's tables (mean +- std over seeds).
     Table(learner::eval::TableArgs),
+    /// Regenerate RESULTS.md from a results directory (written by scripts/reproduce.sh).
+    Results(learner::results::ResultsArgs),
     /// Plot learning curves (SR and SPL vs frames, mean +- std over seeds) of run directories.
     PlotCurves(learner::plots::PlotCurvesArgs),
     /// Trace one episode of a run's policy (or the random one) and draw it top-down.
@@ -72,8 +74,16 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Train(train) if train.serial => {
-            let cfg = train.args.resolve().map_err(anyhow::Error::msg)?;
-            learner::serial::train_serial(&cfg, true)?;
+            let cfg = learner::serial::prepare_run(&train.args, train.resume.as_deref())?;
+            let shutdown = shared::transport::ShutdownFlag::install()?;
+            let summary = learner::serial::train_serial(&cfg, true, Some(&shutdown))?;
+            if summary.interrupted {
+                bail!(
+                    "interrupted at {} frames; continue with: learner train --serial --resume {}",
+                    summary.frames,
+                    cfg.run_dir.display()
+                );
+            }
             Ok(())
         }
         Command::Train(train) => {
@@ -97,6 +107,7 @@ fn run(cli: Cli) -> Result<()> {
             print!("{plain}");
             Ok(())
         }
+        Command::Results(args) => learner::results::results_command(&args),
         Command::PlotCurves(args) => Ok(learner::plots::plot_curves(&args)?),
         Command::RenderEpisode(args) => learner::render_episode::render_episode(&args),
         Command::ModelInfo(args) => learner::info::model_info(&args),

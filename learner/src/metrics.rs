@@ -172,6 +172,44 @@ impl MetricsCsv {
         Ok(MetricsCsv { file })
     }
 
+    /// Opens `metrics.csv` of a run that continues from a checkpoint at `frames_done`
+    /// frames: rows logged after that checkpoint (work the resumed run redoes) and any
+    /// torn last line are removed, so the curve stays monotone in frames. Returns the
+    /// writer and the wall time of the last kept row, the offset the resumed run's clock
+    /// continues from (0 for a new file).
+    pub fn open_resumed(path: &Path, frames_done: u64) -> Result<(MetricsCsv, f64)> {
+        let text = match std::fs::read_to_string(path) {
+            Ok(text) => text,
+            Err(err) if err.kind() == std::io::ErrorKind::NotFound => String::new(),
+            Err(err) => {
+                return Err(err).with_context(|| format!("cannot read {}", path.display()));
+            }
+        };
+        let mut kept = String::new();
+        let mut wall_offset = 0.0;
+        for line in text.lines().skip(1) {
+            let mut fields = line.split(',');
+            let wall = fields.next().and_then(|f| f.parse::<f64>().ok());
+            let frames = fields.next().and_then(|f| f.parse::<u64>().ok());
+            let complete = line.split(',').count() == CSV_HEADER.split(',').count();
+            if let (Some(wall), Some(frames), true) = (wall, frames, complete)
+                && frames <= frames_done
+            {
+                kept.push_str(line);
+                kept.push('\n');
+                wall_offset = wall;
+            }
+        }
+        if !text.is_empty() {
+            let mut temporary = path.as_os_str().to_owned();
+            temporary.push(".tmp");
+            std::fs::write(&temporary, format!("{CSV_HEADER}\n{kept}"))
+                .and_then(|()| std::fs::rename(&temporary, path))
+                .with_context(|| format!("cannot rewrite {}", path.display()))?;
+        }
+        Ok((MetricsCsv::open(path)?, wall_offset))
+    }
+
     pub fn append(&mut self, row: &MetricsRow) -> Result<()> {
         writeln!(self.file, "{}", row.csv_line()).context("cannot append to metrics.csv")?;
         self.file.flush().context("cannot flush metrics.csv")
@@ -181,6 +219,42 @@ impl MetricsCsv {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_resumed_csv_drops_rows_after_the_checkpoint_and_torn_lines() {
+        let dir = std::env::temp_dir().join(format!("metrics-resume-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("metrics.csv");
+        let row = |wall_s, frames| MetricsRow {
+            wall_s,
+            frames,
+            ..MetricsRow::default()
+        };
+        {
+            let mut csv = MetricsCsv::open(&path).unwrap();
+            for (wall, frames) in [(5.0, 100), (10.0, 200), (15.0, 300)] {
+                csv.append(&row(wall, frames)).unwrap();
+            }
+        }
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        text.push_str("20.0,40"); // torn by a kill
+        std::fs::write(&path, text).unwrap();
+
+        let (mut csv, offset) = MetricsCsv::open_resumed(&path, 250).unwrap();
+        assert_eq!(offset, 10.0);
+        csv.append(&row(12.0, 260)).unwrap();
+        let frames: Vec<u64> = std::fs::read_to_string(&path)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(frames, vec![100, 200, 260]);
+
+        let (_, fresh) = MetricsCsv::open_resumed(&dir.join("new.csv"), 0).unwrap();
+        assert_eq!(fresh, 0.0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
     use sim::catalog::names;
 
     fn episode(success: bool, actions: u32, shortest: u32) -> EpisodeRecord {

@@ -19,7 +19,8 @@ use std::sync::Arc;
 
 #[derive(Args, Debug)]
 pub struct RenderEpisodeArgs {
-    /// Trained run to take the policy from; without it the random policy acts.
+    /// Trained run to take the policy from (its checkpoint selected by `learner eval`,
+    /// else its newest); without it the random policy acts.
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Room type (only without --run-dir; a run has its own).
@@ -49,7 +50,9 @@ pub struct RenderEpisodeArgs {
 pub fn render_episode(args: &RenderEpisodeArgs) -> Result<()> {
     let (policy, params, room, with_stop, world_seed) = match &args.run_dir {
         Some(dir) => {
-            let run = load_run(dir, None)?;
+            // The checkpoint `learner eval` selected, else the newest.
+            let checkpoint = crate::evaluate_run::selected_checkpoint(dir);
+            let run = load_run(dir, checkpoint.as_deref())?;
             let (room, stop, seed) = (run.config.room, run.config.with_stop, run.config.world_seed);
             (run.policy, run.params, room, stop, seed)
         }

@@ -7,21 +7,20 @@
 //! Plumbing (run directory, clock, progress lines, CSV) lives in [`train_serial`];
 //! the math is all in `shared`.
 
+use crate::checkpoints::{self, SnapshotSchedule};
 use crate::config::RunConfig;
 use crate::metrics::{EpisodeWindow, MetricsCsv, MetricsRow};
 use crate::rollout::RolloutCollector;
 use crate::setup;
 use anyhow::{Context, Result};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use shared::checkpoint::RngState;
 use shared::learner::{Learner, LearnerConfig, UpdateStats};
 use shared::loss::LossConfig;
 use shared::model::Policy;
 use shared::optim::RmsPropConfig;
+use shared::transport::ShutdownFlag;
 use sim::env::ObjectSplit;
 use sim::generator::Split;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use std::time::Instant;
 
@@ -31,6 +30,9 @@ pub const EPISODE_WINDOW: usize = 200;
 /// Seed offset of the environment / action-sampling stream, so it never coincides
 /// with the initialisation stream seeded by the run seed itself.
 const ENV_SEED_SALT: u64 = 0x9e37_79b9_7f4a_7c15;
+
+/// Multiplier mixing the update count into a resumed run's environment seed.
+const RESUME_SEED_MIX: u64 = 0xd1b5_4a32_d192_ed03;
 
 /// What a finished serial run reports.
 #[derive(Clone, Debug)]
@@ -45,6 +47,8 @@ pub struct SerialSummary {
     pub spl: f64,
     /// Path of the final checkpoint.
     pub checkpoint: PathBuf,
+    /// Stopped by SIGINT/SIGTERM before the budget (the checkpoint lets it resume).
+    pub interrupted: bool,
 }
 
 /// The learner's hyperparameters for a run: the paper's, with the run's learning
@@ -62,18 +66,63 @@ pub fn learner_config(cfg: &RunConfig) -> LearnerConfig {
     }
 }
 
-/// Trains for `cfg.frames` frames in this process, printing a progress line every
-/// `cfg.log_every_s` seconds (when `verbose`) and appending to `metrics.csv`.
-pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
+/// The configuration of a serial run: a new run's (refusing a directory that already
+/// holds one), or with `resume` that directory's own `config.json`.
+pub fn prepare_run(args: &crate::config::TrainArgs, resume: Option<&Path>) -> Result<RunConfig> {
+    match resume {
+        Some(dir) => {
+            let mut cfg = crate::run_dir::read_config(dir)
+                .with_context(|| format!("cannot resume {}", dir.display()))?;
+            cfg.run_dir = dir.to_path_buf();
+            Ok(cfg)
+        }
+        None => {
+            let cfg = args.resolve().map_err(anyhow::Error::msg)?;
+            if cfg.run_dir.join("config.json").exists() {
+                anyhow::bail!(
+                    "{} already holds a run: pass --resume {} to continue it, or choose another --run-dir",
+                    cfg.run_dir.display(),
+                    cfg.run_dir.display()
+                );
+            }
+            Ok(cfg)
+        }
+    }
+}
+
+/// Trains until `cfg.frames` frames in this process, printing a progress line every
+/// `cfg.log_every_s` seconds (when `verbose`) and appending to `metrics.csv`. A run
+/// directory that already holds checkpoints is continued from its newest readable one
+/// (the CLI only allows that with `--resume`). Checkpoints every
+/// `cfg.runtime.checkpoint_every_s` (the last `keep_checkpoints` kept), a selection
+/// snapshot after each tenth of the budget, and a final checkpoint at the end or when
+/// `shutdown` (SIGINT/SIGTERM, when the caller installed it) is set; then
+/// `interrupted` is set.
+pub fn train_serial(
+    cfg: &RunConfig,
+    verbose: bool,
+    shutdown: Option<&ShutdownFlag>,
+) -> Result<SerialSummary> {
     // Run directory and config.json.
     std::fs::create_dir_all(cfg.run_dir.join("checkpoints"))
         .with_context(|| format!("cannot create run directory {}", cfg.run_dir.display()))?;
     let config_json = serde_json::to_string_pretty(cfg)?;
     std::fs::write(cfg.run_dir.join("config.json"), &config_json)
         .with_context(|| format!("cannot write {}/config.json", cfg.run_dir.display()))?;
-    let mut csv = MetricsCsv::open(&cfg.run_dir.join("metrics.csv"))?;
 
-    // Environments, model, learner.
+    // Model and learner, resumed from the run's newest checkpoint if it has one.
+    let model = setup::model_for_run(cfg)?;
+    let policy = Policy::Network(Box::new(model.clone()));
+    let mut learner = Learner::new(model, learner_config(cfg), cfg.seed);
+    learner.set_threads(cfg.learner_threads);
+    let rng = checkpoints::resume(&mut learner, &cfg.run_dir, cfg.seed)?;
+    let resumed_at = learner.counters();
+    let mut snapshots = SnapshotSchedule::new(cfg.frames, resumed_at.frames);
+    let (mut csv, wall_offset_s) =
+        MetricsCsv::open_resumed(&cfg.run_dir.join("metrics.csv"), resumed_at.frames)?;
+
+    // Environments: a resumed run draws a fresh stream (episodes in flight at the
+    // checkpoint are not restored), determined by the run seed and the update count.
     let env_config = setup::env_config(cfg.with_stop);
     let sampler = setup::task_sampler(
         cfg.room,
@@ -82,13 +131,9 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
         cfg.world_seed,
         &env_config,
     )?;
-    let model = setup::model_for_run(cfg)?;
-    let policy = Policy::Network(Box::new(model.clone()));
-    let mut learner = Learner::new(model, learner_config(cfg), cfg.seed);
-    learner.set_threads(cfg.learner_threads);
-    let mut collector =
-        RolloutCollector::new(&env_config, sampler, cfg.envs, cfg.seed ^ ENV_SEED_SALT)
-            .context("starting the environments")?;
+    let env_seed = cfg.seed ^ ENV_SEED_SALT ^ resumed_at.updates.wrapping_mul(RESUME_SEED_MIX);
+    let mut collector = RolloutCollector::new(&env_config, sampler, cfg.envs, env_seed)
+        .context("starting the environments")?;
     let mut batch = collector.batch(cfg.rollout);
     let mut window = EpisodeWindow::new(EPISODE_WINDOW);
     let mut finished = Vec::new();
@@ -110,9 +155,15 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
 
     let start = Instant::now();
     let mut last_log = Instant::now();
-    let mut last_log_frames = 0u64;
+    let mut last_log_frames = resumed_at.frames;
+    let mut last_checkpoint = Instant::now();
     let mut last: Option<UpdateStats> = None;
+    let mut interrupted = false;
     while learner.counters().frames < cfg.frames {
+        if shutdown.is_some_and(ShutdownFlag::requested) {
+            interrupted = true;
+            break;
+        }
         let version = learner.counters().policy_version;
         finished.clear();
         batch.policy_versions.fill(version);
@@ -122,11 +173,24 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
         }
         let stats = learner.update(&batch).context("update failed")?;
         last = Some(stats);
-        let done = learner.counters().frames >= cfg.frames;
+        let frames = stats.counters.frames;
+        if snapshots.due(frames) {
+            checkpoints::write_snapshot(&learner, &rng, &config_json, &cfg.run_dir)?;
+        }
+        if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s {
+            checkpoints::write_checkpoint(
+                &learner,
+                &rng,
+                &config_json,
+                &cfg.run_dir,
+                cfg.runtime.keep_checkpoints,
+            )?;
+            last_checkpoint = Instant::now();
+        }
+        let done = frames >= cfg.frames;
         if done || last_log.elapsed().as_secs_f64() >= cfg.log_every_s {
-            let frames = learner.counters().frames;
             let row = MetricsRow::from_update(
-                start.elapsed().as_secs_f64(),
+                wall_offset_s + start.elapsed().as_secs_f64(),
                 (frames - last_log_frames) as f64 / last_log.elapsed().as_secs_f64().max(1e-9),
                 &window,
                 &stats,
@@ -140,17 +204,16 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
         }
     }
 
-    // Final checkpoint (the learner's own RNG state is not used by the serial loop;
-    // the collector's stream is captured so a resumed run could continue it).
+    // Final checkpoint (the serial loop draws its random numbers from the collector,
+    // whose stream a resumed run re-seeds; the checkpoint carries the run's RNG state).
+    let checkpoint = checkpoints::write_checkpoint(
+        &learner,
+        &rng,
+        &config_json,
+        &cfg.run_dir,
+        cfg.runtime.keep_checkpoints,
+    )?;
     let counters = learner.counters();
-    let checkpoint = crate::run_dir::checkpoint_path(&cfg.run_dir, counters.updates);
-    learner
-        .checkpoint(
-            RngState::capture(&ChaCha8Rng::seed_from_u64(cfg.seed)),
-            config_json,
-        )
-        .write(&checkpoint)
-        .with_context(|| format!("cannot write checkpoint {}", checkpoint.display()))?;
     let summary = SerialSummary {
         frames: counters.frames,
         updates: counters.updates,
@@ -159,11 +222,13 @@ pub fn train_serial(cfg: &RunConfig, verbose: bool) -> Result<SerialSummary> {
         success_rate: window.success_rate(),
         spl: window.spl(),
         checkpoint,
+        interrupted,
     };
     if verbose {
-        let frames_per_s = summary.frames as f64 / summary.wall_s.max(1e-9);
+        let frames_per_s = (summary.frames - resumed_at.frames) as f64 / summary.wall_s.max(1e-9);
         println!(
-            "done: {} frames in {:.1} s ({:.0} frames/s), {} updates, {} episodes; last {} episodes: SR {:.1}%, SPL {:.1}%{}",
+            "{}: {} frames, {:.1} s in this process ({:.0} frames/s), {} updates, {} episodes; last {} episodes: SR {:.1}%, SPL {:.1}%{}",
+            if interrupted { "interrupted" } else { "done" },
             summary.frames,
             summary.wall_s,
             frames_per_s,

@@ -27,16 +27,13 @@
 //! that fail to read are reported and renamed to `*.ckpt.corrupt`, so that neither the
 //! next resume nor pruning ever considers them again.
 
+use crate::checkpoints::{SnapshotSchedule, resume, write_checkpoint, write_snapshot};
 use crate::metrics::{EpisodeWindow, MetricsCsv, MetricsRow};
 use crate::run_dir;
 use crate::serial::{EPISODE_WINDOW, learner_config, progress_line};
 use crate::setup;
 use anyhow::{Context, Result};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use shared::checkpoint::RngState;
 use shared::learner::{Learner, UpdateStats};
-use shared::run_config::RunConfig;
 use shared::trajectory::TrajectoryBatch;
 use shared::transport::{
     EpisodeSummary, Expectation, MessageError, ServiceNames, ShutdownFlag, TrajectoryLayout,
@@ -45,7 +42,7 @@ use shared::transport::{
 use sim::catalog::Class;
 use sim::metrics::EpisodeRecord;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// Sleep of an idle cycle (no trajectory queued): short enough that a message waits at
@@ -349,67 +346,6 @@ pub struct ServeSummary {
     pub checkpoint: PathBuf,
 }
 
-/// Resumes the learner from the newest readable checkpoint of `run_dir` (or leaves it
-/// fresh), printing the contract's log lines. Returns the RNG state to carry on.
-fn resume(learner: &mut Learner, run_dir: &Path, cfg: &RunConfig) -> Result<RngState> {
-    let layout_hash = learner.model().layout().layout_hash();
-    match run_dir::newest_valid_checkpoint(run_dir, layout_hash)? {
-        Some((path, checkpoint, skipped)) => {
-            for skip in skipped {
-                println!(
-                    "skipped corrupt checkpoint {}: {}",
-                    skip.path.display(),
-                    skip.error
-                );
-                set_aside_corrupt(&skip.path);
-            }
-            let rng = checkpoint.rng;
-            learner
-                .restore(checkpoint)
-                .with_context(|| format!("cannot restore {}", path.display()))?;
-            println!(
-                "resumed from {} at update {}",
-                path.display(),
-                learner.counters().updates
-            );
-            Ok(rng)
-        }
-        None => {
-            println!("starting fresh");
-            Ok(RngState::capture(&ChaCha8Rng::seed_from_u64(cfg.seed)))
-        }
-    }
-}
-
-/// Renames an unreadable checkpoint to `*.corrupt` so that it is kept for inspection
-/// but no longer listed (a later checkpoint with the same update count may replace
-/// it, and pruning by update count must not keep it instead of good ones).
-fn set_aside_corrupt(path: &Path) {
-    let mut aside = path.as_os_str().to_owned();
-    aside.push(".corrupt");
-    if let Err(error) = std::fs::rename(path, &aside) {
-        eprintln!("warning: cannot rename {}: {error}", path.display());
-    }
-}
-
-/// Writes an atomic checkpoint after `learner.counters().updates` updates and prunes
-/// old ones. Returns its path.
-fn write_checkpoint(
-    learner: &Learner,
-    rng: &RngState,
-    config_json: &str,
-    run_dir: &Path,
-    keep: usize,
-) -> Result<PathBuf> {
-    let path = run_dir::checkpoint_path(run_dir, learner.counters().updates);
-    learner
-        .checkpoint(*rng, config_json.to_string())
-        .write(&path)
-        .with_context(|| format!("cannot write checkpoint {}", path.display()))?;
-    run_dir::prune_checkpoints(run_dir, keep.max(1))?;
-    Ok(path)
-}
-
 /// The serial trainer's progress line plus the multi-process counters.
 fn serve_progress_line(
     row: &MetricsRow,
@@ -450,7 +386,8 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     learner.set_threads(cfg.learner_threads);
     // The learner process draws no random numbers: the state is carried unchanged
     // from checkpoint to checkpoint.
-    let rng = resume(&mut learner, run_dir, &cfg)?;
+    let rng = resume(&mut learner, run_dir, cfg.seed)?;
+    let mut snapshots = SnapshotSchedule::new(cfg.frames, learner.counters().frames);
 
     // Transport: one node, the run's two services, our two ports.
     let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
@@ -473,7 +410,8 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let messages_per_update = cfg.runtime.messages_per_update.max(1);
     let mut batch = TrajectoryBatch::zeros(cfg.rollout, messages_per_update * cfg.envs, &dims);
     let mut window = EpisodeWindow::new(EPISODE_WINDOW);
-    let mut csv = MetricsCsv::open(&run_dir.join("metrics.csv"))?;
+    let (mut csv, wall_offset_s) =
+        MetricsCsv::open_resumed(&run_dir.join("metrics.csv"), learner.counters().frames)?;
     let mut dropped = DropCounts::default();
     let mut gaps = SequenceGaps::default();
 
@@ -540,6 +478,9 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
                     Ok(stats) => {
                         last = Some(stats);
                         weights.publish(stats.counters.policy_version, learner.params())?;
+                        if snapshots.due(stats.counters.frames) {
+                            write_snapshot(&learner, &rng, &config_json, run_dir)?;
+                        }
                     }
                     Err(error) => {
                         eprintln!("dropped a batch of {messages_per_update} messages: {error}");
@@ -560,7 +501,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             if counters.updates > logged_stats_updates && (done || due) {
                 let elapsed = last_log.elapsed().as_secs_f64().max(1e-9);
                 let row = MetricsRow::from_update(
-                    start.elapsed().as_secs_f64(),
+                    wall_offset_s + start.elapsed().as_secs_f64(),
                     (counters.frames - last_log_frames) as f64 / elapsed,
                     &window,
                     stats,

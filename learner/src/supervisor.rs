@@ -609,6 +609,7 @@ pub fn train_supervised(
             let eval_args = EvalArgs {
                 run_dir: run_dir.clone(),
                 checkpoint: None,
+                latest: false,
                 validation: false,
                 out: None,
                 protocol: ProtocolArgs {

@@ -81,7 +81,7 @@ fn check_learns(model: ModelArg, name: &str) {
         std::env::temp_dir().join(format!("priornav-learning-{name}-{}", std::process::id())),
     );
     let cfg = train_args(model, &dir.0).resolve().unwrap();
-    let summary = train_serial(&cfg, false).unwrap();
+    let summary = train_serial(&cfg, false, None).unwrap();
     assert!(summary.frames >= FRAMES);
 
     let run = load_run(&dir.0, None).unwrap();

@@ -5,7 +5,12 @@
 //!   config.json                     the RunConfig, written once at the start
 //!   metrics.csv                     one row per progress line
 //!   checkpoints/checkpoint-00000469.ckpt   newest last (zero-padded update count)
+//!   snapshots/snapshot-00000094.ckpt       selection candidates, never pruned
 //! ```
+//!
+//! `checkpoints/` holds the last few periodic checkpoints (resume reads the newest);
+//! `snapshots/` holds one checkpoint per tenth of the frame budget, kept for model
+//! selection on the validation scenes *(paper §5)*.
 //!
 //! Checkpoints are found by name and read newest first; a file that fails to read
 //! (torn, corrupt, wrong layout) is reported and the next older one is tried, so a
@@ -19,12 +24,21 @@ use std::path::{Path, PathBuf};
 /// File name prefix and extension of checkpoints.
 const CHECKPOINT_PREFIX: &str = "checkpoint-";
 const CHECKPOINT_EXT: &str = ".ckpt";
+/// File name prefix of selection snapshots (same extension and format).
+const SNAPSHOT_PREFIX: &str = "snapshot-";
 
 /// Path of the checkpoint written after `updates` updates.
 pub fn checkpoint_path(run_dir: &Path, updates: u64) -> PathBuf {
     run_dir
         .join("checkpoints")
         .join(format!("{CHECKPOINT_PREFIX}{updates:08}{CHECKPOINT_EXT}"))
+}
+
+/// Path of the selection snapshot written after `updates` updates.
+pub fn snapshot_path(run_dir: &Path, updates: u64) -> PathBuf {
+    run_dir
+        .join("snapshots")
+        .join(format!("{SNAPSHOT_PREFIX}{updates:08}{CHECKPOINT_EXT}"))
 }
 
 /// Reads `config.json` of a run directory.
@@ -37,8 +51,17 @@ pub fn read_config(run_dir: &Path) -> Result<RunConfig> {
 
 /// Checkpoint files of a run, oldest first (by update count in the name).
 pub fn list_checkpoints(run_dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
-    let dir = run_dir.join("checkpoints");
-    let entries = match std::fs::read_dir(&dir) {
+    list_numbered(&run_dir.join("checkpoints"), CHECKPOINT_PREFIX)
+}
+
+/// Selection snapshots of a run, oldest first (by update count in the name).
+pub fn list_snapshots(run_dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
+    list_numbered(&run_dir.join("snapshots"), SNAPSHOT_PREFIX)
+}
+
+/// Files `<prefix><number>.ckpt` in `dir`, sorted by number; none if `dir` is missing.
+fn list_numbered(dir: &Path, prefix: &str) -> Result<Vec<(u64, PathBuf)>> {
+    let entries = match std::fs::read_dir(dir) {
         Ok(entries) => entries,
         Err(err) if err.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(err) => return Err(err).with_context(|| format!("cannot list {}", dir.display())),
@@ -49,7 +72,7 @@ pub fn list_checkpoints(run_dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
         let name = entry.file_name();
         let Some(name) = name.to_str() else { continue };
         let Some(number) = name
-            .strip_prefix(CHECKPOINT_PREFIX)
+            .strip_prefix(prefix)
             .and_then(|rest| rest.strip_suffix(CHECKPOINT_EXT))
         else {
             continue;

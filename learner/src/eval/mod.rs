@@ -291,14 +291,13 @@ pub fn evaluate_random_baseline(
 }
 
 /// Picks the checkpoint to report *(paper §5: "we select the models which perform
-/// best on the validation set")*: the candidate with the highest validation SPL (the
-/// paper's main metric), ties broken by success rate, then by the earlier candidate.
-/// `None` for no candidates.
+/// best on the validation set")*: the candidate with the highest validation success
+/// rate, ties broken by SPL, then by the earlier candidate. `None` for no candidates.
 pub fn best_on_validation<T>(candidates: &[(T, SettingResult)]) -> Option<&T> {
     let mut best: Option<&(T, SettingResult)> = None;
     for candidate in candidates {
         let better = best.is_none_or(|(_, current)| {
-            (candidate.1.spl, candidate.1.success_rate) > (current.spl, current.success_rate)
+            (candidate.1.success_rate, candidate.1.spl) > (current.success_rate, current.spl)
         });
         if better {
             best = Some(candidate);
@@ -379,9 +378,14 @@ pub struct EvalArgs {
     /// Run directory of the trained model (its config.json and checkpoints/).
     #[arg(long)]
     pub run_dir: PathBuf,
-    /// Checkpoint file to evaluate; default the run's latest valid checkpoint.
-    #[arg(long)]
+    /// Checkpoint file to evaluate. Default: model selection, the run's snapshot or
+    /// kept checkpoint with the best validation success rate (written to
+    /// <run_dir>/selection.json).
+    #[arg(long, conflicts_with = "latest")]
     pub checkpoint: Option<PathBuf>,
+    /// Evaluate the run's newest valid checkpoint instead of selecting on validation.
+    #[arg(long)]
+    pub latest: bool,
     /// Evaluate on the validation scenes with known objects only (checkpoint selection).
     #[arg(long)]
     pub validation: bool,
@@ -521,7 +525,7 @@ mod tests {
     }
 
     #[test]
-    fn the_best_validation_spl_picks_the_checkpoint() {
+    fn the_best_validation_success_rate_picks_the_checkpoint() {
         let candidates = vec![
             ("early", result(&[(true, 10, 5), (false, 100, 5)])), // SPL 0.25, SR 0.5
             ("middle", result(&[(true, 5, 5), (false, 100, 5)])), // SPL 0.5, SR 0.5
@@ -531,6 +535,12 @@ mod tests {
         assert_eq!(best_on_validation(&candidates), Some(&"late"));
         assert_eq!(best_on_validation(&candidates[..2]), Some(&"middle"));
         assert_eq!(best_on_validation::<&str>(&[]), None);
+        // Success rate comes first: a surer but slower checkpoint beats a quick one.
+        let sure_or_quick = vec![
+            ("quick", result(&[(true, 5, 5), (false, 100, 5)])), // SPL 0.5, SR 0.5
+            ("sure", result(&[(true, 15, 5), (true, 15, 5)])),   // SPL 0.33, SR 1.0
+        ];
+        assert_eq!(best_on_validation(&sure_or_quick), Some(&"sure"));
     }
 
     #[test]

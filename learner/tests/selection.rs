@@ -1,0 +1,156 @@
+//! A serial run's life on disk: selection snapshots after each tenth of the budget, a
+//! SIGINT-style stop that leaves a checkpoint, a resume that continues the counters
+//! and the curve, and model selection that evaluates every snapshot on validation and
+//! picks the best success rate.
+
+use learner::config::{ModelArg, Preset, ReturnArg, TrainArgs};
+use learner::eval::{EvalArgs, ProtocolArgs};
+use learner::evaluate_run::{Selection, eval_command};
+use learner::serial::train_serial;
+use shared::transport::ShutdownFlag;
+use sim::RoomType;
+use sim::graph::GraphVariant;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// 4 environments x T = 10: 40 frames per update.
+const FRAMES_PER_UPDATE: u64 = 40;
+const FRAMES: u64 = 200 * 1000;
+
+/// A directory removed when the guard drops, even when the test fails.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> TempDir {
+        let dir = std::env::temp_dir().join(format!("priornav-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        TempDir(dir)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn train_args(run_dir: &Path) -> TrainArgs {
+    TrainArgs {
+        room: RoomType::Bathroom,
+        model: ModelArg::A3c,
+        preset: Preset::Compact,
+        frames: FRAMES,
+        envs: 4,
+        rollout: 10,
+        stop: false,
+        seed: 3,
+        world_seed: sim::generator::DEFAULT_WORLD_SEED,
+        lr: 7e-4,
+        returns: ReturnArg::Vtrace,
+        graph: GraphVariant::Mined,
+        run_dir: Some(run_dir.to_path_buf()),
+        log_every: 0.0,
+        learner_threads: 1,
+    }
+}
+
+fn files(dir: &Path) -> Vec<PathBuf> {
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|entries| entries.filter_map(|e| e.ok().map(|e| e.path())).collect())
+        .unwrap_or_default();
+    found.sort();
+    found
+}
+
+fn metrics_frames(run_dir: &Path) -> Vec<u64> {
+    std::fs::read_to_string(run_dir.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|line| line.split(',').nth(1).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
+    let tmp = TempDir::new("selection");
+    let run_dir = tmp.0.join("run");
+    let cfg = learner::serial::prepare_run(&train_args(&run_dir), None).unwrap();
+
+    // First sitting: stopped (as by SIGINT) once the first snapshot exists.
+    let shutdown = ShutdownFlag::install().unwrap();
+    let snapshots = run_dir.join("snapshots");
+    let watcher = {
+        let flag = shutdown.as_atomic();
+        let snapshots = snapshots.clone();
+        std::thread::spawn(move || {
+            let deadline = Instant::now() + Duration::from_secs(120);
+            while files(&snapshots).is_empty() && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            flag.store(true, std::sync::atomic::Ordering::SeqCst);
+        })
+    };
+    let first = train_serial(&cfg, false, Some(&shutdown)).unwrap();
+    watcher.join().unwrap();
+    assert!(first.interrupted, "the run was meant to stop early");
+    assert!(first.frames < FRAMES, "stopped at {} frames", first.frames);
+    assert!(first.checkpoint.is_file());
+
+    // A new run in the same directory is refused; resuming continues it.
+    let refused = learner::serial::prepare_run(&train_args(&run_dir), None).unwrap_err();
+    assert!(format!("{refused:#}").contains("--resume"), "{refused:#}");
+    let resumed_cfg = learner::serial::prepare_run(&train_args(&run_dir), Some(&run_dir)).unwrap();
+    let second = train_serial(&resumed_cfg, false, None).unwrap();
+    assert!(!second.interrupted);
+    assert_eq!(
+        second.updates,
+        FRAMES / FRAMES_PER_UPDATE,
+        "counters continue"
+    );
+    assert_eq!(second.frames, FRAMES);
+    let frames = metrics_frames(&run_dir);
+    assert!(
+        frames.windows(2).all(|w| w[0] < w[1]),
+        "the curve is monotone in frames across the resume: {frames:?}"
+    );
+    assert_eq!(frames.last(), Some(&FRAMES));
+
+    // One snapshot per tenth of the budget, the last at the end.
+    let snapshot_files = files(&snapshots);
+    assert_eq!(snapshot_files.len(), 10, "{snapshot_files:?}");
+
+    // Model selection: every candidate on validation, the best success rate chosen.
+    let args = EvalArgs {
+        run_dir: run_dir.clone(),
+        checkpoint: None,
+        latest: false,
+        validation: false,
+        out: None,
+        protocol: ProtocolArgs {
+            episodes: 24,
+            eval_seed: 5,
+            action_seed: 1,
+            batch: 8,
+        },
+    };
+    let report = eval_command(&args).unwrap();
+    let selection: Selection =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("selection.json")).unwrap())
+            .unwrap();
+    assert!(
+        selection.candidates.len() >= 10,
+        "snapshots and kept checkpoints are all candidates"
+    );
+    let chosen = &selection.candidates[selection.chosen];
+    let best = selection
+        .candidates
+        .iter()
+        .map(|c| c.success_rate)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(chosen.success_rate, best);
+    assert_eq!(report.frames_trained, Some(chosen.frames));
+    assert_eq!(report.settings.len(), 4);
+    assert!(run_dir.join("eval.json").is_file());
+}

@@ -1,0 +1,247 @@
+#!/usr/bin/env bash
+# scripts/reproduce.sh: the paper's evaluation protocol on this system, resumable.
+#
+# Trains every run of the protocol with the serial trainer (`learner train --serial`,
+# `--jobs` runs at a time), evaluates each with model selection on the validation
+# scenes (`learner eval`), evaluates the random baselines, draws the learning curves
+# and episode pictures, and regenerates RESULTS.md (`learner results`).
+#
+# Resumable: a run whose eval.json exists is skipped; a run with a checkpoint resumes
+# from it (`--resume`); so the protocol can be done over several sittings, and Ctrl-C
+# (or SIGTERM) stops every run at a checkpoint.
+#
+# The runs (defaults: the full protocol of issue #5):
+#   without stop: ROOMS x METHODS x SEEDS                      (--no-stop-rooms)
+#   with stop:    STOP_ROOMS x METHODS x SEEDS                 (--stop-rooms)
+#   ablations:    kitchen, no stop, GCN: drop 20/40/60/80% of the nodes or of the
+#                 edges, fully connected graph (seed 1), random graph (seeds 1-3)
+#
+# Why serial, two at a time: on 2 cores two serial runs train ~1.5x more frames per
+# second in total than one multi-process run (docs/PERFORMANCE.md), and every run of
+# the protocol is independent. `--trainer multi` uses `learner train` instead.
+set -euo pipefail
+
+usage() {
+    cat <<'EOF'
+usage: scripts/reproduce.sh [options]
+
+  --no-stop-rooms LIST   rooms trained without Stop (default kitchen,living_room,bedroom,bathroom; "" for none)
+  --stop-rooms LIST      rooms trained with Stop (default kitchen,bathroom; "" for none)
+  --methods LIST         a3c,gcn (default both)
+  --seeds LIST           training seeds (default 1,2,3)
+  --frames N             frame budget of every run (default 1000000)
+  --ablations yes|no     the kitchen graph ablations (default yes)
+  --jobs N               runs trained at once (default 2)
+  --trainer serial|multi serial trainer (default) or the multi-process `learner train`
+  --results DIR          where runs, reports and figures go (default results)
+  --results-md FILE      the Markdown file regenerated at the end (default RESULTS.md)
+  --episodes N           evaluation episodes per setting (default 250, the paper's)
+  --report-only          skip training and evaluation; redraw figures and RESULTS.md
+  -h, --help             this text
+
+Environment: LEARNER=path uses that learner binary instead of building one.
+EOF
+}
+
+NO_STOP_ROOMS="kitchen,living_room,bedroom,bathroom"
+STOP_ROOMS="kitchen,bathroom"
+METHODS="a3c,gcn"
+SEEDS="1,2,3"
+FRAMES=1000000
+ABLATIONS=yes
+JOBS=2
+TRAINER=serial
+RESULTS=results
+RESULTS_MD=RESULTS.md
+EPISODES=250
+REPORT_ONLY=no
+
+while [[ $# -gt 0 ]]; do
+    case "$1" in
+        --no-stop-rooms) NO_STOP_ROOMS="$2"; shift 2 ;;
+        --stop-rooms) STOP_ROOMS="$2"; shift 2 ;;
+        --methods) METHODS="$2"; shift 2 ;;
+        --seeds) SEEDS="$2"; shift 2 ;;
+        --frames) FRAMES="$2"; shift 2 ;;
+        --ablations) ABLATIONS="$2"; shift 2 ;;
+        --jobs) JOBS="$2"; shift 2 ;;
+        --trainer) TRAINER="$2"; shift 2 ;;
+        --results) RESULTS="$2"; shift 2 ;;
+        --results-md) RESULTS_MD="$2"; shift 2 ;;
+        --episodes) EPISODES="$2"; shift 2 ;;
+        --report-only) REPORT_ONLY=yes; shift ;;
+        -h|--help) usage; exit 0 ;;
+        *) echo "reproduce.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
+    esac
+done
+
+die() { echo "reproduce.sh: $*" >&2; exit 2; }
+[[ "$FRAMES" =~ ^[1-9][0-9]*$ ]] || die "--frames must be a positive integer, got '$FRAMES'"
+[[ "$JOBS" =~ ^[1-9][0-9]*$ ]] || die "--jobs must be a positive integer, got '$JOBS'"
+[[ "$EPISODES" =~ ^[1-9][0-9]*$ ]] || die "--episodes must be a positive integer, got '$EPISODES'"
+[[ "$ABLATIONS" == yes || "$ABLATIONS" == no ]] || die "--ablations must be yes or no"
+[[ "$TRAINER" == serial || "$TRAINER" == multi ]] || die "--trainer must be serial or multi"
+split() { tr ',' ' ' <<<"$1"; }
+for room in $(split "$NO_STOP_ROOMS") $(split "$STOP_ROOMS"); do
+    case "$room" in kitchen|living_room|bedroom|bathroom) ;; *) die "unknown room '$room'" ;; esac
+done
+for method in $(split "$METHODS"); do
+    case "$method" in a3c|gcn) ;; *) die "unknown method '$method' (a3c, gcn)" ;; esac
+done
+for seed in $(split "$SEEDS"); do
+    [[ "$seed" =~ ^[0-9]+$ ]] || die "seeds must be integers, got '$seed'"
+done
+
+cd "$(dirname "$0")/.."
+if [[ -z "${LEARNER:-}" ]]; then
+    cargo build --release -p learner
+    LEARNER=target/release/learner
+fi
+mkdir -p "$RESULTS/runs" "$RESULTS/reports" "$RESULTS/figures"
+RUNS="$RESULTS/runs"
+
+# --- The plan: one line per run, "name<TAB>train flags". -----------------------------
+plan() {
+    local room method seed
+    for room in $(split "$NO_STOP_ROOMS"); do
+        for seed in $(split "$SEEDS"); do
+            for method in $(split "$METHODS"); do
+                printf '%s\t%s\n' "$room-$method-s$seed" "--room $room --model $method --seed $seed"
+            done
+        done
+    done
+    for room in $(split "$STOP_ROOMS"); do
+        for seed in $(split "$SEEDS"); do
+            for method in $(split "$METHODS"); do
+                printf '%s\t%s\n' "$room-$method-stop-s$seed" "--room $room --model $method --seed $seed --stop"
+            done
+        done
+    done
+    if [[ "$ABLATIONS" == yes ]]; then
+        local variant
+        for variant in drop-nodes:0.2 drop-nodes:0.4 drop-nodes:0.6 drop-nodes:0.8 \
+            drop-edges:0.2 drop-edges:0.4 drop-edges:0.6 drop-edges:0.8 full; do
+            printf '%s\t%s\n' "kitchen-gcn-${variant/:/-}-s1" "--room kitchen --model gcn --seed 1 --graph $variant"
+        done
+        for seed in 1 2 3; do
+            printf '%s\t%s\n' "kitchen-gcn-random-s$seed" "--room kitchen --model gcn --seed $seed --graph random:$seed"
+        done
+    fi
+}
+
+# --- One run: train (or resume), then evaluate with model selection. ------------------
+run_one() {
+    local name="$1" flags="$2" dir="$RUNS/$1"
+    if [[ -f "$dir/eval.json" ]]; then
+        echo "[skip]   $name (evaluated)"
+        return 0
+    fi
+    local resume=()
+    if [[ -f "$dir/config.json" ]]; then
+        if compgen -G "$dir/checkpoints/*.ckpt" >/dev/null; then
+            resume=(--resume "$dir")
+        else
+            rm -rf "$dir" # interrupted before its first checkpoint: start again
+        fi
+    fi
+    mkdir -p "$dir"
+    local started=$SECONDS
+    if [[ ${#resume[@]} -gt 0 ]]; then
+        echo "[resume] $name"
+    else
+        echo "[train]  $name"
+    fi
+    local train=(train)
+    if [[ "$TRAINER" == serial ]]; then train+=(--serial); else train+=(--skip-eval); fi
+    if [[ ${#resume[@]} -gt 0 ]]; then
+        train+=("${resume[@]}")
+    else
+        # shellcheck disable=SC2206 # flags are words by construction
+        train+=($flags --frames "$FRAMES" --run-dir "$dir" --log-every 10)
+    fi
+    if ! "$LEARNER" "${train[@]}" >>"$dir/train.log" 2>&1; then
+        echo "[FAILED] $name: training, see $dir/train.log" >&2
+        return 1
+    fi
+    if ! "$LEARNER" eval --run-dir "$dir" --episodes "$EPISODES" >"$dir/eval.log" 2>&1; then
+        echo "[FAILED] $name: evaluation, see $dir/eval.log" >&2
+        return 1
+    fi
+    echo "[done]   $name ($((SECONDS - started)) s) $(grep -m1 'unseen-novel' "$dir/eval.log" | tr -s ' ')"
+}
+
+random_baseline() {
+    local room="$1" stop="$2" out
+    out="$RESULTS/reports/random-$room${stop:+-stop}.json"
+    if [[ -f "$out" ]]; then return 0; fi
+    "$LEARNER" eval-random --room "$room" ${stop:+--stop} --episodes "$EPISODES" --out "$out" >/dev/null
+    echo "[random] $room${stop:+ with stop}"
+}
+
+if [[ "$REPORT_ONLY" == no ]]; then
+    # Machine description for RESULTS.md (rewritten each sitting; the last one wins).
+    {
+        echo "cpu: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')"
+        echo "cores: $(nproc)"
+        echo "memory: $(awk '/MemTotal/ {printf "%.0f GiB", $2 / 1048576}' /proc/meminfo)"
+        echo "os: $(uname -srm)"
+        echo "rustc: $(rustc --version 2>/dev/null || echo unknown)"
+        echo "commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
+        echo "trainer: $TRAINER, $JOBS run(s) at a time"
+    } >"$RESULTS/machine.txt"
+
+    trap 'trap "" INT TERM; echo "reproduce.sh: stopping runs at a checkpoint" >&2; kill -TERM 0; wait; exit 130' INT TERM
+
+    for room in $(split "$NO_STOP_ROOMS"); do random_baseline "$room" ""; done
+    for room in $(split "$STOP_ROOMS"); do random_baseline "$room" yes; done
+
+    failures=0
+    while IFS=$'\t' read -r name flags; do
+        while [[ $(jobs -rp | wc -l) -ge $JOBS ]]; do
+            wait -n || failures=$((failures + 1))
+        done
+        run_one "$name" "$flags" &
+    done < <(plan)
+    while [[ $(jobs -rp | wc -l) -gt 0 ]]; do
+        wait -n || failures=$((failures + 1))
+    done
+    trap - INT TERM
+    [[ $failures -eq 0 ]] || echo "reproduce.sh: $failures run(s) failed; rerun to retry them" >&2
+fi
+
+# --- Figures: learning curves and episode pictures. ----------------------------------
+curves() {
+    local out="$1"; shift
+    local dirs=()
+    for dir in "$@"; do [[ -f "$dir/metrics.csv" ]] && dirs+=("$dir"); done
+    if [[ ${#dirs[@]} -gt 0 ]]; then
+        "$LEARNER" plot-curves --out "$out" "${dirs[@]}" >/dev/null
+    fi
+}
+shopt -s nullglob
+curves "$RESULTS/figures/curves-no-stop.png" "$RUNS"/*-a3c-s[0-9]* "$RUNS"/*-gcn-s[0-9]*
+curves "$RESULTS/figures/curves-stop.png" "$RUNS"/*-a3c-stop-s* "$RUNS"/*-gcn-stop-s*
+
+# Episode pictures: GCN seed 1, unseen scene 26, a novel target; one success and one
+# failure per run where the first 40 action seeds show both.
+pictures() {
+    local dir="$1" tag="$2" seed found_success="" found_failure="" title
+    [[ -f "$dir/eval.json" ]] || return 0
+    for seed in $(seq 1 40); do
+        [[ -n "$found_success" && -n "$found_failure" ]] && break
+        local tmp="$RESULTS/figures/.episode.png"
+        title=$("$LEARNER" render-episode --run-dir "$dir" --scene 26 --seed "$seed" --out "$tmp" | head -1) || return 0
+        if [[ "$title" == *"success in"* && -z "$found_success" ]]; then
+            mv "$tmp" "$RESULTS/figures/episode-$tag-success.png"
+            found_success=$seed
+        elif [[ "$title" == *"failure"* && -z "$found_failure" ]]; then
+            mv "$tmp" "$RESULTS/figures/episode-$tag-failure.png"
+            found_failure=$seed
+        fi
+    done
+    rm -f "$RESULTS/figures/.episode.png"
+}
+for room in $(split "$NO_STOP_ROOMS"); do pictures "$RUNS/$room-gcn-s1" "$room"; done
+for room in $(split "$STOP_ROOMS"); do pictures "$RUNS/$room-gcn-stop-s1" "$room-stop"; done
+
+"$LEARNER" results --results "$RESULTS" --out "$RESULTS_MD"
