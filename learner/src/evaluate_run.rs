@@ -215,8 +215,13 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     .with_context(|| format!("evaluating {}", run.checkpoint.display()))?;
     let path = args.report_path();
     report.save(&path)?;
+    let (plain, markdown) = eval::report_tables(&report);
+    let markdown_path = path.with_extension("md");
+    std::fs::write(&markdown_path, &markdown)
+        .with_context(|| format!("cannot write {}", markdown_path.display()))?;
     println!("checkpoint {}", run.checkpoint.display());
     print!("{}", eval::report_summary(&report));
-    println!("report: {}", path.display());
+    print!("\n{plain}");
+    println!("report: {} and {}", path.display(), markdown_path.display());
     Ok(report)
 }

@@ -28,7 +28,7 @@ pub use episodes::{
 };
 pub use report::{
     AverageCell, EvalReport, MeanStd, PAPER_METHODS, Table, TableCell, TableEntry, aggregate,
-    canonical_method, markdown_table, plain_table,
+    canonical_method, markdown_table, plain_table, report_tables,
 };
 pub use runner::{
     DEFAULT_BATCH, EpisodeActor, EvalOptions, PolicyActor, SettingResult, evaluate, evaluate_with,

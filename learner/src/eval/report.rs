@@ -314,19 +314,46 @@ fn average_cell_text(table: &Table, method: &str, with_stop: bool, setting: Eval
     }
 }
 
+/// Which part of a table to lay out.
+#[derive(Copy, Clone, Debug)]
+struct Layout<'a> {
+    /// Room columns, in this order; the Avg. column only when all four are shown.
+    rooms: &'a [RoomType],
+    /// Keep only rows of methods that have data (one run's table); otherwise every
+    /// paper method gets its rows, "not run" where it has none.
+    only_present: bool,
+}
+
+const PAPER_LAYOUT: Layout<'static> = Layout {
+    rooms: &RoomType::ALL,
+    only_present: false,
+};
+
 /// The table's text grid: header row, then one row per (setting, method), the
 /// setting label only on a group's first row.
-fn grid(table: &Table, with_stop: bool) -> Vec<Vec<String>> {
-    let mut rows = vec![
-        ["Setting", "Method"]
-            .into_iter()
-            .chain(ROOM_LABELS)
-            .chain(["Avg."])
-            .map(str::to_string)
-            .collect::<Vec<_>>(),
-    ];
+fn grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> Vec<Vec<String>> {
+    let all_rooms = layout.rooms.len() == RoomType::ALL.len();
+    let mut header: Vec<String> = vec!["Setting".into(), "Method".into()];
+    header.extend(
+        layout
+            .rooms
+            .iter()
+            .map(|r| ROOM_LABELS[*r as usize].to_string()),
+    );
+    if all_rooms {
+        header.push("Avg.".into());
+    }
+    let mut rows = vec![header];
     let mut previous: Option<EvalSetting> = None;
     for (setting, method) in table.rows(with_stop) {
+        if layout.only_present
+            && !table
+                .entries
+                .iter()
+                .any(|e| e.method == method && e.with_stop == with_stop && e.setting == setting)
+        {
+            continue;
+        }
         let mut row = vec![
             if previous == Some(setting) {
                 String::new()
@@ -336,10 +363,12 @@ fn grid(table: &Table, with_stop: bool) -> Vec<Vec<String>> {
             method.clone(),
         ];
         previous = Some(setting);
-        for room in RoomType::ALL {
+        for &room in layout.rooms {
             row.push(room_cell_text(table, &method, room, with_stop, setting));
         }
-        row.push(average_cell_text(table, &method, with_stop, setting));
+        if all_rooms {
+            row.push(average_cell_text(table, &method, with_stop, setting));
+        }
         rows.push(row);
     }
     rows
@@ -359,7 +388,25 @@ fn caption(with_stop: bool) -> String {
 
 /// The paper's table layout in Markdown.
 pub fn markdown_table(table: &Table, with_stop: bool) -> String {
-    let rows = grid(table, with_stop);
+    markdown_grid(table, with_stop, PAPER_LAYOUT)
+}
+
+/// One evaluation report in the paper's layout (its room's column, its method's
+/// rows), as (plain text, Markdown): what `learner eval` prints and writes.
+pub fn report_tables(report: &EvalReport) -> (String, String) {
+    let table = aggregate(std::slice::from_ref(report));
+    let layout = Layout {
+        rooms: std::slice::from_ref(&report.room),
+        only_present: true,
+    };
+    (
+        plain_grid(&table, report.with_stop, layout),
+        markdown_grid(&table, report.with_stop, layout),
+    )
+}
+
+fn markdown_grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> String {
+    let rows = grid(table, with_stop, layout);
     let mut out = format!("{}\n\n", caption(with_stop));
     for (index, row) in rows.iter().enumerate() {
         let _ = writeln!(out, "| {} |", row.join(" | "));
@@ -372,7 +419,11 @@ pub fn markdown_table(table: &Table, with_stop: bool) -> String {
 
 /// The same table as aligned plain text, for the terminal.
 pub fn plain_table(table: &Table, with_stop: bool) -> String {
-    let rows = grid(table, with_stop);
+    plain_grid(table, with_stop, PAPER_LAYOUT)
+}
+
+fn plain_grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> String {
+    let rows = grid(table, with_stop, layout);
     let columns = rows.first().map_or(0, Vec::len);
     let widths: Vec<usize> = (0..columns)
         .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
@@ -418,6 +469,61 @@ mod tests {
         assert_eq!(canonical_method(" random "), "Random");
         assert_eq!(canonical_method("a3C"), "A3C");
         assert_eq!(canonical_method("GCN full"), "GCN full");
+    }
+
+    #[test]
+    fn one_report_is_laid_out_in_its_room_column_and_method_rows() {
+        use crate::eval::SettingResult;
+        use sim::catalog::names;
+        use sim::metrics::EpisodeRecord;
+        let settings = EvalSetting::PAPER
+            .iter()
+            .enumerate()
+            .map(|(index, &setting)| {
+                // Setting k: k + 1 of 4 episodes succeed in twice the shortest path.
+                let records = (0..4)
+                    .map(|i| EpisodeRecord {
+                        success: i <= index,
+                        actions: 8,
+                        shortest: 4,
+                        target: names::Towel,
+                        scene_index: 26,
+                    })
+                    .collect();
+                SettingResult::from_records(setting, records)
+            })
+            .collect();
+        let report = EvalReport {
+            room: RoomType::Bathroom,
+            method: "GCN".into(),
+            seed: Some(2),
+            with_stop: true,
+            frames_trained: Some(100),
+            eval_seed: 1,
+            action_seed: 1,
+            world_seed: 1,
+            settings,
+        };
+        let (plain, markdown) = report_tables(&report);
+        assert!(plain.starts_with("Table 1"), "{plain}");
+        assert!(
+            markdown.contains("| Setting | Method | Bathroom |\n"),
+            "{markdown}"
+        );
+        assert!(
+            !markdown.contains("Kitchen") && !markdown.contains("Random"),
+            "{markdown}"
+        );
+        let rows: Vec<&str> = markdown.lines().filter(|l| l.contains("| GCN |")).collect();
+        assert_eq!(
+            rows,
+            vec![
+                "| Seen scenes, known objects | GCN | 12.5 ± 0.0 / 25.0 ± 0.0 (n=1) |",
+                "| Seen scenes, novel objects | GCN | 25.0 ± 0.0 / 50.0 ± 0.0 (n=1) |",
+                "| Unseen scenes, known objects | GCN | 37.5 ± 0.0 / 75.0 ± 0.0 (n=1) |",
+                "| Unseen scenes, novel objects | GCN | 50.0 ± 0.0 / 100.0 ± 0.0 (n=1) |",
+            ]
+        );
     }
 
     #[test]
