@@ -6,7 +6,7 @@ use shared::loss::ReturnMode;
 use shared::model::ModelKind;
 use sim::RoomType;
 use sim::graph::GraphVariant;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 pub use shared::run_config::{Preset, RunConfig};
 
@@ -149,5 +149,31 @@ impl TrainArgs {
             learner_threads: args.learner_threads.max(1),
             runtime: shared::run_config::RuntimeConfig::default(),
         })
+    }
+}
+
+/// The configuration of a training run: a new run's from `args` (refusing a directory
+/// that already holds a run), or with `resume` that directory's own `config.json`
+/// (the flags are then ignored). Used by both trainers.
+pub fn new_or_resumed(args: &TrainArgs, resume: Option<&Path>) -> anyhow::Result<RunConfig> {
+    use anyhow::Context;
+    match resume {
+        Some(dir) => {
+            let mut cfg = shared::run_dir::read_config(dir)
+                .with_context(|| format!("cannot resume {}", dir.display()))?;
+            cfg.run_dir = dir.to_path_buf();
+            Ok(cfg)
+        }
+        None => {
+            let cfg = args.resolve().map_err(anyhow::Error::msg)?;
+            if cfg.run_dir.join("config.json").exists() {
+                anyhow::bail!(
+                    "{} already holds a run: pass --resume {} to continue it, or choose another --run-dir",
+                    cfg.run_dir.display(),
+                    cfg.run_dir.display()
+                );
+            }
+            Ok(cfg)
+        }
     }
 }

@@ -74,7 +74,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Train(train) if train.serial => {
-            let cfg = learner::serial::prepare_run(&train.args, train.resume.as_deref())?;
+            let cfg = learner::config::new_or_resumed(&train.args, train.resume.as_deref())?;
             let shutdown = shared::transport::ShutdownFlag::install()?;
             let summary = learner::serial::train_serial(&cfg, true, Some(&shutdown))?;
             if summary.interrupted {

@@ -20,7 +20,7 @@ use shared::optim::RmsPropConfig;
 use shared::transport::ShutdownFlag;
 use sim::env::ObjectSplit;
 use sim::generator::Split;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use std::time::Instant;
 
@@ -63,30 +63,6 @@ pub fn learner_config(cfg: &RunConfig) -> LearnerConfig {
             learning_rate: cfg.learning_rate,
             ..RmsPropConfig::paper(cfg.frames)
         },
-    }
-}
-
-/// The configuration of a serial run: a new run's (refusing a directory that already
-/// holds one), or with `resume` that directory's own `config.json`.
-pub fn prepare_run(args: &crate::config::TrainArgs, resume: Option<&Path>) -> Result<RunConfig> {
-    match resume {
-        Some(dir) => {
-            let mut cfg = crate::run_dir::read_config(dir)
-                .with_context(|| format!("cannot resume {}", dir.display()))?;
-            cfg.run_dir = dir.to_path_buf();
-            Ok(cfg)
-        }
-        None => {
-            let cfg = args.resolve().map_err(anyhow::Error::msg)?;
-            if cfg.run_dir.join("config.json").exists() {
-                anyhow::bail!(
-                    "{} already holds a run: pass --resume {} to continue it, or choose another --run-dir",
-                    cfg.run_dir.display(),
-                    cfg.run_dir.display()
-                );
-            }
-            Ok(cfg)
-        }
     }
 }
 

@@ -21,7 +21,6 @@
 
 use crate::config::TrainArgs;
 use crate::eval::{DEFAULT_BATCH, DEFAULT_EPISODES, DEFAULT_EVAL_SEED, EvalArgs, ProtocolArgs};
-use crate::run_dir;
 use anyhow::{Context, Result, bail};
 use iceoryx2::prelude::{MessagingPattern, ServiceName};
 use iceoryx2::service::Service as _;
@@ -306,25 +305,7 @@ fn stop_children(
 /// The run's config: a new run's (fresh run id, written to `config.json`), or the
 /// resumed run's own.
 fn prepare_run(args: &TrainArgs, options: &SupervisorOptions) -> Result<RunConfig> {
-    let mut cfg = match &options.resume {
-        Some(dir) => {
-            let mut cfg = run_dir::read_config(dir)
-                .with_context(|| format!("cannot resume {}", dir.display()))?;
-            cfg.run_dir = dir.clone();
-            cfg
-        }
-        None => {
-            let cfg = args.resolve().map_err(anyhow::Error::msg)?;
-            if cfg.run_dir.join("config.json").exists() {
-                bail!(
-                    "{} already holds a run: pass --resume {} to continue it, or choose another --run-dir",
-                    cfg.run_dir.display(),
-                    cfg.run_dir.display()
-                );
-            }
-            cfg
-        }
-    };
+    let mut cfg = crate::config::new_or_resumed(args, options.resume.as_deref())?;
     if cfg.runtime.run_id.is_empty() || options.resume.is_none() {
         let millis = SystemTime::now()
             .duration_since(UNIX_EPOCH)

@@ -76,7 +76,7 @@ fn metrics_frames(run_dir: &Path) -> Vec<u64> {
 fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
     let tmp = TempDir::new("selection");
     let run_dir = tmp.0.join("run");
-    let cfg = learner::serial::prepare_run(&train_args(&run_dir), None).unwrap();
+    let cfg = learner::config::new_or_resumed(&train_args(&run_dir), None).unwrap();
 
     // First sitting: stopped (as by SIGINT) once the first snapshot exists.
     let shutdown = ShutdownFlag::install().unwrap();
@@ -99,9 +99,10 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
     assert!(first.checkpoint.is_file());
 
     // A new run in the same directory is refused; resuming continues it.
-    let refused = learner::serial::prepare_run(&train_args(&run_dir), None).unwrap_err();
+    let refused = learner::config::new_or_resumed(&train_args(&run_dir), None).unwrap_err();
     assert!(format!("{refused:#}").contains("--resume"), "{refused:#}");
-    let resumed_cfg = learner::serial::prepare_run(&train_args(&run_dir), Some(&run_dir)).unwrap();
+    let resumed_cfg =
+        learner::config::new_or_resumed(&train_args(&run_dir), Some(&run_dir)).unwrap();
     let second = train_serial(&resumed_cfg, false, None).unwrap();
     assert!(!second.interrupted);
     assert_eq!(
