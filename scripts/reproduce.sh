@@ -230,7 +230,9 @@ pictures() {
     for seed in $(seq 1 40); do
         [[ -n "$found_success" && -n "$found_failure" ]] && break
         local tmp="$RESULTS/figures/.episode.png"
-        title=$("$LEARNER" render-episode --run-dir "$dir" --scene 26 --seed "$seed" --out "$tmp" | head -1) || return 0
+        # The whole output, then its first line (a pipe into head could cut it short).
+        title=$("$LEARNER" render-episode --run-dir "$dir" --scene 26 --seed "$seed" --out "$tmp") || return 0
+        title=${title%%$'\n'*}
         if [[ "$title" == *"success in"* && -z "$found_success" ]]; then
             mv "$tmp" "$RESULTS/figures/episode-$tag-success.png"
             found_success=$seed

@@ -71,7 +71,22 @@ fn main() -> ExitCode {
     }
 }
 
+/// Lets a closed stdout (`learner table ... | head`) end a report command quietly, as
+/// it would any Unix tool, instead of `println!` panicking on the broken pipe. Not for
+/// the training commands: they must reach their final checkpoint whatever happens to
+/// their terminal.
+fn default_sigpipe() {
+    // SAFETY: restores the default disposition of one signal before any thread starts;
+    // no handler code runs.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn run(cli: Cli) -> Result<()> {
+    if !matches!(cli.command, Command::Train(_) | Command::Serve(_)) {
+        default_sigpipe();
+    }
     match cli.command {
         Command::Train(train) if train.serial => {
             let cfg = learner::config::new_or_resumed(&train.args, train.resume.as_deref())?;
