@@ -216,6 +216,17 @@ pub fn ablation_table(runs: &[RunRecord]) -> String {
         .filter(|r| r.config.model == shared::model::ModelKind::Gcn)
         .filter_map(|r| r.report.as_ref())
         .collect();
+    // The single-seed ablations are seed 1: the mined graph's seed-1 run is their
+    // like-for-like reference.
+    let mined_seed_1: Vec<&EvalReport> = kitchen_reports(runs, "GCN")
+        .into_iter()
+        .filter(|r| r.seed == Some(1))
+        .collect();
+    let _ = write!(
+        out,
+        "\nMined graph, seed 1 alone (the seed of the single-seed ablations): SPL {}.\n",
+        stats_text(setting_stats(&mined_seed_1, ABLATION_SETTING, |s| s.spl))
+    );
     let _ = write!(
         out,
         "\nFully connected graph: SPL {}. Random graph: SPL {} (paper: 32.5 and 30.1 ± 0.6 \
