@@ -324,9 +324,10 @@ fn format_frames(frames: u64) -> String {
     }
 }
 
+/// "7m05s" (whole seconds, so 479.6 s is "8m00s", never "7m60s").
 fn format_duration(seconds: f64) -> String {
-    let minutes = (seconds / 60.0).floor();
-    format!("{}m{:02.0}s", minutes, seconds - 60.0 * minutes)
+    let total = seconds.max(0.0).round() as u64;
+    format!("{}m{:02}s", total / 60, total % 60)
 }
 
 /// Budgets and compute: distinct frame budgets per (method, stop) and total wall.
@@ -614,6 +615,13 @@ mod tests {
         if let Some(report) = report {
             report.save(&dir.join("eval.json")).unwrap();
         }
+    }
+
+    #[test]
+    fn durations_round_to_whole_seconds() {
+        assert_eq!(format_duration(479.6), "8m00s");
+        assert_eq!(format_duration(65.2), "1m05s");
+        assert_eq!(format_duration(0.0), "0m00s");
     }
 
     #[test]
