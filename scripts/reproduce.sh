@@ -157,7 +157,7 @@ run_one() {
         train+=("${resume[@]}")
     else
         # shellcheck disable=SC2206 # flags are words by construction
-        train+=($flags --frames "$FRAMES" --run-dir "$dir" --log-every 10)
+        train+=($flags --frames "$FRAMES" --run-dir "$dir" --log-every 1)
     fi
     if ! "$LEARNER" "${train[@]}" >>"$dir/train.log" 2>&1; then
         echo "[FAILED] $name: training, see $dir/train.log" >&2
