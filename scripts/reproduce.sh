@@ -36,6 +36,7 @@ usage: scripts/reproduce.sh [options]
   --results DIR          where runs, reports and figures go (default results)
   --results-md FILE      the Markdown file regenerated at the end (default RESULTS.md)
   --episodes N           evaluation episodes per setting (default 250, the paper's)
+  --picture-tries N      action seeds tried per room for a success and a failure picture (default 40)
   --report-only          skip training and evaluation; redraw figures and RESULTS.md
   -h, --help             this text
 
@@ -54,6 +55,7 @@ TRAINER=serial
 RESULTS=results
 RESULTS_MD=RESULTS.md
 EPISODES=250
+PICTURE_TRIES=40
 REPORT_ONLY=no
 
 while [[ $# -gt 0 ]]; do
@@ -69,6 +71,7 @@ while [[ $# -gt 0 ]]; do
         --results) RESULTS="$2"; shift 2 ;;
         --results-md) RESULTS_MD="$2"; shift 2 ;;
         --episodes) EPISODES="$2"; shift 2 ;;
+        --picture-tries) PICTURE_TRIES="$2"; shift 2 ;;
         --report-only) REPORT_ONLY=yes; shift ;;
         -h|--help) usage; exit 0 ;;
         *) echo "reproduce.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
@@ -79,6 +82,7 @@ die() { echo "reproduce.sh: $*" >&2; exit 2; }
 [[ "$FRAMES" =~ ^[1-9][0-9]*$ ]] || die "--frames must be a positive integer, got '$FRAMES'"
 [[ "$JOBS" =~ ^[1-9][0-9]*$ ]] || die "--jobs must be a positive integer, got '$JOBS'"
 [[ "$EPISODES" =~ ^[1-9][0-9]*$ ]] || die "--episodes must be a positive integer, got '$EPISODES'"
+[[ "$PICTURE_TRIES" =~ ^[1-9][0-9]*$ ]] || die "--picture-tries must be a positive integer, got '$PICTURE_TRIES'"
 [[ "$ABLATIONS" == yes || "$ABLATIONS" == no ]] || die "--ablations must be yes or no"
 [[ "$TRAINER" == serial || "$TRAINER" == multi ]] || die "--trainer must be serial or multi"
 split() { tr ',' ' ' <<<"$1"; }
@@ -223,11 +227,11 @@ curves "$RESULTS/figures/curves-no-stop.png" "$RUNS"/*-a3c-s[0-9]* "$RUNS"/*-gcn
 curves "$RESULTS/figures/curves-stop.png" "$RUNS"/*-a3c-stop-s* "$RUNS"/*-gcn-stop-s*
 
 # Episode pictures: GCN seed 1, unseen scene 26, a novel target; one success and one
-# failure per run where the first 40 action seeds show both.
+# failure per run where the first PICTURE_TRIES action seeds show both.
 pictures() {
     local dir="$1" tag="$2" seed found_success="" found_failure="" title
     [[ -f "$dir/eval.json" ]] || return 0
-    for seed in $(seq 1 40); do
+    for seed in $(seq 1 "$PICTURE_TRIES"); do
         [[ -n "$found_success" && -n "$found_failure" ]] && break
         local tmp="$RESULTS/figures/.episode.png"
         # The whole output, then its first line (a pipe into head could cut it short).

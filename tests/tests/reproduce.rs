@@ -37,6 +37,8 @@ fn reproduce(root: &Path, extra: &[&str]) -> Output {
         "1",
         "--episodes",
         "12",
+        "--picture-tries",
+        "4",
     ]
     .iter()
     .map(|s| s.to_string())
