@@ -62,41 +62,44 @@ fn set_aside_corrupt(path: &Path) {
     }
 }
 
-/// Writes an atomic checkpoint after `learner.counters().updates` updates and prunes
-/// old ones to the newest `keep`. Returns its path.
-pub fn write_checkpoint(
-    learner: &Learner,
-    rng: &RngState,
-    config_json: &str,
-    run_dir: &Path,
-    keep: usize,
-) -> Result<PathBuf> {
-    let path = run_dir::checkpoint_path(run_dir, learner.counters().updates);
-    learner
-        .checkpoint(*rng, config_json.to_string())
-        .write(&path)
-        .with_context(|| format!("cannot write checkpoint {}", path.display()))?;
-    run_dir::prune_checkpoints(run_dir, keep.max(1))?;
-    Ok(path)
+/// Writes a run's checkpoints and snapshots: everything but the learner is fixed for
+/// the whole run, so it is given once.
+#[derive(Debug)]
+pub struct CheckpointWriter<'a> {
+    pub rng: RngState,
+    pub config_json: &'a str,
+    pub run_dir: &'a Path,
+    /// Periodic checkpoints kept after pruning (at least 1).
+    pub keep: usize,
 }
 
-/// Writes a selection snapshot (same format as a checkpoint, never pruned) after
-/// `learner.counters().updates` updates. Returns its path.
-pub fn write_snapshot(
-    learner: &Learner,
-    rng: &RngState,
-    config_json: &str,
-    run_dir: &Path,
-) -> Result<PathBuf> {
-    let path = run_dir::snapshot_path(run_dir, learner.counters().updates);
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+impl CheckpointWriter<'_> {
+    /// Writes an atomic checkpoint after `learner.counters().updates` updates and
+    /// prunes old ones to the newest `keep`. Returns its path.
+    pub fn checkpoint(&self, learner: &Learner) -> Result<PathBuf> {
+        let path = run_dir::checkpoint_path(self.run_dir, learner.counters().updates);
+        learner
+            .checkpoint(self.rng, self.config_json.to_string())
+            .write(&path)
+            .with_context(|| format!("cannot write checkpoint {}", path.display()))?;
+        run_dir::prune_checkpoints(self.run_dir, self.keep.max(1))?;
+        Ok(path)
     }
-    learner
-        .checkpoint(*rng, config_json.to_string())
-        .write(&path)
-        .with_context(|| format!("cannot write snapshot {}", path.display()))?;
-    Ok(path)
+
+    /// Writes a selection snapshot (same format as a checkpoint, never pruned) after
+    /// `learner.counters().updates` updates. Returns its path.
+    pub fn snapshot(&self, learner: &Learner) -> Result<PathBuf> {
+        let path = run_dir::snapshot_path(self.run_dir, learner.counters().updates);
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        learner
+            .checkpoint(self.rng, self.config_json.to_string())
+            .write(&path)
+            .with_context(|| format!("cannot write snapshot {}", path.display()))?;
+        Ok(path)
+    }
 }
 
 /// When the next selection snapshot is due: after each tenth of the frame budget.

@@ -7,7 +7,7 @@
 //! Plumbing (run directory, clock, progress lines, CSV) lives in [`train_serial`];
 //! the math is all in `shared`.
 
-use crate::checkpoints::{self, SnapshotSchedule};
+use crate::checkpoints::{self, CheckpointWriter, SnapshotSchedule};
 use crate::config::RunConfig;
 use crate::metrics::{EpisodeWindow, MetricsCsv, MetricsRow};
 use crate::rollout::RolloutCollector;
@@ -92,6 +92,12 @@ pub fn train_serial(
     let mut learner = Learner::new(model, learner_config(cfg), cfg.seed);
     learner.set_threads(cfg.learner_threads);
     let rng = checkpoints::resume(&mut learner, &cfg.run_dir, cfg.seed)?;
+    let writer = CheckpointWriter {
+        rng,
+        config_json: &config_json,
+        run_dir: &cfg.run_dir,
+        keep: cfg.runtime.keep_checkpoints,
+    };
     let resumed_at = learner.counters();
     let mut snapshots = SnapshotSchedule::new(cfg.frames, resumed_at.frames);
     let (mut csv, wall_offset_s) =
@@ -151,16 +157,10 @@ pub fn train_serial(
         last = Some(stats);
         let frames = stats.counters.frames;
         if snapshots.due(frames) {
-            checkpoints::write_snapshot(&learner, &rng, &config_json, &cfg.run_dir)?;
+            writer.snapshot(&learner)?;
         }
         if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s {
-            checkpoints::write_checkpoint(
-                &learner,
-                &rng,
-                &config_json,
-                &cfg.run_dir,
-                cfg.runtime.keep_checkpoints,
-            )?;
+            writer.checkpoint(&learner)?;
             last_checkpoint = Instant::now();
         }
         let done = frames >= cfg.frames;
@@ -182,13 +182,7 @@ pub fn train_serial(
 
     // Final checkpoint (the serial loop draws its random numbers from the collector,
     // whose stream a resumed run re-seeds; the checkpoint carries the run's RNG state).
-    let checkpoint = checkpoints::write_checkpoint(
-        &learner,
-        &rng,
-        &config_json,
-        &cfg.run_dir,
-        cfg.runtime.keep_checkpoints,
-    )?;
+    let checkpoint = writer.checkpoint(&learner)?;
     let counters = learner.counters();
     let summary = SerialSummary {
         frames: counters.frames,

@@ -27,7 +27,7 @@
 //! that fail to read are reported and renamed to `*.ckpt.corrupt`, so that neither the
 //! next resume nor pruning ever considers them again.
 
-use crate::checkpoints::{SnapshotSchedule, resume, write_checkpoint, write_snapshot};
+use crate::checkpoints::{CheckpointWriter, SnapshotSchedule, resume};
 use crate::metrics::{EpisodeWindow, MetricsCsv, MetricsRow};
 use crate::run_dir;
 use crate::serial::{EPISODE_WINDOW, learner_config, progress_line};
@@ -387,6 +387,12 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     // The learner process draws no random numbers: the state is carried unchanged
     // from checkpoint to checkpoint.
     let rng = resume(&mut learner, run_dir, cfg.seed)?;
+    let writer = CheckpointWriter {
+        rng,
+        config_json: &config_json,
+        run_dir,
+        keep: cfg.runtime.keep_checkpoints,
+    };
     let mut snapshots = SnapshotSchedule::new(cfg.frames, learner.counters().frames);
 
     // Transport: one node, the run's two services, our two ports.
@@ -479,7 +485,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
                         last = Some(stats);
                         weights.publish(stats.counters.policy_version, learner.params())?;
                         if snapshots.due(stats.counters.frames) {
-                            write_snapshot(&learner, &rng, &config_json, run_dir)?;
+                            writer.snapshot(&learner)?;
                         }
                     }
                     Err(error) => {
@@ -529,13 +535,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s
             && counters.updates > last_checkpoint_updates
         {
-            write_checkpoint(
-                &learner,
-                &rng,
-                &config_json,
-                run_dir,
-                cfg.runtime.keep_checkpoints,
-            )?;
+            writer.checkpoint(&learner)?;
             last_checkpoint = Instant::now();
             last_checkpoint_updates = counters.updates;
         }
@@ -546,13 +546,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     };
 
     // Final checkpoint, always (also on a signal: nothing newer than it is lost).
-    let checkpoint = write_checkpoint(
-        &learner,
-        &rng,
-        &config_json,
-        run_dir,
-        cfg.runtime.keep_checkpoints,
-    )?;
+    let checkpoint = writer.checkpoint(&learner)?;
     let counters = learner.counters();
     println!(
         "checkpoint {} ({})",
