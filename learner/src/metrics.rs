@@ -89,12 +89,17 @@ pub struct MetricsRow {
     pub policy_lag_min: f64,
     pub policy_lag_avg: f64,
     pub policy_lag_max: f64,
+    /// Trajectory messages the learner refused so far (invalid; see `learner serve`).
+    pub messages_dropped: u64,
+    /// Trajectory messages missing from the actors' sequences so far (discarded after
+    /// the actor's send timeout, or sent while no learner listened).
+    pub messages_lost: u64,
 }
 
 /// Column names, in the order [`MetricsRow::csv_line`] writes them.
 pub const CSV_HEADER: &str = "wall_s,frames,updates,frames_per_s,episodes,success_rate,spl,\
 episode_length,policy_loss,value_loss,entropy,grad_norm,learning_rate,\
-policy_lag_min,policy_lag_avg,policy_lag_max";
+policy_lag_min,policy_lag_avg,policy_lag_max,messages_dropped,messages_lost";
 
 impl MetricsRow {
     /// The row after an update: its stats, the rolling episode window, the clock.
@@ -121,12 +126,14 @@ impl MetricsRow {
             policy_lag_min: stats.policy_lag.min as f64,
             policy_lag_avg: stats.policy_lag.mean,
             policy_lag_max: stats.policy_lag.max as f64,
+            messages_dropped: 0,
+            messages_lost: 0,
         }
     }
 
     pub fn csv_line(&self) -> String {
         format!(
-            "{:.3},{},{},{:.1},{},{:.5},{:.5},{:.2},{:.6},{:.6},{:.6},{:.4},{:.3e},{},{:.3},{}",
+            "{:.3},{},{},{:.1},{},{:.5},{:.5},{:.2},{:.6},{:.6},{:.6},{:.4},{:.3e},{},{:.3},{},{},{}",
             self.wall_s,
             self.frames,
             self.updates,
@@ -143,6 +150,8 @@ impl MetricsRow {
             self.policy_lag_min,
             self.policy_lag_avg,
             self.policy_lag_max,
+            self.messages_dropped,
+            self.messages_lost,
         )
     }
 }

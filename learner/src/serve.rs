@@ -4,7 +4,7 @@
 //! [`shared::learner::Learner`]. One cycle:
 //!
 //! ```text
-//!   receive every queued trajectory ──validate──> bad: counted by reason, dropped
+//!   receive a round (every actor in turn) ──validate──> bad: counted by reason, dropped
 //!        │ valid
 //!        v
 //!   copy_message_into_batch(view, slot)   M = messages_per_update slots of E columns
@@ -41,7 +41,7 @@ use shared::transport::{
 };
 use sim::catalog::Class;
 use sim::metrics::EpisodeRecord;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -444,6 +444,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let mut last: Option<UpdateStats> = None;
     let mut logged_stats_updates = learner.counters().updates;
     let mut filled = 0usize;
+    let mut pending = VecDeque::new();
 
     let stop = loop {
         if shutdown.requested() {
@@ -456,9 +457,13 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         weights.update_connections()?;
 
         // Drain the queue until a batch is complete.
-        let mut received_any = false;
-        while let Some(received) = trajectories.receive()? {
-            received_any = true;
+        // A round takes turns between the actors (see receive_round); its samples stay
+        // borrowed until worked off, also across an update.
+        if pending.is_empty() {
+            trajectories.receive_round(&mut pending)?;
+        }
+        let received_any = !pending.is_empty();
+        while let Some(received) = pending.pop_front() {
             let copied = match received.view() {
                 Ok(view) => {
                     gaps.observe(view.actor_id(), view.sequence());
@@ -506,12 +511,14 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             let due = last_log.elapsed().as_secs_f64() >= cfg.log_every_s;
             if counters.updates > logged_stats_updates && (done || due) {
                 let elapsed = last_log.elapsed().as_secs_f64().max(1e-9);
-                let row = MetricsRow::from_update(
+                let mut row = MetricsRow::from_update(
                     wall_offset_s + start.elapsed().as_secs_f64(),
                     (counters.frames - last_log_frames) as f64 / elapsed,
                     &window,
                     stats,
                 );
+                row.messages_dropped = dropped.total();
+                row.messages_lost = gaps.lost();
                 csv.append(&row)?;
                 println!(
                     "{}",

@@ -30,7 +30,7 @@ pub const PAPER_THRESHOLD: u32 = 3;
 
 /// Prior-corpus scenes per room type mined by [`KnowledgeGraph::builtin`] (all four
 /// room types together, 800 scenes: the paper mines one graph for all categories).
-/// Chosen with the `density_sweep` test in `sim/tests/graph.rs`: with 200 scenes
+/// Chosen with the `density_sweep` test in `sim/tests/integration/graph.rs`: with 200 scenes
 /// per room the edge set is stable under a change of world seed (Jaccard ~0.84,
 /// against ~0.75 at 100 per room and ~0.55 for 10-25 per room at the paper's
 /// threshold 3), and generating plus mining it costs a few hundred milliseconds.

@@ -12,7 +12,7 @@
 //! (a panic is how a test fails), they never return half-set-up state.
 //!
 //! # Layout
-//! - [`binaries`]: `cargo build --release -p learner -p actor --bins`, once, and the paths.
+//! - [`binaries`]: `cargo test --workspace --release --no-run`, once, and the paths.
 //! - [`TestRun`]: run directory, `config.json`, child processes, logs, cleanup in `Drop`.
 //! - [`wait_until`]: poll a condition every 50 ms with a timeout.
 //! - [`MetricsRow`], [`TestRun::metrics`]: `metrics.csv` by column name.
@@ -74,30 +74,32 @@ pub fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
 }
 
-/// Builds `learner` and `actor` in release mode, once per test process (a no-op when
-/// they are up to date; the outer `cargo test` has released its lock while tests run),
-/// and returns their paths. Panics with cargo's output if the build fails, e.g. while a
-/// binary does not exist yet.
+/// The cargo command [`binaries`] runs (see there for why it is this one).
+const BUILD_ARGS: [&str; 4] = ["test", "--workspace", "--release", "--no-run"];
+
+/// Builds `learner` and `actor` in release mode, once per test process, and returns
+/// their paths. Panics with cargo's output if the build fails.
+///
+/// It asks for exactly what the README's test command builds, `cargo test --workspace
+/// --release --no-run`, which builds both binaries (their packages have integration
+/// tests) with the workspace's test-time feature set. Under `cargo test --workspace
+/// --release` that is a no-op (the outer cargo has released its lock while tests run).
+/// A plain `cargo build -p learner -p actor` would resolve features without the
+/// dev-dependencies (criterion turns on `zerocopy/derive`, under `rand_chacha`), so it
+/// rebuilt sim, shared, learner and actor on every clean run: ~3 minutes of the suite.
 pub fn binaries() -> &'static Binaries {
     static BUILT: OnceLock<Result<Binaries, String>> = OnceLock::new();
     let built = BUILT.get_or_init(|| {
         let output = Command::new(env!("CARGO"))
-            .args([
-                "build",
-                "--release",
-                "-p",
-                "learner",
-                "-p",
-                "actor",
-                "--bins",
-            ])
+            .args(BUILD_ARGS)
             .current_dir(workspace_root())
             .stdin(Stdio::null())
             .output()
             .map_err(|error| format!("cannot run cargo: {error}"))?;
         if !output.status.success() {
             return Err(format!(
-                "cargo build --release -p learner -p actor --bins failed ({}):\n{}",
+                "cargo {} failed ({}):\n{}",
+                BUILD_ARGS.join(" "),
                 output.status,
                 String::from_utf8_lossy(&output.stderr)
             ));
@@ -722,63 +724,5 @@ impl Drop for TestRun {
             let _ = shared::transport::cleanup_dead_nodes(Duration::from_millis(500));
         }
         let _ = std::fs::remove_dir_all(&self.root);
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn metrics_are_read_by_column_and_torn_lines_skipped() {
-        let rows = parse_metrics("wall_s,frames,updates\n0.5,10,1\n1.0,20,2\n1.5,3");
-        assert_eq!(rows.len(), 2);
-        assert_eq!(rows[1].frames(), 20);
-        assert_eq!(rows[1].updates(), 2);
-        assert_eq!(rows[0].get("wall_s"), 0.5);
-    }
-
-    #[test]
-    fn markers_differ_between_runs_and_services() {
-        let a = RunMarkers::for_run("run-a");
-        let b = RunMarkers::for_run("run-b");
-        assert_eq!(a.hashes.len(), 2);
-        assert_ne!(a.hashes[0], a.hashes[1]);
-        assert!(a.hashes.iter().all(|hash| !b.hashes.contains(hash)));
-    }
-
-    #[test]
-    fn markers_name_the_shared_memory_of_a_live_service() {
-        use shared::transport::{
-            TransportConfig, TransportNode, WeightsExpectation, open_services,
-        };
-        let run_id = format!("harness-markers-{}", std::process::id());
-        let markers = RunMarkers::for_run(&run_id);
-        assert!(markers.existing_services().is_empty());
-        let live = {
-            let node = TransportNode::create("harness-markers").unwrap();
-            let services =
-                open_services(&node, &markers.names, &TransportConfig::default()).unwrap();
-            let expectation = WeightsExpectation {
-                layout_hash: 1,
-                len: 4,
-            };
-            let _subscriber = services.weights_subscriber(expectation).unwrap();
-            let _publisher = services.weights_publisher(expectation).unwrap();
-            assert_eq!(markers.existing_services().len(), 2);
-            let live = markers.capture_live();
-            // Two services, one publisher, one subscriber.
-            assert_eq!(live.ids.len(), 4, "{live:?}");
-            let held = live.leftovers();
-            assert!(
-                held.iter().any(|name| name.ends_with(".dynamic"))
-                    && held.iter().any(|name| name.ends_with(".data")),
-                "a live service's dynamic config and data segment carry its ids: {held:?} of {:?}",
-                shm_entries()
-            );
-            live
-        };
-        assert!(markers.existing_services().is_empty());
-        assert!(live.leftovers().is_empty(), "{:?}", live.leftovers());
     }
 }

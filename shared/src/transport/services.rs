@@ -5,6 +5,7 @@
 //! Ports are built on `ipc_threadsafe` services so they are `Send` and a process may
 //! hand them to a worker thread; the extra mutex costs nothing next to a megabyte copy.
 
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -12,7 +13,7 @@ use iceoryx2::node::{Node, NodeBuilder};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::port::{BackpressureAction, BackpressureInfo, ReceiveError};
 use iceoryx2::prelude::{NodeName, PortFactory as _, ServiceName, SignalHandlingMode};
 use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut::SampleMut;
@@ -638,6 +639,58 @@ impl TrajectorySubscriber {
             sample,
             expectation: self.expectation,
         }))
+    }
+
+    /// Takes every trajectory the learner may hold right now and appends it to `round`,
+    /// ordered so that actors take turns: each actor's oldest queued message first, then
+    /// each one's second, and so on. Returns how many were appended. Call it again
+    /// once `round` has been worked off (its samples dropped).
+    ///
+    /// Why not [`Self::receive`] in a loop: iceoryx2 0.10's `receive` scans the
+    /// connections in a fixed order and returns the first one with data, so while the
+    /// actor first in that order keeps its queue non-empty (every actor of a
+    /// learner-bound run does), a later actor is never served; its sends wait out
+    /// `send_timeout` and are discarded. Holding what was received makes each
+    /// connection stop at `trajectory_borrowed` samples, so one round visits every
+    /// connection that has data.
+    pub fn receive_round(
+        &self,
+        round: &mut VecDeque<ReceivedTrajectory>,
+    ) -> Result<usize, TransportError> {
+        let mut fresh = Vec::new();
+        loop {
+            match self.subscriber.receive() {
+                Ok(Some(sample)) => fresh.push(sample),
+                Ok(None) | Err(ReceiveError::ExceedsMaxBorrows) => break,
+                Err(error) => {
+                    return Err(TransportError::Receive {
+                        service: self.services.names.trajectories.clone(),
+                        message: error.to_string(),
+                    });
+                }
+            }
+        }
+        // Turn order: a message's rank is how many earlier messages of the same
+        // publisher this round holds; a stable sort by rank interleaves the actors and
+        // keeps each actor's messages in sequence.
+        let ranks: Vec<usize> = (0..fresh.len())
+            .map(|i| {
+                let origin = fresh[i].origin();
+                fresh[..i]
+                    .iter()
+                    .filter(|earlier| earlier.origin() == origin)
+                    .count()
+            })
+            .collect();
+        let mut ranked: Vec<(usize, Sample<Ipc, [f32], TrajectoryHeader>)> =
+            ranks.into_iter().zip(fresh).collect();
+        ranked.sort_by_key(|(rank, _)| *rank);
+        let count = ranked.len();
+        round.extend(ranked.into_iter().map(|(_, sample)| ReceivedTrajectory {
+            sample,
+            expectation: self.expectation,
+        }));
+        Ok(count)
     }
 
     /// Actor publishers registered on the service.

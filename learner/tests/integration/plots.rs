@@ -166,10 +166,11 @@ fn malformed_rows_are_reported_with_file_and_line() {
         &with(column("spl"), "zero"),
         &["line 4", "`spl`", "`zero`"],
     );
+    let header_has = format!("header has {}", CSV_HEADER.split(',').count());
     check_malformed(
         "short_row",
         &fields[..5].join(","),
-        &["line 4", "5 fields", "header has 16"],
+        &["line 4", "5 fields", &header_has],
     );
     check_malformed(
         "rate_out_of_range",

@@ -2,10 +2,10 @@
 //! rollouts into a plain `TrajectoryBatch`, seeding per actor id, and episode
 //! summaries that the learner's validation accepts.
 
-mod common;
+use crate::common;
 
+use crate::common::TestRun;
 use actor::{Actor, ActorError, actor_seed, episode_summary};
-use common::TestRun;
 use shared::model::ModelKind;
 use shared::rollout::RolloutCollector;
 use shared::transport::{TrajectoryHeader, validate};

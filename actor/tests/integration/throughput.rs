@@ -3,16 +3,16 @@
 //! drops, for the A3C and GCN compact models at E = 16, T = 20 (the defaults).
 //!
 //! ```text
-//! cargo test --release -p actor --test throughput -- --ignored --nocapture
+//! cargo test --release -p actor --test integration throughput -- --ignored --nocapture
 //! ```
 //! `ACTOR_MEASURE_S` sets the measured seconds per model (default 15).
 
-mod common;
+use crate::common;
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{FakeLearner, TestRun};
+use crate::common::{FakeLearner, TestRun};
 use shared::model::ModelKind;
 
 /// Frames per second of one actor over `seconds`, counted from its first delivered

@@ -7,14 +7,14 @@
 //!
 //! Every test has its own run id, so the tests run in parallel without meeting.
 
-mod common;
+use crate::common;
 
 use std::fs::File;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+use crate::common::{FakeLearner, TestRun, read_log, wait_until};
 use actor::{ActorExit, ActorOptions, run_actor};
-use common::{FakeLearner, TestRun, read_log, wait_until};
 use shared::model::ModelKind;
 use shared::transport::{ShutdownFlag, WeightsExpectation};
 

@@ -64,7 +64,7 @@ fn shipped_file_embeds_every_class_in_graph_order() {
 fn shipped_file_holds_exactly_the_class_name_words() {
     // The extraction script parses the catalog; this checks its output still
     // matches the catalog (no missing word, nothing extra), sorted, GloVe format.
-    let text = include_str!("../data/glove.6B.50d.categories.txt");
+    let text = include_str!("../../data/glove.6B.50d.categories.txt");
     let words: Vec<&str> = text.lines().map(|l| l.split(' ').next().unwrap()).collect();
     let mut expected: Vec<String> = CLASSES
         .iter()

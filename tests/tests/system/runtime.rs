@@ -85,6 +85,9 @@ fn learner_and_actor_stream_checkpoint_and_stop_cleanly() {
 
     // The actor acts with advancing weight versions: if it kept version 0, the lag
     // (learner version - behaviour version) would be about the update count (>= 30).
+    // The bound is structural, not a speed: one message per update, and at most
+    // trajectory_buffer (2) queued + trajectory_borrowed (2) held + 1 being rolled out
+    // + 1 sent before the newest weights arrived are in flight at once.
     assert!(
         later.get("policy_lag_max") <= 8.0,
         "policy lag {} at update {}: the actor does not follow the weights:\n{}",
@@ -136,7 +139,7 @@ fn learner_and_actor_stream_checkpoint_and_stop_cleanly() {
     // ports (captured while it ran), so entries of tests running in parallel do not
     // count.
     assert!(
-        wait_until(Duration::from_secs(5), || live.leftovers().is_empty()
+        wait_until(SHUTDOWN, || live.leftovers().is_empty()
             && run.markers().existing_services().is_empty()),
         "left behind: {:?}, services {:?}",
         live.leftovers(),
@@ -176,10 +179,12 @@ fn killed_learner_resumes_from_its_newest_checkpoint() {
     );
 
     // The actor (still running) streams to the new learner: updates continue from N.
-    let row = run
-        .wait_for_metrics(STARTUP, |row| row.updates() >= newest_updates + 20)
-        .unwrap_or_else(|| panic!("no updates after the restart:\n{}", run.all_logs()));
-    assert!(row.frames() > frames_at_kill, "{row:?}");
+    // (The killed learner may have logged many updates after its newest checkpoint:
+    // wait for both conditions, not for a number of updates that assumes a speed.)
+    run.wait_for_metrics(STARTUP, |row| {
+        row.updates() >= newest_updates + 20 && row.frames() > frames_at_kill
+    })
+    .unwrap_or_else(|| panic!("no updates after the restart:\n{}", run.all_logs()));
     assert!(
         wait_until(STARTUP, || run
             .checkpoints()
@@ -406,18 +411,32 @@ fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
         .collect();
     assert_eq!(reasons, [true; 4]);
 
+    // One at a time: each message is sent only once the learner has counted the one
+    // before, so the test checks validation and counting, never a race with a queue.
     let rogue = RoguePublisher::open(&run, layout.total_len());
-    for (header, payload, _) in &malformed {
+    for (sent, (header, payload, reason)) in malformed.iter().enumerate() {
         rogue.send(header, payload);
+        let counted = format!("| dropped {} ", sent + 1);
+        assert!(
+            wait_until(STARTUP, || last_progress_line(&run.log(learner))
+                .is_some_and(|line| line.contains(&counted))),
+            "the {reason} message was never counted ({counted:?}):\n{}",
+            run.all_logs()
+        );
     }
 
     // The learner counts each by reason and keeps training on the real actor's data.
     let expected = "dropped 4 (layout 1, length 1, non-finite 1, out-of-range 1)";
+    let line = last_progress_line(&run.log(learner)).map(str::to_string);
     assert!(
-        wait_until(STARTUP, || last_progress_line(&run.log(learner))
-            .is_some_and(|line| line.contains(expected))),
-        "expected a progress line with {expected:?}:\n{}",
-        run.all_logs()
+        line.as_deref().is_some_and(|line| line.contains(expected)),
+        "expected a progress line with {expected:?}, got {line:?}"
+    );
+    let counted = run.metrics().last().map(|row| row.get("messages_dropped"));
+    assert_eq!(
+        counted,
+        Some(4.0),
+        "metrics.csv counts the dropped messages"
     );
     let after = run
         .wait_for_metrics(STARTUP, |row| row.updates() >= before.updates() + 20)

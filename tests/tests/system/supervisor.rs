@@ -8,7 +8,8 @@
 //! supervisor's children are found by their arguments (they name the run directory,
 //! which is unique to the test); the harness kills any that outlive a failing test.
 
-use std::time::Duration;
+use std::path::PathBuf;
+use std::time::{Duration, SystemTime};
 
 use system_tests::{Proc, TestRun, binaries, process_alive, processes_mentioning, wait_until};
 
@@ -50,8 +51,7 @@ fn stop_supervised(run: &mut TestRun, supervisor: Proc) {
     run.interrupt_and_expect_clean_exit(supervisor, SHUTDOWN);
     let run_dir = run.run_dir_arg();
     assert!(
-        wait_until(Duration::from_secs(5), || processes_mentioning(&[&run_dir])
-            .is_empty()),
+        wait_until(SHUTDOWN, || processes_mentioning(&[&run_dir]).is_empty()),
         "children outlived the supervisor: {:?}\n{}",
         processes_mentioning(&[&run_dir]),
         run.all_logs()
@@ -112,14 +112,25 @@ fn supervisor_restarts_a_killed_learner_which_resumes_from_its_checkpoint() {
         .unwrap_or_else(|| panic!("no learner process:\n{}", run.all_logs()));
     let frames_at_kill = run.last_metrics().map_or(0, |row| row.frames());
 
+    let killed_at = SystemTime::now();
     system_tests::signal(learner, "KILL");
     assert!(
-        wait_until(Duration::from_secs(5), || !process_alive(learner)),
+        wait_until(SHUTDOWN, || !process_alive(learner)),
         "the learner survived SIGKILL"
     );
-    // Nothing writes checkpoints now (the successor starts after a backoff and first
-    // writes one a second after its first update), so this is what it must find.
-    let before = run.checkpoints();
+    // What the successor must find: the newest checkpoint written before the kill.
+    // Checkpoints are renamed into place when complete, so a file's modification time
+    // is its write time, and this holds however late this thread reads the directory
+    // (the supervisor may already have started the successor).
+    let before: Vec<(u64, PathBuf)> = run
+        .checkpoints()
+        .into_iter()
+        .filter(|(_, path)| {
+            std::fs::metadata(path)
+                .and_then(|meta| meta.modified())
+                .is_ok_and(|written| written <= killed_at)
+        })
+        .collect();
     let (newest_updates, newest_path) = before.last().cloned().expect("checkpoints");
 
     run.wait_for_line(supervisor, "restarting learner", STARTUP)

@@ -675,7 +675,7 @@ fn bad_inputs_are_named_errors() {
 }
 
 /// The random baseline of every room type, both stop settings, the paper's four
-/// settings: `cargo test --release -p learner --test eval -- --ignored --nocapture`.
+/// settings: `cargo test --release -p learner --test integration eval:: -- --ignored --nocapture`.
 #[test]
 #[ignore = "measurement: prints the random baseline's tables"]
 fn measure_the_random_baseline() {

@@ -622,7 +622,7 @@ fn dot_output_lists_nodes_edges_and_highlights() {
 /// How the builtin corpus size and threshold were chosen: prints the density of
 /// the graph mined from `n` prior-corpus scenes per room at several thresholds,
 /// and how much of the edge set survives a change of world seed (Jaccard).
-/// Run with `cargo test --release -p sim --test graph density_sweep -- --ignored --nocapture`.
+/// Run with `cargo test --release -p sim --test integration density_sweep -- --ignored --nocapture`.
 #[test]
 #[ignore = "prints a table for choosing constants; takes ~30 s"]
 fn density_sweep() {

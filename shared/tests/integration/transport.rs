@@ -6,7 +6,7 @@
 //! Every test uses its own run id (pid + test name + counter), so tests run in parallel
 //! without meeting, and drops its ports at the end, which removes the services.
 
-#[path = "../src/bin/transport_peer/pattern.rs"]
+#[path = "../../src/bin/transport_peer/pattern.rs"]
 mod pattern;
 
 use std::io::{BufRead, BufReader};
@@ -805,4 +805,149 @@ fn a_dead_learner_never_blocks_an_actor_forever() {
     let (recipients, elapsed) = send(12);
     assert_eq!(recipients, 0);
     assert!(elapsed < Duration::from_millis(250), "{elapsed:?}");
+}
+
+/// Sends one pattern message from `publisher`; returns the recipient count.
+fn send_pattern(publisher: &mut shared::transport::TrajectoryPublisher) -> usize {
+    let message = publisher.next_sequence();
+    let mut loan = publisher.loan(0).unwrap();
+    pattern::fill(loan.regions(), message);
+    loan.send().unwrap()
+}
+
+/// The learner's way of reading (serve.rs): work off a round, then take the next one.
+/// Here the flooding actor refills its queue after every message the learner reads, as
+/// the actors of a learner-bound run do; the quiet actor's one message must still come
+/// through at once, whichever of the two connected first. (A plain `receive()` loop
+/// serves the first connection with data, so in one of the two orders the quiet
+/// actor's message would wait forever.)
+#[test]
+fn a_round_serves_every_actor_while_another_keeps_its_queue_full() {
+    let config = TransportConfig::default();
+    for flooder_first in [true, false] {
+        let run = run_id("fair");
+        let (node, services) = open(&run, &config);
+        let subscriber = services.trajectory_subscriber(expectation()).unwrap();
+        let publisher = |actor_id| {
+            services
+                .trajectory_publisher(
+                    actor_id,
+                    pattern::default_layout(),
+                    pattern::PATTERN_LAYOUT_HASH,
+                    pattern::PATTERN_NUM_ACTIONS,
+                )
+                .unwrap()
+        };
+        let (mut flooder, mut quiet) = if flooder_first {
+            let flooder = publisher(1);
+            (flooder, publisher(2))
+        } else {
+            let quiet = publisher(2);
+            (publisher(1), quiet)
+        };
+        // A subscriber counts as connected once it has called receive.
+        assert!(subscriber.receive().unwrap().is_none());
+        for port in [&flooder, &quiet] {
+            assert!(
+                port.wait_for_subscriber(&node, Duration::from_secs(5), None)
+                    .unwrap()
+            );
+        }
+        for _ in 0..config.trajectory_buffer {
+            assert_eq!(send_pattern(&mut flooder), 1);
+        }
+        assert_eq!(send_pattern(&mut quiet), 1);
+
+        let mut pending = std::collections::VecDeque::new();
+        let mut order = Vec::new();
+        while order.len() < 3 * config.trajectory_buffer && !order.contains(&2) {
+            if pending.is_empty() {
+                subscriber.receive_round(&mut pending).unwrap();
+            }
+            let received = pending.pop_front().expect("queued messages");
+            let view = received.view().unwrap();
+            order.push(view.actor_id());
+            drop(received);
+            // The flooder's queue has room again: it fills it.
+            assert_eq!(send_pattern(&mut flooder), 1);
+        }
+        assert!(
+            order
+                .iter()
+                .position(|&actor| actor == 2)
+                .is_some_and(|at| at < 2),
+            "the quiet actor waited behind the flooder (flooder first: {flooder_first}): {order:?}"
+        );
+    }
+}
+
+/// A round holds at most `trajectory_borrowed` samples per actor and orders them by
+/// turns: every actor's first message, then every actor's second.
+#[test]
+fn a_round_takes_turns_and_keeps_each_actors_order() {
+    let config = TransportConfig::default();
+    let run = run_id("turns");
+    let (node, services) = open(&run, &config);
+    let subscriber = services.trajectory_subscriber(expectation()).unwrap();
+    let mut publishers: Vec<_> = (0..3)
+        .map(|actor_id| {
+            services
+                .trajectory_publisher(
+                    actor_id,
+                    pattern::default_layout(),
+                    pattern::PATTERN_LAYOUT_HASH,
+                    pattern::PATTERN_NUM_ACTIONS,
+                )
+                .unwrap()
+        })
+        .collect();
+    assert!(subscriber.receive().unwrap().is_none());
+    for publisher in &mut publishers {
+        assert!(
+            publisher
+                .wait_for_subscriber(&node, Duration::from_secs(5), None)
+                .unwrap()
+        );
+        for _ in 0..config.trajectory_buffer {
+            assert_eq!(send_pattern(publisher), 1);
+        }
+    }
+    let mut round = std::collections::VecDeque::new();
+    let taken = subscriber.receive_round(&mut round).unwrap();
+    assert_eq!(
+        taken,
+        3 * config.trajectory_buffer.min(config.trajectory_borrowed)
+    );
+    let order: Vec<(u32, u64)> = round
+        .iter()
+        .map(|received| {
+            let view = received.view().unwrap();
+            (view.actor_id(), view.sequence())
+        })
+        .collect();
+    let (first_turn, second_turn) = order.split_at(3);
+    let mut first_actors: Vec<u32> = first_turn.iter().map(|(actor, _)| *actor).collect();
+    first_actors.sort();
+    assert_eq!(first_actors, [0, 1, 2], "{order:?}");
+    assert!(
+        first_turn.iter().all(|(_, sequence)| *sequence == 0),
+        "{order:?}"
+    );
+    assert!(
+        second_turn.iter().all(|(_, sequence)| *sequence == 1),
+        "{order:?}"
+    );
+    // Each actor's queue has room again; its next message waits until the learner has
+    // worked off the round (released what it holds).
+    for publisher in &mut publishers {
+        assert_eq!(send_pattern(publisher), 1);
+    }
+    assert_eq!(subscriber.receive_round(&mut round).unwrap(), 0);
+    round.clear();
+    assert_eq!(subscriber.receive_round(&mut round).unwrap(), 3);
+    assert!(
+        round
+            .iter()
+            .all(|received| received.view().unwrap().sequence() == 2)
+    );
 }

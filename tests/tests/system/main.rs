@@ -1,0 +1,11 @@
+//! System tests: multi-process runs with the real binaries (runtime, supervisor, the reproduce script).
+//!
+//! One test binary for the crate's integration tests (each file below is a module):
+//! the suite builds and links one release binary instead of one per file, and the
+//! test harness runs the tests of every file in parallel instead of one file after
+//! the other.
+
+mod harness;
+mod reproduce;
+mod runtime;
+mod supervisor;
