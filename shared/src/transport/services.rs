@@ -616,6 +616,9 @@ impl TrajectoryLoan<'_> {
     }
 }
 
+/// A trajectory sample as the learner receives it.
+type TrajectorySample = Sample<Ipc, [f32], TrajectoryHeader>;
+
 /// The learner's end of the trajectory service.
 #[derive(Debug)]
 pub struct TrajectorySubscriber {
@@ -682,8 +685,7 @@ impl TrajectorySubscriber {
                     .count()
             })
             .collect();
-        let mut ranked: Vec<(usize, Sample<Ipc, [f32], TrajectoryHeader>)> =
-            ranks.into_iter().zip(fresh).collect();
+        let mut ranked: Vec<(usize, TrajectorySample)> = ranks.into_iter().zip(fresh).collect();
         ranked.sort_by_key(|(rank, _)| *rank);
         let count = ranked.len();
         round.extend(ranked.into_iter().map(|(_, sample)| ReceivedTrajectory {
@@ -709,7 +711,7 @@ impl TrajectorySubscriber {
 /// learner's `trajectory_borrowed` slots.
 #[derive(Debug)]
 pub struct ReceivedTrajectory {
-    sample: Sample<Ipc, [f32], TrajectoryHeader>,
+    sample: TrajectorySample,
     expectation: Expectation,
 }
 
