@@ -1,7 +1,7 @@
 //! Tests of the harness itself: metrics parsing and the shared-memory markers (the
 //! `system-tests` library has no unit-test binary of its own: one binary fewer to build).
 
-use system_tests::{RunMarkers, parse_metrics};
+use system_tests::{RunMarkers, parse_metrics, shm_entries};
 
 #[test]
 fn metrics_are_read_by_column_and_torn_lines_skipped() {
