@@ -27,7 +27,8 @@ usage: scripts/reproduce.sh [options]
 
   --no-stop-rooms LIST   rooms trained without Stop (default kitchen,living_room,bedroom,bathroom; "" for none)
   --stop-rooms LIST      rooms trained with Stop (default kitchen,bathroom; "" for none)
-  --methods LIST         a3c,gcn (default both)
+  --methods LIST         from a3c,a3c-blind,a3c-scores,gcn (default a3c,a3c-scores,gcn)
+  --world v1|v2          world definition of every run and baseline (default v2; docs/WORLD.md)
   --seeds LIST           training seeds (default 1,2,3)
   --frames N             frame budget of every run (default 1000000)
   --ablations yes|no     the kitchen graph ablations (default yes)
@@ -46,7 +47,8 @@ EOF
 
 NO_STOP_ROOMS="kitchen,living_room,bedroom,bathroom"
 STOP_ROOMS="kitchen,bathroom"
-METHODS="a3c,gcn"
+METHODS="a3c,a3c-scores,gcn"
+WORLD=v2
 SEEDS="1,2,3"
 FRAMES=1000000
 ABLATIONS=yes
@@ -63,6 +65,7 @@ while [[ $# -gt 0 ]]; do
         --no-stop-rooms) NO_STOP_ROOMS="$2"; shift 2 ;;
         --stop-rooms) STOP_ROOMS="$2"; shift 2 ;;
         --methods) METHODS="$2"; shift 2 ;;
+        --world) WORLD="$2"; shift 2 ;;
         --seeds) SEEDS="$2"; shift 2 ;;
         --frames) FRAMES="$2"; shift 2 ;;
         --ablations) ABLATIONS="$2"; shift 2 ;;
@@ -85,12 +88,13 @@ die() { echo "reproduce.sh: $*" >&2; exit 2; }
 [[ "$PICTURE_TRIES" =~ ^[1-9][0-9]*$ ]] || die "--picture-tries must be a positive integer, got '$PICTURE_TRIES'"
 [[ "$ABLATIONS" == yes || "$ABLATIONS" == no ]] || die "--ablations must be yes or no"
 [[ "$TRAINER" == serial || "$TRAINER" == multi ]] || die "--trainer must be serial or multi"
+[[ "$WORLD" == v1 || "$WORLD" == v2 ]] || die "--world must be v1 or v2"
 split() { tr ',' ' ' <<<"$1"; }
 for room in $(split "$NO_STOP_ROOMS") $(split "$STOP_ROOMS"); do
     case "$room" in kitchen|living_room|bedroom|bathroom) ;; *) die "unknown room '$room'" ;; esac
 done
 for method in $(split "$METHODS"); do
-    case "$method" in a3c|gcn) ;; *) die "unknown method '$method' (a3c, gcn)" ;; esac
+    case "$method" in a3c|a3c-blind|a3c-scores|gcn) ;; *) die "unknown method '$method' (a3c, a3c-blind, a3c-scores, gcn)" ;; esac
 done
 for seed in $(split "$SEEDS"); do
     [[ "$seed" =~ ^[0-9]+$ ]] || die "seeds must be integers, got '$seed'"
@@ -161,7 +165,7 @@ run_one() {
         train+=("${resume[@]}")
     else
         # shellcheck disable=SC2206 # flags are words by construction
-        train+=($flags --frames "$FRAMES" --run-dir "$dir" --log-every 1)
+        train+=($flags --world "$WORLD" --frames "$FRAMES" --run-dir "$dir" --log-every 1)
     fi
     if ! "$LEARNER" "${train[@]}" >>"$dir/train.log" 2>&1; then
         echo "[FAILED] $name: training, see $dir/train.log" >&2
@@ -178,7 +182,7 @@ random_baseline() {
     local room="$1" stop="$2" out
     out="$RESULTS/reports/random-$room${stop:+-stop}.json"
     if [[ -f "$out" ]]; then return 0; fi
-    "$LEARNER" eval-random --room "$room" ${stop:+--stop} --episodes "$EPISODES" --out "$out" >/dev/null
+    "$LEARNER" eval-random --room "$room" ${stop:+--stop} --world "$WORLD" --episodes "$EPISODES" --out "$out" >/dev/null
     echo "[random] $room${stop:+ with stop}"
 }
 
@@ -192,6 +196,7 @@ if [[ "$REPORT_ONLY" == no ]]; then
         echo "rustc: $(rustc --version 2>/dev/null || echo unknown)"
         echo "commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
         echo "trainer: $TRAINER, $JOBS run(s) at a time"
+        echo "world: $WORLD"
     } >"$RESULTS/machine.txt"
 
     trap 'trap "" INT TERM; echo "reproduce.sh: stopping runs at a checkpoint" >&2; kill -TERM 0; wait; exit 130' INT TERM
@@ -223,8 +228,10 @@ curves() {
     fi
 }
 shopt -s nullglob
-curves "$RESULTS/figures/curves-no-stop.png" "$RUNS"/*-a3c-s[0-9]* "$RUNS"/*-gcn-s[0-9]*
-curves "$RESULTS/figures/curves-stop.png" "$RUNS"/*-a3c-stop-s* "$RUNS"/*-gcn-stop-s*
+curves "$RESULTS/figures/curves-no-stop.png" "$RUNS"/*-a3c-s[0-9]* "$RUNS"/*-a3c-blind-s[0-9]* \
+    "$RUNS"/*-a3c-scores-s[0-9]* "$RUNS"/*-gcn-s[0-9]*
+curves "$RESULTS/figures/curves-stop.png" "$RUNS"/*-a3c-stop-s* "$RUNS"/*-a3c-blind-stop-s* \
+    "$RUNS"/*-a3c-scores-stop-s* "$RUNS"/*-gcn-stop-s*
 
 # Episode pictures: GCN seed 1, unseen scene 26, a novel target; one success and one
 # failure per run where the first PICTURE_TRIES action seeds show both.

@@ -101,7 +101,7 @@ impl Actor {
     /// Actor `id` of the run `cfg`: `cfg.envs` environments over the room's train
     /// scenes with known objects, seeded from `cfg.seed` and `id`, and the run's model.
     pub fn new(cfg: &RunConfig, id: u32) -> Result<Actor, ActorError> {
-        let env_config = setup::env_config(cfg.with_stop);
+        let env_config = setup::env_config(cfg.with_stop, &cfg.world);
         let sampler = setup::task_sampler(
             cfg.room,
             Split::Train,

@@ -6,6 +6,7 @@ use shared::loss::ReturnMode;
 use shared::model::ModelKind;
 use sim::RoomType;
 use sim::graph::GraphVariant;
+use sim::world::{WorldConfig, WorldVersion};
 use std::path::{Path, PathBuf};
 
 pub use shared::run_config::{Preset, RunConfig};
@@ -15,6 +16,10 @@ pub use shared::run_config::{Preset, RunConfig};
 pub enum ModelArg {
     /// The A3C baseline (no graph).
     A3c,
+    /// Control: A3C with the target's word vector zeroed.
+    A3cBlind,
+    /// Control: A3C plus the detector scores into the joint layer, no graph.
+    A3cScores,
     /// A3C plus the GCN over the knowledge graph (the paper's model).
     Gcn,
 }
@@ -23,6 +28,8 @@ impl From<ModelArg> for ModelKind {
     fn from(m: ModelArg) -> ModelKind {
         match m {
             ModelArg::A3c => ModelKind::A3c,
+            ModelArg::A3cBlind => ModelKind::A3cBlind,
+            ModelArg::A3cScores => ModelKind::A3cScores,
             ModelArg::Gcn => ModelKind::Gcn,
         }
     }
@@ -44,6 +51,11 @@ impl From<ReturnArg> for ReturnMode {
             ReturnArg::Nstep => ReturnMode::NStep,
         }
     }
+}
+
+/// `--world v1|v2`.
+pub fn parse_world(text: &str) -> Result<WorldVersion, String> {
+    WorldVersion::parse(text).ok_or_else(|| format!("unknown world '{text}' (v1 or v2)"))
 }
 
 pub fn parse_room(text: &str) -> Result<RoomType, String> {
@@ -85,9 +97,14 @@ pub struct TrainArgs {
     /// Run seed: initialisation, environments, action sampling.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// World seed: with (room, index) it determines every scene.
+    /// World seed: with (room, index) it determines every scene (and, in world v2,
+    /// every appearance).
     #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
     pub world_seed: u64,
+    /// World definition (docs/WORLD.md): v2 (limited recognition range, appearances
+    /// drawn per world seed, starts at least 5 actions away) or v1 (the first world).
+    #[arg(long, default_value = "v2", value_parser = parse_world)]
+    pub world: WorldVersion,
     /// Initial RMSProp learning rate, decayed linearly to 0 over the run (paper: 7e-4).
     #[arg(long, default_value_t = 7e-4)]
     pub lr: f64,
@@ -141,6 +158,7 @@ impl TrainArgs {
             with_stop: args.stop,
             seed: args.seed,
             world_seed: args.world_seed,
+            world: WorldConfig::of_version(args.world, args.world_seed),
             learning_rate: args.lr,
             return_mode: args.returns.into(),
             graph: args.graph,

@@ -99,7 +99,7 @@ pub fn select_on_validation(run_dir: &Path, args: &EvalArgs) -> Result<LoadedRun
     let model = setup::model_for_run(&config)?;
     let layout_hash = model.layout().layout_hash();
     let policy = Policy::Network(Box::new(model));
-    let env_config = setup::env_config(config.with_stop);
+    let env_config = setup::env_config(config.with_stop, &config.world);
     let protocol = args.protocol.protocol(config.world_seed)?;
     let setting = EvalSetting::validation();
 
@@ -182,7 +182,8 @@ pub fn selected_checkpoint(run_dir: &Path) -> Option<PathBuf> {
 /// `GCN <variant>` (e.g. `GCN drop-edges:0.2`).
 pub fn run_method_name(kind: ModelKind, graph: &GraphVariant) -> String {
     match (kind, graph) {
-        (ModelKind::Gcn, GraphVariant::Mined) | (ModelKind::A3c, _) => {
+        (ModelKind::Gcn, GraphVariant::Mined)
+        | (ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores, _) => {
             eval::method_name(kind).to_string()
         }
         (ModelKind::Gcn, variant) => format!("{} {variant}", eval::method_name(kind)),
@@ -196,7 +197,7 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     } else {
         select_on_validation(&args.run_dir, args)?
     };
-    let env_config = setup::env_config(run.config.with_stop);
+    let env_config = setup::env_config(run.config.with_stop, &run.config.world);
     let protocol = args.protocol.protocol(run.config.world_seed)?;
     let identity = ReportIdentity {
         method: run_method_name(run.config.model, &run.config.graph),

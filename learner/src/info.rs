@@ -29,6 +29,7 @@ pub fn model_info(args: &ModelInfoArgs) -> Result<()> {
         kind,
         sizes,
         args.stop,
+        &sim::world::WorldConfig::default(),
         sim::generator::DEFAULT_WORLD_SEED,
         &GraphVariant::Mined,
     )?;

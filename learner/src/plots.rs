@@ -47,6 +47,8 @@ const PANEL_COLUMNS: usize = 2;
 pub fn method_colour(method: ModelKind) -> RGBColor {
     match method {
         ModelKind::A3c => RGBColor(230, 97, 1),
+        ModelKind::A3cBlind => RGBColor(153, 153, 153),
+        ModelKind::A3cScores => RGBColor(94, 60, 153),
         ModelKind::Gcn => RGBColor(33, 102, 172),
     }
 }
@@ -55,6 +57,8 @@ pub fn method_colour(method: ModelKind) -> RGBColor {
 pub fn method_label(method: ModelKind) -> &'static str {
     match method {
         ModelKind::A3c => "A3C",
+        ModelKind::A3cBlind => "A3C-blind (no target word)",
+        ModelKind::A3cScores => "A3C-scores (detector input, no graph)",
         ModelKind::Gcn => "GCN (scene priors)",
     }
 }

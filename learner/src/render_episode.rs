@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use shared::model::Policy;
 use shared::setup;
 use sim::generator::generate_scene;
-use sim::world::World;
+use sim::world::{World, WorldConfig, WorldVersion};
 use sim::{Cell, Class, RoomType};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -42,45 +42,59 @@ pub struct RenderEpisodeArgs {
     /// Seed of the start draw and the action sampling.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// World definition of a random-policy episode (a run's own world otherwise).
+    #[arg(long, default_value = "v2", value_parser = crate::config::parse_world)]
+    pub world: WorldVersion,
     /// Output PNG.
     #[arg(long)]
     pub out: PathBuf,
 }
 
 pub fn render_episode(args: &RenderEpisodeArgs) -> Result<()> {
-    let (policy, params, room, with_stop, world_seed) = match &args.run_dir {
+    let (policy, params, room, with_stop, world_seed, world) = match &args.run_dir {
         Some(dir) => {
             // The checkpoint `learner eval` selected, else the newest.
             let checkpoint = crate::evaluate_run::selected_checkpoint(dir);
             let run = load_run(dir, checkpoint.as_deref())?;
-            let (room, stop, seed) = (run.config.room, run.config.with_stop, run.config.world_seed);
-            (run.policy, run.params, room, stop, seed)
+            let config = run.config;
+            (
+                run.policy,
+                run.params,
+                config.room,
+                config.with_stop,
+                config.world_seed,
+                config.world,
+            )
         }
         None => {
-            let actions = setup::env_config(args.stop).num_actions();
             let seed = sim::generator::DEFAULT_WORLD_SEED;
+            let world = WorldConfig::of_version(args.world, seed);
+            let actions = setup::env_config(args.stop, &world).num_actions();
             (
                 Policy::random(actions),
                 Vec::new(),
                 args.room,
                 args.stop,
                 seed,
+                world,
             )
         }
     };
-    let env_config = setup::env_config(with_stop);
+    let env_config = setup::env_config(with_stop, &world);
     let scene = generate_scene(room, args.scene, world_seed);
     let world = Arc::new(World::compile(&scene, &env_config.world)?);
     let target = match &args.target {
         Some(name) => Class::from_name(name).with_context(|| {
             format!("unknown category '{name}' (CamelCase, e.g. CoffeeMachine)")
         })?,
+        // The first novel category that is a target here (present, with a start at
+        // least the world's minimum distance away), else the first known one.
         None => *room
             .test_categories()
             .iter()
             .chain(room.train_categories())
-            .find(|c| world.categories_present().contains(c))
-            .context("no target category is present in this scene")?,
+            .find(|c| !world.start_states(**c).is_empty())
+            .context("no target category of this room type has a start state in this scene")?,
     };
     if !world.categories_present().contains(&target) {
         bail!("{target} is not present in {room} scene {}", args.scene);
@@ -92,7 +106,14 @@ pub fn render_episode(args: &RenderEpisodeArgs) -> Result<()> {
             let state = *world
                 .start_states(target)
                 .choose(&mut rng)
-                .context("the target is visible from everywhere: no start state")?;
+                .with_context(|| {
+                    format!(
+                        "{target} has no start state in {room} scene {}: every pose sees it or is \
+                         closer than the world's minimum of {} actions (give --start)",
+                        args.scene,
+                        world.config().min_start_actions.of(room)
+                    )
+                })?;
             let pose = world.pose(state as usize);
             (pose.cell, pose.heading)
         }

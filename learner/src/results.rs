@@ -18,7 +18,7 @@
 
 use crate::eval::report::PAPER_SEEDS;
 use crate::eval::{
-    EvalReport, EvalSetting, MeanStd, PAPER_METHODS, SceneSplit, aggregate, canonical_method,
+    EvalReport, EvalSetting, MeanStd, SceneSplit, TABLE_METHODS, aggregate, canonical_method,
     markdown_table,
 };
 use crate::evaluate_run::{Selection, run_method_name};
@@ -422,7 +422,7 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
     let mut reports: Vec<EvalReport> = baselines;
     reports.extend(
         runs.iter()
-            .filter(|r| PAPER_METHODS.contains(&canonical_method(&r.method()).as_str()))
+            .filter(|r| TABLE_METHODS.contains(&canonical_method(&r.method()).as_str()))
             .filter_map(|r| r.report.clone()),
     );
     let table = aggregate(&reports);

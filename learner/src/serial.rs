@@ -105,7 +105,7 @@ pub fn train_serial(
 
     // Environments: a resumed run draws a fresh stream (episodes in flight at the
     // checkpoint are not restored), determined by the run seed and the update count.
-    let env_config = setup::env_config(cfg.with_stop);
+    let env_config = setup::env_config(cfg.with_stop, &cfg.world);
     let sampler = setup::task_sampler(
         cfg.room,
         Split::Train,

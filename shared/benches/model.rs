@@ -227,7 +227,9 @@ fn bench_models(c: &mut Criterion) {
 fn reference_shape(kind: ModelKind, sizes: &ModelSizes, batch: usize) -> (usize, usize, usize) {
     match kind {
         ModelKind::Gcn => (batch * DIMS.num_nodes, sizes.gcn_hidden, sizes.gcn_hidden),
-        ModelKind::A3c => (batch, DIMS.visual_len, sizes.embed),
+        ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores => {
+            (batch, DIMS.visual_len, sizes.embed)
+        }
     }
 }
 

@@ -1,6 +1,11 @@
-//! The two policies of the paper (and a random baseline): batched forward passes into
-//! a reusable [`Workspace`], and hand-written backward passes into a flat gradient
-//! buffer.
+//! The two policies of the paper, two controls, and a random baseline: batched
+//! forward passes into a reusable [`Workspace`], and hand-written backward passes into
+//! a flat gradient buffer.
+//!
+//! Controls (so that a GCN gain can be attributed): **A3C-blind** is the A3C baseline
+//! with the target's word vector replaced by zeros; **A3C-scores** is the A3C baseline
+//! plus `s = ReLU(FC(scores [C] -> E))` as a third block of the joint input (3E wide),
+//! the GCN's extra input without the graph.
 //!
 //! A3C baseline *(paper §3.2)*:
 //! ```text
@@ -131,30 +136,47 @@ impl Default for ModelSizes {
 
 /// Which network.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum ModelKind {
     /// The A3C baseline without the graph *(paper §3.2)*.
     A3c,
+    /// Control: A3C with the target's word vector zeroed (what knowing the target buys).
+    A3cBlind,
+    /// Control: A3C plus the detector scores through `FC(C -> E)` into the joint layer,
+    /// no graph (the GCN's extra input without the graph).
+    A3cScores,
     /// A3C plus the GCN over the knowledge graph *(paper §4)*.
     Gcn,
 }
 
 impl ModelKind {
-    /// Lower-case name (`a3c`, `gcn`), also the layout's kind tag.
+    /// Every kind, in table order.
+    pub const ALL: [ModelKind; 4] = [
+        ModelKind::A3c,
+        ModelKind::A3cBlind,
+        ModelKind::A3cScores,
+        ModelKind::Gcn,
+    ];
+
+    /// Lower-case name (`a3c`, `a3c-blind`, `a3c-scores`, `gcn`), also the layout's
+    /// kind tag.
     pub fn slug(self) -> &'static str {
         match self {
             ModelKind::A3c => "a3c",
+            ModelKind::A3cBlind => "a3c-blind",
+            ModelKind::A3cScores => "a3c-scores",
             ModelKind::Gcn => "gcn",
         }
     }
 
     /// Parses [`ModelKind::slug`].
     pub fn parse(text: &str) -> Option<Self> {
-        match text {
-            "a3c" => Some(ModelKind::A3c),
-            "gcn" => Some(ModelKind::Gcn),
-            _ => None,
-        }
+        ModelKind::ALL.into_iter().find(|kind| kind.slug() == text)
+    }
+
+    /// Whether the network reads the detector scores.
+    pub fn uses_scores(self) -> bool {
+        matches!(self, ModelKind::A3cScores | ModelKind::Gcn)
     }
 }
 
@@ -275,6 +297,8 @@ pub struct Model<T> {
     visual: Dense,
     semantic: Dense,
     graph_branch: Option<GraphBranch>,
+    /// A3C-scores only: `FC(scores [C] -> E)` into the joint input's third block.
+    scores_branch: Option<Dense>,
     joint: Dense,
     policy: Dense,
     value: Dense,
@@ -326,13 +350,11 @@ impl<T: Real> Model<T> {
                 return Err(ModelError::ZeroDimension { name });
             }
         }
-        if kind == ModelKind::Gcn {
-            if dims.scores_len == 0 {
-                return Err(ModelError::ZeroDimension { name: "scores_len" });
-            }
-            if sizes.gcn_hidden == 0 {
-                return Err(ModelError::ZeroDimension { name: "gcn_hidden" });
-            }
+        if kind.uses_scores() && dims.scores_len == 0 {
+            return Err(ModelError::ZeroDimension { name: "scores_len" });
+        }
+        if kind == ModelKind::Gcn && sizes.gcn_hidden == 0 {
+            return Err(ModelError::ZeroDimension { name: "gcn_hidden" });
         }
         let (nodes, embed) = (dims.num_nodes, sizes.embed);
         check_len(
@@ -342,7 +364,7 @@ impl<T: Real> Model<T> {
         )?;
         check_finite("node_words", &constants.node_words)?;
         let adj_row_sums = match kind {
-            ModelKind::A3c => Vec::new(),
+            ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores => Vec::new(),
             ModelKind::Gcn => {
                 check_len("adj_norm", nodes * nodes, constants.adj_norm.len())?;
                 check_finite("adj_norm", &constants.adj_norm)?;
@@ -411,6 +433,15 @@ impl<T: Real> Model<T> {
                 ),
             }
         });
+        let scores_branch = (kind == ModelKind::A3cScores).then(|| {
+            Dense::declare(
+                &mut layout,
+                "scores",
+                (dims.scores_len, embed),
+                relu,
+                ParamInit::HeUniform,
+            )
+        });
         let joint_in = joint_width(kind, &sizes);
         let joint = Dense::declare(
             &mut layout,
@@ -443,6 +474,7 @@ impl<T: Real> Model<T> {
             visual,
             semantic,
             graph_branch,
+            scores_branch,
             joint,
             policy,
             value,
@@ -502,7 +534,7 @@ impl<T: Real> Model<T> {
             batch * self.dims.visual_len,
             inputs.visual.len(),
         )?;
-        if self.kind == ModelKind::Gcn {
+        if self.kind.uses_scores() {
             check_len(
                 "inputs.scores",
                 batch * self.dims.scores_len,
@@ -558,14 +590,18 @@ impl<T: Real> Model<T> {
             RowMajor::new(inputs.visual, batch, self.dims.visual_len),
             RowMajorMut::columns(&mut ws.joint_in, batch, width, 0, embed),
         );
-        // Semantic branch -> joint_in[:, E..2E]
+        // Semantic branch -> joint_in[:, E..2E] (A3C-blind: the word is zeros)
         for (row, &target) in ws
             .target_words
             .chunks_exact_mut(word_dim)
             .zip(inputs.targets)
         {
-            let start = target as usize * word_dim;
-            row.copy_from_slice(&self.node_words[start..start + word_dim]);
+            if self.kind == ModelKind::A3cBlind {
+                row.fill(T::default());
+            } else {
+                let start = target as usize * word_dim;
+                row.copy_from_slice(&self.node_words[start..start + word_dim]);
+            }
         }
         self.semantic.forward(
             self.par(batch * word_dim * embed),
@@ -573,9 +609,17 @@ impl<T: Real> Model<T> {
             RowMajor::new(&ws.target_words, batch, word_dim),
             RowMajorMut::columns(&mut ws.joint_in, batch, width, embed, embed),
         );
-        // Graph branch -> joint_in[:, 2E..3E]
+        // Graph branch (GCN) or score branch (A3C-scores) -> joint_in[:, 2E..3E]
         if let Some(branch) = &self.graph_branch {
             self.graph_forward(branch, params, ws, &inputs);
+        }
+        if let Some(scores) = &self.scores_branch {
+            scores.forward(
+                self.par(batch * self.dims.scores_len * embed),
+                params,
+                RowMajor::new(inputs.scores, batch, self.dims.scores_len),
+                RowMajorMut::columns(&mut ws.joint_in, batch, width, 2 * embed, embed),
+            );
         }
         // Joint layer and heads
         let hidden = self.sizes.joint_hidden;
@@ -784,6 +828,19 @@ impl<T: Real> Model<T> {
         if let Some(branch) = &self.graph_branch {
             self.graph_backward(branch, params, ws, &inputs, grads);
         }
+        if let Some(scores) = &self.scores_branch {
+            scores.backward(
+                self.par(batch * self.dims.scores_len * embed),
+                params,
+                (
+                    RowMajor::new(inputs.scores, batch, self.dims.scores_len),
+                    RowMajor::columns(&ws.joint_in, batch, width, 2 * embed, embed),
+                ),
+                RowMajorMut::columns(&mut ws.d_joint, batch, width, 2 * embed, embed),
+                grads,
+                None,
+            );
+        }
         Ok(())
     }
 
@@ -914,11 +971,12 @@ impl<T: Real> Model<T> {
 /// (the usual A3C practice of a near-zero policy initialisation).
 const POLICY_INIT_GAIN: f64 = 0.01;
 
-/// Width of the joint layer's input: [visual, semantic] or [visual, semantic, graph].
+/// Width of the joint layer's input: [visual, semantic], [visual, semantic, scores]
+/// or [visual, semantic, graph].
 fn joint_width(kind: ModelKind, sizes: &ModelSizes) -> usize {
     match kind {
-        ModelKind::A3c => 2 * sizes.embed,
-        ModelKind::Gcn => 3 * sizes.embed,
+        ModelKind::A3c | ModelKind::A3cBlind => 2 * sizes.embed,
+        ModelKind::A3cScores | ModelKind::Gcn => 3 * sizes.embed,
     }
 }
 
@@ -1125,6 +1183,11 @@ pub fn flops_per_frame(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) ->
     let data_fed = fc(dims.visual_len, embed) + fc(dims.word_dim, embed);
     let inner = fc(width, hidden) + fc(hidden, actions) + fc(hidden, 1);
     let (mut forward, mut backward) = (data_fed + inner, data_fed + 2 * inner);
+    if kind == ModelKind::A3cScores {
+        let scores = fc(dims.scores_len, embed);
+        forward += scores;
+        backward += scores;
+    }
     if kind == ModelKind::Gcn {
         let (nodes, gcn) = (dims.num_nodes, sizes.gcn_hidden);
         let scores = fc(dims.scores_len, embed);
@@ -1142,9 +1205,10 @@ pub fn flops_per_frame(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) ->
 }
 
 /// FLOPs (2 per multiply-add) done once per forward / backward call whatever the batch
-/// size: the GCN's node word embedding and node term `Â (Xw W_bottom)`. Zero for A3C.
+/// size: the GCN's node word embedding and node term `Â (Xw W_bottom)`. Zero for the
+/// A3C kinds.
 pub fn flops_per_call(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) -> (u64, u64) {
-    if kind == ModelKind::A3c {
+    if kind != ModelKind::Gcn {
         return (0, 0);
     }
     let (nodes, embed, gcn) = (dims.num_nodes, sizes.embed, sizes.gcn_hidden);

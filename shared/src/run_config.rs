@@ -7,6 +7,7 @@ use crate::model::{ModelKind, ModelSizes};
 use serde::{Deserialize, Serialize};
 use sim::RoomType;
 use sim::graph::GraphVariant;
+use sim::world::WorldConfig;
 use std::path::PathBuf;
 
 /// Which hidden widths to use.
@@ -41,6 +42,10 @@ pub struct RunConfig {
     pub with_stop: bool,
     pub seed: u64,
     pub world_seed: u64,
+    /// The world's definition (docs/WORLD.md). Config files written before world v2
+    /// have none and are v1 runs.
+    #[serde(default = "WorldConfig::v1")]
+    pub world: WorldConfig,
     pub learning_rate: f64,
     pub return_mode: ReturnMode,
     pub graph: GraphVariant,

@@ -12,11 +12,14 @@ use sim::env::{EnvConfig, ObjectSplit, ObservationLayout, TaskSampler};
 use sim::generator::Split;
 use sim::graph::{GraphVariant, KnowledgeGraph};
 use sim::wordvec::WordVectors;
+use sim::world::WorldConfig;
 
-/// The environment configuration of a run: the paper's settings, stop or not.
-pub fn env_config(with_stop: bool) -> EnvConfig {
+/// The environment configuration of a run: the paper's settings, stop or not, in
+/// `world` (see `sim::world::WorldConfig`: v1 or v2).
+pub fn env_config(with_stop: bool, world: &WorldConfig) -> EnvConfig {
     EnvConfig {
         with_stop,
+        world: world.clone(),
         ..EnvConfig::default()
     }
 }
@@ -55,12 +58,13 @@ pub fn build_model(
     kind: ModelKind,
     sizes: ModelSizes,
     with_stop: bool,
+    world: &WorldConfig,
     world_seed: u64,
     graph: &GraphVariant,
 ) -> Result<Model<f32>> {
     let constants = model_constants(world_seed, graph)?;
     let word_dim = constants.node_words.len() / NUM_CATEGORIES;
-    let dims = model_dims(&env_config(with_stop), word_dim);
+    let dims = model_dims(&env_config(with_stop, world), word_dim);
     Model::new(kind, dims, sizes, constants).context("building the model")
 }
 
@@ -70,6 +74,7 @@ pub fn model_for_run(cfg: &RunConfig) -> Result<Model<f32>> {
         cfg.model,
         cfg.sizes,
         cfg.with_stop,
+        &cfg.world,
         cfg.world_seed,
         &cfg.graph,
     )

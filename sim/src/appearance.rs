@@ -21,10 +21,22 @@
 //! All vectors are deterministic: the same (class, dimension) always gives the same
 //! prototype, on every machine, and coordinate `i` does not depend on the dimension
 //! asked for (the first 8 coordinates of a 16-d vector equal the 8-d vector).
+//!
+//! That is world v1's [`AppearanceModel::FamilyOffsets`]. Its families line up with
+//! the word vectors' neighbourhoods, so a map fitted from names to looks on the known
+//! categories predicts a novel category's looks. World v2 uses
+//! [`AppearanceModel::Seeded`]: every class's prototype is drawn afresh from the
+//! world seed, with only a weak share of the family base mixed in:
+//!
+//! ```text
+//! prototype(class) = clamp(family_weight * family_base[family] + seeded_offset[seed, class], -1, 1)
+//! seeded_offset coordinates uniform in [-SEEDED_SPREAD, SEEDED_SPREAD]
+//! ```
 
 use crate::catalog::{Class, Family, detector_classes};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 /// Half-width of a family base coordinate: families sit far apart (mean squared
 /// coordinate difference 0.24 between two families).
@@ -44,6 +56,100 @@ const CLASS_SEED: u64 = 0xC1A5_5000_0000_0000;
 /// Mixed into the scene seed for instance jitter, so jitter never collides with the
 /// scene generator's own use of that seed.
 const JITTER_SALT: u64 = 0x717E_2000_0000_0000;
+
+/// Half-width of a seeded offset coordinate (world v2): as wide as a v1 family base, so
+/// prototypes spread over the same range as in v1.
+pub const SEEDED_SPREAD: f32 = 0.6;
+/// Seed stream of the seeded offsets, mixed with the world seed and the class.
+const SEEDED_SALT: u64 = 0x5EED_A99E_0000_0000;
+
+/// How class prototypes are made (see the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum AppearanceModel {
+    /// World v1: fixed family base + fixed class offset.
+    FamilyOffsets,
+    /// World v2: `family_weight` × family base + an offset drawn from `seed` (the world
+    /// seed) per class.
+    Seeded { seed: u64, family_weight: f32 },
+}
+
+impl AppearanceModel {
+    /// The appearance of `class` without instance jitter, `[dim]`.
+    pub fn prototype(&self, class: Class, dim: usize) -> Vec<f32> {
+        let mut v = vec![0.0; dim];
+        self.add_class_mean(class, &mut v);
+        clamp_unit(&mut v);
+        v
+    }
+
+    /// The appearance of object number `object_index` of a scene with seed
+    /// `scene_seed`, `[dim]`: its class prototype plus a small deterministic jitter.
+    pub fn instance(
+        &self,
+        class: Class,
+        scene_seed: u64,
+        object_index: usize,
+        dim: usize,
+    ) -> Vec<f32> {
+        let mut v = vec![0.0; dim];
+        self.add_class_mean(class, &mut v);
+        let mut jitter = vec![0.0; dim];
+        let seed = (scene_seed ^ JITTER_SALT)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(object_index as u64);
+        fill_uniform(seed, JITTER_SPREAD, &mut jitter);
+        v.iter_mut().zip(&jitter).for_each(|(o, j)| *o += j);
+        clamp_unit(&mut v);
+        v
+    }
+
+    /// What a blurry view of a thing of `family` shows: the mean of the prototypes of
+    /// every class of that family, `[dim]`.
+    pub fn family_mean(&self, family: Family, dim: usize) -> Vec<f32> {
+        let members: Vec<Class> = Class::all().filter(|c| c.info().family == family).collect();
+        let mut mean = vec![0.0; dim];
+        for class in &members {
+            for (m, p) in mean.iter_mut().zip(self.prototype(*class, dim)) {
+                *m += p / members.len() as f32;
+            }
+        }
+        mean
+    }
+
+    /// Prototypes of the detector classes in score-vector order, `[C * dim]`.
+    pub fn detector_prototypes(&self, dim: usize) -> Vec<f32> {
+        detector_classes()
+            .flat_map(|(c, _)| self.prototype(c, dim))
+            .collect()
+    }
+
+    fn add_class_mean(&self, class: Class, out: &mut [f32]) {
+        match *self {
+            AppearanceModel::FamilyOffsets => add_class_mean(class, out),
+            AppearanceModel::Seeded {
+                seed,
+                family_weight,
+            } => {
+                let dim = out.len();
+                let mut part = vec![0.0; dim];
+                fill_uniform(
+                    FAMILY_SEED ^ family_index(class.info().family),
+                    FAMILY_SPREAD,
+                    &mut part,
+                );
+                out.iter_mut()
+                    .zip(&part)
+                    .for_each(|(o, p)| *o += family_weight * p);
+                let class_seed = (seed ^ SEEDED_SALT)
+                    .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                    .wrapping_add(class.index() as u64);
+                fill_uniform(class_seed, SEEDED_SPREAD, &mut part);
+                out.iter_mut().zip(&part).for_each(|(o, p)| *o += p);
+            }
+        }
+    }
+}
 
 /// Fills `out` with uniform values in `[-spread, spread]` drawn from `seed`.
 fn fill_uniform(seed: u64, spread: f32, out: &mut [f32]) {
@@ -83,24 +189,15 @@ pub fn prototype(class: Class, dim: usize) -> Vec<f32> {
     v
 }
 
-/// The appearance of object number `object_index` of a scene with seed `scene_seed`,
-/// `[dim]`: its class prototype plus a small deterministic jitter.
+/// The v1 appearance of object number `object_index` of a scene with seed
+/// `scene_seed`, `[dim]` ([`AppearanceModel::FamilyOffsets`]).
 pub fn instance_appearance(
     class: Class,
     scene_seed: u64,
     object_index: usize,
     dim: usize,
 ) -> Vec<f32> {
-    let mut v = vec![0.0; dim];
-    add_class_mean(class, &mut v);
-    let mut jitter = vec![0.0; dim];
-    let seed = (scene_seed ^ JITTER_SALT)
-        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        .wrapping_add(object_index as u64);
-    fill_uniform(seed, JITTER_SPREAD, &mut jitter);
-    v.iter_mut().zip(&jitter).for_each(|(o, j)| *o += j);
-    clamp_unit(&mut v);
-    v
+    AppearanceModel::FamilyOffsets.instance(class, scene_seed, object_index, dim)
 }
 
 /// Prototypes of every class, `[NUM_CLASSES * dim]`, row `class.index()`.

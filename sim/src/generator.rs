@@ -150,10 +150,11 @@ pub fn generate_scene(room: RoomType, index: u32, world_seed: u64) -> Scene {
 }
 
 /// The checks a generated scene must pass: valid structure, and every present
-/// target category visible from some state of the agent's region (which
-/// `World::compile` checks with the default perception geometry).
+/// target category visible from some state of the agent's region (`World::check`
+/// with the paper's perception geometry, which world v1 and v2 share; the tables
+/// `World::compile` would build on top are not needed here).
 fn accept(scene: &Scene) -> bool {
-    validate(scene).is_ok() && World::compile(scene, &WorldConfig::default()).is_ok()
+    validate(scene).is_ok() && World::check(scene, &WorldConfig::v1()).is_ok()
 }
 
 /// The scenes of one split, in index order.

@@ -30,6 +30,7 @@ pub mod generator;
 pub mod graph;
 pub mod metrics;
 pub mod priors;
+pub mod probe;
 pub mod render;
 pub mod scene;
 pub mod validate;

@@ -11,7 +11,7 @@ use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene};
 use sim::graph::KnowledgeGraph;
 use sim::render::{ScenePicture, render_graph_png, render_scene_png};
 use sim::validate::{load_scene, save_scene};
-use sim::world::{World, WorldConfig};
+use sim::world::{World, WorldConfig, WorldVersion};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -25,6 +25,9 @@ struct Cli {
     /// World seed: with (room, scene index) it determines every generated scene.
     #[arg(long, global = true, default_value_t = DEFAULT_WORLD_SEED)]
     world_seed: u64,
+    /// World definition: v2 (default) or v1 (docs/WORLD.md).
+    #[arg(long, global = true, default_value = "v2", value_parser = parse_world)]
+    world: WorldVersion,
     #[command(subcommand)]
     command: Command,
 }
@@ -81,6 +84,20 @@ enum Command {
     },
     /// Validate a scene file: structure, then that every present target can be found.
     Check { file: PathBuf },
+    /// What the world gives away: names -> looks of novel categories, one ray -> class
+    /// up close and beyond the recognition range (the acceptance probe of world v2).
+    Probe {
+        /// World seeds averaged over for names -> looks (seeds 1..=N).
+        #[arg(long, default_value_t = 20)]
+        seeds: u64,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn parse_world(text: &str) -> Result<WorldVersion, String> {
+    WorldVersion::parse(text).ok_or_else(|| format!("unknown world '{text}' (v1 or v2)"))
 }
 
 fn parse_room(text: &str) -> Result<RoomType, String> {
@@ -119,8 +136,10 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
+    let world_config = WorldConfig::of_version(cli.world, cli.world_seed);
     match cli.command {
-        Command::Stats { json } => stats(cli.world_seed, json),
+        Command::Stats { json } => stats(cli.world_seed, &world_config, json),
+        Command::Probe { seeds, json } => probe(cli.world, seeds, json),
         Command::Render {
             room,
             scene,
@@ -142,8 +161,7 @@ fn run(cli: Cli) -> Result<()> {
                     bail!("agent cell ({x}, {y}) is not inside the room");
                 }
                 picture.agent = Some((cell, heading));
-                let cfg = WorldConfig::default();
-                picture.fov = Some((cfg.fov_deg, cfg.visibility_m));
+                picture.fov = Some((world_config.fov_deg, world_config.visibility_m));
             }
             picture.target = target;
             render_scene_png(&picture, &out)?;
@@ -185,7 +203,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Check { file } => {
             let scene = load_scene(&file)?;
-            let world = World::compile(&scene, &WorldConfig::default())?;
+            let world = World::compile(&scene, &world_config)?;
             println!(
                 "{}: ok ({} scene {}, {} reachable cells, {} target categories present)",
                 file.display(),
@@ -209,6 +227,20 @@ struct RoomStats {
     shortest_path: Summary,
     /// Share of (start state, category) pairs whose shortest path is at least 5 actions.
     share_path_at_least_5: f64,
+    /// The least start distance this world allows in the room type.
+    min_start_actions: u32,
+    /// (scene, present room category) pairs with no start that far away: that
+    /// category is not a target in that scene.
+    targets_without_starts: usize,
+    /// (scene, present room category) pairs in all.
+    targets_present: usize,
+    /// `start_distance_histogram[L]`: (start state, category) pairs at shortest path L.
+    start_distance_histogram: Vec<usize>,
+    /// The random policy without Stop on training scenes, known objects, starts drawn
+    /// as in training (`sim::probe::random_policy_without_stop`).
+    random_success_rate: f64,
+    random_spl: f64,
+    random_episodes: usize,
     categories_per_scene: Summary,
     generate_ms_per_scene: f64,
     compile_ms_per_scene: f64,
@@ -224,6 +256,7 @@ struct GraphStats {
 #[derive(Serialize)]
 struct Stats {
     world_seed: u64,
+    world: &'static str,
     rooms: Vec<RoomStats>,
     graph: GraphStats,
 }
@@ -262,19 +295,22 @@ impl Summary {
     }
 }
 
-fn stats(world_seed: u64, json: bool) -> Result<()> {
-    let cfg = WorldConfig::default();
+/// Episodes of the random-policy estimate in `sim stats`.
+const RANDOM_EPISODES: usize = 2000;
+
+fn stats(world_seed: u64, cfg: &WorldConfig, json: bool) -> Result<()> {
     let mut rooms = Vec::new();
     for room in RoomType::ALL {
         let (mut cells, mut paths, mut cats) = (Vec::new(), Vec::new(), Vec::new());
         let (mut gen_s, mut compile_s) = (0.0, 0.0);
+        let (mut targets_present, mut targets_without_starts) = (0, 0);
         let mut count = 0;
         for split in [Split::Train, Split::Val, Split::Test] {
             for index in split.indices() {
                 let t0 = std::time::Instant::now();
                 let scene = generate_scene(room, index, world_seed);
                 let t1 = std::time::Instant::now();
-                let world = World::compile(&scene, &cfg)
+                let world = World::compile(&scene, cfg)
                     .with_context(|| format!("{room} scene {index} does not compile"))?;
                 gen_s += (t1 - t0).as_secs_f64();
                 compile_s += t1.elapsed().as_secs_f64();
@@ -287,6 +323,11 @@ fn stats(world_seed: u64, json: bool) -> Result<()> {
                     .filter(|c| room.all_categories().any(|r| r == *c))
                     .collect();
                 cats.push(present.len() as f64);
+                targets_present += present.len();
+                targets_without_starts += present
+                    .iter()
+                    .filter(|c| world.start_states(**c).is_empty())
+                    .count();
                 for &class in &present {
                     for &state in world.start_states(class) {
                         if let Some(len) = world.shortest_path_len(state as usize, class, false) {
@@ -297,12 +338,27 @@ fn stats(world_seed: u64, json: bool) -> Result<()> {
             }
         }
         let share5 = paths.iter().filter(|&&l| l >= 5.0).count() as f64 / paths.len().max(1) as f64;
+        let longest = paths.iter().copied().fold(0.0, f64::max) as usize;
+        let mut histogram = vec![0usize; longest + 1];
+        for &length in &paths {
+            histogram[length as usize] += 1;
+        }
+        let (random_success_rate, random_spl) =
+            sim::probe::random_policy_without_stop(room, world_seed, cfg, RANDOM_EPISODES, 1)
+                .with_context(|| format!("random policy in {room}"))?;
         rooms.push(RoomStats {
             room,
             scenes: count,
             reachable_cells: Summary::of(&mut cells),
             shortest_path: Summary::of(&mut paths),
             share_path_at_least_5: share5,
+            min_start_actions: cfg.min_start_actions.of(room),
+            targets_without_starts,
+            targets_present,
+            start_distance_histogram: histogram,
+            random_success_rate,
+            random_spl,
+            random_episodes: RANDOM_EPISODES,
             categories_per_scene: Summary::of(&mut cats),
             generate_ms_per_scene: 1e3 * gen_s / count as f64,
             compile_ms_per_scene: 1e3 * compile_s / count as f64,
@@ -311,6 +367,7 @@ fn stats(world_seed: u64, json: bool) -> Result<()> {
     let graph = KnowledgeGraph::builtin(world_seed);
     let stats = Stats {
         world_seed,
+        world: cfg.version.name(),
         rooms,
         graph: GraphStats {
             nodes: graph.num_nodes(),
@@ -324,15 +381,23 @@ fn stats(world_seed: u64, json: bool) -> Result<()> {
         return Ok(());
     }
     println!(
-        "world seed {world_seed}: 30 scenes per room type (1-20 train, 21-25 val, 26-30 test)\n"
+        "world {}, seed {world_seed}: 30 scenes per room type (1-20 train, 21-25 val, 26-30 test)\n",
+        stats.world
     );
     println!(
-        "{:<12} {:>22} {:>24} {:>8} {:>18} {:>10}",
-        "room", "reachable cells", "shortest path (actions)", ">=5", "categories/scene", "ms/scene"
+        "{:<12} {:>22} {:>24} {:>8} {:>5} {:>18} {:>14} {:>10}",
+        "room",
+        "reachable cells",
+        "shortest path (actions)",
+        ">=5",
+        "min",
+        "categories/scene",
+        "random SR/SPL",
+        "ms/scene"
     );
     for r in &stats.rooms {
         println!(
-            "{:<12} {:>22} {:>24} {:>7.0}% {:>18} {:>10.2}",
+            "{:<12} {:>22} {:>24} {:>7.0}% {:>5} {:>18} {:>14} {:>10.2}",
             r.room.slug(),
             format!(
                 "{:.0} [{:.0}-{:.0}]",
@@ -343,11 +408,17 @@ fn stats(world_seed: u64, json: bool) -> Result<()> {
                 r.shortest_path.median, r.shortest_path.min, r.shortest_path.max
             ),
             100.0 * r.share_path_at_least_5,
+            r.min_start_actions,
             format!(
                 "{:.0} [{:.0}-{:.0}]",
                 r.categories_per_scene.median,
                 r.categories_per_scene.min,
                 r.categories_per_scene.max
+            ),
+            format!(
+                "{:.1}% / {:.1}%",
+                100.0 * r.random_success_rate,
+                100.0 * r.random_spl
             ),
             r.generate_ms_per_scene + r.compile_ms_per_scene,
         );
@@ -359,7 +430,63 @@ fn stats(world_seed: u64, json: bool) -> Result<()> {
         100.0 * stats.graph.density
     );
     println!(
-        "(median [min-max]; reachable = free floor the agent can walk; paths from episode start states, without stop)"
+        "(median [min-max]; reachable = free floor the agent can walk; paths from episode start states, without stop;\n random: uniform actions without Stop, {RANDOM_EPISODES} training episodes per room, known objects)"
+    );
+    Ok(())
+}
+
+fn probe(version: WorldVersion, seeds: u64, json: bool) -> Result<()> {
+    let world_seeds: Vec<u64> = (1..=seeds.max(1)).collect();
+    let mut rooms = Vec::new();
+    for room in RoomType::ALL {
+        rooms.push(
+            sim::probe::probe_room(room, &world_seeds, |seed| {
+                WorldConfig::of_version(version, seed)
+            })
+            .with_context(|| format!("probing {room}"))?,
+        );
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rooms)?);
+        return Ok(());
+    }
+    println!(
+        "world {}: names -> looks over world seeds 1-{}; one ray -> class fitted on scenes {}-{}, scored on {}-{} (seed 1)\n",
+        version.name(),
+        world_seeds.len(),
+        sim::probe::FIT_SCENES.start(),
+        sim::probe::FIT_SCENES.end(),
+        sim::probe::SCORE_SCENES.start(),
+        sim::probe::SCORE_SCENES.end(),
+    );
+    println!(
+        "{:<12} {:>22} {:>10} {:>22} {:>26}",
+        "room", "names->looks (chance)", "R^2", "ray->class <= 1 m", "ray->class beyond range"
+    );
+    for r in &rooms {
+        println!(
+            "{:<12} {:>22} {:>10} {:>22} {:>26}",
+            r.room.slug(),
+            format!(
+                "{:.0}% ({:.0}%)",
+                100.0 * r.name_to_look_accuracy,
+                100.0 * r.name_to_look_chance
+            ),
+            format!("{:.2}", r.name_to_look_r2),
+            format!(
+                "{:.1}% of {}",
+                100.0 * r.ray_accuracy_within_1m,
+                r.rays_within_1m
+            ),
+            format!(
+                "{:.1}% of {}",
+                100.0 * r.ray_accuracy_beyond_range,
+                r.rays_beyond_range
+            ),
+        );
+    }
+    println!(
+        "\n(world v2 targets: names->looks <= 2x chance; ray->class >= 95% within 1 m, <= 35% beyond range)"
     );
     Ok(())
 }

@@ -429,6 +429,7 @@ pub fn tiny_config(run_dir: &Path, run_id: &str) -> RunConfig {
         with_stop: false,
         seed: 7,
         world_seed: sim::generator::DEFAULT_WORLD_SEED,
+        world: sim::world::WorldConfig::default(),
         learning_rate: 7e-4,
         return_mode: ReturnMode::VTrace,
         graph: GraphVariant::Mined,

@@ -21,7 +21,7 @@ fn loaded_actor(run: &TestRun, id: u32) -> (Actor, Vec<f32>) {
 
 /// A batch of the run's shape, from a collector built only for its shape.
 fn batch_for(run: &TestRun) -> shared::TrajectoryBatch {
-    let env = shared::setup::env_config(run.cfg.with_stop);
+    let env = shared::setup::env_config(run.cfg.with_stop, &run.cfg.world);
     let sampler = shared::setup::task_sampler(
         run.cfg.room,
         sim::generator::Split::Train,

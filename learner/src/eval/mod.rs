@@ -27,7 +27,7 @@ pub use episodes::{
     draw_episode_specs, episode_specs,
 };
 pub use report::{
-    AverageCell, EvalReport, MeanStd, PAPER_METHODS, Table, TableCell, TableEntry, aggregate,
+    AverageCell, EvalReport, MeanStd, TABLE_METHODS, Table, TableCell, TableEntry, aggregate,
     canonical_method, markdown_table, plain_table, report_tables,
 };
 pub use runner::{
@@ -172,7 +172,7 @@ impl ReportIdentity {
     /// The random baseline.
     pub fn random() -> ReportIdentity {
         ReportIdentity {
-            method: PAPER_METHODS[0].to_string(),
+            method: TABLE_METHODS[0].to_string(),
             seed: None,
             frames_trained: None,
         }
@@ -188,11 +188,13 @@ impl ReportIdentity {
     }
 }
 
-/// The table name of a network kind: `A3C` or `GCN`.
+/// The table name of a network kind: `A3C`, `A3C-blind`, `A3C-scores` or `GCN`.
 pub fn method_name(kind: ModelKind) -> &'static str {
     match kind {
-        ModelKind::A3c => PAPER_METHODS[1],
-        ModelKind::Gcn => PAPER_METHODS[2],
+        ModelKind::A3c => TABLE_METHODS[1],
+        ModelKind::A3cBlind => TABLE_METHODS[2],
+        ModelKind::A3cScores => TABLE_METHODS[3],
+        ModelKind::Gcn => TABLE_METHODS[4],
     }
 }
 
@@ -430,6 +432,9 @@ pub struct RandomBaselineArgs {
     /// World seed the scenes are generated from (use the trained runs' value).
     #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
     pub world_seed: u64,
+    /// World definition: v2 or v1 (use the trained runs' value).
+    #[arg(long, default_value = "v2", value_parser = crate::config::parse_world)]
+    pub world: sim::world::WorldVersion,
     /// Where to write the JSON report; default runs/eval-random-<room>[-stop].json.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -440,7 +445,8 @@ pub struct RandomBaselineArgs {
 impl RandomBaselineArgs {
     /// Runs the baseline and writes its report; returns it.
     pub fn run(&self) -> Result<EvalReport, EvalError> {
-        let env_config = crate::setup::env_config(self.stop);
+        let world = sim::world::WorldConfig::of_version(self.world, self.world_seed);
+        let env_config = crate::setup::env_config(self.stop, &world);
         let protocol = self.protocol.protocol(self.world_seed)?;
         let report = evaluate_random_baseline(self.room, &env_config, &protocol)?;
         report.save(&self.report_path())?;

@@ -22,10 +22,11 @@ use sim::RoomType;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The method names of the paper's tables, in its row order. Reports name their
-/// method with one of these (matched case-insensitively); any other name (an
-/// ablation such as `GCN drop-edges:0.2`) gets rows after them.
-pub const PAPER_METHODS: [&str; 3] = ["Random", "A3C", "GCN"];
+/// The method names of the tables, in row order: the paper's (Random, A3C, GCN) with
+/// the two controls between A3C and GCN. Reports name their method with one of these
+/// (matched case-insensitively); any other name (an ablation such as
+/// `GCN drop-edges:0.2`) gets rows after them.
+pub const TABLE_METHODS: [&str; 5] = ["Random", "A3C", "A3C-blind", "A3C-scores", "GCN"];
 
 /// Seeds per method in the paper (and this project's protocol); cells with another
 /// count are marked `(n=k)`.
@@ -94,10 +95,10 @@ impl EvalReport {
     }
 }
 
-/// The canonical spelling of a method name: one of [`PAPER_METHODS`] when it
+/// The canonical spelling of a method name: one of [`TABLE_METHODS`] when it
 /// matches one case-insensitively, otherwise the name itself.
 pub fn canonical_method(name: &str) -> String {
-    PAPER_METHODS
+    TABLE_METHODS
         .iter()
         .find(|m| m.eq_ignore_ascii_case(name.trim()))
         .map_or_else(|| name.trim().to_string(), |m| m.to_string())
@@ -217,7 +218,7 @@ impl Table {
     /// by name), in the paper's order.
     pub fn rows(&self, with_stop: bool) -> Vec<(EvalSetting, String)> {
         let mut settings: Vec<EvalSetting> = EvalSetting::PAPER.to_vec();
-        let mut methods: Vec<String> = PAPER_METHODS.iter().map(|m| m.to_string()).collect();
+        let mut methods: Vec<String> = TABLE_METHODS.iter().map(|m| m.to_string()).collect();
         let mut extra_methods: Vec<String> = Vec::new();
         for entry in self.entries.iter().filter(|e| e.with_stop == with_stop) {
             if !settings.contains(&entry.setting) {

@@ -9,7 +9,6 @@ use learner::eval::{
     aggregate, draw_episode_specs, episode_specs, evaluate, evaluate_random_baseline,
     evaluate_with, markdown_table, plain_table,
 };
-use learner::setup::env_config;
 use rand_chacha::ChaCha8Rng;
 use shared::model::Policy;
 use sim::RoomType;
@@ -20,6 +19,11 @@ use sim::metrics::EpisodeRecord;
 use sim::scene::Cell;
 use std::sync::OnceLock;
 use std::time::Instant;
+
+/// The environment of these tests: the default world (v2), Stop or not.
+fn env_config(with_stop: bool) -> sim::env::EnvConfig {
+    learner::setup::env_config(with_stop, &sim::world::WorldConfig::default())
+}
 
 const SEEN_KNOWN: EvalSetting = EvalSetting::PAPER[0];
 const UNSEEN_NOVEL: EvalSetting = EvalSetting::PAPER[3];
@@ -220,9 +224,13 @@ fn aggregation_gives_mean_and_sample_std_over_three_seeds() {
         markdown.contains("|  | A3C | not run | not run | not run | not run | not run |"),
         "{markdown}"
     );
-    // Header, separator, 4 settings x 3 methods.
+    assert!(
+        markdown.contains("|  | A3C-scores | not run | not run | not run | not run | not run |"),
+        "every table has the A3C-scores control:\n{markdown}"
+    );
+    // Header, separator, 4 settings x 5 methods (Random, A3C, A3C-blind, A3C-scores, GCN).
     let table_lines = markdown.lines().filter(|l| l.starts_with('|')).count();
-    assert_eq!(table_lines, 2 + 12, "{markdown}");
+    assert_eq!(table_lines, 2 + 20, "{markdown}");
     let order: Vec<usize> = [
         "Seen scenes, known objects",
         "Seen scenes, novel objects",
@@ -490,7 +498,9 @@ fn results_do_not_depend_on_the_batch_size() {
 fn the_random_baseline_is_plausible_in_the_kitchen() {
     let list = specs(SEEN_KNOWN, 250, 7);
     let scenes = kitchen(SceneSplit::Seen);
-    for (with_stop, band) in [(true, 0.005..0.25), (false, 0.10..0.90)] {
+    // World v2 (the default): starts at least 5 actions away, so a random agent with
+    // Stop (which must stop while the target is visible) almost never succeeds.
+    for (with_stop, band) in [(true, 0.0..0.10), (false, 0.15..0.60)] {
         let config = env_config(with_stop);
         let random = Policy::random(config.num_actions());
         let result = evaluate(
@@ -509,7 +519,7 @@ fn the_random_baseline_is_plausible_in_the_kitchen() {
             result.success_rate
         );
         assert!(result.spl <= result.success_rate);
-        assert!(result.spl > 0.0);
+        assert_eq!(result.spl > 0.0, result.success_rate > 0.0);
         let limit = config.step_limit_for(RoomType::Kitchen);
         assert!(
             result

@@ -13,6 +13,8 @@
 //! binomial standard deviations of a 400-episode SR (~2.5 points) away from both.
 //! The learning rate is 2e-3 rather than the paper's 7e-4 because the budget is ~50x
 //! shorter than a real run; with 7e-4 the GCN is still near random at 100k frames.
+//! The margins were measured in world v1, so the test trains and evaluates there: it
+//! checks the trainer, not the world (world v2 is harder by design).
 
 use learner::config::{ModelArg, Preset, ReturnArg, TrainArgs};
 use learner::eval::{self, EvalOptions, EvalProtocol, EvalSetting, ReportIdentity};
@@ -22,6 +24,7 @@ use learner::setup;
 use shared::model::Policy;
 use sim::RoomType;
 use sim::graph::GraphVariant;
+use sim::world::{WorldConfig, WorldVersion};
 
 const FRAMES: u64 = 100_000;
 const EPISODES: usize = 400;
@@ -37,6 +40,7 @@ fn train_args(model: ModelArg, run_dir: &std::path::Path) -> TrainArgs {
         stop: false,
         seed: 1,
         world_seed: sim::generator::DEFAULT_WORLD_SEED,
+        world: WorldVersion::V1,
         lr: 2e-3,
         returns: ReturnArg::Vtrace,
         graph: GraphVariant::Mined,
@@ -67,7 +71,7 @@ fn seen_known(policy: &Policy<f32>, params: &[f32]) -> (f64, f64) {
         params,
         RoomType::Kitchen,
         &[EvalSetting::PAPER[0]],
-        &setup::env_config(false),
+        &setup::env_config(false, &WorldConfig::v1()),
         &protocol,
         ReportIdentity::random(),
     )

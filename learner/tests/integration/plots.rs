@@ -662,6 +662,7 @@ fn a_gcn_policy_traces_reproducibly() {
         ModelKind::Gcn,
         ModelSizes::COMPACT,
         env.with_stop,
+        &env.world,
         DEFAULT_WORLD_SEED,
         &GraphVariant::Mined,
     )

@@ -46,6 +46,7 @@ fn train_args(run_dir: &Path) -> TrainArgs {
         stop: false,
         seed: 3,
         world_seed: sim::generator::DEFAULT_WORLD_SEED,
+        world: sim::world::WorldVersion::V2,
         lr: 7e-4,
         returns: ReturnArg::Vtrace,
         graph: GraphVariant::Mined,

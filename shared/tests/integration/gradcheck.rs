@@ -474,6 +474,12 @@ impl TinyProblem {
 }
 
 fn whole_model_check(kind: ModelKind) {
+    whole_model_check_except(kind, &[]);
+}
+
+/// [`whole_model_check`], where the entries named in `zero_gradient` may (must) have an
+/// identically zero gradient.
+fn whole_model_check_except(kind: ModelKind, zero_gradient: &[&str]) {
     let problem = tiny_problem(kind, 21);
     let mut rng = ChaCha8Rng::seed_from_u64(22);
     // Random values everywhere (biases too), so every bias gradient is exercised.
@@ -482,10 +488,13 @@ fn whole_model_check(kind: ModelKind) {
     let mut workspace = Workspace::new();
     for entry in problem.model.layout().entries() {
         let range = entry.range();
-        assert!(
-            grads[range.clone()].iter().any(|g| *g != 0.0),
-            "{}: gradient is identically zero",
-            entry.name
+        let nonzero = grads[range.clone()].iter().any(|g| *g != 0.0);
+        assert_eq!(
+            nonzero,
+            !zero_gradient.contains(&entry.name.as_str()),
+            "{}: gradient identically zero: {}",
+            entry.name,
+            !nonzero
         );
         let mut probe = params.clone();
         for index in range {
@@ -515,6 +524,52 @@ fn whole_gcn_model_including_the_graph_branch_matches_finite_differences_on_ever
 }
 
 #[test]
+fn whole_a3c_scores_model_matches_finite_differences_on_every_parameter() {
+    whole_model_check(ModelKind::A3cScores);
+}
+
+#[test]
+fn a3c_blind_matches_finite_differences_and_ignores_the_target() {
+    // The word input is zeros: the semantic weights get no gradient, only its bias.
+    whole_model_check_except(ModelKind::A3cBlind, &["semantic.weight"]);
+    let problem = tiny_problem(ModelKind::A3cBlind, 41);
+    let params = problem.model.initial_params(3);
+    let outputs = |targets: &[u32]| {
+        let mut logits = vec![0.0; problem.logit_coeffs.len()];
+        let mut values = vec![0.0; problem.batch];
+        let inputs = ModelInputs {
+            targets,
+            ..problem.inputs()
+        };
+        problem
+            .model
+            .forward(
+                &params,
+                &mut Workspace::new(),
+                inputs,
+                ModelOutputs {
+                    logits: &mut logits,
+                    values: &mut values,
+                },
+            )
+            .unwrap();
+        (logits, values)
+    };
+    assert_eq!(outputs(&[4, 1, 1]), outputs(&[0, 2, 3]));
+    // The A3C baseline does depend on the target.
+    let seeing = tiny_problem(ModelKind::A3c, 41);
+    let a = seeing.loss(&params_of(&seeing, 3), &mut Workspace::new());
+    let mut other = tiny_problem(ModelKind::A3c, 41);
+    other.targets = vec![0, 2, 3];
+    let b = other.loss(&params_of(&other, 3), &mut Workspace::new());
+    assert_ne!(a, b);
+}
+
+fn params_of(problem: &TinyProblem, seed: u64) -> Vec<f64> {
+    problem.model.initial_params(seed)
+}
+
+#[test]
 fn backward_accumulates_into_the_gradient_buffer() {
     let problem = tiny_problem(ModelKind::Gcn, 31);
     let params = problem.model.initial_params(5);
@@ -534,5 +589,15 @@ fn backward_accumulates_into_the_gradient_buffer() {
         .unwrap();
     for (a, b) in once.iter().zip(&twice) {
         assert!((2.0 * a - b).abs() <= 1e-12 * a.abs().max(1.0));
+    }
+}
+
+#[test]
+fn model_kinds_are_named_by_their_slugs_in_config_files() {
+    for kind in ModelKind::ALL {
+        let json = serde_json::to_string(&kind).unwrap();
+        assert_eq!(json, format!("\"{}\"", kind.slug()));
+        assert_eq!(serde_json::from_str::<ModelKind>(&json).unwrap(), kind);
+        assert_eq!(ModelKind::parse(kind.slug()), Some(kind));
     }
 }

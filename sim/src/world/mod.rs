@@ -40,21 +40,33 @@
 //!   (the small object on a furniture cell, else a wall object hanging from that
 //!   furniture cell, else zeros; nothing for walls), and the hit distance divided by
 //!   `ray_range_m`. A ray that hits nothing in range reports zeros and depth 1.
+//! - **Recognition range** (world v2): a thing's identity shows only within its
+//!   range (`small_recognition_m` for surface and wall objects,
+//!   `furniture_recognition_m` for furniture). Beyond it the ray shows a blurred view:
+//!   zeros for a surface object, bare wall for a wall object, the family mean for
+//!   furniture; depth and geometry stay exact to the wall.
 //! - **Detector** (the stand-in for ImageNet scores): for each detector class `k`,
-//!   `max over rays and over the hit/item slots of similarity(seen, prototype_k) *
-//!   exp(-distance_m / DETECTOR_FALLOFF_M)`, in `[0, 1]`. The environment adds noise.
+//!   `max over rays and over the recognised hit/item slots of similarity(seen,
+//!   prototype_k) * exp(-distance_m / DETECTOR_FALLOFF_M)`, in `[0, 1]`. The
+//!   environment adds noise, which is all a detector reports of unrecognised things.
 //! - **Shortest paths**: per present category, a multi-source BFS from its success
 //!   states (those that see it); distance without stop = actions until the target is
 //!   visible, with stop = that + 1. Episode start states for a category are region
-//!   states that do not see it.
+//!   states that do not see it and are at least `min_start_actions` (of the room
+//!   type) actions from seeing it.
 
 use crate::appearance;
 use crate::catalog::{Class, NUM_CATEGORIES, RoomType, names, num_detector_classes};
 use crate::env::Action;
 use crate::scene::{CELL_SIZE_M, Cell, Placement, Scene, Side};
 use crate::validate::SceneError;
-use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
+
+mod config;
+pub use config::{
+    MinStartActions, V2_FAMILY_WEIGHT, V2_FURNITURE_RECOGNITION_M, V2_MIN_START_ACTIONS,
+    V2_SMALL_RECOGNITION_M, WorldConfig, WorldVersion,
+};
 
 /// Number of headings: 45-degree turns *(paper: rotation 45)*.
 pub const NUM_HEADINGS: usize = 8;
@@ -80,78 +92,71 @@ const NO_PATH: u16 = u16::MAX;
 /// Marker for "no object" in per-cell lookup tables.
 const NONE: u32 = u32::MAX;
 
-/// How a scene is turned into a world: perception and success geometry.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct WorldConfig {
-    /// Success distance: a target counts as visible within this many metres *(paper: 1.0)*.
-    pub visibility_m: f32,
-    /// Horizontal field of view in degrees *(paper: 90)*.
-    pub fov_deg: f32,
-    /// Number of rays per frame, evenly across the field of view.
-    pub num_rays: usize,
-    /// Dimension A of appearance vectors.
-    pub appearance_dim: usize,
-    /// Maximum ray length in metres; farther hits read as "nothing" (depth 1).
-    /// 5 m spans the largest generated living rooms.
-    pub ray_range_m: f32,
-}
-
-impl Default for WorldConfig {
-    fn default() -> WorldConfig {
-        WorldConfig {
-            visibility_m: 1.0,
-            fov_deg: 90.0,
-            num_rays: 16,
-            appearance_dim: 8,
-            ray_range_m: 5.0,
-        }
-    }
-}
-
-impl WorldConfig {
-    /// Floats per frame: `num_rays * (2 * appearance_dim + 1)`.
-    pub fn frame_len(&self) -> usize {
-        self.num_rays * (2 * self.appearance_dim + 1)
-    }
-
-    /// Checks that every field is in a usable range.
-    pub fn check(&self) -> Result<(), SceneError> {
-        let bad = |what: String| Err(SceneError::InvalidWorldConfig(what));
-        if !(self.visibility_m.is_finite() && self.visibility_m > 0.0) {
-            return bad(format!(
-                "visibility_m must be > 0, got {}",
-                self.visibility_m
-            ));
-        }
-        if !(self.fov_deg.is_finite() && self.fov_deg > 0.0 && self.fov_deg < 360.0) {
-            return bad(format!("fov_deg must be in (0, 360), got {}", self.fov_deg));
-        }
-        if !(1..=256).contains(&self.num_rays) {
-            return bad(format!(
-                "num_rays must be in 1..=256, got {}",
-                self.num_rays
-            ));
-        }
-        if !(1..=64).contains(&self.appearance_dim) {
-            return bad(format!(
-                "appearance_dim must be in 1..=64, got {}",
-                self.appearance_dim
-            ));
-        }
-        if !(self.ray_range_m.is_finite() && self.ray_range_m > 0.0) {
-            return bad(format!("ray_range_m must be > 0, got {}", self.ray_range_m));
-        }
-        Ok(())
-    }
-}
-
 /// Where the agent is and which way it faces.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash)]
 pub struct Pose {
     pub cell: Cell,
     /// `0..8`, 0 = north, clockwise in 45-degree steps.
     pub heading: u8,
+}
+
+/// The part of compiling that can fail: the grid, the agent's region and which
+/// categories each of its states sees.
+struct Sighted {
+    grid: Grid,
+    region_cells: Vec<Cell>,
+    cell_rank: Vec<u32>,
+    /// Per state, a bit per category visible from it.
+    visible: Vec<u64>,
+    /// Categories with an instance in the scene, sorted.
+    categories_present: Vec<Class>,
+}
+
+fn sight(scene: &Scene, cfg: &WorldConfig) -> Result<Sighted, SceneError> {
+    cfg.check()?;
+    crate::validate::validate(scene)?;
+    let grid = Grid::build(scene)?;
+    let (region_cells, cell_rank) = largest_region(&grid);
+    if region_cells.is_empty() {
+        return Err(SceneError::NoFloor);
+    }
+    let anchors = target_anchors(scene, &grid);
+    let visible = visibility_masks(&region_cells, &anchors, &grid, cfg);
+    let mut categories_present: Vec<Class> = scene
+        .objects
+        .iter()
+        .map(|o| o.class)
+        .filter(|c| c.is_category())
+        .collect();
+    categories_present.sort();
+    categories_present.dedup();
+    for class in &categories_present {
+        let bit = 1u64 << class.index();
+        if !visible.iter().any(|m| m & bit != 0) {
+            return Err(SceneError::UnreachableTarget { class: *class });
+        }
+    }
+    Ok(Sighted {
+        grid,
+        region_cells,
+        cell_rank,
+        visible,
+        categories_present,
+    })
+}
+
+/// One ray of one state: what it hit (furniture, a wall object or the bare `Wall`),
+/// what sits on or hangs from that furniture cell, and how far away.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayRecord {
+    pub state: u32,
+    /// Index in the frame, left to right.
+    pub ray: u16,
+    pub hit: Class,
+    /// The ray ended on a furniture cell (else on a wall face).
+    pub on_furniture: bool,
+    pub item: Option<Class>,
+    pub distance_m: f32,
 }
 
 /// What a ray ran into.
@@ -341,6 +346,32 @@ impl Grid {
     /// Marches a ray from the centre of `(x, y)` along `angle_rad` (clockwise from
     /// north) up to `range_cells`, returning the first blocked cell it enters.
     /// `bare_wall` is the entity used for walls without a wall object.
+    /// Marches the `cfg.num_rays` rays of pose (`cell`, `heading`), left to right, and
+    /// calls `f(ray, hit)` for each.
+    fn march_rays(
+        &self,
+        cell: Cell,
+        heading: usize,
+        cfg: &WorldConfig,
+        mut f: impl FnMut(usize, RayHit),
+    ) {
+        let range_cells = cfg.ray_range_m / CELL_SIZE_M;
+        let half_fov = cfg.fov_deg.to_radians() / 2.0;
+        let rays = cfg.num_rays;
+        let heading_rad = (heading as f32 * 45.0).to_radians();
+        for ray in 0..rays {
+            let offset = half_fov * (2 * ray + 1) as f32 / rays as f32 - half_fov;
+            let hit = self.march(
+                cell.x as i32,
+                cell.y as i32,
+                heading_rad + offset,
+                range_cells,
+                Perception::BARE_WALL,
+            );
+            f(ray, hit);
+        }
+    }
+
     fn march(&self, x: i32, y: i32, angle_rad: f32, range_cells: f32, bare_wall: u32) -> RayHit {
         let (dir_x, dir_y) = (angle_rad.sin(), -angle_rad.cos());
         let (mut cx, mut cy) = (x, y);
@@ -474,13 +505,13 @@ impl World {
     /// malformed ([`crate::validate::validate`] runs first), or a present target category cannot be seen from any state of the
     /// agent's region ([`SceneError::UnreachableTarget`]).
     pub fn compile(scene: &Scene, cfg: &WorldConfig) -> Result<World, SceneError> {
-        cfg.check()?;
-        crate::validate::validate(scene)?;
-        let grid = Grid::build(scene)?;
-        let (region_cells, cell_rank) = largest_region(&grid);
-        if region_cells.is_empty() {
-            return Err(SceneError::NoFloor);
-        }
+        let Sighted {
+            grid,
+            region_cells,
+            cell_rank,
+            visible,
+            categories_present,
+        } = sight(scene, cfg)?;
         let num_states = region_cells.len() * NUM_HEADINGS;
         let width = grid.width as usize;
 
@@ -505,36 +536,25 @@ impl World {
             }
         }
 
-        // Visibility.
-        let anchors = target_anchors(scene, &grid);
-        let visible = visibility_masks(&region_cells, &anchors, &grid, cfg);
-        let mut categories_present: Vec<Class> = scene
-            .objects
-            .iter()
-            .map(|o| o.class)
-            .filter(|c| c.is_category())
-            .collect();
-        categories_present.sort();
-        categories_present.dedup();
         let mut category_slot = [u8::MAX; NUM_CATEGORIES];
         for (slot, class) in categories_present.iter().enumerate() {
-            let bit = 1u64 << class.index();
-            if !visible.iter().any(|m| m & bit != 0) {
-                return Err(SceneError::UnreachableTarget { class: *class });
-            }
             category_slot[class.index()] = slot as u8;
         }
 
         // Shortest paths and start states.
         let mut distances = vec![NO_PATH; categories_present.len() * num_states];
         let mut start_states = Vec::with_capacity(categories_present.len());
+        let min_start = cfg.min_start_actions.of(scene.room);
         for (slot, class) in categories_present.iter().enumerate() {
             let bit = 1u64 << class.index();
             let dist = &mut distances[slot * num_states..(slot + 1) * num_states];
             bfs_from_success(&transitions, &visible, bit, dist);
             start_states.push(
                 (0..num_states as u32)
-                    .filter(|&s| visible[s as usize] & bit == 0 && dist[s as usize] != NO_PATH)
+                    .filter(|&s| {
+                        let d = dist[s as usize];
+                        visible[s as usize] & bit == 0 && d != NO_PATH && u32::from(d) >= min_start
+                    })
                     .collect(),
             );
         }
@@ -545,29 +565,16 @@ impl World {
         let num_detectors = perception.num_detectors;
         let mut frames = vec![0.0; num_states * frame_len];
         let mut detector_base = vec![0.0; num_states * num_detectors];
-        let range_cells = cfg.ray_range_m / CELL_SIZE_M;
-        let half_fov = cfg.fov_deg.to_radians() / 2.0;
-        let rays = cfg.num_rays;
+        let slot_len = 2 * cfg.appearance_dim + 1;
         for (rank, cell) in region_cells.iter().enumerate() {
             for heading in 0..NUM_HEADINGS {
                 let state = rank * NUM_HEADINGS + heading;
                 let frame = &mut frames[state * frame_len..(state + 1) * frame_len];
                 let scores = &mut detector_base[state * num_detectors..(state + 1) * num_detectors];
-                let heading_rad = (heading as f32 * 45.0).to_radians();
-                for (ray, slot) in frame
-                    .chunks_exact_mut(2 * cfg.appearance_dim + 1)
-                    .enumerate()
-                {
-                    let offset = half_fov * (2 * ray + 1) as f32 / rays as f32 - half_fov;
-                    let hit = grid.march(
-                        cell.x as i32,
-                        cell.y as i32,
-                        heading_rad + offset,
-                        range_cells,
-                        Perception::BARE_WALL,
-                    );
+                grid.march_rays(*cell, heading, cfg, |ray, hit| {
+                    let slot = &mut frame[ray * slot_len..(ray + 1) * slot_len];
                     perception.render_ray(hit, cfg, slot, scores);
-                }
+                });
             }
         }
 
@@ -588,6 +595,13 @@ impl World {
             detector_base,
             num_detectors,
         })
+    }
+
+    /// Whether `scene` compiles with `cfg`, without building the tables: every error
+    /// [`World::compile`] can report is found here (configuration, structure, no
+    /// floor, a target visible from nowhere), at a fraction of the cost.
+    pub fn check(scene: &Scene, cfg: &WorldConfig) -> Result<(), SceneError> {
+        sight(scene, cfg).map(|_| ())
     }
 
     pub fn scene(&self) -> &Scene {
@@ -692,6 +706,49 @@ impl World {
     }
 
     /// Length C of the detector score vector.
+    /// Every ray of every state with the classes it met, for probes of what a frame
+    /// carries (recomputed from the scene on each call; nothing is stored).
+    pub fn ray_records(&self) -> Vec<RayRecord> {
+        let grid = match Grid::build(&self.scene) {
+            Ok(grid) => grid,
+            // compile() built the same grid from the same scene.
+            Err(_) => unreachable!("a compiled world's scene builds its grid"),
+        };
+        let class_of = |entity: u32| match entity {
+            Perception::BARE_WALL => names::Wall,
+            e => self.scene.objects[e as usize - 1].class,
+        };
+        let mut records = Vec::with_capacity(self.num_states() * self.config.num_rays);
+        for (rank, cell) in self.region_cells.iter().enumerate() {
+            for heading in 0..NUM_HEADINGS {
+                let state = (rank * NUM_HEADINGS + heading) as u32;
+                grid.march_rays(*cell, heading, &self.config, |ray, hit| {
+                    let (hit, on_furniture, item, distance_cells) = match hit {
+                        RayHit::Nothing => return,
+                        RayHit::Wall {
+                            entity,
+                            distance_cells,
+                        } => (class_of(entity), false, None, distance_cells),
+                        RayHit::Furniture {
+                            entity,
+                            item,
+                            distance_cells,
+                        } => (class_of(entity), true, item.map(class_of), distance_cells),
+                    };
+                    records.push(RayRecord {
+                        state,
+                        ray: ray as u16,
+                        hit,
+                        on_furniture,
+                        item,
+                        distance_m: distance_cells * CELL_SIZE_M,
+                    });
+                });
+            }
+        }
+        records
+    }
+
     pub fn num_detectors(&self) -> usize {
         self.num_detectors
     }
@@ -873,6 +930,12 @@ fn bfs_from_success(transitions: &[[u32; 4]], visible: &[u64], bit: u64, dist: &
 struct Perception {
     /// `[num_entities][A]`.
     appearance: Vec<f32>,
+    /// `[num_entities][A]`: what a ray shows of the entity beyond its recognition
+    /// range (bare wall for the wall itself and wall objects, family mean for
+    /// furniture, zeros for surface objects).
+    blurred: Vec<f32>,
+    /// `[num_entities]`: the entity's recognition range in cells (infinite: any range).
+    recognition_cells: Vec<f32>,
     /// `[num_entities][C]`: similarity of each entity to each detector prototype.
     detector_similarity: Vec<f32>,
     num_detectors: usize,
@@ -883,16 +946,34 @@ impl Perception {
 
     fn new(scene: &Scene, cfg: &WorldConfig) -> Perception {
         let dim = cfg.appearance_dim;
-        let mut appearance = appearance::prototype(names::Wall, dim);
+        let model = &cfg.appearance;
+        let bare_wall = model.prototype(names::Wall, dim);
+        let cells = |metres: Option<f32>| metres.map_or(f32::INFINITY, |m| m / CELL_SIZE_M);
+        let (small_cells, furniture_cells) = (
+            cells(cfg.small_recognition_m),
+            cells(cfg.furniture_recognition_m),
+        );
+        let mut appearance = bare_wall.clone();
+        let mut blurred = bare_wall.clone();
+        let mut recognition_cells = vec![f32::INFINITY];
         for (index, object) in scene.objects.iter().enumerate() {
-            appearance.extend(appearance::instance_appearance(
-                object.class,
-                scene.seed,
-                index,
-                dim,
-            ));
+            appearance.extend(model.instance(object.class, scene.seed, index, dim));
+            match object.placement {
+                Placement::Furniture { .. } => {
+                    blurred.extend(model.family_mean(object.class.info().family, dim));
+                    recognition_cells.push(furniture_cells);
+                }
+                Placement::Wall { .. } => {
+                    blurred.extend_from_slice(&bare_wall);
+                    recognition_cells.push(small_cells);
+                }
+                Placement::Surface { .. } => {
+                    blurred.extend(std::iter::repeat_n(0.0, dim));
+                    recognition_cells.push(small_cells);
+                }
+            }
         }
-        let prototypes = appearance::detector_prototypes(dim);
+        let prototypes = model.detector_prototypes(dim);
         let num_detectors = num_detector_classes();
         let detector_similarity = appearance
             .chunks_exact(dim)
@@ -904,13 +985,22 @@ impl Perception {
             .collect();
         Perception {
             appearance,
+            blurred,
+            recognition_cells,
             detector_similarity,
             num_detectors,
         }
     }
 
-    fn entity_appearance(&self, entity: u32, dim: usize) -> &[f32] {
-        &self.appearance[entity as usize * dim..(entity as usize + 1) * dim]
+    /// What a ray shows of `entity` at `distance_cells`, and whether it is recognised
+    /// there (only then does it reach the detectors).
+    fn seen_at(&self, entity: u32, distance_cells: f32, dim: usize) -> (&[f32], bool) {
+        let e = entity as usize;
+        if distance_cells <= self.recognition_cells[e] {
+            (&self.appearance[e * dim..(e + 1) * dim], true)
+        } else {
+            (&self.blurred[e * dim..(e + 1) * dim], false)
+        }
     }
 
     fn entity_similarity(&self, entity: u32) -> &[f32] {
@@ -939,14 +1029,24 @@ impl Perception {
                 distance_cells,
             } => (entity, item, distance_cells),
         };
-        slot[..dim].copy_from_slice(self.entity_appearance(entity, dim));
-        match item {
-            Some(item) => slot[dim..2 * dim].copy_from_slice(self.entity_appearance(item, dim)),
-            None => slot[dim..2 * dim].fill(0.0),
-        }
+        let (hit_view, hit_recognised) = self.seen_at(entity, distance_cells, dim);
+        slot[..dim].copy_from_slice(hit_view);
+        let item_recognised = match item {
+            Some(item) => {
+                let (item_view, recognised) = self.seen_at(item, distance_cells, dim);
+                slot[dim..2 * dim].copy_from_slice(item_view);
+                recognised.then_some(item)
+            }
+            None => {
+                slot[dim..2 * dim].fill(0.0);
+                None
+            }
+        };
         slot[2 * dim] = (distance_cells / range_cells).min(1.0);
+        // Detectors see only what is recognised; beyond that the env's noise is all.
         let attenuation = (-distance_cells * CELL_SIZE_M / DETECTOR_FALLOFF_M).exp();
-        for seen in std::iter::once(entity).chain(item) {
+        let hit_recognised = hit_recognised.then_some(entity);
+        for seen in hit_recognised.into_iter().chain(item_recognised) {
             for (score, sim) in scores.iter_mut().zip(self.entity_similarity(seen)) {
                 *score = score.max(sim * attenuation);
             }

@@ -33,7 +33,8 @@ impl Drop for TempDir {
 
 #[test]
 fn stats_json_reports_every_room_near_the_spec_sizes() {
-    let out = sim(&["stats", "--json"]);
+    // World v1: starts at any distance, so the share of long ones is informative.
+    let out = sim(&["--world", "v1", "stats", "--json"]);
     assert!(
         out.status.success(),
         "{}",
@@ -62,6 +63,34 @@ fn stats_json_reports_every_room_near_the_spec_sizes() {
             share > 0.1 && share < 1.0,
             "{name}: share of paths >= 5 is {share}"
         );
+    }
+}
+
+#[test]
+fn stats_json_reports_world_v2_starts_and_the_random_policy() {
+    let out = sim(&["stats", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stats: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(stats["world"], "v2");
+    for room in stats["rooms"].as_array().unwrap() {
+        let minimum = room["min_start_actions"].as_u64().unwrap() as usize;
+        let histogram: Vec<u64> = room["start_distance_histogram"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .collect();
+        assert!(histogram.len() > minimum, "{room}");
+        assert!(histogram[..minimum].iter().all(|&n| n == 0), "{room}");
+        assert!(histogram[minimum..].iter().sum::<u64>() > 0, "{room}");
+        let sr = room["random_success_rate"].as_f64().unwrap();
+        let spl = room["random_spl"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&sr) && spl <= sr, "{room}");
+        assert!(room["random_episodes"].as_u64().unwrap() > 0);
     }
     let density = stats["graph"]["density"].as_f64().unwrap();
     assert_eq!(stats["graph"]["nodes"], 53);

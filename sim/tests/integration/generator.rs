@@ -67,7 +67,9 @@ fn the_seed_mix_is_fixed() {
 
 #[test]
 fn all_benchmark_scenes_validate_and_compile() {
-    let cfg = WorldConfig::default();
+    // World v1: starts anywhere the target is not visible, so every present category
+    // must have one (world v2's minimum start distance drops some; see world.rs).
+    let cfg = WorldConfig::v1();
     let mut first_attempt = 0;
     for room in RoomType::ALL {
         for scene in benchmark_scenes(room) {
@@ -323,3 +325,34 @@ fn generation_takes_milliseconds() {
         );
     }
 }
+
+/// FNV-1a over bytes (a fingerprint, not a security hash).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |hash, &b| {
+        (hash ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// The 120 benchmark scenes and the first prior-corpus scenes of every room type are
+/// exactly the scenes every committed result was measured on: a change to the
+/// generator or to its acceptance check that alters any of them fails here. (The
+/// fingerprint was taken before `accept` switched from `World::compile` to the
+/// cheaper `World::check`.)
+#[test]
+fn generated_scenes_are_the_benchmarks_scenes() {
+    let mut text = String::new();
+    for room in RoomType::ALL {
+        for scene in benchmark_scenes(room) {
+            text.push_str(&json(&scene));
+        }
+        for scene in prior_corpus(room, 20, DEFAULT_WORLD_SEED) {
+            text.push_str(&json(&scene));
+        }
+    }
+    let fingerprint = fnv1a(text.as_bytes());
+    println!("scene fingerprint {fingerprint:#018x}");
+    assert_eq!(fingerprint, SCENES_FINGERPRINT);
+}
+
+/// See [`generated_scenes_are_the_benchmarks_scenes`].
+const SCENES_FINGERPRINT: u64 = 0x451f_3552_2e1e_7597;

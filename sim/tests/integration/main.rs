@@ -11,6 +11,7 @@ mod cli;
 mod generator;
 mod graph;
 mod priors;
+mod probe;
 mod render;
 mod scene_json;
 mod wordvec;

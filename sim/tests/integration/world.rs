@@ -7,7 +7,7 @@ use sim::appearance;
 use sim::catalog::{Class, RoomType, detector_classes, names};
 use sim::env::Action;
 use sim::scene::{Cell, Object, Placement, Scene, Side};
-use sim::world::{NUM_HEADINGS, World, WorldConfig};
+use sim::world::{NUM_HEADINGS, V2_MIN_START_ACTIONS, World, WorldConfig};
 use std::collections::{HashSet, VecDeque};
 
 const N: u8 = 0;
@@ -383,7 +383,8 @@ fn shortest_paths_match_brute_force_on_every_state() {
                 expected.map(|d| d + 1),
                 "{target} from {s} with stop"
             );
-            starts += usize::from(expected.is_some_and(|d| d > 0));
+            let minimum = world.config().min_start_actions.of(world.room());
+            starts += usize::from(expected.is_some_and(|d| d > 0 && d >= minimum));
         }
         let listed = world.start_states(target);
         assert_eq!(listed.len(), starts, "{target}: start states");
@@ -440,7 +441,7 @@ fn a_ray_straight_at_a_painting_reports_its_appearance_and_depth() {
     for (rays, central) in [(1usize, vec![0usize]), (16, vec![7, 8])] {
         let cfg = WorldConfig {
             num_rays: rays,
-            ..WorldConfig::default()
+            ..WorldConfig::v1()
         };
         let world = World::compile(&sc, &cfg).unwrap();
         let frame = world.frame(state(&world, (3, 4), N));
@@ -482,7 +483,7 @@ fn furniture_rays_report_the_item_on_the_cell() {
     let sc = scene(&ROOM, objects);
     let cfg = WorldConfig {
         num_rays: 1,
-        ..WorldConfig::default()
+        ..WorldConfig::v1()
     };
     let world = World::compile(&sc, &cfg).unwrap();
     let frame = world.frame(state(&world, (3, 5), N));
@@ -575,16 +576,32 @@ fn every_generated_benchmark_scene_compiles_with_usable_tables() {
                 let sc = generate_scene(room, index, DEFAULT_WORLD_SEED);
                 let world = World::compile(&sc, &WorldConfig::default())
                     .unwrap_or_else(|e| panic!("{room} scene {index}: {e}"));
+                let v1 = World::compile(&sc, &WorldConfig::v1()).unwrap();
+                let minimum = V2_MIN_START_ACTIONS.of(room);
+                let mut targets_with_starts = 0;
                 for &target in world.categories_present() {
+                    // World v1 has a start for every present category; v2 keeps those
+                    // at least the minimum away, which some categories lack.
+                    assert!(
+                        !v1.start_states(target).is_empty(),
+                        "{room} {index}: {target} has no start"
+                    );
                     let starts = world.start_states(target);
-                    assert!(!starts.is_empty(), "{room} {index}: {target} has no start");
+                    targets_with_starts += usize::from(!starts.is_empty());
                     for &s in starts {
+                        assert!(
+                            world.shortest_path_len(s as usize, target, false).unwrap() >= minimum
+                        );
                         let l = world.shortest_path_len(s as usize, target, true).unwrap();
                         assert!(l >= 2, "a start state needs a move and a Stop");
                         total_l += u64::from(l);
                         episodes += 1;
                     }
                 }
+                assert!(
+                    targets_with_starts > 0,
+                    "{room} {index}: no target has a start"
+                );
             }
         }
         let mean_l = total_l as f64 / episodes as f64;
@@ -594,5 +611,131 @@ fn every_generated_benchmark_scene_compiles_with_usable_tables() {
             mean_l < f64::from(room.step_limit()) / 4.0,
             "{room}: mean L {mean_l}"
         );
+    }
+}
+
+/// A 3-wide corridor 15 cells (3.75 m) long, a table with a mug at its north end.
+const CORRIDOR: [&str; 17] = [
+    "#####", "#...#", "#...#", "#...#", "#...#", "#...#", "#...#", "#...#", "#...#", "#...#",
+    "#...#", "#...#", "#...#", "#...#", "#...#", "#...#", "#####",
+];
+
+#[test]
+fn world_v2_recognises_small_objects_up_close_and_furniture_farther() {
+    let sc = scene(
+        &CORRIDOR,
+        vec![
+            furniture(names::TableTop, &[(2, 1)]),
+            on_surface(names::Mug, (2, 1)),
+        ],
+    );
+    let cfg = WorldConfig {
+        num_rays: 1,
+        ..WorldConfig::default()
+    };
+    let world = World::compile(&sc, &cfg).unwrap();
+    let dim = cfg.appearance_dim;
+    let model = cfg.appearance;
+    let table = model.instance(names::TableTop, sc.seed, 0, dim);
+    let mug = model.instance(names::Mug, sc.seed, 1, dim);
+    let mug_detector = detector_classes()
+        .position(|(c, _)| c == names::Mug)
+        .expect("a mug detector");
+    // The eye is at the cell centre: the table's face is y - 1.5 cells away.
+    let view = |y: u16| {
+        let state = state(&world, (2, y), N);
+        (
+            world.frame(state).to_vec(),
+            world.detector_base(state)[mug_detector],
+        )
+    };
+
+    // 5.5 cells = 1.375 m: both recognised.
+    let (near, near_mug) = view(7);
+    assert_eq!(&near[..dim], &table[..]);
+    assert_eq!(&near[dim..2 * dim], &mug[..]);
+    assert!(near_mug > 0.5, "mug detector up close: {near_mug}");
+
+    // 7.5 cells = 1.875 m: beyond the mug's 1.5 m, within the table's 3 m.
+    let (middle, middle_mug) = view(9);
+    assert_eq!(&middle[..dim], &table[..]);
+    assert!(middle[dim..2 * dim].iter().all(|v| *v == 0.0), "{middle:?}");
+    assert!(middle_mug < 0.1, "mug detector beyond range: {middle_mug}");
+
+    // 13.5 cells = 3.375 m: the table shows only its family; depth stays exact.
+    let (far, _) = view(15);
+    let family = model.family_mean(names::TableTop.info().family, dim);
+    assert_eq!(&far[..dim], &family[..]);
+    assert_ne!(&far[..dim], &table[..]);
+    assert!((far[2 * dim] - 13.5 * 0.25 / cfg.ray_range_m).abs() < 1e-6);
+
+    // World v1 recognises both at any range.
+    let v1 = WorldConfig {
+        num_rays: 1,
+        ..WorldConfig::v1()
+    };
+    let world = World::compile(&sc, &v1).unwrap();
+    let frame = world.frame(state(&world, (2, 15), N));
+    assert_eq!(
+        &frame[dim..2 * dim],
+        &appearance::instance_appearance(names::Mug, sc.seed, 1, dim)[..]
+    );
+}
+
+#[test]
+fn world_v2_starts_are_at_least_the_minimum_distance_away() {
+    let sc =
+        sim::generator::generate_scene(RoomType::Kitchen, 1, sim::generator::DEFAULT_WORLD_SEED);
+    let minimum = V2_MIN_START_ACTIONS.of(RoomType::Kitchen);
+    let v2 = World::compile(&sc, &WorldConfig::default()).unwrap();
+    let v1 = World::compile(&sc, &WorldConfig::v1()).unwrap();
+    let mut closer_in_v1 = 0;
+    for &class in v2.categories_present() {
+        for &start in v2.start_states(class) {
+            let length = v2.shortest_path_len(start as usize, class, false).unwrap();
+            assert!(length >= minimum, "{class}: start {start} at {length}");
+        }
+        closer_in_v1 += v1
+            .start_states(class)
+            .iter()
+            .filter(|&&s| v1.shortest_path_len(s as usize, class, false).unwrap() < minimum)
+            .count();
+    }
+    assert!(closer_in_v1 > 0, "v1 starts include closer ones");
+}
+
+#[test]
+fn world_v2_appearances_follow_the_world_seed() {
+    let (a, b) = (WorldConfig::v2(1).appearance, WorldConfig::v2(2).appearance);
+    assert_ne!(a.prototype(names::Mug, 8), b.prototype(names::Mug, 8));
+    assert_eq!(
+        a.prototype(names::Mug, 8),
+        WorldConfig::v2(1).appearance.prototype(names::Mug, 8)
+    );
+}
+
+#[test]
+fn check_finds_exactly_the_errors_compile_reports() {
+    let pocket = ["#######", "#...#.#", "#...#.#", "#...#.#", "#######"];
+    let mut ragged = scene(&ROOM, vec![]);
+    ragged.footprint[2].push('.');
+    let mut cases = vec![
+        scene(&ROOM, vec![furniture(names::Fridge, &[(3, 1)])]),
+        scene(&pocket, vec![furniture(names::Fridge, &[(5, 2)])]),
+        scene(&ROOM, vec![furniture(names::Fridge, &[(30, 2)])]),
+        ragged,
+        scene(&["###", "###", "###"], vec![]),
+    ];
+    cases.extend((1..=5).map(|i| sim::generator::generate_scene(RoomType::Bedroom, i, 1)));
+    let bad_config = WorldConfig {
+        fov_deg: 0.0,
+        ..WorldConfig::default()
+    };
+    for cfg in [WorldConfig::default(), WorldConfig::v1(), bad_config] {
+        for case in &cases {
+            let compiled = World::compile(case, &cfg).err().map(|e| e.to_string());
+            let checked = World::check(case, &cfg).err().map(|e| e.to_string());
+            assert_eq!(checked, compiled, "scene {:?}", case.footprint);
+        }
     }
 }

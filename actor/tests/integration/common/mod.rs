@@ -53,6 +53,7 @@ impl TestRun {
             with_stop: false,
             seed: 1,
             world_seed: sim::generator::DEFAULT_WORLD_SEED,
+            world: sim::world::WorldConfig::default(),
             learning_rate: 7e-4,
             return_mode: ReturnMode::VTrace,
             graph: GraphVariant::Mined,
@@ -88,7 +89,7 @@ impl Drop for TestRun {
 /// actor crate (from the run's model and environment configuration).
 pub fn expectations(cfg: &RunConfig) -> (Expectation, WeightsExpectation, Vec<f32>) {
     let model = shared::setup::model_for_run(cfg).unwrap();
-    let env = shared::setup::env_config(cfg.with_stop);
+    let env = shared::setup::env_config(cfg.with_stop, &cfg.world);
     let observation = ObservationLayout::new(&env);
     let layout = TrajectoryLayout::new(
         cfg.rollout,
