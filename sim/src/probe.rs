@@ -194,12 +194,12 @@ fn ridge(xs: &[Vec<f64>], ys: &[Vec<f64>], lambda: f64) -> Vec<Vec<f64>> {
     let mut gram = vec![vec![0.0; features]; features];
     let mut cross = vec![vec![0.0; outputs]; features];
     for (x, y) in xs.iter().zip(ys) {
-        for i in 0..features {
-            for j in 0..features {
-                gram[i][j] += x[i] * x[j];
+        for ((gram_row, cross_row), xi) in gram.iter_mut().zip(&mut cross).zip(x) {
+            for (g, xj) in gram_row.iter_mut().zip(x) {
+                *g += xi * xj;
             }
-            for j in 0..outputs {
-                cross[i][j] += x[i] * y[j];
+            for (c, yj) in cross_row.iter_mut().zip(y) {
+                *c += xi * yj;
             }
         }
     }
@@ -226,16 +226,15 @@ fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
         for v in b[col].iter_mut() {
             *v /= p;
         }
-        for row in 0..n {
-            if row != col {
-                let factor = a[row][col];
-                if factor != 0.0 {
-                    for k in 0..n {
-                        a[row][k] -= factor * a[col][k];
-                    }
-                    for k in 0..b[row].len() {
-                        b[row][k] -= factor * b[col][k];
-                    }
+        let (pivot_a, pivot_b) = (a[col].clone(), b[col].clone());
+        for (row, (a_row, b_row)) in a.iter_mut().zip(b.iter_mut()).enumerate() {
+            let factor = a_row[col];
+            if row != col && factor != 0.0 {
+                for (v, p) in a_row.iter_mut().zip(&pivot_a) {
+                    *v -= factor * p;
+                }
+                for (v, p) in b_row.iter_mut().zip(&pivot_b) {
+                    *v -= factor * p;
                 }
             }
         }
