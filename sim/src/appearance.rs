@@ -94,12 +94,8 @@ impl AppearanceModel {
     ) -> Vec<f32> {
         let mut v = vec![0.0; dim];
         self.add_class_mean(class, &mut v);
-        let mut jitter = vec![0.0; dim];
-        let seed = (scene_seed ^ JITTER_SALT)
-            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            .wrapping_add(object_index as u64);
-        fill_uniform(seed, JITTER_SPREAD, &mut jitter);
-        v.iter_mut().zip(&jitter).for_each(|(o, j)| *o += j);
+        let seed = mix_seed(scene_seed, JITTER_SALT, object_index as u64);
+        add_uniform(seed, JITTER_SPREAD, &mut v);
         clamp_unit(&mut v);
         v
     }
@@ -131,21 +127,9 @@ impl AppearanceModel {
                 seed,
                 family_weight,
             } => {
-                let dim = out.len();
-                let mut part = vec![0.0; dim];
-                fill_uniform(
-                    FAMILY_SEED ^ family_index(class.info().family),
-                    FAMILY_SPREAD,
-                    &mut part,
-                );
-                out.iter_mut()
-                    .zip(&part)
-                    .for_each(|(o, p)| *o += family_weight * p);
-                let class_seed = (seed ^ SEEDED_SALT)
-                    .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-                    .wrapping_add(class.index() as u64);
-                fill_uniform(class_seed, SEEDED_SPREAD, &mut part);
-                out.iter_mut().zip(&part).for_each(|(o, p)| *o += p);
+                add_family_base(class, family_weight, out);
+                let class_seed = mix_seed(seed, SEEDED_SALT, class.index() as u64);
+                add_uniform(class_seed, SEEDED_SPREAD, out);
             }
         }
     }
@@ -161,16 +145,36 @@ fn fill_uniform(seed: u64, spread: f32, out: &mut [f32]) {
 
 /// Adds the family base and class offset of `class` into `out` (`[A]`), unclamped.
 fn add_class_mean(class: Class, out: &mut [f32]) {
-    let dim = out.len();
-    let mut part = vec![0.0; dim];
+    add_family_base(class, 1.0, out);
+    add_uniform(CLASS_SEED ^ class.index() as u64, CLASS_SPREAD, out);
+}
+
+/// Adds `weight` x the base vector of `class`'s family into `out`.
+fn add_family_base(class: Class, weight: f32, out: &mut [f32]) {
+    let mut base = vec![0.0; out.len()];
     fill_uniform(
         FAMILY_SEED ^ family_index(class.info().family),
         FAMILY_SPREAD,
-        &mut part,
+        &mut base,
     );
+    out.iter_mut()
+        .zip(&base)
+        .for_each(|(o, b)| *o += weight * b);
+}
+
+/// Adds values uniform in `[-spread, spread]` drawn from `seed` into `out`.
+fn add_uniform(seed: u64, spread: f32, out: &mut [f32]) {
+    let mut part = vec![0.0; out.len()];
+    fill_uniform(seed, spread, &mut part);
     out.iter_mut().zip(&part).for_each(|(o, p)| *o += p);
-    fill_uniform(CLASS_SEED ^ class.index() as u64, CLASS_SPREAD, &mut part);
-    out.iter_mut().zip(&part).for_each(|(o, p)| *o += p);
+}
+
+/// A seed for item `index` of a stream: `base` salted, then spread by a Fibonacci
+/// multiplier so neighbouring bases and indices do not collide.
+fn mix_seed(base: u64, salt: u64, index: u64) -> u64 {
+    (base ^ salt)
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(index)
 }
 
 fn family_index(family: Family) -> u64 {

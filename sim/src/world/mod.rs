@@ -55,14 +55,16 @@
 //!   states that do not see it and are at least `min_start_actions` (of the room
 //!   type) actions from seeing it.
 
-use crate::appearance;
-use crate::catalog::{Class, NUM_CATEGORIES, RoomType, names, num_detector_classes};
+use crate::catalog::{Class, NUM_CATEGORIES, RoomType, names};
 use crate::env::Action;
 use crate::scene::{CELL_SIZE_M, Cell, Placement, Scene, Side};
 use crate::validate::SceneError;
 use std::collections::VecDeque;
 
+use perception::Perception;
+
 mod config;
+mod perception;
 pub use config::{
     MinStartActions, V2_FAMILY_WEIGHT, V2_FURNITURE_RECOGNITION_M, V2_MIN_START_ACTIONS,
     V2_SMALL_RECOGNITION_M, WorldConfig, WorldVersion,
@@ -920,135 +922,6 @@ fn bfs_from_success(transitions: &[[u32; 4]], visible: &[u64], bit: u64, dist: &
             if dist[t as usize] == NO_PATH {
                 dist[t as usize] = next_dist;
                 queue.push_back(t);
-            }
-        }
-    }
-}
-
-/// Appearance and detector lookup tables over "entities": entity 0 is a bare wall,
-/// entity `i + 1` is scene object `i`.
-struct Perception {
-    /// `[num_entities][A]`.
-    appearance: Vec<f32>,
-    /// `[num_entities][A]`: what a ray shows of the entity beyond its recognition
-    /// range (bare wall for the wall itself and wall objects, family mean for
-    /// furniture, zeros for surface objects).
-    blurred: Vec<f32>,
-    /// `[num_entities]`: the entity's recognition range in cells (infinite: any range).
-    recognition_cells: Vec<f32>,
-    /// `[num_entities][C]`: similarity of each entity to each detector prototype.
-    detector_similarity: Vec<f32>,
-    num_detectors: usize,
-}
-
-impl Perception {
-    const BARE_WALL: u32 = 0;
-
-    fn new(scene: &Scene, cfg: &WorldConfig) -> Perception {
-        let dim = cfg.appearance_dim;
-        let model = &cfg.appearance;
-        let bare_wall = model.prototype(names::Wall, dim);
-        let cells = |metres: Option<f32>| metres.map_or(f32::INFINITY, |m| m / CELL_SIZE_M);
-        let (small_cells, furniture_cells) = (
-            cells(cfg.small_recognition_m),
-            cells(cfg.furniture_recognition_m),
-        );
-        let mut appearance = bare_wall.clone();
-        let mut blurred = bare_wall.clone();
-        let mut recognition_cells = vec![f32::INFINITY];
-        for (index, object) in scene.objects.iter().enumerate() {
-            appearance.extend(model.instance(object.class, scene.seed, index, dim));
-            match object.placement {
-                Placement::Furniture { .. } => {
-                    blurred.extend(model.family_mean(object.class.info().family, dim));
-                    recognition_cells.push(furniture_cells);
-                }
-                Placement::Wall { .. } => {
-                    blurred.extend_from_slice(&bare_wall);
-                    recognition_cells.push(small_cells);
-                }
-                Placement::Surface { .. } => {
-                    blurred.extend(std::iter::repeat_n(0.0, dim));
-                    recognition_cells.push(small_cells);
-                }
-            }
-        }
-        let prototypes = model.detector_prototypes(dim);
-        let num_detectors = num_detector_classes();
-        let detector_similarity = appearance
-            .chunks_exact(dim)
-            .flat_map(|seen| {
-                prototypes
-                    .chunks_exact(dim)
-                    .map(|proto| appearance::similarity(seen, proto))
-            })
-            .collect();
-        Perception {
-            appearance,
-            blurred,
-            recognition_cells,
-            detector_similarity,
-            num_detectors,
-        }
-    }
-
-    /// What a ray shows of `entity` at `distance_cells`, and whether it is recognised
-    /// there (only then does it reach the detectors).
-    fn seen_at(&self, entity: u32, distance_cells: f32, dim: usize) -> (&[f32], bool) {
-        let e = entity as usize;
-        if distance_cells <= self.recognition_cells[e] {
-            (&self.appearance[e * dim..(e + 1) * dim], true)
-        } else {
-            (&self.blurred[e * dim..(e + 1) * dim], false)
-        }
-    }
-
-    fn entity_similarity(&self, entity: u32) -> &[f32] {
-        let c = self.num_detectors;
-        &self.detector_similarity[entity as usize * c..(entity as usize + 1) * c]
-    }
-
-    /// Writes one ray's `[2A + 1]` slot and folds its detector evidence into
-    /// `scores` (`[C]`, running max).
-    fn render_ray(&self, hit: RayHit, cfg: &WorldConfig, slot: &mut [f32], scores: &mut [f32]) {
-        let dim = cfg.appearance_dim;
-        let range_cells = cfg.ray_range_m / CELL_SIZE_M;
-        let (entity, item, distance_cells) = match hit {
-            RayHit::Nothing => {
-                slot.fill(0.0);
-                slot[2 * dim] = 1.0;
-                return;
-            }
-            RayHit::Wall {
-                entity,
-                distance_cells,
-            } => (entity, None, distance_cells),
-            RayHit::Furniture {
-                entity,
-                item,
-                distance_cells,
-            } => (entity, item, distance_cells),
-        };
-        let (hit_view, hit_recognised) = self.seen_at(entity, distance_cells, dim);
-        slot[..dim].copy_from_slice(hit_view);
-        let item_recognised = match item {
-            Some(item) => {
-                let (item_view, recognised) = self.seen_at(item, distance_cells, dim);
-                slot[dim..2 * dim].copy_from_slice(item_view);
-                recognised.then_some(item)
-            }
-            None => {
-                slot[dim..2 * dim].fill(0.0);
-                None
-            }
-        };
-        slot[2 * dim] = (distance_cells / range_cells).min(1.0);
-        // Detectors see only what is recognised; beyond that the env's noise is all.
-        let attenuation = (-distance_cells * CELL_SIZE_M / DETECTOR_FALLOFF_M).exp();
-        let hit_recognised = hit_recognised.then_some(entity);
-        for seen in hit_recognised.into_iter().chain(item_recognised) {
-            for (score, sim) in scores.iter_mut().zip(self.entity_similarity(seen)) {
-                *score = score.max(sim * attenuation);
             }
         }
     }
