@@ -36,7 +36,7 @@ usage: scripts/reproduce.sh [options]
   --trainer serial|multi serial trainer (default) or the multi-process `learner train`
   --results DIR          where runs, reports and figures go (default results)
   --results-md FILE      the Markdown file regenerated at the end (default RESULTS.md)
-  --episodes N           evaluation episodes per setting (default 250, the paper's)
+  --episodes N           evaluation episodes per scene per setting (default 250, the paper's)
   --picture-tries N      action seeds tried per room for a success and a failure picture (default 40)
   --report-only          skip training and evaluation; redraw figures and RESULTS.md
   -h, --help             this text

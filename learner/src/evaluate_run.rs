@@ -5,8 +5,8 @@
 //! Model selection *(paper §5: "we select the models which perform best on the
 //! validation set")*: by default every selection snapshot and kept checkpoint of the
 //! run is evaluated on the validation scenes with known objects, the one with the best
-//! success rate is evaluated on the four settings, and the candidates' validation
-//! figures are written to `<run_dir>/selection.json`.
+//! SPL (success rate breaking ties) is evaluated on the reported settings, and the
+//! candidates' validation figures are written to `<run_dir>/selection.json`.
 
 use crate::eval::{self, EvalArgs, EvalReport, EvalSetting, ReportIdentity, SettingResult};
 use crate::run_dir;
@@ -161,9 +161,10 @@ pub fn select_on_validation(run_dir: &Path, args: &EvalArgs) -> Result<LoadedRun
         .with_context(|| format!("cannot write {}", path.display()))?;
     let chosen = &selection.candidates[selection.chosen];
     println!(
-        "selected {} ({} frames, validation SR {:.1}%)",
+        "selected {} ({} frames, validation SPL {:.1}%, SR {:.1}%)",
         chosen.checkpoint.display(),
         chosen.frames,
+        100.0 * chosen.spl,
         100.0 * chosen.success_rate
     );
     load_run(run_dir, Some(&chosen.checkpoint))

@@ -438,13 +438,16 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
         results.display()
     );
     out.push_str(
-        "Protocol (SPEC section 6, the paper's section 5): one model per room type; each \
-         run is evaluated at the checkpoint with the best success rate on the validation \
-         scenes 21-25 with known objects, chosen among ten snapshots (one per tenth of \
-         the budget) and the last kept checkpoints; then on 250 fixed, seeded episodes \
-         per setting, identical for every method and seed: seen scenes (1-20) or unseen \
-         scenes (26-30), known (training) or novel target objects. Actions are sampled \
-         from the policy. Random is the uniform policy on the same episodes. \
+        "Protocol (the paper's section 5, docs/WORLD.md): one model per room type; each \
+         run is evaluated at the checkpoint with the best SPL (success rate breaking \
+         ties) on the validation scenes 21-25 with known objects, chosen among ten \
+         snapshots (one per tenth of the budget) and the last kept checkpoints; then on \
+         fixed, seeded episodes, 250 per scene, identical for every method and seed: \
+         seen scenes (five of the training scenes: 1, 5, 9, 13, 17) or unseen scenes \
+         (26-30), known (training) or novel target objects, starting as training starts \
+         (Tables 1 and 2) or from any pose that does not see the target (Tables 1b and \
+         2b). Actions are sampled from the policy. Random is the uniform policy on the \
+         same episodes. \
          Reproduce with `scripts/reproduce.sh` (resumable); regenerate this file with \
          `scripts/reproduce.sh --report-only`.\n\n",
     );

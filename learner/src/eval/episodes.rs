@@ -1,12 +1,14 @@
 //! The evaluation settings and the fixed episode lists they are measured on.
 //!
 //! A setting pairs a scene split with an object split *(paper §5: seen/unseen scenes
-//! x known/novel objects)*. For each (room type, setting) the evaluator draws a fixed
-//! list of [`EpisodeSpec`]s from a seeded RNG, so every method (Random, A3C, GCN, each
-//! seed) is measured on exactly the same episodes. The list depends only on the room,
-//! the setting, the count, the eval seed, the world seed and the perception geometry:
-//! not on the policy and not on the stop setting (start states are the states that do
-//! not see the target, whatever the action set), so Tables 1 and 2 share episodes too.
+//! x known/novel objects)* and a start rule (the training starts, or any start with
+//! L >= 1). For each (room type, setting) the evaluator draws a fixed list of
+//! [`EpisodeSpec`]s, a fixed number per scene, from seeded RNGs, so every method
+//! (Random, A3C, GCN, each seed) is measured on exactly the same episodes. The list
+//! depends only on the room, the setting, the count, the eval seed, the world seed and
+//! the world definition: not on the policy and not on the stop setting (start states
+//! are the states that do not see the target, whatever the action set), so Tables 1
+//! and 2 share episodes too.
 
 use super::{EvalError, splitmix64};
 use rand::{RngExt, SeedableRng};
@@ -20,8 +22,15 @@ use sim::scene::Cell;
 use sim::world::{World, WorldConfig};
 use std::sync::Arc;
 
-/// Episodes per room type per setting *(paper §5: 250)*.
+/// Episodes per scene per setting *(paper §5: 250 per scene)*: 1,250 per setting in
+/// the five unseen (and the five validation) scenes.
 pub const DEFAULT_EPISODES: usize = 250;
+
+/// The training scenes the seen settings run in: a fixed subset of five of the 20
+/// (the paper's 250 episodes per scene in all 20 would make the seen rows four times
+/// as costly as the unseen ones for little extra information). Every fourth scene, so
+/// the subset is spread over the generator's index seeds.
+pub const SEEN_EVAL_SCENES: [u32; 5] = [1, 5, 9, 13, 17];
 
 /// Seed of the episode lists unless the user picks another. Any fixed value works;
 /// what matters is that every method uses the same one.
@@ -74,11 +83,41 @@ impl std::fmt::Display for SceneSplit {
     }
 }
 
-/// One evaluation setting: a scene split crossed with an object split.
+/// Which start poses a setting's episodes are drawn from.
+#[derive(
+    Copy, Clone, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum StartRule {
+    /// The poses training starts from: at least the world's `min_start_actions` for
+    /// the room type away from seeing the target (world v2: L >= 5, bathrooms L >= 6;
+    /// world v1: L >= 1). The paper's tables use these.
+    #[default]
+    Training,
+    /// Every pose from which the target is not visible (L >= 1), for comparison with
+    /// evaluations that impose no minimum distance.
+    AnyStart,
+}
+
+impl StartRule {
+    /// The minimum shortest path of a start pose under this rule, in `world`.
+    pub fn min_actions(self, world: &World) -> u32 {
+        match self {
+            StartRule::Training => world.config().min_start_actions.of(world.room()),
+            StartRule::AnyStart => 1,
+        }
+    }
+}
+
+/// One evaluation setting: a scene split crossed with an object split, from the
+/// training starts or from any start.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct EvalSetting {
     pub scenes: SceneSplit,
     pub objects: ObjectSplit,
+    /// Absent in reports written before the rule existed, which used the training starts.
+    #[serde(default)]
+    pub starts: StartRule,
 }
 
 impl EvalSetting {
@@ -90,8 +129,37 @@ impl EvalSetting {
         EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel),
     ];
 
+    /// The paper's four settings from any start (L >= 1), reported beside them.
+    pub const PAPER_ANY_START: [EvalSetting; 4] = [
+        EvalSetting::PAPER[0].any_start(),
+        EvalSetting::PAPER[1].any_start(),
+        EvalSetting::PAPER[2].any_start(),
+        EvalSetting::PAPER[3].any_start(),
+    ];
+
+    /// What `learner eval` and the random baseline measure: [`EvalSetting::PAPER`],
+    /// then [`EvalSetting::PAPER_ANY_START`].
+    pub const fn reported() -> [EvalSetting; 8] {
+        let [a, b, c, d] = EvalSetting::PAPER;
+        let [e, f, g, h] = EvalSetting::PAPER_ANY_START;
+        [a, b, c, d, e, f, g, h]
+    }
+
+    /// A setting with the training starts.
     pub const fn new(scenes: SceneSplit, objects: ObjectSplit) -> EvalSetting {
-        EvalSetting { scenes, objects }
+        EvalSetting {
+            scenes,
+            objects,
+            starts: StartRule::Training,
+        }
+    }
+
+    /// The same scenes and objects from any start.
+    pub const fn any_start(self) -> EvalSetting {
+        EvalSetting {
+            starts: StartRule::AnyStart,
+            ..self
+        }
     }
 
     /// Validation scenes with known objects: the setting that picks the checkpoint
@@ -100,12 +168,21 @@ impl EvalSetting {
         EvalSetting::new(SceneSplit::Validation, ObjectSplit::Known)
     }
 
-    /// `seen-known`, `unseen-novel`, ...
+    /// `seen-known`, `unseen-novel`, ..., `seen-known-any-start`.
     pub fn slug(self) -> String {
-        format!("{}-{}", self.scenes.slug(), objects_slug(self.objects))
+        let starts = match self.starts {
+            StartRule::Training => "",
+            StartRule::AnyStart => "-any-start",
+        };
+        format!(
+            "{}-{}{starts}",
+            self.scenes.slug(),
+            objects_slug(self.objects)
+        )
     }
 
-    /// The paper's row label: "Seen scenes, known objects".
+    /// The paper's row label: "Seen scenes, known objects" (the training starts; the
+    /// any-start settings get their own table, so their label is the same).
     pub fn label(self) -> String {
         format!(
             "{}, {} objects",
@@ -114,17 +191,24 @@ impl EvalSetting {
         )
     }
 
-    /// Position in the table: the paper's four first, then validation.
+    /// Position in the table: the paper's four first, then validation; the
+    /// any-start settings in the same order after all of those.
     pub fn row_rank(self) -> usize {
-        EvalSetting::PAPER
+        let training = EvalSetting {
+            starts: StartRule::Training,
+            ..self
+        };
+        let rank = EvalSetting::PAPER
             .iter()
-            .position(|s| *s == self)
-            .unwrap_or(EvalSetting::PAPER.len() + self.objects as usize)
+            .position(|s| *s == training)
+            .unwrap_or(EvalSetting::PAPER.len() + self.objects as usize);
+        rank + (self.starts as usize) * (EvalSetting::PAPER.len() + 2)
     }
 
-    /// A number that tells settings apart in seed mixing.
+    /// A number that tells settings apart in seed mixing (the training starts keep
+    /// the code they had before the rule existed).
     pub(crate) fn seed_code(self) -> u64 {
-        ((self.scenes as u64) << 8) | self.objects as u64
+        ((self.starts as u64) << 16) | ((self.scenes as u64) << 8) | self.objects as u64
     }
 }
 
@@ -231,78 +315,97 @@ impl SceneSet {
 
 /// Draws the fixed episode list of `setting` for `room`: generates the setting's
 /// scenes from `world_seed` with `env_config`'s perception geometry, then calls
-/// [`draw_episode_specs`].
+/// [`draw_episode_specs`] with `per_scene` episodes per scene.
 pub fn episode_specs(
     room: RoomType,
     setting: EvalSetting,
-    count: usize,
+    per_scene: usize,
     eval_seed: u64,
     world_seed: u64,
     env_config: &EnvConfig,
 ) -> Result<Vec<EpisodeSpec>, EvalError> {
     env_config.check()?;
     let scenes = SceneSet::generate(room, setting.scenes, world_seed, &env_config.world)?;
-    draw_episode_specs(&scenes, setting.objects, count, eval_seed)
+    draw_episode_specs(
+        &scenes,
+        setting.objects,
+        setting.starts,
+        per_scene,
+        eval_seed,
+    )
 }
 
-/// Draws `count` episodes in `scenes` for `objects` targets with an RNG seeded from
-/// (`eval_seed`, room, setting): the scene uniformly among those holding at least one
-/// target category of the split, the target uniformly among the split's categories
-/// present there, the start uniformly among the states that do not see the target
-/// (`World::start_states`), as in training (SPEC 2.4).
+/// The scenes of `scenes` a setting runs in: the whole split, except that the seen
+/// settings use the fixed subset [`SEEN_EVAL_SCENES`] of the training scenes.
+fn evaluated_worlds(scenes: &SceneSet) -> impl Iterator<Item = &Arc<World>> {
+    scenes.worlds().iter().filter(move |world| {
+        scenes.scenes() != SceneSplit::Seen || SEEN_EVAL_SCENES.contains(&world.scene().index)
+    })
+}
+
+/// Draws `per_scene` episodes in each evaluated scene of `scenes` (see
+/// [`evaluated_worlds`]) for `objects` targets, scene by scene in index order, each
+/// scene with its own RNG seeded from (`eval_seed`, room, setting, scene): the target
+/// uniformly among the split's categories that are targets there (they have a
+/// training start state, `World::start_states`), the start uniformly among the
+/// states `starts` allows, as training draws them (SPEC 2.4). A scene holding no
+/// target category of the split gets no episodes.
 pub fn draw_episode_specs(
     scenes: &SceneSet,
     objects: ObjectSplit,
-    count: usize,
+    starts: StartRule,
+    per_scene: usize,
     eval_seed: u64,
 ) -> Result<Vec<EpisodeSpec>, EvalError> {
-    let setting = EvalSetting::new(scenes.scenes(), objects);
-    if count == 0 {
+    let setting = EvalSetting {
+        scenes: scenes.scenes(),
+        objects,
+        starts,
+    };
+    if per_scene == 0 {
         return Err(EvalError::NoEpisodes);
     }
-    // Per world, the split's categories that have at least one start state.
-    let candidates: Vec<(&Arc<World>, Vec<Class>)> = scenes
-        .worlds()
-        .iter()
-        .map(|world| {
-            let targets = objects
-                .categories(scenes.room())
-                .iter()
-                .copied()
-                .filter(|c| !world.start_states(*c).is_empty())
-                .collect::<Vec<_>>();
-            (world, targets)
-        })
-        .filter(|(_, targets)| !targets.is_empty())
-        .collect();
-    if candidates.is_empty() {
+    let mut specs = Vec::new();
+    for world in evaluated_worlds(scenes) {
+        let targets: Vec<(Class, Vec<u32>)> = objects
+            .categories(scenes.room())
+            .iter()
+            .filter(|c| !world.start_states(**c).is_empty())
+            .map(|&c| (c, world.start_states_at_least(c, starts.min_actions(world))))
+            .collect();
+        if targets.is_empty() {
+            continue;
+        }
+        let scene_index = world.scene().index;
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(specs_seed(eval_seed, scenes.room(), setting, scene_index));
+        for _ in 0..per_scene {
+            let (target, states) = &targets[rng.random_range(0..targets.len())];
+            let state = states[rng.random_range(0..states.len())] as usize;
+            let pose = world.pose(state);
+            specs.push(EpisodeSpec {
+                scene_index,
+                target: *target,
+                cell: pose.cell,
+                heading: pose.heading,
+            });
+        }
+    }
+    if specs.is_empty() {
         return Err(EvalError::NoTargets {
             room: scenes.room(),
             setting,
         });
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(specs_seed(eval_seed, scenes.room(), setting));
-    let mut specs = Vec::with_capacity(count);
-    for _ in 0..count {
-        let (world, targets) = &candidates[rng.random_range(0..candidates.len())];
-        let target = targets[rng.random_range(0..targets.len())];
-        let starts = world.start_states(target);
-        let state = starts[rng.random_range(0..starts.len())] as usize;
-        let pose = world.pose(state);
-        specs.push(EpisodeSpec {
-            scene_index: world.scene().index,
-            target,
-            cell: pose.cell,
-            heading: pose.heading,
-        });
-    }
     Ok(specs)
 }
 
-/// The seed of one (room, setting)'s episode list: distinct streams per room and
-/// setting, so adding a setting never shifts another's episodes.
-fn specs_seed(eval_seed: u64, room: RoomType, setting: EvalSetting) -> u64 {
-    splitmix64(splitmix64(splitmix64(eval_seed) ^ (room as u64 + 1)) ^ setting.seed_code())
+/// The seed of one (room, setting, scene)'s episodes: distinct streams per room,
+/// setting and scene, so adding a setting or a scene never shifts another's episodes.
+fn specs_seed(eval_seed: u64, room: RoomType, setting: EvalSetting, scene_index: u32) -> u64 {
+    let per_setting =
+        splitmix64(splitmix64(splitmix64(eval_seed) ^ (room as u64 + 1)) ^ setting.seed_code());
+    splitmix64(per_setting ^ u64::from(scene_index))
 }
 
 #[cfg(test)]
@@ -336,7 +439,9 @@ mod tests {
                 .into_iter()
                 .chain([EvalSetting::validation()])
             {
-                seeds.push(specs_seed(7, room, setting));
+                seeds.push(specs_seed(7, room, setting, 1));
+                seeds.push(specs_seed(7, room, setting, 2));
+                seeds.push(specs_seed(7, room, setting.any_start(), 1));
             }
         }
         let mut unique = seeds.clone();
@@ -344,8 +449,8 @@ mod tests {
         unique.dedup();
         assert_eq!(unique.len(), seeds.len());
         assert_ne!(
-            specs_seed(7, RoomType::Kitchen, EvalSetting::PAPER[0]),
-            specs_seed(8, RoomType::Kitchen, EvalSetting::PAPER[0])
+            specs_seed(7, RoomType::Kitchen, EvalSetting::PAPER[0], 1),
+            specs_seed(8, RoomType::Kitchen, EvalSetting::PAPER[0], 1)
         );
     }
 }

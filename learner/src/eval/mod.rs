@@ -1,8 +1,8 @@
-//! The paper's evaluation protocol *(paper §5, SPEC 6)*: separate models per room
-//! type, four settings (seen/unseen scenes x known/novel objects), 250 fixed episodes
-//! per room type per setting, success rate and SPL, and the results tables in the
-//! layout of the paper's Tables 1 (with Stop) and 2 (without Stop), mean ± std over
-//! training seeds.
+//! The paper's evaluation protocol *(paper §5)*: separate models per room type, four
+//! settings (seen/unseen scenes x known/novel objects), each from the training starts
+//! and from any start, 250 fixed episodes per scene, success rate and SPL, and the
+//! results tables in the layout of the paper's Tables 1 (with Stop) and 2 (without
+//! Stop), mean ± std over training seeds.
 //!
 //! Flow: [`episodes`] draws a fixed episode list per (room, setting) from the eval
 //! seed, identical for every method; [`runner`] runs a list with a policy (actions
@@ -23,8 +23,8 @@ pub mod report;
 pub mod runner;
 
 pub use episodes::{
-    DEFAULT_EPISODES, DEFAULT_EVAL_SEED, EpisodeSpec, EvalSetting, SceneSet, SceneSplit,
-    draw_episode_specs, episode_specs,
+    DEFAULT_EPISODES, DEFAULT_EVAL_SEED, EpisodeSpec, EvalSetting, SEEN_EVAL_SCENES, SceneSet,
+    SceneSplit, StartRule, draw_episode_specs, episode_specs,
 };
 pub use report::{
     AverageCell, EvalReport, MeanStd, TABLE_METHODS, Table, TableCell, TableEntry, aggregate,
@@ -136,7 +136,7 @@ pub(crate) fn splitmix64(mut z: u64) -> u64 {
 /// environment configuration.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub struct EvalProtocol {
-    /// Episodes per setting *(paper: 250)*.
+    /// Episodes per scene per setting *(paper: 250)*.
     pub episodes: usize,
     /// Seed of the episode lists.
     pub eval_seed: u64,
@@ -229,6 +229,7 @@ pub fn evaluate_policy_settings(
         let specs = draw_episode_specs(
             scenes,
             setting.objects,
+            setting.starts,
             protocol.episodes,
             protocol.eval_seed,
         )?;
@@ -255,7 +256,8 @@ pub fn evaluate_policy_settings(
     })
 }
 
-/// The paper's four settings ([`EvalSetting::PAPER`]) for one (policy, params).
+/// The reported settings ([`EvalSetting::reported`]: the paper's four from the
+/// training starts and from any start) for one (policy, params).
 pub fn evaluate_policy_all_settings(
     policy: &Policy<f32>,
     params: &[f32],
@@ -268,14 +270,14 @@ pub fn evaluate_policy_all_settings(
         policy,
         params,
         room,
-        &EvalSetting::PAPER,
+        &EvalSetting::reported(),
         env_config,
         protocol,
         identity,
     )
 }
 
-/// The random baseline (uniform over the action set) on the paper's four settings.
+/// The random baseline (uniform over the action set) on the reported settings.
 pub fn evaluate_random_baseline(
     room: RoomType,
     env_config: &EnvConfig,
@@ -293,13 +295,15 @@ pub fn evaluate_random_baseline(
 }
 
 /// Picks the checkpoint to report *(paper §5: "we select the models which perform
-/// best on the validation set")*: the candidate with the highest validation success
-/// rate, ties broken by SPL, then by the earlier candidate. `None` for no candidates.
+/// best on the validation set")*: the candidate with the highest validation SPL, ties
+/// broken by success rate, then by the earlier candidate. SPL rather than SR because
+/// SR saturates: late snapshots that reach the target faster would lose to an early
+/// one that is as sure but slower. `None` for no candidates.
 pub fn best_on_validation<T>(candidates: &[(T, SettingResult)]) -> Option<&T> {
     let mut best: Option<&(T, SettingResult)> = None;
     for candidate in candidates {
         let better = best.is_none_or(|(_, current)| {
-            (candidate.1.success_rate, candidate.1.spl) > (current.success_rate, current.spl)
+            (candidate.1.spl, candidate.1.success_rate) > (current.spl, current.success_rate)
         });
         if better {
             best = Some(candidate);
@@ -338,7 +342,8 @@ pub fn report_summary(report: &EvalReport) -> String {
 /// Flags that fix the protocol, shared by `eval` and `eval-random`.
 #[derive(clap::Args, Clone, Debug)]
 pub struct ProtocolArgs {
-    /// Episodes per setting (paper: 250 per room type per setting).
+    /// Episodes per scene per setting (paper: 250 per scene; the seen settings run in
+    /// five of the training scenes, 1, 5, 9, 13 and 17).
     #[arg(long, default_value_t = DEFAULT_EPISODES)]
     pub episodes: usize,
     /// Seed of the fixed episode lists; keep it equal across the methods you compare.
@@ -381,7 +386,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub run_dir: PathBuf,
     /// Checkpoint file to evaluate. Default: model selection, the run's snapshot or
-    /// kept checkpoint with the best validation success rate (written to
+    /// kept checkpoint with the best validation SPL (written to
     /// <run_dir>/selection.json).
     #[arg(long, conflicts_with = "latest")]
     pub checkpoint: Option<PathBuf>,
@@ -399,12 +404,13 @@ pub struct EvalArgs {
 }
 
 impl EvalArgs {
-    /// The settings to evaluate: the paper's four, or validation only.
+    /// The settings to evaluate: the paper's four from the training starts and from
+    /// any start, or validation only.
     pub fn settings(&self) -> Vec<EvalSetting> {
         if self.validation {
             vec![EvalSetting::validation()]
         } else {
-            EvalSetting::PAPER.to_vec()
+            EvalSetting::reported().to_vec()
         }
     }
 
@@ -531,22 +537,27 @@ mod tests {
     }
 
     #[test]
-    fn the_best_validation_success_rate_picks_the_checkpoint() {
+    fn the_best_validation_spl_picks_the_checkpoint() {
         let candidates = vec![
             ("early", result(&[(true, 10, 5), (false, 100, 5)])), // SPL 0.25, SR 0.5
             ("middle", result(&[(true, 5, 5), (false, 100, 5)])), // SPL 0.5, SR 0.5
             ("late", result(&[(true, 10, 5), (true, 10, 5)])),    // SPL 0.5, SR 1.0
             ("last", result(&[(true, 10, 5), (true, 10, 5)])),    // tie with "late"
         ];
+        // "middle" and "late" tie on SPL; SR breaks the tie; "last" ties "late" and
+        // the earlier candidate wins.
         assert_eq!(best_on_validation(&candidates), Some(&"late"));
         assert_eq!(best_on_validation(&candidates[..2]), Some(&"middle"));
         assert_eq!(best_on_validation::<&str>(&[]), None);
-        // Success rate comes first: a surer but slower checkpoint beats a quick one.
+        // SPL comes first: a quick checkpoint beats a surer but slower one.
         let sure_or_quick = vec![
-            ("quick", result(&[(true, 5, 5), (false, 100, 5)])), // SPL 0.5, SR 0.5
-            ("sure", result(&[(true, 15, 5), (true, 15, 5)])),   // SPL 0.33, SR 1.0
+            ("sure", result(&[(true, 15, 5), (true, 15, 5)])), // SPL 0.33, SR 1.0
+            (
+                "quick",
+                result(&[(true, 5, 5), (true, 5, 5), (false, 100, 5)]),
+            ), // SPL 0.67, SR 0.67
         ];
-        assert_eq!(best_on_validation(&sure_or_quick), Some(&"sure"));
+        assert_eq!(best_on_validation(&sure_or_quick), Some(&"quick"));
     }
 
     #[test]

@@ -15,7 +15,7 @@
 //! shown only when all four rooms have data.
 
 use super::EvalError;
-use super::episodes::EvalSetting;
+use super::episodes::{EvalSetting, StartRule};
 use super::runner::SettingResult;
 use serde::{Deserialize, Serialize};
 use sim::RoomType;
@@ -213,14 +213,21 @@ impl Table {
         }
     }
 
-    /// The rows of the table for one stop setting: the paper's four settings (and
-    /// validation when present) x the paper's methods (and any other method present,
-    /// by name), in the paper's order.
-    pub fn rows(&self, with_stop: bool) -> Vec<(EvalSetting, String)> {
-        let mut settings: Vec<EvalSetting> = EvalSetting::PAPER.to_vec();
+    /// The rows of the table for one stop setting and start rule: the paper's four
+    /// settings (and validation when present) x the paper's methods (and any other
+    /// method present, by name), in the paper's order.
+    pub fn rows(&self, with_stop: bool, starts: StartRule) -> Vec<(EvalSetting, String)> {
+        let mut settings: Vec<EvalSetting> = EvalSetting::PAPER
+            .iter()
+            .map(|s| EvalSetting { starts, ..*s })
+            .collect();
         let mut methods: Vec<String> = TABLE_METHODS.iter().map(|m| m.to_string()).collect();
         let mut extra_methods: Vec<String> = Vec::new();
-        for entry in self.entries.iter().filter(|e| e.with_stop == with_stop) {
+        for entry in self
+            .entries
+            .iter()
+            .filter(|e| e.with_stop == with_stop && e.setting.starts == starts)
+        {
             if !settings.contains(&entry.setting) {
                 settings.push(entry.setting);
             }
@@ -318,6 +325,8 @@ fn average_cell_text(table: &Table, method: &str, with_stop: bool, setting: Eval
 /// Which part of a table to lay out.
 #[derive(Copy, Clone, Debug)]
 struct Layout<'a> {
+    /// The settings' start rule: the main table, or the any-start one.
+    starts: StartRule,
     /// Room columns, in this order; the Avg. column only when all four are shown.
     rooms: &'a [RoomType],
     /// Keep only rows of methods that have data (one run's table); otherwise every
@@ -326,6 +335,7 @@ struct Layout<'a> {
 }
 
 const PAPER_LAYOUT: Layout<'static> = Layout {
+    starts: StartRule::Training,
     rooms: &RoomType::ALL,
     only_present: false,
 };
@@ -346,7 +356,7 @@ fn grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> Vec<Vec<String>> 
     }
     let mut rows = vec![header];
     let mut previous: Option<EvalSetting> = None;
-    for (setting, method) in table.rows(with_stop) {
+    for (setting, method) in table.rows(with_stop, layout.starts) {
         if layout.only_present
             && !table
                 .entries
@@ -375,40 +385,79 @@ fn grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> Vec<Vec<String>> 
     rows
 }
 
-fn caption(with_stop: bool) -> String {
+fn caption(with_stop: bool, starts: StartRule) -> String {
     let (number, what) = if with_stop {
         (1, "with the stop action")
     } else {
         (2, "without the stop action")
     };
+    let (suffix, from) = match starts {
+        StartRule::Training => (
+            "",
+            "starts as in training (L >= 5, bathrooms L >= 6 in world v2)",
+        ),
+        StartRule::AnyStart => ("b", "any start that does not see the target (L >= 1)"),
+    };
     format!(
-        "Table {number}: results {what}. SPL / success rate (%), mean ± sample std over \
-         seeds; (n=k) marks cells with other than {PAPER_SEEDS} seeds (n=1 has std 0)."
+        "Table {number}{suffix}: results {what}, {from}. SPL / success rate (%), mean ± \
+         sample std over seeds; (n=k) marks cells with other than {PAPER_SEEDS} seeds \
+         (n=1 has std 0)."
     )
 }
 
-/// The paper's table layout in Markdown.
+/// The start rules `table` has entries for with this stop setting: the training
+/// starts always (the main table, "not run" where empty), any start when present.
+fn start_rules(table: &Table, with_stop: bool) -> Vec<StartRule> {
+    let mut rules = vec![StartRule::Training];
+    if table
+        .entries
+        .iter()
+        .any(|e| e.with_stop == with_stop && e.setting.starts == StartRule::AnyStart)
+    {
+        rules.push(StartRule::AnyStart);
+    }
+    rules
+}
+
+/// The paper's table layout in Markdown: the main table, then the any-start one
+/// when the table has such entries.
 pub fn markdown_table(table: &Table, with_stop: bool) -> String {
-    markdown_grid(table, with_stop, PAPER_LAYOUT)
+    start_rules(table, with_stop)
+        .into_iter()
+        .map(|starts| {
+            markdown_grid(
+                table,
+                with_stop,
+                Layout {
+                    starts,
+                    ..PAPER_LAYOUT
+                },
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// One evaluation report in the paper's layout (its room's column, its method's
 /// rows), as (plain text, Markdown): what `learner eval` prints and writes.
 pub fn report_tables(report: &EvalReport) -> (String, String) {
     let table = aggregate(std::slice::from_ref(report));
-    let layout = Layout {
-        rooms: std::slice::from_ref(&report.room),
-        only_present: true,
-    };
-    (
-        plain_grid(&table, report.with_stop, layout),
-        markdown_grid(&table, report.with_stop, layout),
-    )
+    let (mut plain, mut markdown) = (Vec::new(), Vec::new());
+    for starts in start_rules(&table, report.with_stop) {
+        let layout = Layout {
+            starts,
+            rooms: std::slice::from_ref(&report.room),
+            only_present: true,
+        };
+        plain.push(plain_grid(&table, report.with_stop, layout));
+        markdown.push(markdown_grid(&table, report.with_stop, layout));
+    }
+    (plain.join("\n"), markdown.join("\n"))
 }
 
 fn markdown_grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> String {
     let rows = grid(table, with_stop, layout);
-    let mut out = format!("{}\n\n", caption(with_stop));
+    let mut out = format!("{}\n\n", caption(with_stop, layout.starts));
     for (index, row) in rows.iter().enumerate() {
         let _ = writeln!(out, "| {} |", row.join(" | "));
         if index == 0 {
@@ -418,9 +467,22 @@ fn markdown_grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> String {
     out
 }
 
-/// The same table as aligned plain text, for the terminal.
+/// The same tables as aligned plain text, for the terminal.
 pub fn plain_table(table: &Table, with_stop: bool) -> String {
-    plain_grid(table, with_stop, PAPER_LAYOUT)
+    start_rules(table, with_stop)
+        .into_iter()
+        .map(|starts| {
+            plain_grid(
+                table,
+                with_stop,
+                Layout {
+                    starts,
+                    ..PAPER_LAYOUT
+                },
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 fn plain_grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> String {
@@ -429,7 +491,7 @@ fn plain_grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> String {
     let widths: Vec<usize> = (0..columns)
         .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
         .collect();
-    let mut out = format!("{}\n", caption(with_stop));
+    let mut out = format!("{}\n", caption(with_stop, layout.starts));
     for (index, row) in rows.iter().enumerate() {
         let line: Vec<String> = row
             .iter()

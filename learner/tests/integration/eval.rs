@@ -5,9 +5,9 @@
 
 use learner::eval::{
     AverageCell, EpisodeActor, EpisodeSpec, EvalError, EvalOptions, EvalProtocol, EvalReport,
-    EvalSetting, MeanStd, SceneSet, SceneSplit, SettingResult, Table, TableCell, TableEntry,
-    aggregate, draw_episode_specs, episode_specs, evaluate, evaluate_random_baseline,
-    evaluate_with, markdown_table, plain_table,
+    EvalSetting, MeanStd, SEEN_EVAL_SCENES, SceneSet, SceneSplit, SettingResult, StartRule, Table,
+    TableCell, TableEntry, aggregate, draw_episode_specs, episode_specs, evaluate,
+    evaluate_random_baseline, evaluate_with, markdown_table, plain_table,
 };
 use rand_chacha::ChaCha8Rng;
 use shared::model::Policy;
@@ -48,8 +48,15 @@ fn kitchen(scenes: SceneSplit) -> &'static SceneSet {
     })
 }
 
-fn specs(setting: EvalSetting, count: usize, eval_seed: u64) -> Vec<EpisodeSpec> {
-    draw_episode_specs(kitchen(setting.scenes), setting.objects, count, eval_seed).unwrap()
+fn specs(setting: EvalSetting, per_scene: usize, eval_seed: u64) -> Vec<EpisodeSpec> {
+    draw_episode_specs(
+        kitchen(setting.scenes),
+        setting.objects,
+        setting.starts,
+        per_scene,
+        eval_seed,
+    )
+    .unwrap()
 }
 
 /// Follows the shortest path: the move whose successor is closest to seeing the
@@ -334,7 +341,7 @@ fn episode_lists_are_fixed_by_their_seeds_and_start_out_of_sight() {
     let first = episode_specs(
         RoomType::Kitchen,
         SEEN_KNOWN,
-        250,
+        50,
         7,
         DEFAULT_WORLD_SEED,
         &with_stop,
@@ -344,17 +351,20 @@ fn episode_lists_are_fixed_by_their_seeds_and_start_out_of_sight() {
     let again = episode_specs(
         RoomType::Kitchen,
         SEEN_KNOWN,
-        250,
+        50,
         7,
         DEFAULT_WORLD_SEED,
         &env_config(false),
     )
     .unwrap();
     assert_eq!(first, again);
-    assert_eq!(first, specs(SEEN_KNOWN, 250, 7));
-    // A prefix property: fewer episodes are the first ones of the longer list.
-    assert_eq!(specs(SEEN_KNOWN, 40, 7), first[..40]);
-    let other_seed = specs(SEEN_KNOWN, 250, 8);
+    assert_eq!(first, specs(SEEN_KNOWN, 50, 7));
+    // A prefix property per scene: fewer episodes are each scene's first ones.
+    let fewer = specs(SEEN_KNOWN, 8, 7);
+    for (scene, chunk) in fewer.chunks(8).enumerate() {
+        assert_eq!(chunk, &first[scene * 50..scene * 50 + 8]);
+    }
+    let other_seed = specs(SEEN_KNOWN, 50, 8);
     let same = first
         .iter()
         .zip(&other_seed)
@@ -362,48 +372,67 @@ fn episode_lists_are_fixed_by_their_seeds_and_start_out_of_sight() {
         .count();
     assert!(same < 10, "{same} of 250 episodes equal under another seed");
 
-    for (setting, indices) in [(SEEN_KNOWN, 1..=20), (UNSEEN_NOVEL, 26..=30)] {
+    let min_start = with_stop.world.min_start_actions.of(RoomType::Kitchen);
+    assert!(min_start >= 5, "world v2 kitchens start at L >= 5");
+    for (setting, indices) in [
+        (SEEN_KNOWN, SEEN_EVAL_SCENES.to_vec()),
+        (UNSEEN_NOVEL, (26..=30).collect()),
+    ] {
         let scenes = kitchen(setting.scenes);
-        let list = specs(setting, 250, 7);
-        let mut scene_indices: Vec<u32> = list.iter().map(|s| s.scene_index).collect();
-        scene_indices.sort();
-        scene_indices.dedup();
-        assert!(scene_indices.iter().all(|i| indices.contains(i)));
-        for spec in &list {
-            assert!(
-                setting
-                    .objects
-                    .categories(RoomType::Kitchen)
-                    .contains(&spec.target)
-            );
-            let world = scenes.world(spec.scene_index).unwrap();
-            let state = world
-                .state_index(spec.cell, spec.heading)
-                .expect("start pose in the agent's region");
-            assert!(
-                !world.is_visible(state, spec.target),
-                "{spec:?} starts with the target in sight"
-            );
-            assert!(world.shortest_path_len(state, spec.target, false).unwrap() >= 1);
+        for starts in [StartRule::Training, StartRule::AnyStart] {
+            let setting = EvalSetting { starts, ..setting };
+            let list = specs(setting, 50, 7);
+            // Every evaluated scene that holds a target of the split gets exactly 50.
+            let with_targets: Vec<u32> = indices
+                .iter()
+                .copied()
+                .filter(|&i| {
+                    setting
+                        .objects
+                        .categories(RoomType::Kitchen)
+                        .iter()
+                        .any(|c| !scenes.world(i).unwrap().start_states(*c).is_empty())
+                })
+                .collect();
+            assert!(!with_targets.is_empty());
+            for &index in &with_targets {
+                let here = list.iter().filter(|s| s.scene_index == index).count();
+                assert_eq!(here, 50, "{setting} scene {index}");
+            }
+            assert_eq!(list.len(), 50 * with_targets.len(), "{setting}");
+            let mut shortest = Vec::new();
+            for spec in &list {
+                assert!(
+                    setting
+                        .objects
+                        .categories(RoomType::Kitchen)
+                        .contains(&spec.target)
+                );
+                let world = scenes.world(spec.scene_index).unwrap();
+                let state = world
+                    .state_index(spec.cell, spec.heading)
+                    .expect("start pose in the agent's region");
+                assert!(
+                    !world.is_visible(state, spec.target),
+                    "{spec:?} starts with the target in sight"
+                );
+                shortest.push(world.shortest_path_len(state, spec.target, false).unwrap());
+            }
+            let below_minimum = shortest.iter().filter(|&&l| l < min_start).count();
+            match starts {
+                // The training starts keep the minimum; any start reaches below it.
+                StartRule::Training => assert_eq!(below_minimum, 0, "{setting}"),
+                StartRule::AnyStart => {
+                    assert!(shortest.iter().all(|&l| l >= 1));
+                    assert!(below_minimum > 0, "{setting}: no start below L {min_start}");
+                }
+            }
+            // Several distinct targets are drawn.
+            let mut targets: Vec<_> = list.iter().map(|s| s.target).collect();
+            targets.sort();
+            targets.dedup();
+            assert!(targets.len() >= 2, "{targets:?}");
         }
-        // Scenes are drawn uniformly: 250 draws over <= 20 scenes miss almost none.
-        let with_targets = scenes
-            .worlds()
-            .iter()
-            .filter(|w| {
-                setting
-                    .objects
-                    .categories(RoomType::Kitchen)
-                    .iter()
-                    .any(|c| !w.start_states(*c).is_empty())
-            })
-            .count();
-        assert!(scene_indices.len() + 1 >= with_targets, "{scene_indices:?}");
-        // Several distinct targets are drawn.
-        let mut targets: Vec<_> = list.iter().map(|s| s.target).collect();
-        targets.sort();
-        targets.dedup();
-        assert!(targets.len() >= 2, "{targets:?}");
     }
 }
 
@@ -412,7 +441,7 @@ fn the_shortest_path_oracle_scores_one_hundred_percent() {
     for with_stop in [true, false] {
         let config = env_config(with_stop);
         for setting in [SEEN_KNOWN, UNSEEN_NOVEL] {
-            let list = specs(setting, 250, 7);
+            let list = specs(setting, 50, 7);
             let result = evaluate_with(
                 &mut ShortestPathOracle { with_stop },
                 kitchen(setting.scenes),
@@ -440,7 +469,7 @@ fn the_shortest_path_oracle_scores_one_hundred_percent() {
 
 #[test]
 fn results_do_not_depend_on_the_batch_size() {
-    let list = specs(SEEN_KNOWN, 120, 3);
+    let list = specs(SEEN_KNOWN, 24, 3);
     let scenes = kitchen(SceneSplit::Seen);
     for with_stop in [true, false] {
         let config = env_config(with_stop);
@@ -496,7 +525,7 @@ fn results_do_not_depend_on_the_batch_size() {
 
 #[test]
 fn the_random_baseline_is_plausible_in_the_kitchen() {
-    let list = specs(SEEN_KNOWN, 250, 7);
+    let list = specs(SEEN_KNOWN, 50, 7);
     let scenes = kitchen(SceneSplit::Seen);
     // World v2 (the default): starts at least 5 actions away, so a random agent with
     // Stop (which must stop while the target is visible) almost never succeeds.
@@ -548,28 +577,28 @@ fn the_random_baseline_is_plausible_in_the_kitchen() {
 }
 
 #[test]
-fn all_four_settings_of_the_random_policy_take_seconds() {
-    let started = Instant::now();
+fn the_random_baseline_measures_every_reported_setting() {
     let protocol = EvalProtocol {
         eval_seed: 7,
+        episodes: 10,
         ..EvalProtocol::default()
     };
     let report =
         evaluate_random_baseline(RoomType::Kitchen, &env_config(false), &protocol).unwrap();
-    let elapsed = started.elapsed().as_secs_f64();
     let settings: Vec<EvalSetting> = report.settings.iter().map(|s| s.setting).collect();
-    assert_eq!(settings, EvalSetting::PAPER);
-    assert!(report.settings.iter().all(|s| s.episodes == 250));
+    assert_eq!(settings, EvalSetting::reported());
+    // Ten episodes in each of five scenes (all five kitchens hold targets of both splits).
+    assert!(report.settings.iter().all(|s| s.episodes == 50));
     assert_eq!(
         (report.method.as_str(), report.seed, report.with_stop),
         ("Random", None, false)
     );
     // The same episodes as drawing them directly.
-    let direct = specs(SEEN_KNOWN, 250, 7);
+    let direct = specs(SEEN_KNOWN, 10, 7);
     for (spec, record) in direct.iter().zip(&report.settings[0].records) {
         assert_eq!(record.scene_index, spec.scene_index);
+        assert_eq!(record.target, spec.target);
     }
-    assert!(elapsed < 20.0, "1000 random episodes took {elapsed:.1} s");
 }
 
 #[test]
@@ -665,7 +694,8 @@ fn bad_inputs_are_named_errors() {
         "{err}"
     );
 
-    let err = draw_episode_specs(scenes, ObjectSplit::Known, 0, 7).unwrap_err();
+    let err =
+        draw_episode_specs(scenes, ObjectSplit::Known, StartRule::Training, 0, 7).unwrap_err();
     assert!(matches!(err, EvalError::NoEpisodes), "{err}");
     let unseen = kitchen(SceneSplit::Unseen);
     let err = SceneSet::from_worlds(

@@ -123,7 +123,7 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
     let snapshot_files = files(&snapshots);
     assert_eq!(snapshot_files.len(), 10, "{snapshot_files:?}");
 
-    // Model selection: every candidate on validation, the best success rate chosen.
+    // Model selection: every candidate on validation, the best SPL chosen.
     let args = EvalArgs {
         run_dir: run_dir.clone(),
         checkpoint: None,
@@ -131,7 +131,7 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
         validation: false,
         out: None,
         protocol: ProtocolArgs {
-            episodes: 24,
+            episodes: 5,
             eval_seed: 5,
             action_seed: 1,
             batch: 8,
@@ -149,10 +149,20 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
     let best = selection
         .candidates
         .iter()
-        .map(|c| c.success_rate)
+        .map(|c| c.spl)
         .fold(f64::NEG_INFINITY, f64::max);
-    assert_eq!(chosen.success_rate, best);
+    assert_eq!(chosen.spl, best);
     assert_eq!(report.frames_trained, Some(chosen.frames));
-    assert_eq!(report.settings.len(), 4);
+    // The paper's four settings from the training starts and from any start.
+    assert_eq!(report.settings.len(), 8);
+    // Five episodes in each evaluated scene that holds a target of the split (some
+    // bathrooms hold neither novel category); all five seen ones hold known targets.
+    assert!(
+        report
+            .settings
+            .iter()
+            .all(|s| s.episodes > 0 && s.episodes % 5 == 0 && s.episodes <= 25)
+    );
+    assert_eq!(report.settings[0].episodes, 25);
     assert!(run_dir.join("eval.json").is_file());
 }

@@ -551,14 +551,7 @@ impl World {
             let bit = 1u64 << class.index();
             let dist = &mut distances[slot * num_states..(slot + 1) * num_states];
             bfs_from_success(&transitions, &visible, bit, dist);
-            start_states.push(
-                (0..num_states as u32)
-                    .filter(|&s| {
-                        let d = dist[s as usize];
-                        visible[s as usize] & bit == 0 && d != NO_PATH && u32::from(d) >= min_start
-                    })
-                    .collect(),
-            );
+            start_states.push(states_at_least(dist, min_start));
         }
 
         // Frames and detector scores.
@@ -688,6 +681,21 @@ impl World {
     pub fn start_states(&self, class: Class) -> &[u32] {
         self.slot(class)
             .map_or(&[], |slot| self.start_states[slot].as_slice())
+    }
+
+    /// States from which `class` is not visible and at least `min_actions` actions
+    /// away (at least 1 whatever `min_actions` says), in state order: the start states
+    /// of another minimum than the world's own (the evaluation's any-start episodes use
+    /// 1). Empty when the class is absent.
+    pub fn start_states_at_least(&self, class: Class, min_actions: u32) -> Vec<u32> {
+        let Some(slot) = self.slot(class) else {
+            return Vec::new();
+        };
+        let num_states = self.num_states();
+        states_at_least(
+            &self.distances[slot * num_states..(slot + 1) * num_states],
+            min_actions,
+        )
     }
 
     /// The frame seen from `state`, `[num_rays][2A + 1]` flattened. Panics if `state
@@ -908,6 +916,17 @@ fn visibility_masks(
 /// Multi-source BFS from the states whose mask has `bit`; the move graph is
 /// symmetric, so forward edges give distances *to* the sources. `dist` is
 /// `[num_states]`, prefilled with [`NO_PATH`].
+/// States whose distance to seeing a category is at least `min_actions` (and at least
+/// 1: a state at distance 0 sees it) and finite.
+fn states_at_least(dist: &[u16], min_actions: u32) -> Vec<u32> {
+    (0..dist.len() as u32)
+        .filter(|&s| {
+            let d = dist[s as usize];
+            d != NO_PATH && u32::from(d) >= min_actions.max(1)
+        })
+        .collect()
+}
+
 fn bfs_from_success(transitions: &[[u32; 4]], visible: &[u64], bit: u64, dist: &mut [u16]) {
     let mut queue = VecDeque::new();
     for (s, mask) in visible.iter().enumerate() {

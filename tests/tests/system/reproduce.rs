@@ -36,7 +36,7 @@ fn reproduce(root: &Path, extra: &[&str]) -> Output {
         "--jobs",
         "1",
         "--episodes",
-        "12",
+        "3",
         "--picture-tries",
         "4",
     ]
