@@ -29,6 +29,7 @@ usage: scripts/reproduce.sh [options]
   --stop-rooms LIST      rooms trained with Stop (default kitchen,bathroom; "" for none)
   --methods LIST         from a3c,a3c-blind,a3c-scores,gcn (default a3c,a3c-scores,gcn)
   --world v1|v2          world definition of every run and baseline (default v2; docs/WORLD.md)
+  --world-file FILE      a world definition as JSON instead of --world's preset (docs/WORLD.md)
   --seeds LIST           training seeds (default 1,2,3)
   --frames N             frame budget of every run (default 1000000)
   --ablations yes|no     the kitchen graph ablations (default yes)
@@ -49,6 +50,7 @@ NO_STOP_ROOMS="kitchen,living_room,bedroom,bathroom"
 STOP_ROOMS="kitchen,bathroom"
 METHODS="a3c,a3c-scores,gcn"
 WORLD=v2
+WORLD_FILE=
 SEEDS="1,2,3"
 FRAMES=1000000
 ABLATIONS=yes
@@ -66,6 +68,7 @@ while [[ $# -gt 0 ]]; do
         --stop-rooms) STOP_ROOMS="$2"; shift 2 ;;
         --methods) METHODS="$2"; shift 2 ;;
         --world) WORLD="$2"; shift 2 ;;
+        --world-file) WORLD_FILE="$2"; shift 2 ;;
         --seeds) SEEDS="$2"; shift 2 ;;
         --frames) FRAMES="$2"; shift 2 ;;
         --ablations) ABLATIONS="$2"; shift 2 ;;
@@ -89,6 +92,12 @@ die() { echo "reproduce.sh: $*" >&2; exit 2; }
 [[ "$ABLATIONS" == yes || "$ABLATIONS" == no ]] || die "--ablations must be yes or no"
 [[ "$TRAINER" == serial || "$TRAINER" == multi ]] || die "--trainer must be serial or multi"
 [[ "$WORLD" == v1 || "$WORLD" == v2 ]] || die "--world must be v1 or v2"
+if [[ -n "$WORLD_FILE" ]]; then
+    [[ -f "$WORLD_FILE" ]] || die "--world-file: no such file '$WORLD_FILE'"
+    WORLD_ARGS=(--world-file "$WORLD_FILE")
+else
+    WORLD_ARGS=(--world "$WORLD")
+fi
 split() { tr ',' ' ' <<<"$1"; }
 for room in $(split "$NO_STOP_ROOMS") $(split "$STOP_ROOMS"); do
     case "$room" in kitchen|living_room|bedroom|bathroom) ;; *) die "unknown room '$room'" ;; esac
@@ -165,7 +174,7 @@ run_one() {
         train+=("${resume[@]}")
     else
         # shellcheck disable=SC2206 # flags are words by construction
-        train+=($flags --world "$WORLD" --frames "$FRAMES" --run-dir "$dir" --log-every 1)
+        train+=($flags "${WORLD_ARGS[@]}" --frames "$FRAMES" --run-dir "$dir" --log-every 1)
     fi
     if ! "$LEARNER" "${train[@]}" >>"$dir/train.log" 2>&1; then
         echo "[FAILED] $name: training, see $dir/train.log" >&2
@@ -182,7 +191,7 @@ random_baseline() {
     local room="$1" stop="$2" out
     out="$RESULTS/reports/random-$room${stop:+-stop}.json"
     if [[ -f "$out" ]]; then return 0; fi
-    "$LEARNER" eval-random --room "$room" ${stop:+--stop} --world "$WORLD" --episodes "$EPISODES" --out "$out" >/dev/null
+    "$LEARNER" eval-random --room "$room" ${stop:+--stop} "${WORLD_ARGS[@]}" --episodes "$EPISODES" --out "$out" >/dev/null
     echo "[random] $room${stop:+ with stop}"
 }
 
@@ -196,7 +205,7 @@ if [[ "$REPORT_ONLY" == no ]]; then
         echo "rustc: $(rustc --version 2>/dev/null || echo unknown)"
         echo "commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
         echo "trainer: $TRAINER, $JOBS run(s) at a time"
-        echo "world: $WORLD"
+        echo "world: ${WORLD_FILE:-$WORLD}"
     } >"$RESULTS/machine.txt"
 
     trap 'trap "" INT TERM; echo "reproduce.sh: stopping runs at a checkpoint" >&2; kill -TERM 0; wait; exit 130' INT TERM

@@ -53,6 +53,18 @@ impl From<ReturnArg> for ReturnMode {
     }
 }
 
+/// The world of `--world VERSION` or, when given, of `--world-file FILE`.
+pub fn world_config(
+    version: WorldVersion,
+    file: Option<&std::path::Path>,
+    world_seed: u64,
+) -> Result<WorldConfig, String> {
+    match file {
+        Some(path) => WorldConfig::load(path).map_err(|e| e.to_string()),
+        None => Ok(WorldConfig::of_version(version, world_seed)),
+    }
+}
+
 /// `--world v1|v2`.
 pub fn parse_world(text: &str) -> Result<WorldVersion, String> {
     WorldVersion::parse(text).ok_or_else(|| format!("unknown world '{text}' (v1 or v2)"))
@@ -105,6 +117,11 @@ pub struct TrainArgs {
     /// drawn per world seed, starts at least 5 actions away) or v1 (the first world).
     #[arg(long, default_value = "v2", value_parser = parse_world)]
     pub world: WorldVersion,
+    /// A world definition as JSON (the `world` object of a run's config.json, every
+    /// field; docs/WORLD.md) instead of --world's preset: to try other recognition
+    /// ranges, start distances or appearances.
+    #[arg(long, conflicts_with = "world")]
+    pub world_file: Option<PathBuf>,
     /// Initial RMSProp learning rate, decayed linearly to 0 over the run (paper: 7e-4).
     #[arg(long, default_value_t = 7e-4)]
     pub lr: f64,
@@ -158,7 +175,7 @@ impl TrainArgs {
             with_stop: args.stop,
             seed: args.seed,
             world_seed: args.world_seed,
-            world: WorldConfig::of_version(args.world, args.world_seed),
+            world: world_config(args.world, args.world_file.as_deref(), args.world_seed)?,
             learning_rate: args.lr,
             return_mode: args.returns.into(),
             graph: args.graph,

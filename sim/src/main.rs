@@ -28,6 +28,10 @@ struct Cli {
     /// World definition: v2 (default) or v1 (docs/WORLD.md).
     #[arg(long, global = true, default_value = "v2", value_parser = parse_world)]
     world: WorldVersion,
+    /// A world definition as JSON (the `world` object of a run's config.json) instead
+    /// of --world's preset; `probe` keeps to the presets.
+    #[arg(long, global = true, conflicts_with = "world")]
+    world_file: Option<std::path::PathBuf>,
     #[command(subcommand)]
     command: Command,
 }
@@ -136,7 +140,10 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let world_config = WorldConfig::of_version(cli.world, cli.world_seed);
+    let world_config = match &cli.world_file {
+        Some(path) => WorldConfig::load(path)?,
+        None => WorldConfig::of_version(cli.world, cli.world_seed),
+    };
     match cli.command {
         Command::Stats { json } => stats(cli.world_seed, &world_config, json),
         Command::Probe { seeds, json } => probe(cli.world, seeds, json),

@@ -441,6 +441,10 @@ pub struct RandomBaselineArgs {
     /// World definition: v2 or v1 (use the trained runs' value).
     #[arg(long, default_value = "v2", value_parser = crate::config::parse_world)]
     pub world: sim::world::WorldVersion,
+    /// A world definition as JSON instead of --world's preset (use the trained runs'
+    /// `world` object of config.json).
+    #[arg(long, conflicts_with = "world")]
+    pub world_file: Option<PathBuf>,
     /// Where to write the JSON report; default runs/eval-random-<room>[-stop].json.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -450,8 +454,10 @@ pub struct RandomBaselineArgs {
 
 impl RandomBaselineArgs {
     /// Runs the baseline and writes its report; returns it.
-    pub fn run(&self) -> Result<EvalReport, EvalError> {
-        let world = sim::world::WorldConfig::of_version(self.world, self.world_seed);
+    pub fn run(&self) -> anyhow::Result<EvalReport> {
+        let world =
+            crate::config::world_config(self.world, self.world_file.as_deref(), self.world_seed)
+                .map_err(anyhow::Error::msg)?;
         let env_config = crate::setup::env_config(self.stop, &world);
         let protocol = self.protocol.protocol(self.world_seed)?;
         let report = evaluate_random_baseline(self.room, &env_config, &protocol)?;

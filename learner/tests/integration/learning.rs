@@ -41,6 +41,7 @@ fn train_args(model: ModelArg, run_dir: &std::path::Path) -> TrainArgs {
         seed: 1,
         world_seed: sim::generator::DEFAULT_WORLD_SEED,
         world: WorldVersion::V1,
+        world_file: None,
         lr: 2e-3,
         returns: ReturnArg::Vtrace,
         graph: GraphVariant::Mined,

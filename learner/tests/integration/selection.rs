@@ -47,6 +47,7 @@ fn train_args(run_dir: &Path) -> TrainArgs {
         seed: 3,
         world_seed: sim::generator::DEFAULT_WORLD_SEED,
         world: sim::world::WorldVersion::V2,
+        world_file: None,
         lr: 7e-4,
         returns: ReturnArg::Vtrace,
         graph: GraphVariant::Mined,

@@ -151,6 +151,26 @@ impl WorldConfig {
         }
     }
 
+    /// Reads a world definition written as JSON: the `world` object of a run's
+    /// `config.json`, every field present (docs/WORLD.md lists them). The file is
+    /// checked ([`WorldConfig::check`]) before it is returned.
+    pub fn load(path: &std::path::Path) -> Result<WorldConfig, WorldFileError> {
+        let text = std::fs::read_to_string(path).map_err(|error| WorldFileError::Read {
+            path: path.to_path_buf(),
+            error,
+        })?;
+        let config: WorldConfig =
+            serde_json::from_str(&text).map_err(|error| WorldFileError::Parse {
+                path: path.to_path_buf(),
+                error,
+            })?;
+        config.check().map_err(|error| WorldFileError::Invalid {
+            path: path.to_path_buf(),
+            error,
+        })?;
+        Ok(config)
+    }
+
     /// The config of `version` for the scenes of `world_seed`.
     pub fn of_version(version: WorldVersion, world_seed: u64) -> WorldConfig {
         match version {
@@ -220,4 +240,25 @@ impl WorldConfig {
         }
         Ok(())
     }
+}
+
+/// Why a world definition file could not be used. The underlying error is part of
+/// the message (not a `source`), so `{:#}` prints it once.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldFileError {
+    #[error("cannot read world file {}: {error}", path.display())]
+    Read {
+        path: std::path::PathBuf,
+        error: std::io::Error,
+    },
+    #[error("world file {} is not a world definition: {error}", path.display())]
+    Parse {
+        path: std::path::PathBuf,
+        error: serde_json::Error,
+    },
+    #[error("world file {}: {error}", path.display())]
+    Invalid {
+        path: std::path::PathBuf,
+        error: SceneError,
+    },
 }

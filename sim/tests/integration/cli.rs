@@ -192,3 +192,43 @@ fn unknown_room_is_rejected_with_the_choices() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("kitchen, living_room"));
 }
+
+#[test]
+fn a_world_file_replaces_the_preset_and_a_bad_one_is_named() {
+    let dir = TempDir::new("world-file");
+    // World v2 with kitchens' starts at least 8 actions away.
+    let mut world = serde_json::to_value(sim::world::WorldConfig::default()).unwrap();
+    world["min_start_actions"]["kitchen"] = 8.into();
+    let path = dir.path("world.json");
+    std::fs::write(&path, world.to_string()).unwrap();
+    let out = sim(&["--world-file", path.to_str().unwrap(), "stats", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stats: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let kitchen = &stats["rooms"][0];
+    assert_eq!(kitchen["room"], "Kitchen");
+    assert_eq!(kitchen["min_start_actions"], 8);
+    let histogram = kitchen["start_distance_histogram"].as_array().unwrap();
+    assert!(histogram[..8].iter().all(|n| n == 0), "{histogram:?}");
+
+    // Out of range, not JSON of a world, missing: each names the file and the problem.
+    world["appearance"]["family_weight"] = 2.0.into();
+    std::fs::write(&path, world.to_string()).unwrap();
+    let truncated = dir.path("truncated.json");
+    std::fs::write(&truncated, r#"{"version": "v2"}"#).unwrap();
+    for (file, problem) in [
+        (path.clone(), "family_weight must be in [0, 1]"),
+        (truncated, "missing field `visibility_m`"),
+        (dir.path("missing.json"), "cannot read world file"),
+    ] {
+        let out = sim(&["--world-file", file.to_str().unwrap(), "stats"]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success());
+        assert!(stderr.contains(problem), "{stderr}");
+        assert!(stderr.contains(file.to_str().unwrap()), "{stderr}");
+        assert_eq!(stderr.matches(problem).count(), 1, "said once: {stderr}");
+    }
+}
