@@ -62,14 +62,14 @@ impl EvalReport {
         self.settings.iter().find(|s| s.setting == setting)
     }
 
-    /// Writes the report as pretty JSON (via a temporary file and a rename, so a
-    /// reader never sees half a report).
+    /// Writes the report as compact JSON (via a temporary file and a rename, so a
+    /// reader never sees half a report); `eval.md` beside it is the readable form.
     pub fn save(&self, path: &Path) -> Result<(), EvalError> {
         let io = |source| EvalError::Io {
             path: path.to_path_buf(),
             source,
         };
-        let text = serde_json::to_string_pretty(self).map_err(|source| EvalError::Json {
+        let text = serde_json::to_string(self).map_err(|source| EvalError::Json {
             path: path.to_path_buf(),
             source,
         })?;

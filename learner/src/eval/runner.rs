@@ -190,8 +190,94 @@ pub struct SettingResult {
     pub mean_length: f64,
     /// Mean L (shortest possible actions) over all episodes.
     pub mean_shortest: f64,
-    /// One record per episode, in the order of the episode list.
+    /// One record per episode, in the order of the episode list. Saved as columns
+    /// (see [`record_columns`]); reports written as a list of records still load.
+    #[serde(with = "record_columns")]
     pub records: Vec<EpisodeRecord>,
+}
+
+/// The episode records of a report as columns: `success` a string of `0`/`1`, then
+/// one array per field. A report of 10,000 episodes takes ~0.2 MB instead of ~1.5 MB
+/// as a list of objects. Reading accepts both forms; columns of unequal length are
+/// an error naming the field.
+mod record_columns {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    use sim::catalog::Class;
+    use sim::metrics::EpisodeRecord;
+
+    #[derive(Serialize, Deserialize)]
+    struct Columns {
+        success: String,
+        actions: Vec<u32>,
+        shortest: Vec<u32>,
+        target: Vec<Class>,
+        scene_index: Vec<u32>,
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Stored {
+        Columns(Columns),
+        Rows(Vec<EpisodeRecord>),
+    }
+
+    pub fn serialize<S: Serializer>(records: &[EpisodeRecord], s: S) -> Result<S::Ok, S::Error> {
+        Columns {
+            success: records
+                .iter()
+                .map(|r| if r.success { '1' } else { '0' })
+                .collect(),
+            actions: records.iter().map(|r| r.actions).collect(),
+            shortest: records.iter().map(|r| r.shortest).collect(),
+            target: records.iter().map(|r| r.target).collect(),
+            scene_index: records.iter().map(|r| r.scene_index).collect(),
+        }
+        .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<EpisodeRecord>, D::Error> {
+        use serde::de::Error;
+        let columns = match Stored::deserialize(d)? {
+            Stored::Rows(records) => return Ok(records),
+            Stored::Columns(columns) => columns,
+        };
+        let n = columns.success.len();
+        for (name, len) in [
+            ("actions", columns.actions.len()),
+            ("shortest", columns.shortest.len()),
+            ("target", columns.target.len()),
+            ("scene_index", columns.scene_index.len()),
+        ] {
+            if len != n {
+                return Err(D::Error::custom(format!(
+                    "records.{name} has {len} entries, records.success has {n}"
+                )));
+            }
+        }
+        columns
+            .success
+            .chars()
+            .enumerate()
+            .map(|(i, flag)| {
+                let success = match flag {
+                    '1' => true,
+                    '0' => false,
+                    other => {
+                        return Err(D::Error::custom(format!(
+                            "records.success[{i}] is '{other}', not 0 or 1"
+                        )));
+                    }
+                };
+                Ok(EpisodeRecord {
+                    success,
+                    actions: columns.actions[i],
+                    shortest: columns.shortest[i],
+                    target: columns.target[i],
+                    scene_index: columns.scene_index[i],
+                })
+            })
+            .collect()
+    }
 }
 
 impl SettingResult {

@@ -325,6 +325,31 @@ fn reports_round_trip_through_json_and_bad_files_are_named() {
     assert_eq!(original.setting(UNSEEN_NOVEL).unwrap().episodes, 2);
     assert!(original.setting(SEEN_KNOWN).is_none());
 
+    // Saved as columns; a report written as a list of records still loads, and
+    // columns that disagree are named.
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains(r#""success":"10""#), "{text}");
+    let mut rows: serde_json::Value = serde_json::from_str(&text).unwrap();
+    rows["settings"][0]["records"] = serde_json::to_value(&original.settings[0].records).unwrap();
+    let old = dir.join("rows.json");
+    std::fs::write(&old, rows.to_string()).unwrap();
+    assert_eq!(EvalReport::load(&old).unwrap(), original);
+    for (field, value, problem) in [
+        (
+            "actions",
+            serde_json::json!([7]),
+            "records.actions has 1 entries",
+        ),
+        ("success", serde_json::json!("1x"), "not 0 or 1"),
+    ] {
+        let mut bad: serde_json::Value = serde_json::from_str(&text).unwrap();
+        bad["settings"][0]["records"][field] = value;
+        let file = dir.join(format!("bad-{field}.json"));
+        std::fs::write(&file, bad.to_string()).unwrap();
+        let err = EvalReport::load(&file).unwrap_err().to_string();
+        assert!(err.contains(problem), "{err}");
+    }
+
     let garbage = dir.join("garbage.json");
     std::fs::write(&garbage, "{\"room\": 3}").unwrap();
     let err = EvalReport::load(&garbage).unwrap_err();
