@@ -4,6 +4,7 @@
 use clap::Args;
 use shared::loss::ReturnMode;
 use shared::model::ModelKind;
+use shared::run_config::Hyperparameters;
 use sim::RoomType;
 use sim::graph::GraphVariant;
 use sim::world::{WorldConfig, WorldVersion};
@@ -50,6 +51,56 @@ impl From<ReturnArg> for ReturnMode {
             ReturnArg::Vtrace => ReturnMode::VTrace,
             ReturnArg::Nstep => ReturnMode::NStep,
         }
+    }
+}
+
+/// The loss's and RMSProp's constants; each flag left out keeps A3C's / the paper's
+/// value (`shared::run_config::Hyperparameters::default`), and config.json records
+/// them all.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct HyperparameterArgs {
+    /// Discount γ [default: 0.99].
+    #[arg(long)]
+    pub gamma: Option<f64>,
+    /// Entropy bonus coefficient [default: 0.01].
+    #[arg(long)]
+    pub entropy_coef: Option<f64>,
+    /// Value loss coefficient [default: 0.5].
+    #[arg(long)]
+    pub value_coef: Option<f64>,
+    /// V-trace ρ̄ [default: 1].
+    #[arg(long)]
+    pub rho_bar: Option<f64>,
+    /// V-trace c̄ [default: 1].
+    #[arg(long)]
+    pub c_bar: Option<f64>,
+    /// RMSProp decay α [default: 0.99].
+    #[arg(long)]
+    pub rmsprop_alpha: Option<f64>,
+    /// RMSProp ε, added to sqrt(v) [default: 0.1].
+    #[arg(long)]
+    pub rmsprop_eps: Option<f64>,
+    /// Global gradient-norm clip [default: 40].
+    #[arg(long)]
+    pub max_grad_norm: Option<f64>,
+}
+
+impl HyperparameterArgs {
+    /// The defaults with the flags given applied, checked.
+    pub fn resolve(&self) -> Result<Hyperparameters, String> {
+        let d = Hyperparameters::default();
+        let h = Hyperparameters {
+            gamma: self.gamma.unwrap_or(d.gamma),
+            entropy_coef: self.entropy_coef.unwrap_or(d.entropy_coef),
+            value_coef: self.value_coef.unwrap_or(d.value_coef),
+            rho_bar: self.rho_bar.unwrap_or(d.rho_bar),
+            c_bar: self.c_bar.unwrap_or(d.c_bar),
+            rmsprop_alpha: self.rmsprop_alpha.unwrap_or(d.rmsprop_alpha),
+            rmsprop_eps: self.rmsprop_eps.unwrap_or(d.rmsprop_eps),
+            max_grad_norm: self.max_grad_norm.unwrap_or(d.max_grad_norm),
+        };
+        h.check()?;
+        Ok(h)
     }
 }
 
@@ -128,6 +179,8 @@ pub struct TrainArgs {
     /// Value targets: V-trace or plain n-step returns.
     #[arg(long, value_enum, default_value_t = ReturnArg::Vtrace)]
     pub returns: ReturnArg,
+    #[command(flatten)]
+    pub hyperparameters: HyperparameterArgs,
     /// Knowledge graph: mined, drop-nodes:F, drop-edges:F, full, random[:SEED].
     #[arg(long, default_value = "mined", value_parser = parse_graph)]
     pub graph: GraphVariant,
@@ -178,6 +231,7 @@ impl TrainArgs {
             world: world_config(args.world, args.world_file.as_deref(), args.world_seed)?,
             learning_rate: args.lr,
             return_mode: args.returns.into(),
+            hyperparameters: args.hyperparameters.resolve()?,
             graph: args.graph,
             run_dir,
             log_every_s: args.log_every,
@@ -209,6 +263,76 @@ pub fn new_or_resumed(args: &TrainArgs, resume: Option<&Path>) -> anyhow::Result
                 );
             }
             Ok(cfg)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        train: TrainArgs,
+    }
+
+    fn resolve(flags: &[&str]) -> Result<RunConfig, String> {
+        let argv = std::iter::once("train").chain(flags.iter().copied());
+        Cli::try_parse_from(argv)
+            .map_err(|e| e.to_string())?
+            .train
+            .resolve()
+    }
+
+    #[test]
+    fn every_hyperparameter_reaches_config_json_and_the_learner() {
+        let cfg = resolve(&[]).unwrap();
+        assert_eq!(cfg.hyperparameters, Hyperparameters::default());
+        let cfg = resolve(&[
+            "--gamma",
+            "0.95",
+            "--entropy-coef",
+            "0.02",
+            "--max-grad-norm",
+            "10",
+        ])
+        .unwrap();
+        let json: serde_json::Value = serde_json::to_value(&cfg).unwrap();
+        let h = &json["hyperparameters"];
+        assert_eq!(h["gamma"], 0.95);
+        assert_eq!(h["entropy_coef"], 0.02);
+        assert_eq!(h["value_coef"], 0.5);
+        assert_eq!(h["rmsprop_alpha"], 0.99);
+        for key in ["rho_bar", "c_bar", "rmsprop_eps", "max_grad_norm"] {
+            assert!(h[key].is_number(), "{key} recorded");
+        }
+        let learner = crate::serial::learner_config(&cfg);
+        assert_eq!(learner.loss.gamma, 0.95);
+        assert_eq!(learner.loss.entropy_coef, 0.02);
+        assert_eq!(learner.optimizer.max_grad_norm, 10.0);
+        assert_eq!(learner.optimizer.total_frames, cfg.frames);
+        // A config.json written before the constants were recorded reads as the defaults.
+        let mut old = json.clone();
+        old.as_object_mut().unwrap().remove("hyperparameters");
+        let old: RunConfig = serde_json::from_value(old).unwrap();
+        assert_eq!(old.hyperparameters, Hyperparameters::default());
+    }
+
+    #[test]
+    fn out_of_range_hyperparameters_are_named() {
+        for (flags, named) in [
+            (["--gamma", "1.5"], "--gamma must be in (0, 1]"),
+            (
+                ["--rmsprop-alpha", "1"],
+                "--rmsprop-alpha must be in [0, 1)",
+            ),
+            (["--entropy-coef", "NaN"], "--entropy-coef must be >= 0"),
+            (["--max-grad-norm", "0"], "--max-grad-norm must be > 0"),
+        ] {
+            let err = resolve(&flags).unwrap_err();
+            assert!(err.contains(named), "{err}");
         }
     }
 }

@@ -51,17 +51,25 @@ pub struct SerialSummary {
     pub interrupted: bool,
 }
 
-/// The learner's hyperparameters for a run: the paper's, with the run's learning
-/// rate and return mode.
+/// The learner's hyperparameters for a run, all from its config: the constants of
+/// `cfg.hyperparameters`, the learning rate decaying over `cfg.frames`, the return mode.
 pub fn learner_config(cfg: &RunConfig) -> LearnerConfig {
+    let h = &cfg.hyperparameters;
     LearnerConfig {
         loss: LossConfig {
+            gamma: h.gamma,
+            entropy_coef: h.entropy_coef,
+            value_coef: h.value_coef,
             return_mode: cfg.return_mode,
-            ..LossConfig::default()
+            rho_bar: h.rho_bar,
+            c_bar: h.c_bar,
         },
         optimizer: RmsPropConfig {
             learning_rate: cfg.learning_rate,
-            ..RmsPropConfig::paper(cfg.frames)
+            alpha: h.rmsprop_alpha,
+            eps: h.rmsprop_eps,
+            max_grad_norm: h.max_grad_norm,
+            total_frames: cfg.frames,
         },
     }
 }

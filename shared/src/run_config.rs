@@ -2,8 +2,9 @@
 //! run directory. One source of truth: the learner writes it, actors and evaluation
 //! read it, so every process builds the same environments and model.
 
-use crate::loss::ReturnMode;
+use crate::loss::{LossConfig, ReturnMode};
 use crate::model::{ModelKind, ModelSizes};
+use crate::optim::RmsPropConfig;
 use serde::{Deserialize, Serialize};
 use sim::RoomType;
 use sim::graph::GraphVariant;
@@ -48,6 +49,10 @@ pub struct RunConfig {
     pub world: WorldConfig,
     pub learning_rate: f64,
     pub return_mode: ReturnMode,
+    /// The loss's and the optimiser's constants. Config files written before they
+    /// were recorded have none: those runs used the defaults.
+    #[serde(default)]
+    pub hyperparameters: Hyperparameters,
     pub graph: GraphVariant,
     pub run_dir: PathBuf,
     pub log_every_s: f64,
@@ -56,6 +61,77 @@ pub struct RunConfig {
     #[serde(default)]
     pub runtime: RuntimeConfig,
 }
+
+/// The loss's and RMSProp's constants of a run (the learning rate, its linear decay
+/// over `frames` and the return mode are [`RunConfig`] fields of their own).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hyperparameters {
+    /// Discount γ.
+    pub gamma: f64,
+    /// Entropy bonus coefficient.
+    pub entropy_coef: f64,
+    /// Value loss coefficient, multiplying `½ (v - V)²`.
+    pub value_coef: f64,
+    /// V-trace ρ̄ (truncation of the importance weight in δ_t and the advantage).
+    pub rho_bar: f64,
+    /// V-trace c̄ (truncation of the trace-cutting weights).
+    pub c_bar: f64,
+    /// RMSProp's decay α of the squared-gradient average.
+    pub rmsprop_alpha: f64,
+    /// RMSProp's ε, added to sqrt(v).
+    pub rmsprop_eps: f64,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f64,
+}
+
+impl Default for Hyperparameters {
+    /// A3C's and the paper's: [`LossConfig::default`] and [`RmsPropConfig::paper`].
+    fn default() -> Hyperparameters {
+        let loss = LossConfig::default();
+        let rmsprop = RmsPropConfig::paper(0);
+        Hyperparameters {
+            gamma: loss.gamma,
+            entropy_coef: loss.entropy_coef,
+            value_coef: loss.value_coef,
+            rho_bar: loss.rho_bar,
+            c_bar: loss.c_bar,
+            rmsprop_alpha: rmsprop.alpha,
+            rmsprop_eps: rmsprop.eps,
+            max_grad_norm: rmsprop.max_grad_norm,
+        }
+    }
+}
+
+impl Hyperparameters {
+    /// The first value out of range, named: γ in (0, 1], coefficients >= 0 and
+    /// finite, ρ̄ and c̄ > 0, α in [0, 1), ε and the clip > 0.
+    pub fn check(&self) -> Result<(), String> {
+        let checks: [RangeCheck; 8] = [
+            ("gamma", self.gamma, |v| v > 0.0 && v <= 1.0, "in (0, 1]"),
+            ("entropy-coef", self.entropy_coef, |v| v >= 0.0, ">= 0"),
+            ("value-coef", self.value_coef, |v| v >= 0.0, ">= 0"),
+            ("rho-bar", self.rho_bar, |v| v > 0.0, "> 0"),
+            ("c-bar", self.c_bar, |v| v > 0.0, "> 0"),
+            (
+                "rmsprop-alpha",
+                self.rmsprop_alpha,
+                |v| (0.0..1.0).contains(&v),
+                "in [0, 1)",
+            ),
+            ("rmsprop-eps", self.rmsprop_eps, |v| v > 0.0, "> 0"),
+            ("max-grad-norm", self.max_grad_norm, |v| v > 0.0, "> 0"),
+        ];
+        for (name, value, ok, range) in checks {
+            if !(value.is_finite() && ok(value)) {
+                return Err(format!("--{name} must be {range}, got {value}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// (flag name, value, whether it is in range, the range in words).
+type RangeCheck = (&'static str, f64, fn(f64) -> bool, &'static str);
 
 /// Settings of the multi-process system (actors + learner + supervisor).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

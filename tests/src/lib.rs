@@ -432,6 +432,7 @@ pub fn tiny_config(run_dir: &Path, run_id: &str) -> RunConfig {
         world: sim::world::WorldConfig::default(),
         learning_rate: 7e-4,
         return_mode: ReturnMode::VTrace,
+        hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
         run_dir: run_dir.to_path_buf(),
         log_every_s: 0.5,

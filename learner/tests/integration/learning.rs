@@ -44,6 +44,7 @@ fn train_args(model: ModelArg, run_dir: &std::path::Path) -> TrainArgs {
         world_file: None,
         lr: 2e-3,
         returns: ReturnArg::Vtrace,
+        hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
         run_dir: Some(run_dir.to_path_buf()),
         log_every: 1e9,

@@ -50,6 +50,7 @@ fn train_args(run_dir: &Path) -> TrainArgs {
         world_file: None,
         lr: 7e-4,
         returns: ReturnArg::Vtrace,
+        hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
         run_dir: Some(run_dir.to_path_buf()),
         log_every: 0.0,

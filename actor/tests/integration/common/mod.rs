@@ -56,6 +56,7 @@ impl TestRun {
             world: sim::world::WorldConfig::default(),
             learning_rate: 7e-4,
             return_mode: ReturnMode::VTrace,
+            hyperparameters: Default::default(),
             graph: GraphVariant::Mined,
             run_dir: dir.clone(),
             log_every_s: 1.0,
