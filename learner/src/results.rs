@@ -411,6 +411,31 @@ fn relative_to(out: &Path, path: &Path) -> String {
     shown.display().to_string()
 }
 
+/// The evaluation protocol, as `learner eval` runs it.
+const PROTOCOL: &str = "Protocol (the paper's section 5, docs/WORLD.md): one model per room \
+    type; each run is evaluated at the checkpoint with the best SPL (success rate \
+    breaking ties) on the validation scenes 21-25 with known objects, chosen among ten \
+    snapshots (one per tenth of the budget) and the last kept checkpoints; then on \
+    fixed, seeded episodes, 250 per scene, identical for every method and seed: seen \
+    scenes (five of the training scenes: 1, 5, 9, 13, 17) or unseen scenes (26-30), \
+    known (training) or novel target objects, starting as training starts (Tables 1 \
+    and 2) or from any pose that does not see the target (Tables 1b and 2b). Actions \
+    are sampled from the policy. Random is the uniform policy on the same episodes. \
+    Reproduce with `scripts/reproduce.sh` (resumable); regenerate this file with \
+    `scripts/reproduce.sh --report-only`.\n\n";
+
+/// The protocol before episodes were drawn per scene (reports without any-start
+/// settings), for results directories evaluated then.
+const PROTOCOL_BEFORE_PER_SCENE: &str = "Protocol (the paper's section 5, as evaluated before \
+    the per-scene protocol): one model per room type; each run is evaluated at the \
+    checkpoint with the best success rate on the validation scenes 21-25 with known \
+    objects, chosen among ten snapshots (one per tenth of the budget) and the last kept \
+    checkpoints; then on 250 fixed, seeded episodes per setting, identical for every \
+    method and seed: seen scenes (1-20) or unseen scenes (26-30), known (training) or \
+    novel target objects. Actions are sampled from the policy. Random is the uniform \
+    policy on the same episodes. Reproduce with `scripts/reproduce.sh` (resumable); \
+    regenerate this file with `scripts/reproduce.sh --report-only`.\n\n";
+
 /// Renders RESULTS.md from the results directory.
 pub fn render_results(args: &ResultsArgs) -> Result<String> {
     let results = args.results.as_path();
@@ -437,20 +462,17 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
         args.out.display(),
         results.display()
     );
-    out.push_str(
-        "Protocol (the paper's section 5, docs/WORLD.md): one model per room type; each \
-         run is evaluated at the checkpoint with the best SPL (success rate breaking \
-         ties) on the validation scenes 21-25 with known objects, chosen among ten \
-         snapshots (one per tenth of the budget) and the last kept checkpoints; then on \
-         fixed, seeded episodes, 250 per scene, identical for every method and seed: \
-         seen scenes (five of the training scenes: 1, 5, 9, 13, 17) or unseen scenes \
-         (26-30), known (training) or novel target objects, starting as training starts \
-         (Tables 1 and 2) or from any pose that does not see the target (Tables 1b and \
-         2b). Actions are sampled from the policy. Random is the uniform policy on the \
-         same episodes. \
-         Reproduce with `scripts/reproduce.sh` (resumable); regenerate this file with \
-         `scripts/reproduce.sh --report-only`.\n\n",
-    );
+    // Reports from before the per-scene protocol have no any-start settings; their
+    // directory is described as it was evaluated.
+    let per_scene_protocol = reports
+        .iter()
+        .flat_map(|r| &r.settings)
+        .any(|s| s.setting.starts == crate::eval::StartRule::AnyStart);
+    out.push_str(if per_scene_protocol {
+        PROTOCOL
+    } else {
+        PROTOCOL_BEFORE_PER_SCENE
+    });
     if !machine.trim().is_empty() {
         out.push_str("Machine:\n\n");
         for line in machine.lines().filter(|l| !l.trim().is_empty()) {
