@@ -422,17 +422,23 @@ fn start_rules(table: &Table, with_stop: bool) -> Vec<StartRule> {
 /// The paper's table layout in Markdown: the main table, then the any-start one
 /// when the table has such entries.
 pub fn markdown_table(table: &Table, with_stop: bool) -> String {
+    paper_tables(table, with_stop, markdown_grid)
+}
+
+/// Every start rule's table of the paper's layout, drawn by `draw`.
+fn paper_tables(
+    table: &Table,
+    with_stop: bool,
+    draw: fn(&Table, bool, Layout<'_>) -> String,
+) -> String {
     start_rules(table, with_stop)
         .into_iter()
         .map(|starts| {
-            markdown_grid(
-                table,
-                with_stop,
-                Layout {
-                    starts,
-                    ..PAPER_LAYOUT
-                },
-            )
+            let layout = Layout {
+                starts,
+                ..PAPER_LAYOUT
+            };
+            draw(table, with_stop, layout)
         })
         .collect::<Vec<_>>()
         .join("\n")
@@ -469,20 +475,7 @@ fn markdown_grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> String {
 
 /// The same tables as aligned plain text, for the terminal.
 pub fn plain_table(table: &Table, with_stop: bool) -> String {
-    start_rules(table, with_stop)
-        .into_iter()
-        .map(|starts| {
-            plain_grid(
-                table,
-                with_stop,
-                Layout {
-                    starts,
-                    ..PAPER_LAYOUT
-                },
-            )
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
+    paper_tables(table, with_stop, plain_grid)
 }
 
 fn plain_grid(table: &Table, with_stop: bool, layout: Layout<'_>) -> String {
