@@ -20,6 +20,7 @@ use sim::env::{EnvConfig, ObjectSplit};
 use sim::generator::{Split, split_scenes};
 use sim::scene::Cell;
 use sim::world::{World, WorldConfig};
+use std::borrow::Cow;
 use std::sync::Arc;
 
 /// Episodes per scene per setting *(paper §5: 250 per scene)*: 1,250 per setting in
@@ -97,16 +98,6 @@ pub enum StartRule {
     /// Every pose from which the target is not visible (L >= 1), for comparison with
     /// evaluations that impose no minimum distance.
     AnyStart,
-}
-
-impl StartRule {
-    /// The minimum shortest path of a start pose under this rule, in `world`.
-    pub fn min_actions(self, world: &World) -> u32 {
-        match self {
-            StartRule::Training => world.config().min_start_actions.of(world.room()),
-            StartRule::AnyStart => 1,
-        }
-    }
 }
 
 /// One evaluation setting: a scene split crossed with an object split, from the
@@ -367,11 +358,18 @@ pub fn draw_episode_specs(
     }
     let mut specs = Vec::new();
     for world in evaluated_worlds(scenes) {
-        let targets: Vec<(Class, Vec<u32>)> = objects
+        // The training starts are the world's own list; any start is computed.
+        let targets: Vec<(Class, Cow<'_, [u32]>)> = objects
             .categories(scenes.room())
             .iter()
             .filter(|c| !world.start_states(**c).is_empty())
-            .map(|&c| (c, world.start_states_at_least(c, starts.min_actions(world))))
+            .map(|&c| {
+                let states = match starts {
+                    StartRule::Training => Cow::Borrowed(world.start_states(c)),
+                    StartRule::AnyStart => Cow::Owned(world.start_states_at_least(c, 1)),
+                };
+                (c, states)
+            })
             .collect();
         if targets.is_empty() {
             continue;
