@@ -181,9 +181,15 @@ pub struct TrainArgs {
     pub returns: ReturnArg,
     #[command(flatten)]
     pub hyperparameters: HyperparameterArgs,
-    /// Knowledge graph: mined, drop-nodes:F, drop-edges:F, full, random[:SEED].
+    /// Knowledge graph: mined, drop-nodes:F, drop-edges:F, full, random[:SEED]; the
+    /// ablations apply to --graph-file's graph when one is given.
     #[arg(long, default_value = "mined", value_parser = parse_graph)]
     pub graph: GraphVariant,
+    /// A knowledge graph as JSON (`sim graph --json` writes the mined one; nodes and
+    /// edges by category name) instead of the built-in mined graph. The run records
+    /// its path and checksum; evaluation refuses a file that has changed since.
+    #[arg(long)]
+    pub graph_file: Option<PathBuf>,
     /// Run directory (config.json, metrics.csv, checkpoints/); default runs/<room>-<model>-s<seed>.
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
@@ -233,6 +239,11 @@ impl TrainArgs {
             return_mode: args.returns.into(),
             hyperparameters: args.hyperparameters.resolve()?,
             graph: args.graph,
+            graph_file: args
+                .graph_file
+                .as_deref()
+                .map(shared::run_config::GraphFileRef::record)
+                .transpose()?,
             run_dir,
             log_every_s: args.log_every,
             learner_threads: args.learner_threads.max(1),
@@ -318,6 +329,56 @@ mod tests {
         old.as_object_mut().unwrap().remove("hyperparameters");
         let old: RunConfig = serde_json::from_value(old).unwrap();
         assert_eq!(old.hyperparameters, Hyperparameters::default());
+    }
+
+    #[test]
+    fn a_graph_file_is_recorded_used_and_checked_when_the_model_is_built() {
+        use sim::catalog::names::{CoffeeMachine, Mug, Sink};
+        use sim::graph::KnowledgeGraph;
+        let dir = std::env::temp_dir().join(format!("priornav-graph-file-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        struct Cleanup(PathBuf);
+        impl Drop for Cleanup {
+            fn drop(&mut self) {
+                let _ = std::fs::remove_dir_all(&self.0);
+            }
+        }
+        let _cleanup = Cleanup(dir.clone());
+        let path = dir.join("graph.json");
+        let graph = KnowledgeGraph::from_edges([(Mug, CoffeeMachine)]).unwrap();
+        graph.save_json(&path).unwrap();
+
+        let flags = ["--model", "gcn", "--graph", "drop-edges:0.5"];
+        let cfg =
+            resolve(&[&flags[..], &["--graph-file", path.to_str().unwrap()]].concat()).unwrap();
+        let recorded = cfg.graph_file.clone().expect("recorded");
+        assert!(recorded.path.is_absolute(), "{recorded:?}");
+        assert_eq!(recorded.checksum.len(), 16);
+        assert!(shared::setup::model_for_run(&cfg).is_ok());
+        // Its runs get rows of their own in the tables.
+        assert_eq!(
+            crate::evaluate_run::config_method_name(&cfg),
+            "GCN drop-edges:0.5 (graph.json)"
+        );
+        // The same graph written differently is the same graph.
+        let compact: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        std::fs::write(&path, compact.to_string()).unwrap();
+        assert!(shared::setup::model_for_run(&cfg).is_ok());
+        // Another graph in its place is refused, naming the file.
+        KnowledgeGraph::from_edges([(Mug, Sink)])
+            .unwrap()
+            .save_json(&path)
+            .unwrap();
+        let err = format!("{:#}", shared::setup::model_for_run(&cfg).unwrap_err());
+        assert!(err.contains("holds another graph"), "{err}");
+        assert!(err.contains("graph.json"), "{err}");
+        // A file that is not a graph stops training before it starts.
+        std::fs::write(&path, "{\"nodes\": 3}").unwrap();
+        let err = resolve(&["--graph-file", path.to_str().unwrap()]).unwrap_err();
+        assert!(err.contains("graph.json"), "{err}");
+        let err = resolve(&["--graph-file", "/nonexistent/graph.json"]).unwrap_err();
+        assert!(err.contains("/nonexistent/graph.json"), "{err}");
     }
 
     #[test]

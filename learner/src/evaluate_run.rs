@@ -191,6 +191,20 @@ pub fn run_method_name(kind: ModelKind, graph: &GraphVariant) -> String {
     }
 }
 
+/// The table name of a run from its config: [`run_method_name`], with the graph
+/// file's name in parentheses when a GCN was trained on the user's graph
+/// (`GCN (vg.json)`, `GCN drop-edges:0.4 (vg.json)`), so it gets rows of its own.
+pub fn config_method_name(cfg: &crate::config::RunConfig) -> String {
+    let name = run_method_name(cfg.model, &cfg.graph);
+    match (&cfg.graph_file, cfg.model) {
+        (Some(file), ModelKind::Gcn) => {
+            let file_name = file.path.file_name().unwrap_or(file.path.as_os_str());
+            format!("{name} ({})", file_name.to_string_lossy())
+        }
+        _ => name,
+    }
+}
+
 /// Evaluates a run on the protocol `args` describes; writes and returns the report.
 pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     let run = if args.checkpoint.is_some() || args.latest || args.validation {
@@ -201,7 +215,7 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     let env_config = setup::env_config(run.config.with_stop, &run.config.world);
     let protocol = args.protocol.protocol(run.config.world_seed)?;
     let identity = ReportIdentity {
-        method: run_method_name(run.config.model, &run.config.graph),
+        method: config_method_name(&run.config),
         seed: Some(run.config.seed),
         frames_trained: Some(run.frames_trained),
     };

@@ -32,6 +32,7 @@ pub fn model_info(args: &ModelInfoArgs) -> Result<()> {
         &sim::world::WorldConfig::default(),
         sim::generator::DEFAULT_WORLD_SEED,
         &GraphVariant::Mined,
+        None,
     )?;
     let dims = model.dims();
     let (fwd, bwd) = flops_per_frame(kind, dims, &sizes);

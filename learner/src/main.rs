@@ -41,7 +41,7 @@ struct TrainCommand {
 enum Command {
     /// Train a model: a supervisor starts 1 learner and N actor processes (restarting
     /// any that die); `--serial` runs actors and learner in this one process instead.
-    Train(TrainCommand),
+    Train(Box<TrainCommand>),
     /// Evaluate a trained run on the paper's four settings (seen/unseen x known/novel).
     Eval(learner::eval::EvalArgs),
     /// Evaluate the random baseline of a room type on the same protocol.

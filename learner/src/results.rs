@@ -21,7 +21,7 @@ use crate::eval::{
     EvalReport, EvalSetting, MeanStd, SceneSplit, TABLE_METHODS, aggregate, canonical_method,
     markdown_table,
 };
-use crate::evaluate_run::{Selection, run_method_name};
+use crate::evaluate_run::{Selection, config_method_name, run_method_name};
 use crate::run_dir;
 use anyhow::{Context, Result};
 use shared::run_config::RunConfig;
@@ -58,7 +58,7 @@ pub struct RunRecord {
 impl RunRecord {
     /// The run's table method name (`GCN drop-edges:0.2` for an ablation).
     pub fn method(&self) -> String {
-        run_method_name(self.config.model, &self.config.graph)
+        config_method_name(&self.config)
     }
 }
 

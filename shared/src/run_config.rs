@@ -7,7 +7,7 @@ use crate::model::{ModelKind, ModelSizes};
 use crate::optim::RmsPropConfig;
 use serde::{Deserialize, Serialize};
 use sim::RoomType;
-use sim::graph::GraphVariant;
+use sim::graph::{GraphVariant, KnowledgeGraph};
 use sim::world::WorldConfig;
 use std::path::PathBuf;
 
@@ -54,12 +54,61 @@ pub struct RunConfig {
     #[serde(default)]
     pub hyperparameters: Hyperparameters,
     pub graph: GraphVariant,
+    /// The user's knowledge graph the variant applies to, when the run was trained
+    /// with `--graph-file`; `None`: the built-in mined graph.
+    #[serde(default)]
+    pub graph_file: Option<GraphFileRef>,
     pub run_dir: PathBuf,
     pub log_every_s: f64,
     pub learner_threads: usize,
     /// Multi-process runtime settings (absent in serial runs' older config files).
     #[serde(default)]
     pub runtime: RuntimeConfig,
+}
+
+/// A knowledge graph file a run was trained with: where it was and what it held.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct GraphFileRef {
+    pub path: PathBuf,
+    /// FNV-1a 64 (hex) of the graph's canonical JSON (its nodes and edges, as
+    /// `KnowledgeGraph::to_json` writes them), so re-formatting the file keeps it
+    /// valid and changing an edge does not.
+    pub checksum: String,
+}
+
+impl GraphFileRef {
+    /// Reads the graph at `path` (an error names the file and the problem) and records it.
+    pub fn record(path: &std::path::Path) -> Result<GraphFileRef, String> {
+        let graph = KnowledgeGraph::load_json(path).map_err(|e| e.to_string())?;
+        Ok(GraphFileRef {
+            // Absolute, so evaluation from another directory finds it.
+            path: std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf()),
+            checksum: graph_checksum(&graph),
+        })
+    }
+
+    /// Reads the recorded graph again; a file that is gone, unreadable or holds
+    /// another graph than the run recorded is an error naming the file.
+    pub fn load(&self) -> Result<KnowledgeGraph, String> {
+        let graph = KnowledgeGraph::load_json(&self.path).map_err(|e| e.to_string())?;
+        let checksum = graph_checksum(&graph);
+        if checksum != self.checksum {
+            return Err(format!(
+                "{} holds another graph than the run was trained with (checksum {checksum}, \
+                 the run recorded {}); restore the file or train a new run",
+                self.path.display(),
+                self.checksum
+            ));
+        }
+        Ok(graph)
+    }
+}
+
+fn graph_checksum(graph: &KnowledgeGraph) -> String {
+    format!(
+        "{:016x}",
+        crate::fnv::Fnv1a64::hash(graph.to_json().as_bytes())
+    )
 }
 
 /// The loss's and RMSProp's constants of a run (the learning rate, its linear decay

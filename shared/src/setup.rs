@@ -4,7 +4,7 @@
 //! trainer, evaluation and `model-info`, so every entry point builds the same model.
 
 use crate::model::{Model, ModelConstants, ModelDims, ModelKind, ModelSizes};
-use crate::run_config::RunConfig;
+use crate::run_config::{GraphFileRef, RunConfig};
 use anyhow::{Context, Result};
 use sim::RoomType;
 use sim::catalog::NUM_CATEGORIES;
@@ -36,14 +36,22 @@ pub fn model_dims(env: &EnvConfig, word_dim: usize) -> ModelDims {
     }
 }
 
-/// The model's constant inputs: the shipped word vectors and the built-in graph
-/// (after the configured ablation), Kipf-normalised.
-pub fn model_constants(world_seed: u64, graph: &GraphVariant) -> Result<ModelConstants<f32>> {
+/// The model's constant inputs: the shipped word vectors and the knowledge graph
+/// (the user's `graph_file`, else the built-in mined one) after the configured
+/// ablation, Kipf-normalised.
+pub fn model_constants(
+    world_seed: u64,
+    graph: &GraphVariant,
+    graph_file: Option<&GraphFileRef>,
+) -> Result<ModelConstants<f32>> {
     let words = WordVectors::builtin().context("loading the shipped word vectors")?;
     let node_words = words
         .category_table()
         .context("embedding the category names")?;
-    let base = KnowledgeGraph::builtin(world_seed);
+    let base = match graph_file {
+        Some(file) => file.load().map_err(anyhow::Error::msg)?,
+        None => KnowledgeGraph::builtin(world_seed),
+    };
     let graph = graph
         .apply(&base)
         .with_context(|| format!("building the {graph} knowledge graph"))?;
@@ -61,8 +69,9 @@ pub fn build_model(
     world: &WorldConfig,
     world_seed: u64,
     graph: &GraphVariant,
+    graph_file: Option<&GraphFileRef>,
 ) -> Result<Model<f32>> {
-    let constants = model_constants(world_seed, graph)?;
+    let constants = model_constants(world_seed, graph, graph_file)?;
     let word_dim = constants.node_words.len() / NUM_CATEGORIES;
     let dims = model_dims(&env_config(with_stop, world), word_dim);
     Model::new(kind, dims, sizes, constants).context("building the model")
@@ -77,6 +86,7 @@ pub fn model_for_run(cfg: &RunConfig) -> Result<Model<f32>> {
         &cfg.world,
         cfg.world_seed,
         &cfg.graph,
+        cfg.graph_file.as_ref(),
     )
 }
 

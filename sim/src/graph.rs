@@ -875,6 +875,39 @@ impl Synonyms {
         Ok(())
     }
 
+    /// The built-in table extended (and overridden) by a JSON file of
+    /// `{"annotator's name": "Category", ..}`; [`Synonyms::extra_table_json`] writes
+    /// the built-in extra names in that form. Errors name the file and the entry.
+    pub fn load_json(path: &Path) -> Result<Synonyms, GraphError> {
+        let text = std::fs::read_to_string(path).map_err(|source| GraphError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let origin = path.display().to_string();
+        let table: std::collections::BTreeMap<String, String> = serde_json::from_str(&text)
+            .map_err(|source| GraphError::Json {
+                origin: origin.clone(),
+                source,
+            })?;
+        let mut synonyms = Synonyms::default();
+        for (name, class_name) in table {
+            let class = Class::from_name(&class_name).ok_or_else(|| GraphError::UnknownClass {
+                origin: format!("{origin} (entry '{name}')"),
+                name: class_name.clone(),
+            })?;
+            synonyms.insert(&name, class)?;
+        }
+        Ok(synonyms)
+    }
+
+    /// The built-in names beyond each category's own words, as the JSON a
+    /// `--synonyms` file holds (pretty, sorted by name).
+    pub fn extra_table_json() -> String {
+        let table: std::collections::BTreeMap<&str, &str> =
+            EXTRA_SYNONYMS.iter().copied().collect();
+        serde_json::to_string_pretty(&table).unwrap_or_default()
+    }
+
     /// Number of names.
     pub fn len(&self) -> usize {
         self.names.len()

@@ -67,16 +67,35 @@ enum Command {
     },
     /// Draw the knowledge graph (PNG, or Graphviz DOT with --dot); novel categories are marked.
     Graph {
-        /// Output path (PNG unless --dot).
+        /// Output path (PNG unless --dot or --json).
         #[arg(long)]
         out: PathBuf,
         /// Write Graphviz DOT text instead of a PNG.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "json")]
         dot: bool,
+        /// Write the graph as JSON (nodes and edges by name), the format `learner
+        /// train --graph-file` reads.
+        #[arg(long)]
+        json: bool,
+        /// Build the graph from Visual Genome's relationships.json the paper's way
+        /// instead of mining the built-in scene corpus.
+        #[arg(long)]
+        visual_genome: Option<PathBuf>,
+        /// With --visual-genome: an edge needs one relation counted more than this
+        /// many times (the paper: 3).
+        #[arg(long, default_value_t = 3, requires = "visual_genome")]
+        threshold: u32,
+        /// With --visual-genome: extra object names as JSON, {"refrigerator":
+        /// "Fridge", ..}, on top of the built-in table (`sim synonyms` prints it).
+        #[arg(long, requires = "visual_genome")]
+        synonyms: Option<PathBuf>,
         /// Mark the novel (test) categories of this room type; default: all rooms' novel categories.
         #[arg(long, value_parser = parse_room)]
         room: Option<RoomType>,
     },
+    /// Print the built-in synonym table (object names -> categories) in the format
+    /// `sim graph --synonyms FILE` reads, as an example to extend.
+    Synonyms,
     /// Write a generated scene as editable JSON.
     Export {
         #[arg(long, value_parser = parse_room)]
@@ -175,8 +194,38 @@ fn run(cli: Cli) -> Result<()> {
             println!("wrote {}", out.display());
             Ok(())
         }
-        Command::Graph { out, dot, room } => {
-            let graph = KnowledgeGraph::builtin(cli.world_seed);
+        Command::Graph {
+            out,
+            dot,
+            json,
+            visual_genome,
+            threshold,
+            synonyms,
+            room,
+        } => {
+            let graph = match &visual_genome {
+                Some(path) => {
+                    let synonyms = match &synonyms {
+                        Some(file) => sim::graph::Synonyms::load_json(file)?,
+                        None => sim::graph::Synonyms::default(),
+                    };
+                    let (graph, report) =
+                        KnowledgeGraph::from_visual_genome(path, &synonyms, threshold)?;
+                    println!(
+                        "{}: {} images, {} relationships, {} between two categories; \
+                         threshold {threshold}: {} nodes, {} edges, density {:.1}%",
+                        path.display(),
+                        report.scene_count,
+                        report.relations_seen,
+                        report.relations_counted,
+                        graph.num_nodes(),
+                        graph.num_edges(),
+                        100.0 * graph.density()
+                    );
+                    graph
+                }
+                None => KnowledgeGraph::builtin(cli.world_seed),
+            };
             let novel: Vec<Class> = match room {
                 Some(room) => room.test_categories().to_vec(),
                 None => RoomType::ALL
@@ -185,7 +234,9 @@ fn run(cli: Cli) -> Result<()> {
                     .copied()
                     .collect(),
             };
-            if dot {
+            if json {
+                graph.save_json(&out)?;
+            } else if dot {
                 std::fs::write(&out, graph.to_dot(&novel))
                     .with_context(|| format!("cannot write {}", out.display()))?;
             } else {
@@ -201,6 +252,10 @@ fn run(cli: Cli) -> Result<()> {
                 render_graph_png(&names, &edges, &highlighted, title, &out)?;
             }
             println!("wrote {}", out.display());
+            Ok(())
+        }
+        Command::Synonyms => {
+            println!("{}", sim::graph::Synonyms::extra_table_json());
             Ok(())
         }
         Command::Export { room, scene, out } => {

@@ -434,6 +434,7 @@ pub fn tiny_config(run_dir: &Path, run_id: &str) -> RunConfig {
         return_mode: ReturnMode::VTrace,
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
+        graph_file: None,
         run_dir: run_dir.to_path_buf(),
         log_every_s: 0.5,
         learner_threads: 1,

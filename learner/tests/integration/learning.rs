@@ -46,6 +46,7 @@ fn train_args(model: ModelArg, run_dir: &std::path::Path) -> TrainArgs {
         returns: ReturnArg::Vtrace,
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
+        graph_file: None,
         run_dir: Some(run_dir.to_path_buf()),
         log_every: 1e9,
         learner_threads: 1,

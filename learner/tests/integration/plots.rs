@@ -665,6 +665,7 @@ fn a_gcn_policy_traces_reproducibly() {
         &env.world,
         DEFAULT_WORLD_SEED,
         &GraphVariant::Mined,
+        None,
     )
     .unwrap();
     let params = model.initial_params(5);

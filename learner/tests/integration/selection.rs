@@ -52,6 +52,7 @@ fn train_args(run_dir: &Path) -> TrainArgs {
         returns: ReturnArg::Vtrace,
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
+        graph_file: None,
         run_dir: Some(run_dir.to_path_buf()),
         log_every: 0.0,
         learner_threads: 1,

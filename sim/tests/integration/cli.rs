@@ -232,3 +232,74 @@ fn a_world_file_replaces_the_preset_and_a_bad_one_is_named() {
         assert_eq!(stderr.matches(problem).count(), 1, "said once: {stderr}");
     }
 }
+
+#[test]
+fn graph_json_and_a_visual_genome_graph_are_written_for_training() {
+    let dir = TempDir::new("graph-json");
+    let mined = dir.path("mined.json");
+    let out = sim(&["graph", "--json", "--out", mined.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let graph = sim::graph::KnowledgeGraph::load_json(&mined).unwrap();
+    assert_eq!(
+        graph,
+        sim::graph::KnowledgeGraph::builtin(sim::generator::DEFAULT_WORLD_SEED)
+    );
+
+    let vg = dir.path("relationships.json");
+    let rel = r#"{"predicate": "on", "subject": {"name": "mug"}, "object": {"name": "counter"}}"#;
+    let icebox =
+        r#"{"predicate": "in", "subject": {"name": "apple"}, "object": {"name": "icebox"}}"#;
+    std::fs::write(
+        &vg,
+        format!(r#"[{{"image_id": 1, "relationships": [{rel}, {rel}, {icebox}]}}]"#),
+    )
+    .unwrap();
+    let synonyms = dir.path("synonyms.json");
+    std::fs::write(&synonyms, r#"{"icebox": "Fridge"}"#).unwrap();
+    let built = dir.path("vg-graph.json");
+    let out = sim(&[
+        "graph",
+        "--visual-genome",
+        vg.to_str().unwrap(),
+        "--threshold",
+        "0",
+        "--synonyms",
+        synonyms.to_str().unwrap(),
+        "--json",
+        "--out",
+        built.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("1 images, 3 relationships, 3 between two categories")
+            && stdout.contains("2 edges"),
+        "{stdout}"
+    );
+    let graph = sim::graph::KnowledgeGraph::load_json(&built).unwrap();
+    use sim::catalog::names::{Apple, Fridge, Mug, TableTop};
+    assert!(graph.has_edge(Mug, TableTop) && graph.has_edge(Apple, Fridge));
+
+    // The built-in synonym table prints in the format --synonyms reads.
+    let out = sim(&["synonyms"]);
+    let table: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(table["refrigerator"], "Fridge");
+    // A missing Visual Genome file is named.
+    let out = sim(&[
+        "graph",
+        "--visual-genome",
+        "/nonexistent/vg.json",
+        "--out",
+        "x.json",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/vg.json"));
+}

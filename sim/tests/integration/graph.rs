@@ -719,3 +719,31 @@ fn builtin_graph_is_deterministic_sensible_and_in_the_density_band() {
         assert!(!graph.has_edge(a, b), "unexpected edge {a}-{b}");
     }
 }
+
+#[test]
+fn a_synonyms_file_extends_the_built_in_table_and_bad_entries_are_named() {
+    let dir = TempDir::new("synonyms");
+    let path = dir.write(
+        "synonyms.json",
+        r#"{"kitty": "HousePlant", "icebox": "Fridge"}"#,
+    );
+    let synonyms = Synonyms::load_json(&path).unwrap();
+    assert_eq!(synonyms.lookup("icebox"), Some(Fridge));
+    assert_eq!(synonyms.lookup("kitty"), Some(HousePlant));
+    // The built-in names stay.
+    assert_eq!(synonyms.lookup("refrigerator"), Some(Fridge));
+    assert!(synonyms.len() > Synonyms::default().len());
+    // The built-in extra table, written in the file format, loads back unchanged.
+    let table = dir.write("builtin.json", &Synonyms::extra_table_json());
+    assert_eq!(Synonyms::load_json(&table).unwrap(), Synonyms::default());
+
+    for (text, problem) in [
+        (r#"{"icebox": "Fridgee"}"#, "entry 'icebox'"),
+        (r#"{"doorway": "Door"}"#, "structural class"),
+        (r#"["icebox"]"#, "malformed"),
+    ] {
+        let bad = dir.write("bad.json", text);
+        let error = Synonyms::load_json(&bad).unwrap_err().to_string();
+        assert!(error.contains(problem), "{error}");
+    }
+}

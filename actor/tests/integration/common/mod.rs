@@ -58,6 +58,7 @@ impl TestRun {
             return_mode: ReturnMode::VTrace,
             hyperparameters: Default::default(),
             graph: GraphVariant::Mined,
+            graph_file: None,
             run_dir: dir.clone(),
             log_every_s: 1.0,
             learner_threads: 1,
