@@ -484,6 +484,10 @@ pub struct MiningReport {
     pub relations_seen: u64,
     /// Of those, relations between two different target categories (the counted ones).
     pub relations_counted: u64,
+    /// Visual Genome only: names (normalised) that map to no class, most frequent
+    /// first, with how often they occurred as a subject or object; empty for scenes.
+    #[serde(default)]
+    pub unmapped_names: Vec<(String, u64)>,
     /// Count of every (pair, relation) that occurred, sorted by (a, b, relation), `a < b`.
     pub pairs: Vec<PairCount>,
     /// Edges of the mined graph.
@@ -541,6 +545,8 @@ struct RelationCounter {
     counts: BTreeMap<(Class, Class), BTreeMap<String, u32>>,
     seen: u64,
     counted: u64,
+    /// Visual Genome names that map to no class (normalised), with their counts.
+    unmapped: HashMap<String, u64>,
 }
 
 impl RelationCounter {
@@ -576,11 +582,14 @@ impl RelationCounter {
                 });
             }
         }
+        let mut unmapped_names: Vec<(String, u64)> = self.unmapped.into_iter().collect();
+        unmapped_names.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
         let report = MiningReport {
             scene_count,
             threshold,
             relations_seen: self.seen,
             relations_counted: self.counted,
+            unmapped_names,
             pairs,
             num_edges: graph.num_edges(),
             density: graph.density(),
@@ -717,7 +726,18 @@ impl<'de> Visitor<'de> for VisualGenomeImages<'_> {
                 match (self.synonyms.lookup(subject), self.synonyms.lookup(object)) {
                     (Some(a), Some(b)) => self.counter.record(a, b, &predicate),
                     // Unmapped names are seen but never counted.
-                    _ => self.counter.seen += 1,
+                    (a, b) => {
+                        self.counter.seen += 1;
+                        for (name, class) in [(subject, a), (object, b)] {
+                            if class.is_none() {
+                                *self
+                                    .counter
+                                    .unmapped
+                                    .entry(normalize_name(name))
+                                    .or_default() += 1;
+                            }
+                        }
+                    }
                 }
             }
         }

@@ -222,6 +222,20 @@ fn run(cli: Cli) -> Result<()> {
                         graph.num_edges(),
                         100.0 * graph.density()
                     );
+                    if !report.unmapped_names.is_empty() {
+                        let shown: Vec<String> = report
+                            .unmapped_names
+                            .iter()
+                            .take(20)
+                            .map(|(name, count)| format!("{name} ({count})"))
+                            .collect();
+                        println!(
+                            "{} names map to no category (add them with --synonyms); most \
+                             frequent: {}",
+                            report.unmapped_names.len(),
+                            shown.join(", ")
+                        );
+                    }
                     graph
                 }
                 None => KnowledgeGraph::builtin(cli.world_seed),

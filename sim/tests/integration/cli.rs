@@ -253,9 +253,10 @@ fn graph_json_and_a_visual_genome_graph_are_written_for_training() {
     let rel = r#"{"predicate": "on", "subject": {"name": "mug"}, "object": {"name": "counter"}}"#;
     let icebox =
         r#"{"predicate": "in", "subject": {"name": "apple"}, "object": {"name": "icebox"}}"#;
+    let man = r#"{"predicate": "holding", "subject": {"name": "man"}, "object": {"name": "mug"}}"#;
     std::fs::write(
         &vg,
-        format!(r#"[{{"image_id": 1, "relationships": [{rel}, {rel}, {icebox}]}}]"#),
+        format!(r#"[{{"image_id": 1, "relationships": [{rel}, {rel}, {icebox}, {man}]}}]"#),
     )
     .unwrap();
     let synonyms = dir.path("synonyms.json");
@@ -280,8 +281,10 @@ fn graph_json_and_a_visual_genome_graph_are_written_for_training() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(
-        stdout.contains("1 images, 3 relationships, 3 between two categories")
-            && stdout.contains("2 edges"),
+        stdout.contains("1 images, 4 relationships, 3 between two categories")
+            && stdout.contains("2 edges")
+            && stdout.contains("1 names map to no category")
+            && stdout.contains("man (1)"),
         "{stdout}"
     );
     let graph = sim::graph::KnowledgeGraph::load_json(&built).unwrap();

@@ -239,6 +239,13 @@ fn visual_genome_fixture_builds_the_graph() {
     // tv-on-sofa, cat-on-couch and mug-on-mug are not counted.
     assert_eq!(report.relations_seen, 10);
     assert_eq!(report.relations_counted, 7);
+    // Names that map to no category (Sofa is furniture, not a node) are reported.
+    let unmapped: Vec<(&str, u64)> = report
+        .unmapped_names
+        .iter()
+        .map(|(n, c)| (n.as_str(), *c))
+        .collect();
+    assert_eq!(unmapped, [("cat", 1), ("couch", 1), ("sofa", 1)]);
     // A lower threshold connects Mug-Fridge too.
     let (graph, _) = KnowledgeGraph::from_visual_genome(&path, &synonyms, 1).unwrap();
     assert!(graph.has_edge(Mug, Fridge));
