@@ -190,6 +190,12 @@ pub struct TrainArgs {
     /// its path and checksum; evaluation refuses a file that has changed since.
     #[arg(long)]
     pub graph_file: Option<PathBuf>,
+    /// Word vectors of the category names instead of the shipped GloVe 6B 50-d: a
+    /// GloVe text or fastText `.vec` file, any dimension (the model's word input
+    /// follows it). Every word of every category name must be in it. The run records
+    /// the path and a checksum of the categories' vectors.
+    #[arg(long)]
+    pub word_vectors: Option<PathBuf>,
     /// Run directory (config.json, metrics.csv, checkpoints/); default runs/<room>-<model>-s<seed>.
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
@@ -243,6 +249,11 @@ impl TrainArgs {
                 .graph_file
                 .as_deref()
                 .map(shared::run_config::GraphFileRef::record)
+                .transpose()?,
+            word_vectors: args
+                .word_vectors
+                .as_deref()
+                .map(shared::run_config::WordVectorsRef::record)
                 .transpose()?,
             run_dir,
             log_every_s: args.log_every,
@@ -379,6 +390,64 @@ mod tests {
         assert!(err.contains("graph.json"), "{err}");
         let err = resolve(&["--graph-file", "/nonexistent/graph.json"]).unwrap_err();
         assert!(err.contains("/nonexistent/graph.json"), "{err}");
+    }
+
+    #[test]
+    fn word_vectors_of_any_dimension_are_recorded_used_and_checked() {
+        let dir = std::env::temp_dir().join(format!("priornav-words-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        struct Cleanup(PathBuf);
+        impl Drop for Cleanup {
+            fn drop(&mut self) {
+                let _ = std::fs::remove_dir_all(&self.0);
+            }
+        }
+        let _cleanup = Cleanup(dir.clone());
+        let mut words: Vec<String> = sim::catalog::Class::categories()
+            .flat_map(|c| sim::wordvec::split_class_name(c.name()))
+            .collect();
+        words.sort();
+        words.dedup();
+        // A fastText-style file: header "count dim", 3-d vectors, one extra word.
+        let write = |skip: Option<&str>, first: f32, extra: f32| {
+            let kept: Vec<&String> = words.iter().filter(|w| Some(w.as_str()) != skip).collect();
+            let mut text = format!("{} 3\n", kept.len() + 1);
+            for (i, word) in kept.iter().enumerate() {
+                let v = if i == 0 { first } else { i as f32 * 0.01 };
+                text.push_str(&format!("{word} {v} 0.5 -0.25\n"));
+            }
+            text.push_str(&format!("zebra {extra} 1 1\n"));
+            let path = dir.join("words.vec");
+            std::fs::write(&path, text).unwrap();
+            path
+        };
+        let path = write(None, 0.3, 0.0);
+        let cfg = resolve(&["--model", "gcn", "--word-vectors", path.to_str().unwrap()]).unwrap();
+        let recorded = cfg.word_vectors.clone().expect("recorded");
+        assert_eq!(recorded.dim, 3);
+        let model = shared::setup::model_for_run(&cfg).unwrap();
+        assert_eq!(model.dims().word_dim, 3);
+        // Another word of the file may change; a category's vector may not.
+        write(None, 0.3, 9.0);
+        assert!(shared::setup::model_for_run(&cfg).is_ok());
+        write(None, 0.7, 9.0);
+        let err = format!("{:#}", shared::setup::model_for_run(&cfg).unwrap_err());
+        assert!(
+            err.contains("other word vectors") && err.contains("words.vec"),
+            "{err}"
+        );
+        // A category word missing from the file: named with the file, before training.
+        let missing = words
+            .iter()
+            .find(|w| w.as_str() == "coffee")
+            .unwrap()
+            .clone();
+        let path = write(Some(&missing), 0.3, 0.0);
+        let err = resolve(&["--word-vectors", path.to_str().unwrap()]).unwrap_err();
+        assert!(
+            err.contains("'coffee'") && err.contains("CoffeeMachine") && err.contains("words.vec"),
+            "{err}"
+        );
     }
 
     #[test]

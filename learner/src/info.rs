@@ -7,7 +7,6 @@ use crate::setup;
 use anyhow::Result;
 use clap::Args;
 use shared::model::{ModelKind, flops_per_call, flops_per_frame};
-use sim::graph::GraphVariant;
 
 #[derive(Args, Debug)]
 pub struct ModelInfoArgs {
@@ -30,9 +29,7 @@ pub fn model_info(args: &ModelInfoArgs) -> Result<()> {
         sizes,
         args.stop,
         &sim::world::WorldConfig::default(),
-        sim::generator::DEFAULT_WORLD_SEED,
-        &GraphVariant::Mined,
-        None,
+        &setup::Knowledge::builtin(sim::generator::DEFAULT_WORLD_SEED),
     )?;
     let dims = model.dims();
     let (fwd, bwd) = flops_per_frame(kind, dims, &sizes);

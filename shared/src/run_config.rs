@@ -58,6 +58,10 @@ pub struct RunConfig {
     /// with `--graph-file`; `None`: the built-in mined graph.
     #[serde(default)]
     pub graph_file: Option<GraphFileRef>,
+    /// The user's word vectors, when the run was trained with `--word-vectors`;
+    /// `None`: the shipped GloVe 6B 50-d vectors.
+    #[serde(default)]
+    pub word_vectors: Option<WordVectorsRef>,
     pub run_dir: PathBuf,
     pub log_every_s: f64,
     pub learner_threads: usize,
@@ -102,6 +106,63 @@ impl GraphFileRef {
         }
         Ok(graph)
     }
+}
+
+/// A word-vector file a run was trained with: where it was and what it gave the
+/// model.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WordVectorsRef {
+    pub path: PathBuf,
+    /// Dimension of the vectors (the model's word input size).
+    pub dim: usize,
+    /// FNV-1a 64 (hex) of the 53 categories' vectors the model reads (f32, little
+    /// endian, in node order): other words in the file may change, these may not.
+    pub checksum: String,
+}
+
+impl WordVectorsRef {
+    /// Reads the file (GloVe text or fastText `.vec`, any dimension) and records the
+    /// categories' vectors; a category word missing from it is an error naming the
+    /// word, the category and the file.
+    pub fn record(path: &std::path::Path) -> Result<WordVectorsRef, String> {
+        let table = category_vectors(path)?;
+        let dim = table.len() / sim::catalog::NUM_CATEGORIES;
+        Ok(WordVectorsRef {
+            path: std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf()),
+            dim,
+            checksum: vectors_checksum(&table),
+        })
+    }
+
+    /// The categories' vectors `[53 * dim]` from the recorded file, refused (naming
+    /// the file) when they differ from what the run recorded.
+    pub fn load(&self) -> Result<Vec<f32>, String> {
+        let table = category_vectors(&self.path)?;
+        let checksum = vectors_checksum(&table);
+        if checksum != self.checksum {
+            return Err(format!(
+                "{} gives the categories other word vectors than the run was trained with \
+                 (checksum {checksum}, the run recorded {}); restore the file or train a new run",
+                self.path.display(),
+                self.checksum
+            ));
+        }
+        Ok(table)
+    }
+}
+
+fn category_vectors(path: &std::path::Path) -> Result<Vec<f32>, String> {
+    sim::wordvec::WordVectors::load(path)
+        .and_then(|words| words.category_table())
+        .map_err(|e| e.to_string())
+}
+
+fn vectors_checksum(table: &[f32]) -> String {
+    let mut hasher = crate::fnv::Fnv1a64::new();
+    for value in table {
+        hasher.write(&value.to_le_bytes());
+    }
+    format!("{:016x}", hasher.finish())
 }
 
 fn graph_checksum(graph: &KnowledgeGraph) -> String {

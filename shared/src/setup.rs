@@ -4,7 +4,7 @@
 //! trainer, evaluation and `model-info`, so every entry point builds the same model.
 
 use crate::model::{Model, ModelConstants, ModelDims, ModelKind, ModelSizes};
-use crate::run_config::{GraphFileRef, RunConfig};
+use crate::run_config::{GraphFileRef, RunConfig, WordVectorsRef};
 use anyhow::{Context, Result};
 use sim::RoomType;
 use sim::catalog::NUM_CATEGORIES;
@@ -36,22 +36,56 @@ pub fn model_dims(env: &EnvConfig, word_dim: usize) -> ModelDims {
     }
 }
 
-/// The model's constant inputs: the shipped word vectors and the knowledge graph
-/// (the user's `graph_file`, else the built-in mined one) after the configured
-/// ablation, Kipf-normalised.
-pub fn model_constants(
-    world_seed: u64,
-    graph: &GraphVariant,
-    graph_file: Option<&GraphFileRef>,
-) -> Result<ModelConstants<f32>> {
-    let words = WordVectors::builtin().context("loading the shipped word vectors")?;
-    let node_words = words
-        .category_table()
-        .context("embedding the category names")?;
-    let base = match graph_file {
+/// Where a model's constants come from: the knowledge graph (the user's file or the
+/// built-in mined one, then the ablation) and the word vectors (the user's file or
+/// the shipped GloVe 50-d).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Knowledge {
+    /// Seeds the built-in graph's mining corpus.
+    pub world_seed: u64,
+    pub graph: GraphVariant,
+    pub graph_file: Option<GraphFileRef>,
+    pub word_vectors: Option<WordVectorsRef>,
+}
+
+impl Knowledge {
+    /// The built-in mined graph and the shipped word vectors.
+    pub fn builtin(world_seed: u64) -> Knowledge {
+        Knowledge {
+            world_seed,
+            graph: GraphVariant::Mined,
+            graph_file: None,
+            word_vectors: None,
+        }
+    }
+
+    /// What `cfg` trains with.
+    pub fn of_run(cfg: &RunConfig) -> Knowledge {
+        Knowledge {
+            world_seed: cfg.world_seed,
+            graph: cfg.graph,
+            graph_file: cfg.graph_file.clone(),
+            word_vectors: cfg.word_vectors.clone(),
+        }
+    }
+}
+
+/// The model's constant inputs: the category names' word vectors and the knowledge
+/// graph after the configured ablation, Kipf-normalised. A recorded file that has
+/// changed since it was recorded is an error naming it.
+pub fn model_constants(knowledge: &Knowledge) -> Result<ModelConstants<f32>> {
+    let node_words = match &knowledge.word_vectors {
         Some(file) => file.load().map_err(anyhow::Error::msg)?,
-        None => KnowledgeGraph::builtin(world_seed),
+        None => WordVectors::builtin()
+            .context("loading the shipped word vectors")?
+            .category_table()
+            .context("embedding the category names")?,
     };
+    let base = match &knowledge.graph_file {
+        Some(file) => file.load().map_err(anyhow::Error::msg)?,
+        None => KnowledgeGraph::builtin(knowledge.world_seed),
+    };
+    let graph = &knowledge.graph;
     let graph = graph
         .apply(&base)
         .with_context(|| format!("building the {graph} knowledge graph"))?;
@@ -61,17 +95,15 @@ pub fn model_constants(
     })
 }
 
-/// Builds the network for a run.
+/// Builds the network; its word input size follows the word vectors' dimension.
 pub fn build_model(
     kind: ModelKind,
     sizes: ModelSizes,
     with_stop: bool,
     world: &WorldConfig,
-    world_seed: u64,
-    graph: &GraphVariant,
-    graph_file: Option<&GraphFileRef>,
+    knowledge: &Knowledge,
 ) -> Result<Model<f32>> {
-    let constants = model_constants(world_seed, graph, graph_file)?;
+    let constants = model_constants(knowledge)?;
     let word_dim = constants.node_words.len() / NUM_CATEGORIES;
     let dims = model_dims(&env_config(with_stop, world), word_dim);
     Model::new(kind, dims, sizes, constants).context("building the model")
@@ -84,9 +116,7 @@ pub fn model_for_run(cfg: &RunConfig) -> Result<Model<f32>> {
         cfg.sizes,
         cfg.with_stop,
         &cfg.world,
-        cfg.world_seed,
-        &cfg.graph,
-        cfg.graph_file.as_ref(),
+        &Knowledge::of_run(cfg),
     )
 }
 

@@ -435,6 +435,7 @@ pub fn tiny_config(run_dir: &Path, run_id: &str) -> RunConfig {
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
         graph_file: None,
+        word_vectors: None,
         run_dir: run_dir.to_path_buf(),
         log_every_s: 0.5,
         learner_threads: 1,

@@ -47,6 +47,7 @@ fn train_args(model: ModelArg, run_dir: &std::path::Path) -> TrainArgs {
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
         graph_file: None,
+        word_vectors: None,
         run_dir: Some(run_dir.to_path_buf()),
         log_every: 1e9,
         learner_threads: 1,

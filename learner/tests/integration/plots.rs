@@ -18,7 +18,6 @@ use shared::model::{ModelKind, ModelSizes, Policy};
 use sim::catalog::Class;
 use sim::env::{Action, EnvConfig};
 use sim::generator::{DEFAULT_WORLD_SEED, generate_scene};
-use sim::graph::GraphVariant;
 use sim::world::World;
 use sim::{Cell, RoomType};
 use std::path::{Path, PathBuf};
@@ -663,9 +662,7 @@ fn a_gcn_policy_traces_reproducibly() {
         ModelSizes::COMPACT,
         env.with_stop,
         &env.world,
-        DEFAULT_WORLD_SEED,
-        &GraphVariant::Mined,
-        None,
+        &learner::setup::Knowledge::builtin(DEFAULT_WORLD_SEED),
     )
     .unwrap();
     let params = model.initial_params(5);

@@ -53,6 +53,7 @@ fn train_args(run_dir: &Path) -> TrainArgs {
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
         graph_file: None,
+        word_vectors: None,
         run_dir: Some(run_dir.to_path_buf()),
         log_every: 0.0,
         learner_threads: 1,

@@ -59,6 +59,7 @@ impl TestRun {
             hyperparameters: Default::default(),
             graph: GraphVariant::Mined,
             graph_file: None,
+            word_vectors: None,
             run_dir: dir.clone(),
             log_every_s: 1.0,
             learner_threads: 1,
