@@ -53,7 +53,7 @@ fn main() -> ExitCode {
     match run(&args) {
         Ok(code) => ExitCode::from(code),
         Err(error) => {
-            eprintln!("actor: error: {error:#}");
+            eprintln!("actor: error: {}", sim::error_text::error_text(&error));
             ExitCode::from(1)
         }
     }

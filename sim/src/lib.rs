@@ -26,6 +26,7 @@
 pub mod appearance;
 pub mod catalog;
 pub mod env;
+pub mod error_text;
 pub mod generator;
 pub mod graph;
 pub mod metrics;

@@ -152,7 +152,7 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", sim::error_text::error_text(&err));
             ExitCode::FAILURE
         }
     }

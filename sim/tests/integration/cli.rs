@@ -176,6 +176,32 @@ fn missing_scene_file_is_a_clear_error() {
     assert_eq!(out.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("/nonexistent/scene.json"), "{stderr}");
+    // The cause is said once, though the error also carries it as its source.
+    assert_eq!(
+        stderr.matches("No such file or directory").count(),
+        1,
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_malformed_scene_names_its_problem_once() {
+    let dir = TempDir::new("malformed-scene");
+    let path = dir.path("scene.json");
+    std::fs::write(
+        &path,
+        r#"{"room": "Kitchen", "objects": [{"class": "Blah"}]}"#,
+    )
+    .unwrap();
+    let out = sim(&["check", path.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert_eq!(
+        stderr.matches("unknown object class 'Blah'").count(),
+        1,
+        "{stderr}"
+    );
+    assert!(stderr.contains(path.to_str().unwrap()), "{stderr}");
 }
 
 #[test]
