@@ -67,7 +67,8 @@ enum Command {
     },
     /// Draw the knowledge graph (PNG, or Graphviz DOT with --dot); novel categories are marked.
     Graph {
-        /// Output path (PNG unless --dot or --json).
+        /// Output path: PNG, or with --dot DOT text, or with --json (or a name ending
+        /// in .json) the graph as JSON.
         #[arg(long)]
         out: PathBuf,
         /// Write Graphviz DOT text instead of a PNG.
@@ -248,7 +249,8 @@ fn run(cli: Cli) -> Result<()> {
                     .copied()
                     .collect(),
             };
-            if json {
+            // An output named *.json gets the JSON form without asking for it.
+            if json || out.extension().is_some_and(|e| e == "json") {
                 graph.save_json(&out)?;
             } else if dot {
                 std::fs::write(&out, graph.to_dot(&novel))

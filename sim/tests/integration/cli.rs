@@ -296,7 +296,6 @@ fn graph_json_and_a_visual_genome_graph_are_written_for_training() {
         "0",
         "--synonyms",
         synonyms.to_str().unwrap(),
-        "--json",
         "--out",
         built.to_str().unwrap(),
     ]);
