@@ -231,7 +231,25 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     .with_context(|| format!("evaluating {}", run.checkpoint.display()))?;
     let path = args.report_path();
     report.save(&path)?;
-    let (plain, markdown) = eval::report_tables(&report);
+    let baseline = if args.with_random {
+        let random = Policy::random(env_config.num_actions());
+        let baseline = eval::evaluate_policy_settings(
+            &random,
+            &[],
+            run.config.room,
+            &args.settings(),
+            &env_config,
+            &protocol,
+            ReportIdentity::random(),
+        )
+        .context("evaluating the random policy")?;
+        let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+        baseline.save(&path.with_file_name(format!("{stem}-random.json")))?;
+        Some(baseline)
+    } else {
+        None
+    };
+    let (plain, markdown) = eval::report_tables(&report, baseline.as_ref());
     let markdown_path = path.with_extension("md");
     std::fs::write(&markdown_path, &markdown)
         .with_context(|| format!("cannot write {}", markdown_path.display()))?;

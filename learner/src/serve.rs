@@ -349,6 +349,7 @@ pub struct ServeSummary {
 /// The serial trainer's progress line plus the multi-process counters.
 fn serve_progress_line(
     row: &MetricsRow,
+    budget: u64,
     dropped: &DropCounts,
     gaps: &SequenceGaps,
     actors: usize,
@@ -356,7 +357,7 @@ fn serve_progress_line(
     let breakdown = dropped.breakdown();
     format!(
         "{} | dropped {}{} | lost {} | actors {}",
-        progress_line(row),
+        progress_line(row, budget),
         dropped.total(),
         if breakdown.is_empty() {
             String::new()
@@ -522,7 +523,13 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
                 csv.append(&row)?;
                 println!(
                     "{}",
-                    serve_progress_line(&row, &dropped, &gaps, trajectories.publisher_count())
+                    serve_progress_line(
+                        &row,
+                        cfg.frames,
+                        &dropped,
+                        &gaps,
+                        trajectories.publisher_count()
+                    )
                 );
                 last_log = Instant::now();
                 last_log_frames = counters.frames;

@@ -593,6 +593,7 @@ pub fn train_supervised(
                 latest: false,
                 validation: false,
                 out: None,
+                with_random: true,
                 protocol: ProtocolArgs {
                     episodes: DEFAULT_EPISODES,
                     eval_seed: DEFAULT_EVAL_SEED,

@@ -399,6 +399,10 @@ pub struct EvalArgs {
     /// Where to write the JSON report; default <run_dir>/eval.json (eval-validation.json).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Also run the random policy on the same episodes (written beside the report as
+    /// eval-random.json) and show it in the table, to read the numbers against.
+    #[arg(long)]
+    pub with_random: bool,
     #[command(flatten)]
     pub protocol: ProtocolArgs,
 }

@@ -445,9 +445,11 @@ fn paper_tables(
 }
 
 /// One evaluation report in the paper's layout (its room's column, its method's
-/// rows), as (plain text, Markdown): what `learner eval` prints and writes.
-pub fn report_tables(report: &EvalReport) -> (String, String) {
-    let table = aggregate(std::slice::from_ref(report));
+/// rows), as (plain text, Markdown): what `learner eval` prints and writes. With
+/// `baseline` (the random policy on the same episodes), its rows stand beside.
+pub fn report_tables(report: &EvalReport, baseline: Option<&EvalReport>) -> (String, String) {
+    let reports: Vec<EvalReport> = baseline.into_iter().chain([report]).cloned().collect();
+    let table = aggregate(&reports);
     let (mut plain, mut markdown) = (Vec::new(), Vec::new());
     for starts in start_rules(&table, report.with_stop) {
         let layout = Layout {
@@ -560,7 +562,7 @@ mod tests {
             world_seed: 1,
             settings,
         };
-        let (plain, markdown) = report_tables(&report);
+        let (plain, markdown) = report_tables(&report, None);
         assert!(plain.starts_with("Table 1"), "{plain}");
         assert!(
             markdown.contains("| Setting | Method | Bathroom |\n"),

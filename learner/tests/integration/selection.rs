@@ -134,6 +134,7 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
         latest: false,
         validation: false,
         out: None,
+        with_random: true,
         protocol: ProtocolArgs {
             episodes: 5,
             eval_seed: 5,
@@ -169,4 +170,23 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
     );
     assert_eq!(report.settings[0].episodes, 25);
     assert!(run_dir.join("eval.json").is_file());
+    // The random policy on the same episodes, saved and shown beside the model.
+    let random = learner::eval::EvalReport::load(&run_dir.join("eval-random.json")).unwrap();
+    assert_eq!(random.method, "Random");
+    assert_eq!(random.settings.len(), report.settings.len());
+    for (r, m) in random.settings.iter().zip(&report.settings) {
+        assert_eq!(r.setting, m.setting);
+        let starts = |s: &learner::eval::SettingResult| -> Vec<(u32, u32)> {
+            s.records
+                .iter()
+                .map(|e| (e.scene_index, e.shortest))
+                .collect()
+        };
+        assert_eq!(starts(r), starts(m), "same episodes in {}", r.setting);
+    }
+    let markdown = std::fs::read_to_string(run_dir.join("eval.md")).unwrap();
+    assert!(
+        markdown.contains("| Random |") && markdown.contains("| A3C |"),
+        "{markdown}"
+    );
 }
