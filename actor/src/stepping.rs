@@ -102,17 +102,20 @@ impl Actor {
     /// scenes with known objects, seeded from `cfg.seed` and `id`, and the run's model.
     pub fn new(cfg: &RunConfig, id: u32) -> Result<Actor, ActorError> {
         let env_config = setup::env_config(cfg.with_stop, &cfg.world);
-        let sampler = setup::task_sampler(
-            cfg.room,
-            Split::Train,
-            ObjectSplit::Known,
-            cfg.world_seed,
-            &env_config,
-        )
-        .map_err(|source| ActorError::Setup {
-            what: "scenes",
-            source,
-        })?;
+        let sampler = setup::scene_source(cfg)
+            .and_then(|scenes| {
+                setup::task_sampler(
+                    cfg.room,
+                    Split::Train,
+                    ObjectSplit::Known,
+                    &scenes,
+                    &env_config,
+                )
+            })
+            .map_err(|source| ActorError::Setup {
+                what: "scenes",
+                source,
+            })?;
         let model = setup::model_for_run(cfg).map_err(|source| ActorError::Setup {
             what: "model",
             source,

@@ -15,7 +15,9 @@ use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use shared::checkpoint::Checkpoint;
 use shared::model::{ModelKind, Policy};
+use shared::run_config::RunConfig;
 use sim::graph::GraphVariant;
+use sim::scene_library::SceneSource;
 use std::path::{Path, PathBuf};
 
 /// A trained policy and its weights, loaded from a run directory.
@@ -100,7 +102,7 @@ pub fn select_on_validation(run_dir: &Path, args: &EvalArgs) -> Result<LoadedRun
     let layout_hash = model.layout().layout_hash();
     let policy = Policy::Network(Box::new(model));
     let env_config = setup::env_config(config.with_stop, &config.world);
-    let protocol = args.protocol.protocol(config.world_seed)?;
+    let protocol = run_protocol(args, &config)?;
     let setting = EvalSetting::validation();
 
     let mut scored: Vec<(SelectionCandidate, SettingResult)> = Vec::new();
@@ -205,6 +207,18 @@ pub fn config_method_name(cfg: &crate::config::RunConfig) -> String {
     }
 }
 
+/// The protocol `args` describes for the run `config`: in the run's own scenes (its
+/// scene directory, re-checked, or the built-in ones) unless `--scenes` names others.
+fn run_protocol(args: &EvalArgs, config: &RunConfig) -> Result<eval::EvalProtocol> {
+    let run_scenes = match setup::scene_source(config)? {
+        SceneSource::Files(library) => Some(library),
+        SceneSource::Generated { .. } => None,
+    };
+    Ok(args
+        .protocol
+        .protocol(config.world_seed, run_scenes, &config.world)?)
+}
+
 /// Evaluates a run on the protocol `args` describes; writes and returns the report.
 pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     let run = if args.checkpoint.is_some() || args.latest || args.validation {
@@ -213,7 +227,7 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
         select_on_validation(&args.run_dir, args)?
     };
     let env_config = setup::env_config(run.config.with_stop, &run.config.world);
-    let protocol = args.protocol.protocol(run.config.world_seed)?;
+    let protocol = run_protocol(args, &run.config)?;
     let identity = ReportIdentity {
         method: config_method_name(&run.config),
         seed: Some(run.config.seed),

@@ -3,7 +3,7 @@
 //! Thin binary: flags are parsed here; the work lives in the `learner` library.
 
 use anyhow::{Result, bail};
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -28,7 +28,7 @@ struct TrainCommand {
     actors: Option<usize>,
     /// Continue the run in this directory with its own config.json (the training flags
     /// are then ignored); the learner resumes from its newest valid checkpoint.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "config")]
     resume: Option<std::path::PathBuf>,
     /// Skip the evaluation on the paper's protocol at the end of a finished run.
     #[arg(long, conflicts_with = "serial")]
@@ -62,7 +62,15 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let matches = Cli::command().get_matches();
+    let mut cli = Cli::from_arg_matches(&matches).unwrap_or_else(|error| error.exit());
+    if let (Command::Train(train), Some(("train", flags))) =
+        (&mut cli.command, matches.subcommand())
+    {
+        // With --config, only the flags typed here override the file.
+        train.args.given = learner::config::GivenFlags::from_matches(flags);
+    }
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {}", sim::error_text::error_text(&err));

@@ -11,7 +11,7 @@ use rand::seq::IndexedRandom;
 use rand_chacha::ChaCha8Rng;
 use shared::model::Policy;
 use shared::setup;
-use sim::generator::generate_scene;
+use sim::scene_library::{SceneLibrary, SceneSource};
 use sim::world::{World, WorldConfig, WorldVersion};
 use sim::{Cell, Class, RoomType};
 use std::path::PathBuf;
@@ -29,7 +29,8 @@ pub struct RenderEpisodeArgs {
     /// With the Stop action (only without --run-dir).
     #[arg(long)]
     pub stop: bool,
-    /// Scene index 1-30 (26-30 are the unseen test scenes).
+    /// Scene index: 1-30 in the built-in scenes (26-30 are the unseen test scenes),
+    /// a scene file's `index` in a scene directory.
     #[arg(long, default_value_t = 26)]
     pub scene: u32,
     /// Target category (CamelCase); default: the first of the room's novel categories
@@ -45,13 +46,17 @@ pub struct RenderEpisodeArgs {
     /// World definition of a random-policy episode (a run's own world otherwise).
     #[arg(long, default_value = "v2", value_parser = crate::config::parse_world)]
     pub world: WorldVersion,
+    /// Take the scene from this scene directory (scenes.json manifest and scene
+    /// files) instead of the run's own scenes or the built-in ones.
+    #[arg(long)]
+    pub scenes: Option<PathBuf>,
     /// Output PNG.
     #[arg(long)]
     pub out: PathBuf,
 }
 
 pub fn render_episode(args: &RenderEpisodeArgs) -> Result<()> {
-    let (policy, params, room, with_stop, world_seed, world) = match &args.run_dir {
+    let (policy, params, room, with_stop, scenes, world) = match &args.run_dir {
         Some(dir) => {
             // The checkpoint `learner eval` selected, else the newest.
             let checkpoint = crate::evaluate_run::selected_checkpoint(dir);
@@ -62,7 +67,7 @@ pub fn render_episode(args: &RenderEpisodeArgs) -> Result<()> {
                 run.params,
                 config.room,
                 config.with_stop,
-                config.world_seed,
+                setup::scene_source(&config)?,
                 config.world,
             )
         }
@@ -75,13 +80,27 @@ pub fn render_episode(args: &RenderEpisodeArgs) -> Result<()> {
                 Vec::new(),
                 args.room,
                 args.stop,
-                seed,
+                SceneSource::Generated { world_seed: seed },
                 world,
             )
         }
     };
     let env_config = setup::env_config(with_stop, &world);
-    let scene = generate_scene(room, args.scene, world_seed);
+    let scenes = match &args.scenes {
+        Some(dir) => SceneSource::Files(Arc::new(SceneLibrary::load(dir, &env_config.world)?)),
+        None => scenes,
+    };
+    let scene = scenes.scene(room, args.scene).with_context(|| {
+        format!(
+            "{} has no {room} scene {}",
+            scenes
+                .manifest_path()
+                .map_or("the built-in scene set (1-30)".to_string(), |path| path
+                    .display()
+                    .to_string()),
+            args.scene
+        )
+    })?;
     let world = Arc::new(World::compile(&scene, &env_config.world)?);
     let target = match &args.target {
         Some(name) => Class::from_name(name).with_context(|| {

@@ -613,6 +613,7 @@ mod tests {
             eval_seed: 1,
             action_seed: 1,
             world_seed: 1,
+            scene_files: None,
             settings,
         }
     }

@@ -118,7 +118,7 @@ pub fn train_serial(
         cfg.room,
         Split::Train,
         ObjectSplit::Known,
-        cfg.world_seed,
+        &setup::scene_source(cfg)?,
         &env_config,
     )?;
     let env_seed = cfg.seed ^ ENV_SEED_SALT ^ resumed_at.updates.wrapping_mul(RESUME_SEED_MIX);

@@ -315,18 +315,12 @@ fn prepare_run(args: &TrainArgs, options: &SupervisorOptions) -> Result<RunConfi
     }
     if let Some(actors) = options.actors {
         cfg.runtime.actors = actors;
+        if options.resume.is_none() {
+            // One message from each actor per update.
+            cfg.runtime.messages_per_update = actors;
+        }
     }
-    if options.resume.is_none() {
-        // One message from each actor per update.
-        cfg.runtime.messages_per_update = cfg.runtime.actors.max(1);
-    }
-    if cfg.runtime.actors == 0 || cfg.runtime.actors > cfg.runtime.max_actors {
-        bail!(
-            "--actors must be in 1..={} (runtime.max_actors), got {}",
-            cfg.runtime.max_actors,
-            cfg.runtime.actors
-        );
-    }
+    cfg.check().map_err(anyhow::Error::msg)?;
     ServiceNames::for_run(&cfg.runtime.run_id)?;
     for dir in ["checkpoints", "logs"] {
         std::fs::create_dir_all(cfg.run_dir.join(dir))
@@ -599,6 +593,7 @@ pub fn train_supervised(
                     eval_seed: DEFAULT_EVAL_SEED,
                     action_seed: 1,
                     batch: DEFAULT_BATCH,
+                    scenes: None,
                 },
             };
             crate::evaluate_run::eval_command(&eval_args)?;

@@ -8,8 +8,9 @@ use crate::optim::RmsPropConfig;
 use serde::{Deserialize, Serialize};
 use sim::RoomType;
 use sim::graph::{GraphVariant, KnowledgeGraph};
+use sim::scene_library::SceneLibrary;
 use sim::world::WorldConfig;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Which hidden widths to use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -62,6 +63,10 @@ pub struct RunConfig {
     /// `None`: the shipped GloVe 6B 50-d vectors.
     #[serde(default)]
     pub word_vectors: Option<WordVectorsRef>,
+    /// The user's scene directory, when the run was trained with `--scenes`; `None`:
+    /// the built-in scenes generated from `world_seed`.
+    #[serde(default)]
+    pub scenes: Option<SceneFilesRef>,
     pub run_dir: PathBuf,
     pub log_every_s: f64,
     pub learner_threads: usize,
@@ -72,6 +77,7 @@ pub struct RunConfig {
 
 /// A knowledge graph file a run was trained with: where it was and what it held.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GraphFileRef {
     pub path: PathBuf,
     /// FNV-1a 64 (hex) of the graph's canonical JSON (its nodes and edges, as
@@ -108,9 +114,73 @@ impl GraphFileRef {
     }
 }
 
+/// A scene directory a run was trained with: where its manifest was and what the
+/// scenes held.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFilesRef {
+    /// The manifest, `scenes.json`.
+    pub manifest: PathBuf,
+    /// FNV-1a 64 (hex) of every scene's canonical JSON with its split, in manifest
+    /// order: re-formatting a file keeps it valid; moving an object, or a scene to
+    /// another split, does not.
+    pub checksum: String,
+}
+
+impl SceneFilesRef {
+    /// Reads the directory (or manifest) at `path` and every scene it lists, checks
+    /// that a `room` model can train on them in `world`, and records them; the first
+    /// problem is an error naming its file.
+    pub fn record(
+        path: &Path,
+        room: RoomType,
+        world: &WorldConfig,
+    ) -> Result<SceneFilesRef, String> {
+        let library = SceneLibrary::load(path, world).map_err(|e| e.to_string())?;
+        library
+            .check_trainable(room, world)
+            .map_err(|e| e.to_string())?;
+        let manifest = library.manifest_path();
+        Ok(SceneFilesRef {
+            manifest: std::fs::canonicalize(manifest).unwrap_or_else(|_| manifest.to_path_buf()),
+            checksum: library_checksum(&library),
+        })
+    }
+
+    /// Reads the recorded scenes again; a directory that is gone, holds an invalid
+    /// scene, or holds other scenes than the run recorded is an error naming it.
+    pub fn load(&self, world: &WorldConfig) -> Result<SceneLibrary, String> {
+        let library = SceneLibrary::load(&self.manifest, world).map_err(|e| e.to_string())?;
+        let checksum = library_checksum(&library);
+        if checksum != self.checksum {
+            return Err(format!(
+                "{} lists other scenes than the run was trained with (checksum {checksum}, the \
+                 run recorded {}); restore the scenes or train a new run",
+                self.manifest.display(),
+                self.checksum
+            ));
+        }
+        Ok(library)
+    }
+}
+
+fn library_checksum(library: &SceneLibrary) -> String {
+    let mut hasher = crate::fnv::Fnv1a64::new();
+    for entry in library.all() {
+        hasher.write(entry.split.name().as_bytes());
+        hasher.write(b"\n");
+        // A scene is plain data with string keys: it always serialises.
+        let json = serde_json::to_string(&entry.scene).unwrap_or_default();
+        hasher.write(json.as_bytes());
+        hasher.write(b"\n");
+    }
+    format!("{:016x}", hasher.finish())
+}
+
 /// A word-vector file a run was trained with: where it was and what it gave the
 /// model.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct WordVectorsRef {
     pub path: PathBuf,
     /// Dimension of the vectors (the model's word input size).
@@ -213,8 +283,8 @@ impl Default for Hyperparameters {
 }
 
 impl Hyperparameters {
-    /// The first value out of range, named: γ in (0, 1], coefficients >= 0 and
-    /// finite, ρ̄ and c̄ > 0, α in [0, 1), ε and the clip > 0.
+    /// The first value out of range, named by its config key and flag: γ in (0, 1],
+    /// coefficients >= 0 and finite, ρ̄ and c̄ > 0, α in [0, 1), ε and the clip > 0.
     pub fn check(&self) -> Result<(), String> {
         let checks: [RangeCheck; 8] = [
             ("gamma", self.gamma, |v| v > 0.0 && v <= 1.0, "in (0, 1]"),
@@ -233,7 +303,10 @@ impl Hyperparameters {
         ];
         for (name, value, ok, range) in checks {
             if !(value.is_finite() && ok(value)) {
-                return Err(format!("--{name} must be {range}, got {value}"));
+                let key = name.replace('-', "_");
+                return Err(format!(
+                    "hyperparameters.{key} (--{name}) must be {range}, got {value}"
+                ));
             }
         }
         Ok(())
@@ -290,6 +363,86 @@ impl RuntimeConfig {
 }
 
 impl RunConfig {
+    /// Every value in its range, checked before any process starts (a bad value would
+    /// otherwise stop each child at start-up, over and over); the error names the
+    /// config key, the flag that sets it, the allowed range and the value.
+    pub fn check(&self) -> Result<(), String> {
+        fn count(
+            key: &str,
+            flag: &str,
+            value: usize,
+            range: std::ops::RangeInclusive<usize>,
+        ) -> Result<(), String> {
+            if range.contains(&value) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{key}{flag} must be in {}..={}, got {value}",
+                    range.start(),
+                    range.end()
+                ))
+            }
+        }
+        fn positive(key: &str, flag: &str, value: f64) -> Result<(), String> {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{key}{flag} must be a positive number, got {value}"
+                ))
+            }
+        }
+        if self.frames == 0 {
+            return Err("frames (--frames) must be at least 1, got 0".into());
+        }
+        count("envs", " (--envs)", self.envs, 1..=4096)?;
+        count("rollout", " (--rollout)", self.rollout, 1..=10_000)?;
+        positive("learning_rate", " (--lr)", self.learning_rate)?;
+        if !(self.log_every_s.is_finite() && self.log_every_s >= 0.0) {
+            return Err(format!(
+                "log_every_s (--log-every) must be a number >= 0 (0: after every update), got {}",
+                self.log_every_s
+            ));
+        }
+        count(
+            "learner_threads",
+            " (--learner-threads)",
+            self.learner_threads,
+            1..=1024,
+        )?;
+        for (key, value) in [
+            ("sizes.embed", self.sizes.embed),
+            ("sizes.gcn_hidden", self.sizes.gcn_hidden),
+            ("sizes.joint_hidden", self.sizes.joint_hidden),
+        ] {
+            count(key, "", value, 1..=16_384)?;
+        }
+        self.hyperparameters.check()?;
+        self.world.check().map_err(|e| format!("world: {e}"))?;
+        let runtime = &self.runtime;
+        count("runtime.max_actors", "", runtime.max_actors, 1..=64)?;
+        count(
+            "runtime.actors",
+            " (--actors)",
+            runtime.actors,
+            1..=runtime.max_actors,
+        )?;
+        count(
+            "runtime.messages_per_update",
+            "",
+            runtime.messages_per_update,
+            1..=4096,
+        )?;
+        positive("runtime.checkpoint_every_s", "", runtime.checkpoint_every_s)?;
+        count(
+            "runtime.keep_checkpoints",
+            "",
+            runtime.keep_checkpoints,
+            1..=10_000,
+        )?;
+        Ok(())
+    }
+
     /// Frames per update in the serial trainer: every environment contributes one
     /// trajectory of T steps.
     pub fn frames_per_update(&self) -> u64 {

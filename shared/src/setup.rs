@@ -11,8 +11,10 @@ use sim::catalog::NUM_CATEGORIES;
 use sim::env::{EnvConfig, ObjectSplit, ObservationLayout, TaskSampler};
 use sim::generator::Split;
 use sim::graph::{GraphVariant, KnowledgeGraph};
+use sim::scene_library::SceneSource;
 use sim::wordvec::WordVectors;
 use sim::world::WorldConfig;
+use std::sync::Arc;
 
 /// The environment configuration of a run: the paper's settings, stop or not, in
 /// `world` (see `sim::world::WorldConfig`: v1 or v2).
@@ -120,14 +122,27 @@ pub fn model_for_run(cfg: &RunConfig) -> Result<Model<f32>> {
     )
 }
 
+/// Where a run's scenes come from: its scene directory (re-read and checked against
+/// what the run recorded), else the scenes generated from its world seed.
+pub fn scene_source(cfg: &RunConfig) -> Result<SceneSource> {
+    Ok(match &cfg.scenes {
+        Some(files) => SceneSource::Files(Arc::new(
+            files.load(&cfg.world).map_err(anyhow::Error::msg)?,
+        )),
+        None => SceneSource::Generated {
+            world_seed: cfg.world_seed,
+        },
+    })
+}
+
 /// Compiled scenes of one split of a room type, with the targets of one object split.
 pub fn task_sampler(
     room: RoomType,
     split: Split,
     objects: ObjectSplit,
-    world_seed: u64,
+    scenes: &SceneSource,
     env: &EnvConfig,
 ) -> Result<TaskSampler> {
-    TaskSampler::generate(room, split, objects, world_seed, &env.world)
+    TaskSampler::from_scenes(&scenes.scenes(room, split), objects, &env.world)
         .with_context(|| format!("preparing {room} {split} scenes with {objects:?} objects"))
 }

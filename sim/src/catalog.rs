@@ -8,12 +8,17 @@
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-/// The four AI2-THOR room types *(paper)*.
+/// The four AI2-THOR room types *(paper)*. Written `Kitchen`, `LivingRoom`, ..; the
+/// command line's spellings (`kitchen`, `living_room`, ..) read too.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum RoomType {
+    #[serde(alias = "kitchen")]
     Kitchen,
+    #[serde(alias = "living_room")]
     LivingRoom,
+    #[serde(alias = "bedroom")]
     Bedroom,
+    #[serde(alias = "bathroom")]
     Bathroom,
 }
 

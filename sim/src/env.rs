@@ -25,7 +25,7 @@
 use crate::catalog::{Class, RoomType, num_detector_classes};
 use crate::generator::{Split, split_scenes};
 use crate::metrics::EpisodeRecord;
-use crate::scene::Cell;
+use crate::scene::{Cell, Scene};
 use crate::validate::SceneError;
 use crate::world::{Pose, World, WorldConfig};
 use rand::rngs::SmallRng;
@@ -543,7 +543,16 @@ impl TaskSampler {
         world_seed: u64,
         cfg: &WorldConfig,
     ) -> Result<TaskSampler, EnvError> {
-        let worlds = split_scenes(room, split, world_seed)
+        TaskSampler::from_scenes(&split_scenes(room, split, world_seed), objects, cfg)
+    }
+
+    /// Compiles `scenes` (all of one room type) and samples `objects` targets from them.
+    pub fn from_scenes(
+        scenes: &[Scene],
+        objects: ObjectSplit,
+        cfg: &WorldConfig,
+    ) -> Result<TaskSampler, EnvError> {
+        let worlds = scenes
             .iter()
             .map(|scene| World::compile(scene, cfg).map(Arc::new))
             .collect::<Result<Vec<_>, _>>()?;

@@ -13,6 +13,9 @@
 //! - [`validate`]: scene checks and JSON load/save with errors that name the problem.
 //! - [`priors`]: placement priors, one data table per room type.
 //! - [`generator`]: deterministic scene generation from (room, index, world seed).
+//! - [`scene_library`]: the user's scenes: a directory of scene files and a manifest
+//!   assigning them to train / val / test; [`scene_library::SceneSource`] says where
+//!   a run's scenes come from.
 //! - [`appearance`]: frozen appearance vectors and the detector prototypes.
 //! - [`world`]: a scene compiled into lookup tables (reachability, visibility, frames,
 //!   shortest-path distances).
@@ -34,6 +37,7 @@ pub mod priors;
 pub mod probe;
 pub mod render;
 pub mod scene;
+pub mod scene_library;
 pub mod validate;
 pub mod wordvec;
 pub mod world;

@@ -7,9 +7,10 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use serde::Serialize;
 use sim::catalog::{Class, NUM_CATEGORIES, RoomType};
-use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene};
+use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene, split_scenes};
 use sim::graph::KnowledgeGraph;
 use sim::render::{ScenePicture, render_graph_png, render_scene_png};
+use sim::scene_library::{SceneLibrary, write_library};
 use sim::validate::{load_scene, save_scene};
 use sim::world::{World, WorldConfig, WorldVersion};
 use std::path::PathBuf;
@@ -97,16 +98,25 @@ enum Command {
     /// Print the built-in synonym table (object names -> categories) in the format
     /// `sim graph --synonyms FILE` reads, as an example to extend.
     Synonyms,
-    /// Write a generated scene as editable JSON.
+    /// Write a generated scene as editable JSON, or with --split a whole split as a
+    /// scene directory (scene files and the scenes.json manifest `--scenes DIR` reads).
     Export {
+        /// Room type; with --split, default: all four.
         #[arg(long, value_parser = parse_room)]
-        room: RoomType,
-        #[arg(long)]
-        scene: u32,
+        room: Option<RoomType>,
+        /// Scene index 1-30 (1-20 train, 21-25 validation, 26-30 test).
+        #[arg(long, required_unless_present = "split", conflicts_with = "split")]
+        scene: Option<u32>,
+        /// Write every scene of this split (train, val, test, or all) into the
+        /// directory --out, with a manifest assigning each to its split.
+        #[arg(long, value_parser = parse_export_split)]
+        split: Option<Splits>,
+        /// The scene file, or with --split the directory.
         #[arg(long)]
         out: PathBuf,
     },
-    /// Validate a scene file: structure, then that every present target can be found.
+    /// Validate a scene file (structure, then that every present target can be found),
+    /// or a scene directory: its manifest and every scene it lists.
     Check { file: PathBuf },
     /// What the world gives away: names -> looks of novel categories, one ray -> class
     /// up close and beyond the recognition range (the acceptance probe of world v2).
@@ -122,6 +132,19 @@ enum Command {
 
 fn parse_world(text: &str) -> Result<WorldVersion, String> {
     WorldVersion::parse(text).ok_or_else(|| format!("unknown world '{text}' (v1 or v2)"))
+}
+
+/// The splits `sim export --split` writes.
+#[derive(Clone, Debug)]
+struct Splits(Vec<Split>);
+
+fn parse_export_split(text: &str) -> Result<Splits, String> {
+    if text.eq_ignore_ascii_case("all") {
+        return Ok(Splits(Split::ALL.to_vec()));
+    }
+    Split::parse(text)
+        .map(|split| Splits(vec![split]))
+        .ok_or_else(|| format!("unknown split '{text}' (train, val, test or all)"))
 }
 
 fn parse_room(text: &str) -> Result<RoomType, String> {
@@ -274,9 +297,53 @@ fn run(cli: Cli) -> Result<()> {
             println!("{}", sim::graph::Synonyms::extra_table_json());
             Ok(())
         }
-        Command::Export { room, scene, out } => {
-            save_scene(&out, &generate_scene(room, scene, cli.world_seed))?;
-            println!("wrote {}", out.display());
+        Command::Export {
+            room,
+            scene,
+            split,
+            out,
+        } => {
+            let Some(Splits(splits)) = split else {
+                let room = room.context("give --room with --scene")?;
+                let index = scene.context("give --scene or --split")?;
+                save_scene(&out, &generate_scene(room, index, cli.world_seed))?;
+                println!("wrote {}", out.display());
+                return Ok(());
+            };
+            let rooms = room.map_or(RoomType::ALL.to_vec(), |room| vec![room]);
+            let mut scenes = Vec::new();
+            for split in splits {
+                for room in &rooms {
+                    for scene in split_scenes(*room, split, cli.world_seed) {
+                        scenes.push((split, scene));
+                    }
+                }
+            }
+            let manifest = write_library(&out, &scenes)?;
+            println!("wrote {} scenes and {}", scenes.len(), manifest.display());
+            Ok(())
+        }
+        Command::Check { file } if file.is_dir() => {
+            let library = SceneLibrary::load(&file, &world_config)?;
+            for room in library.rooms() {
+                let counts: Vec<String> = Split::ALL
+                    .iter()
+                    .map(|split| {
+                        let n = library.scenes(room, *split).len();
+                        format!("{n} {}", split.name())
+                    })
+                    .collect();
+                let trainable = match library.check_trainable(room, &world_config) {
+                    Ok(()) => "ready to train".to_string(),
+                    Err(error) => format!("cannot train: {error}"),
+                };
+                println!("{room}: {} scenes; {trainable}", counts.join(", "));
+            }
+            println!(
+                "{}: ok ({} scenes)",
+                library.manifest_path().display(),
+                library.all().len()
+            );
             Ok(())
         }
         Command::Check { file } => {

@@ -436,6 +436,7 @@ pub fn tiny_config(run_dir: &Path, run_id: &str) -> RunConfig {
         graph: GraphVariant::Mined,
         graph_file: None,
         word_vectors: None,
+        scenes: None,
         run_dir: run_dir.to_path_buf(),
         log_every_s: 0.5,
         learner_threads: 1,

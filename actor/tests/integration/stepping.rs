@@ -26,7 +26,7 @@ fn batch_for(run: &TestRun) -> shared::TrajectoryBatch {
         run.cfg.room,
         sim::generator::Split::Train,
         sim::env::ObjectSplit::Known,
-        run.cfg.world_seed,
+        &shared::setup::scene_source(&run.cfg).unwrap(),
         &env,
     )
     .unwrap();

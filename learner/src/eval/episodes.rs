@@ -17,8 +17,9 @@ use serde::{Deserialize, Serialize};
 use sim::RoomType;
 use sim::catalog::Class;
 use sim::env::{EnvConfig, ObjectSplit};
-use sim::generator::{Split, split_scenes};
+use sim::generator::Split;
 use sim::scene::Cell;
+use sim::scene_library::SceneSource;
 use sim::world::{World, WorldConfig};
 use std::borrow::Cow;
 use std::sync::Arc;
@@ -30,8 +31,24 @@ pub const DEFAULT_EPISODES: usize = 250;
 /// The training scenes the seen settings run in: a fixed subset of five of the 20
 /// (the paper's 250 episodes per scene in all 20 would make the seen rows four times
 /// as costly as the unseen ones for little extra information). Every fourth scene, so
-/// the subset is spread over the generator's index seeds.
+/// the subset is spread over the generator's index seeds. This is what
+/// [`seen_subset`] picks from the built-in scenes.
 pub const SEEN_EVAL_SCENES: [u32; 5] = [1, 5, 9, 13, 17];
+
+/// How many training scenes the seen settings run in.
+pub const SEEN_EVAL_SCENE_COUNT: usize = 5;
+
+/// Positions (in index order) of the training scenes the seen settings run in, out
+/// of `count`: all of them up to [`SEEN_EVAL_SCENE_COUNT`], else that many spread
+/// evenly, `i * count / 5` for i = 0..5 (of the built-in 20: [`SEEN_EVAL_SCENES`]).
+pub fn seen_subset(count: usize) -> Vec<usize> {
+    if count <= SEEN_EVAL_SCENE_COUNT {
+        return (0..count).collect();
+    }
+    (0..SEEN_EVAL_SCENE_COUNT)
+        .map(|i| i * count / SEEN_EVAL_SCENE_COUNT)
+        .collect()
+}
 
 /// Seed of the episode lists unless the user picks another. Any fixed value works;
 /// what matters is that every method uses the same one.
@@ -247,15 +264,37 @@ impl SceneSet {
         world_seed: u64,
         cfg: &WorldConfig,
     ) -> Result<SceneSet, EvalError> {
-        let worlds = split_scenes(room, scenes.split(), world_seed)
+        SceneSet::load(room, scenes, &SceneSource::Generated { world_seed }, cfg)
+    }
+
+    /// Compiles the split's scenes from `source` with the perception geometry `cfg`;
+    /// a source without a `room` scene in the split is an error naming it.
+    pub fn load(
+        room: RoomType,
+        scenes: SceneSplit,
+        source: &SceneSource,
+        cfg: &WorldConfig,
+    ) -> Result<SceneSet, EvalError> {
+        let worlds = source
+            .scenes(room, scenes.split())
             .iter()
             .map(|scene| World::compile(scene, cfg).map(Arc::new))
             .collect::<Result<Vec<_>, _>>()?;
+        if worlds.is_empty() {
+            return Err(EvalError::NoScenes {
+                room,
+                scenes,
+                origin: source.manifest_path().map_or_else(
+                    || "the built-in scene set".to_string(),
+                    |path| path.display().to_string(),
+                ),
+            });
+        }
         SceneSet::from_worlds(room, scenes, worlds)
     }
 
-    /// A set of already compiled worlds, which must all be `room` scenes whose
-    /// indices lie in `scenes`' split.
+    /// A set of already compiled worlds, which must all be `room` scenes with
+    /// distinct indices.
     pub fn from_worlds(
         room: RoomType,
         scenes: SceneSplit,
@@ -269,15 +308,17 @@ impl SceneSet {
                     scene_index: world.scene().index,
                 });
             }
-            let index = world.scene().index;
-            if !scenes.split().indices().contains(&index) {
-                return Err(EvalError::SceneOutsideSplit {
-                    scene_index: index,
-                    scenes,
-                });
-            }
         }
         worlds.sort_by_key(|w| w.scene().index);
+        if let Some(pair) = worlds
+            .windows(2)
+            .find(|pair| pair[0].scene().index == pair[1].scene().index)
+        {
+            return Err(EvalError::DuplicateScene {
+                scene_index: pair[0].scene().index,
+                scenes,
+            });
+        }
         Ok(SceneSet {
             room,
             scenes,
@@ -327,11 +368,16 @@ pub fn episode_specs(
 }
 
 /// The scenes of `scenes` a setting runs in: the whole split, except that the seen
-/// settings use the fixed subset [`SEEN_EVAL_SCENES`] of the training scenes.
-fn evaluated_worlds(scenes: &SceneSet) -> impl Iterator<Item = &Arc<World>> {
-    scenes.worlds().iter().filter(move |world| {
-        scenes.scenes() != SceneSplit::Seen || SEEN_EVAL_SCENES.contains(&world.scene().index)
-    })
+/// settings use a fixed subset of the training scenes ([`seen_subset`]).
+fn evaluated_worlds(scenes: &SceneSet) -> Vec<&Arc<World>> {
+    let worlds = scenes.worlds();
+    match scenes.scenes() {
+        SceneSplit::Seen => seen_subset(worlds.len())
+            .into_iter()
+            .map(|position| &worlds[position])
+            .collect(),
+        SceneSplit::Validation | SceneSplit::Unseen => worlds.iter().collect(),
+    }
 }
 
 /// Draws `per_scene` episodes in each evaluated scene of `scenes` (see

@@ -38,9 +38,11 @@ use crate::config::parse_room;
 use shared::model::{ModelError, ModelKind, Policy};
 use sim::RoomType;
 use sim::env::{EnvConfig, EnvError};
+use sim::scene_library::{SceneLibrary, SceneSource};
 use sim::validate::SceneError;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Why an evaluation could not run (or a report could not be read or written).
 #[derive(Debug, thiserror::Error)]
@@ -64,12 +66,22 @@ pub enum EvalError {
         scenes: SceneSplit,
         scene_index: u32,
     },
-    /// A scene set was given a world whose index lies outside its split.
-    #[error("scene {scene_index} does not belong to the {scenes} split")]
-    SceneOutsideSplit {
+    /// A scene set was given two worlds with one index (episodes name scenes by index).
+    #[error("two {scenes} scenes have index {scene_index}")]
+    DuplicateScene {
         scene_index: u32,
         scenes: SceneSplit,
     },
+    /// The scene source has no scene of the room type in a split a setting needs.
+    #[error("{origin} has no {room} scene in the {scenes} split")]
+    NoScenes {
+        room: RoomType,
+        scenes: SceneSplit,
+        origin: String,
+    },
+    /// A scene directory (`--scenes`) could not be used.
+    #[error("{0}")]
+    Library(#[from] sim::scene_library::LibraryError),
     /// A scene set was given a world of another room type.
     #[error("scene {scene_index} is a {found} scene, but the scene set is for {expected}")]
     MixedRooms {
@@ -134,16 +146,32 @@ pub(crate) fn splitmix64(mut z: u64) -> u64 {
 
 /// Everything that fixes what an evaluation measures, apart from the policy and the
 /// environment configuration.
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug)]
 pub struct EvalProtocol {
     /// Episodes per scene per setting *(paper: 250)*.
     pub episodes: usize,
     /// Seed of the episode lists.
     pub eval_seed: u64,
-    /// World seed the scenes are generated from (the run's).
+    /// World seed of the run (recorded in the report; the built-in scenes are
+    /// generated from it).
     pub world_seed: u64,
+    /// A scene directory to evaluate in instead of the scenes generated from
+    /// `world_seed`.
+    pub scene_files: Option<Arc<SceneLibrary>>,
     /// Lockstep width and action-sampling seed.
     pub options: EvalOptions,
+}
+
+impl EvalProtocol {
+    /// Where the evaluated scenes come from.
+    pub fn scene_source(&self) -> SceneSource {
+        match &self.scene_files {
+            Some(library) => SceneSource::Files(Arc::clone(library)),
+            None => SceneSource::Generated {
+                world_seed: self.world_seed,
+            },
+        }
+    }
 }
 
 impl Default for EvalProtocol {
@@ -152,6 +180,7 @@ impl Default for EvalProtocol {
             episodes: DEFAULT_EPISODES,
             eval_seed: DEFAULT_EVAL_SEED,
             world_seed: sim::generator::DEFAULT_WORLD_SEED,
+            scene_files: None,
             options: EvalOptions::default(),
         }
     }
@@ -217,10 +246,10 @@ pub fn evaluate_policy_settings(
         let scenes = match scene_sets.iter().position(|s| s.scenes() == setting.scenes) {
             Some(index) => &scene_sets[index],
             None => {
-                scene_sets.push(SceneSet::generate(
+                scene_sets.push(SceneSet::load(
                     room,
                     setting.scenes,
-                    protocol.world_seed,
+                    &protocol.scene_source(),
                     &env_config.world,
                 )?);
                 &scene_sets[scene_sets.len() - 1]
@@ -252,6 +281,10 @@ pub fn evaluate_policy_settings(
         eval_seed: protocol.eval_seed,
         action_seed: protocol.options.action_seed,
         world_seed: protocol.world_seed,
+        scene_files: protocol
+            .scene_files
+            .as_ref()
+            .map(|library| library.manifest_path().to_path_buf()),
         settings: results,
     })
 }
@@ -355,21 +388,38 @@ pub struct ProtocolArgs {
     /// Episodes stepped in lockstep (one batched forward pass per step).
     #[arg(long, default_value_t = DEFAULT_BATCH)]
     pub batch: usize,
+    /// Evaluate in this scene directory (scenes.json manifest and scene files, as
+    /// `learner train --scenes` reads) instead of the run's own scenes; name the
+    /// report with --out to keep the run's eval.json.
+    #[arg(long)]
+    pub scenes: Option<PathBuf>,
 }
 
 impl ProtocolArgs {
-    /// The protocol, with the scenes of `world_seed` (the run's world seed).
-    pub fn protocol(&self, world_seed: u64) -> Result<EvalProtocol, EvalError> {
+    /// The protocol: in `--scenes`' directory when given, else in `run_scenes` (a
+    /// run's own scene directory) or the scenes generated from `world_seed`. Scene
+    /// files are checked against `world`.
+    pub fn protocol(
+        &self,
+        world_seed: u64,
+        run_scenes: Option<Arc<SceneLibrary>>,
+        world: &sim::world::WorldConfig,
+    ) -> Result<EvalProtocol, EvalError> {
         if self.episodes == 0 {
             return Err(EvalError::NoEpisodes);
         }
         if self.batch == 0 {
             return Err(EvalError::ZeroBatch);
         }
+        let scene_files = match &self.scenes {
+            Some(dir) => Some(Arc::new(SceneLibrary::load(dir, world)?)),
+            None => run_scenes,
+        };
         Ok(EvalProtocol {
             episodes: self.episodes,
             eval_seed: self.eval_seed,
             world_seed,
+            scene_files,
             options: EvalOptions {
                 batch: self.batch,
                 action_seed: self.action_seed,
@@ -463,7 +513,7 @@ impl RandomBaselineArgs {
             crate::config::world_config(self.world, self.world_file.as_deref(), self.world_seed)
                 .map_err(anyhow::Error::msg)?;
         let env_config = crate::setup::env_config(self.stop, &world);
-        let protocol = self.protocol.protocol(self.world_seed)?;
+        let protocol = self.protocol.protocol(self.world_seed, None, &world)?;
         let report = evaluate_random_baseline(self.room, &env_config, &protocol)?;
         report.save(&self.report_path())?;
         Ok(report)
@@ -577,16 +627,24 @@ mod tests {
             eval_seed: 1,
             action_seed: 1,
             batch: 4,
+            scenes: None,
         };
-        assert!(matches!(flags.protocol(5), Err(EvalError::NoEpisodes)));
+        let world = sim::world::WorldConfig::default();
+        assert!(matches!(
+            flags.protocol(5, None, &world),
+            Err(EvalError::NoEpisodes)
+        ));
         let flags = ProtocolArgs {
             episodes: 10,
             batch: 0,
             ..flags
         };
-        assert!(matches!(flags.protocol(5), Err(EvalError::ZeroBatch)));
+        assert!(matches!(
+            flags.protocol(5, None, &world),
+            Err(EvalError::ZeroBatch)
+        ));
         let flags = ProtocolArgs { batch: 4, ..flags };
-        let protocol = flags.protocol(5).unwrap();
+        let protocol = flags.protocol(5, None, &world).unwrap();
         assert_eq!(
             (
                 protocol.episodes,

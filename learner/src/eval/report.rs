@@ -51,8 +51,11 @@ pub struct EvalReport {
     pub eval_seed: u64,
     /// Seed of the stochastic action sampling.
     pub action_seed: u64,
-    /// World seed the scenes were generated from.
+    /// World seed of the evaluated run (the built-in scenes are generated from it).
     pub world_seed: u64,
+    /// The manifest of the scene directory evaluated in, when not the built-in scenes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene_files: Option<std::path::PathBuf>,
     pub settings: Vec<SettingResult>,
 }
 
@@ -560,6 +563,7 @@ mod tests {
             eval_seed: 1,
             action_seed: 1,
             world_seed: 1,
+            scene_files: None,
             settings,
         };
         let (plain, markdown) = report_tables(&report, None);

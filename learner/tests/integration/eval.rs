@@ -123,6 +123,7 @@ fn report(
         eval_seed: 7,
         action_seed: 1,
         world_seed: DEFAULT_WORLD_SEED,
+        scene_files: None,
         settings,
     }
 }
@@ -723,13 +724,18 @@ fn bad_inputs_are_named_errors() {
         draw_episode_specs(scenes, ObjectSplit::Known, StartRule::Training, 0, 7).unwrap_err();
     assert!(matches!(err, EvalError::NoEpisodes), "{err}");
     let unseen = kitchen(SceneSplit::Unseen);
-    let err = SceneSet::from_worlds(
-        RoomType::Kitchen,
-        SceneSplit::Seen,
-        unseen.worlds().to_vec(),
-    )
-    .unwrap_err();
-    assert!(matches!(err, EvalError::SceneOutsideSplit { .. }), "{err}");
+    let twice = [unseen.worlds(), &unseen.worlds()[..1]].concat();
+    let err = SceneSet::from_worlds(RoomType::Kitchen, SceneSplit::Unseen, twice).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            EvalError::DuplicateScene {
+                scene_index: 26,
+                ..
+            }
+        ),
+        "{err}"
+    );
     let err = SceneSet::from_worlds(
         RoomType::Bedroom,
         SceneSplit::Unseen,

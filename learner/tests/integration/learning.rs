@@ -48,9 +48,12 @@ fn train_args(model: ModelArg, run_dir: &std::path::Path) -> TrainArgs {
         graph: GraphVariant::Mined,
         graph_file: None,
         word_vectors: None,
+        scenes: None,
         run_dir: Some(run_dir.to_path_buf()),
         log_every: 1e9,
         learner_threads: 1,
+        config: None,
+        given: Default::default(),
     }
 }
 

@@ -54,9 +54,12 @@ fn train_args(run_dir: &Path) -> TrainArgs {
         graph: GraphVariant::Mined,
         graph_file: None,
         word_vectors: None,
+        scenes: None,
         run_dir: Some(run_dir.to_path_buf()),
         log_every: 0.0,
         learner_threads: 1,
+        config: None,
+        given: Default::default(),
     }
 }
 
@@ -140,6 +143,7 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
             eval_seed: 5,
             action_seed: 1,
             batch: 8,
+            scenes: None,
         },
     };
     let report = eval_command(&args).unwrap();

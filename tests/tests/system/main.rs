@@ -6,6 +6,7 @@
 //! the other.
 
 mod harness;
+mod own_data;
 mod reproduce;
 mod runtime;
 mod supervisor;

@@ -60,6 +60,7 @@ impl TestRun {
             graph: GraphVariant::Mined,
             graph_file: None,
             word_vectors: None,
+            scenes: None,
             run_dir: dir.clone(),
             log_every_s: 1.0,
             learner_threads: 1,
