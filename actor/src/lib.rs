@@ -5,7 +5,8 @@
 //! shared-memory samples; it takes the newest weights the learner publishes between
 //! rollouts and keeps running across learner restarts.
 //!
-//! Architecture invariant: depends on `shared` and `sim` only, never on `learner`.
+//! Architecture invariant: depends on `learning`, `runtime` and `sim` only, never on
+//! `learner`.
 //!
 //! # Layout
 //! - [`stepping`]: `Actor`, the stepping logic (environments, policy, own weights copy),
@@ -20,4 +21,4 @@ pub use process::{
     ActorCounters, ActorExit, ActorOptions, ActorReport, CYCLE, DEFAULT_MAX_IDLE,
     DEFAULT_STATUS_EVERY, ProcessError, run_actor,
 };
-pub use stepping::{Actor, ActorError, actor_seed, episode_summary};
+pub use stepping::{Actor, ActorError, episode_summary};

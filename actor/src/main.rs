@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 
 use actor::{ActorOptions, DEFAULT_MAX_IDLE, run_actor};
-use shared::transport::ShutdownFlag;
+use runtime::transport::ShutdownFlag;
 
 /// One actor process of a priornav training run (started by `learner train`, or by
 /// hand to join a running training).
@@ -38,7 +38,7 @@ fn run(args: &Args) -> Result<u8> {
             args.max_idle_s
         );
     }
-    let cfg = shared::run_dir::read_config(&args.run_dir)?;
+    let cfg = runtime::run_dir::RunDir::new(&args.run_dir).read_config()?;
     let options = ActorOptions {
         max_idle: Duration::from_secs_f64(args.max_idle_s),
         ..ActorOptions::default()

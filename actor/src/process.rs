@@ -4,7 +4,7 @@
 //!
 //! # Protocol ([`run_actor`])
 //! 1. Open the run's node and services (names from `runtime.run_id`, sizes from
-//!    [`RuntimeConfig::transport_config`](shared::run_config::RuntimeConfig::transport_config)),
+//!    [`RuntimeConfig::transport_config`](runtime::run_config::RuntimeConfig::transport_config)),
 //!    a trajectory publisher and a weights subscriber.
 //! 2. Wait (bounded, shutdown checked) for the first valid weights. History 1 delivers
 //!    the learner's latest at once. A bad weights message (layout hash, length,
@@ -27,8 +27,8 @@
 
 use std::time::{Duration, Instant};
 
-use shared::run_config::RunConfig;
-use shared::transport::{
+use runtime::run_config::RunConfig;
+use runtime::transport::{
     ServiceNames, ShutdownFlag, TrajectoryPublisher, TransportError, TransportNode,
     WeightsSubscriber, open_services,
 };

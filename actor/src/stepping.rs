@@ -9,29 +9,12 @@
 //! [`crate::process`]; keeping the two apart lets tests drive an `Actor` into a plain
 //! `TrajectoryBatch`.
 
-use shared::model::Policy;
-use shared::rollout::{CollectError, RolloutCollector, RolloutSink};
-use shared::run_config::RunConfig;
-use shared::setup;
-use shared::transport::{EpisodeSummary, MessageError, TrajectoryLayout, WeightsExpectation};
-use sim::env::{ObjectSplit, ObservationLayout};
-use sim::generator::Split;
+use learning::model::Policy;
+use runtime::rollout::{CollectError, RolloutCollector, RolloutSink};
+use runtime::run_config::RunConfig;
+use runtime::setup;
+use runtime::transport::{EpisodeSummary, MessageError, TrajectoryLayout, WeightsExpectation};
 use sim::metrics::EpisodeRecord;
-
-/// Added to the run seed before mixing in the actor id, so an actor's environment and
-/// action-sampling stream never coincides with the learner's initialisation stream
-/// (seeded by the run seed itself) nor with the serial trainer's stream.
-const ACTOR_SEED_SALT: u64 = 0xa5a5_1f2e_3d4c_5b6a;
-
-/// Odd 64-bit constant (2^64 / golden ratio) that spreads consecutive actor ids over
-/// the seed space.
-const ACTOR_SEED_STRIDE: u64 = 0x9e37_79b9_7f4a_7c15;
-
-/// The seed of actor `id`'s environments and action sampling in a run seeded `seed`:
-/// distinct per actor, the same on every restart of that actor.
-pub fn actor_seed(seed: u64, id: u32) -> u64 {
-    (seed ^ ACTOR_SEED_SALT).wrapping_add((u64::from(id) + 1).wrapping_mul(ACTOR_SEED_STRIDE))
-}
 
 /// Why the actor's stepping logic failed.
 #[derive(Debug, thiserror::Error)]
@@ -101,26 +84,16 @@ impl Actor {
     /// Actor `id` of the run `cfg`: `cfg.envs` environments over the room's train
     /// scenes with known objects, seeded from `cfg.seed` and `id`, and the run's model.
     pub fn new(cfg: &RunConfig, id: u32) -> Result<Actor, ActorError> {
-        let env_config = setup::env_config(cfg.with_stop, &cfg.world);
-        let sampler = setup::scene_source(cfg)
-            .and_then(|scenes| {
-                setup::task_sampler(
-                    cfg.room,
-                    Split::Train,
-                    ObjectSplit::Known,
-                    &scenes,
-                    &env_config,
-                )
-            })
+        let collector = setup::training_collector(cfg, sim::seeds::actor_stream_seed(cfg.seed, id))
             .map_err(|source| ActorError::Setup {
-                what: "scenes",
+                what: "environments",
                 source,
             })?;
         let model = setup::model_for_run(cfg).map_err(|source| ActorError::Setup {
             what: "model",
             source,
         })?;
-        let observation = ObservationLayout::new(&env_config);
+        let observation = collector.layout();
         let trajectory_layout = TrajectoryLayout::new(
             cfg.rollout,
             cfg.envs,
@@ -132,12 +105,6 @@ impl Actor {
             steps: cfg.rollout,
             source,
         })?;
-        let collector =
-            RolloutCollector::new(&env_config, sampler, cfg.envs, actor_seed(cfg.seed, id))
-                .map_err(|error| ActorError::Setup {
-                    what: "environments",
-                    source: error.into(),
-                })?;
         let layout_hash = model.layout().layout_hash();
         let params = vec![0.0; model.layout().len()];
         Ok(Actor {

@@ -1,35 +1,15 @@
-//! `learner`: training and evaluation. The serial trainer (actor and learner logic in
-//! one process: the correctness reference and the baseline the multi-process system
-//! must beat), the evaluation protocol, and the command-line entry point.
+//! `learner`: training and evaluation. The crate's tree is its table of contents:
 //!
-//! # Layout
-//! - [`checkpoints`]: resume, periodic checkpoints and selection snapshots (both trainers).
-//! - [`config`]: every hyperparameter, declared once; the run's `config.json`.
-//! - [`serial`]: the single-process trainer (reference and baseline).
-//! - [`serve`]: `learner serve`, the learner process of the multi-process system.
-//! - [`supervisor`]: `learner train`, starts and restarts the learner and actor processes.
-//! - [`metrics`]: rolling success rate / SPL and the `metrics.csv` writer.
-//! - [`info`]: `model-info`, parameter count and FLOPs per frame.
-//! - [`evaluate_run`]: `learner eval`, a run directory's checkpoint through the protocol.
-//! - [`plots`]: learning curves (SR and SPL vs frames, mean +- std over seeds) as PNG.
-//! - [`episode_picture`]: one episode traced and drawn top-down.
-//! - [`render_episode`]: `render-episode`, one traced episode as a PNG.
-//! - [`results`]: `learner results`, RESULTS.md regenerated from a results directory.
-//! - [`eval`]: the paper's evaluation protocol (seen/unseen scenes x known/novel objects).
+//! - [`train`]: `learner train` and its two trainers: the serial one (actor and learner
+//!   logic in one process: the correctness reference and the baseline the
+//!   multi-process system must beat) and the multi-process one (`learner serve` and
+//!   the supervisor that starts and restarts the processes).
+//! - [`eval`]: the paper's evaluation protocol (seen/unseen scenes x known/novel
+//!   objects), `learner eval` and the results tables.
+//! - [`reporting`]: RESULTS.md, learning curves, episode pictures, model info.
+//! - [`metrics_csv`]: a run's `metrics.csv`, one row per progress line.
 
-pub mod checkpoints;
-pub mod config;
-pub mod episode_picture;
 pub mod eval;
-pub mod evaluate_run;
-pub mod info;
-pub mod metrics;
-pub mod plots;
-pub mod render_episode;
-pub mod results;
-pub mod serial;
-pub mod serve;
-pub mod supervisor;
-
-// Moved to `shared` (the actor process needs them too); re-exported for existing paths.
-pub use shared::{rollout, run_dir, setup};
+pub mod metrics_csv;
+pub mod reporting;
+pub mod train;

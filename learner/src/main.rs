@@ -34,7 +34,7 @@ struct TrainCommand {
     #[arg(long, conflicts_with = "serial")]
     skip_eval: bool,
     #[command(flatten)]
-    args: learner::config::TrainArgs,
+    args: learner::train::flags::TrainArgs,
 }
 
 #[derive(Subcommand)]
@@ -49,16 +49,16 @@ enum Command {
     /// Aggregate evaluation reports into the paper's tables (mean +- std over seeds).
     Table(learner::eval::TableArgs),
     /// Regenerate RESULTS.md from a results directory (written by scripts/reproduce.sh).
-    Results(learner::results::ResultsArgs),
+    Results(learner::reporting::results::ResultsArgs),
     /// Plot learning curves (SR and SPL vs frames, mean +- std over seeds) of run directories.
-    PlotCurves(learner::plots::PlotCurvesArgs),
+    PlotCurves(learner::reporting::plots::PlotCurvesArgs),
     /// Trace one episode of a run's policy (or the random one) and draw it top-down.
-    RenderEpisode(learner::render_episode::RenderEpisodeArgs),
+    RenderEpisode(learner::reporting::render_command::RenderEpisodeArgs),
     /// Print a model's parameter count and FLOPs per frame.
-    ModelInfo(learner::info::ModelInfoArgs),
+    ModelInfo(learner::reporting::model_info::ModelInfoArgs),
     /// The learner process of a multi-process run (started by `learner train`).
     #[command(hide = true)]
-    Serve(learner::serve::ServeArgs),
+    Serve(learner::train::serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -68,7 +68,7 @@ fn main() -> ExitCode {
         (&mut cli.command, matches.subcommand())
     {
         // With --config, only the flags typed here override the file.
-        train.args.given = learner::config::GivenFlags::from_matches(flags);
+        train.args.given = learner::train::flags::GivenFlags::from_matches(flags);
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -97,9 +97,9 @@ fn run(cli: Cli) -> Result<()> {
     }
     match cli.command {
         Command::Train(train) if train.serial => {
-            let cfg = learner::config::new_or_resumed(&train.args, train.resume.as_deref())?;
-            let shutdown = shared::transport::ShutdownFlag::install()?;
-            let summary = learner::serial::train_serial(&cfg, true, Some(&shutdown))?;
+            let cfg = learner::train::flags::new_or_resumed(&train.args, train.resume.as_deref())?;
+            let shutdown = runtime::transport::ShutdownFlag::install()?;
+            let summary = learner::train::serial::train_serial(&cfg, true, Some(&shutdown))?;
             if summary.interrupted {
                 bail!(
                     "interrupted at {} frames; continue with: learner train --serial --resume {}",
@@ -110,15 +110,15 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Train(train) => {
-            let options = learner::supervisor::SupervisorOptions {
+            let options = learner::train::supervisor::SupervisorOptions {
                 actors: train.actors,
                 resume: train.resume,
                 skip_eval: train.skip_eval,
             };
-            learner::supervisor::train_supervised(&train.args, &options)?;
+            learner::train::supervisor::train_supervised(&train.args, &options)?;
             Ok(())
         }
-        Command::Eval(args) => learner::evaluate_run::eval_command(&args).map(|_| ()),
+        Command::Eval(args) => learner::eval::command::eval_command(&args).map(|_| ()),
         Command::EvalRandom(args) => {
             let report = args.run()?;
             print!("{}", learner::eval::report_summary(&report));
@@ -130,10 +130,10 @@ fn run(cli: Cli) -> Result<()> {
             print!("{plain}");
             Ok(())
         }
-        Command::Results(args) => learner::results::results_command(&args),
-        Command::PlotCurves(args) => Ok(learner::plots::plot_curves(&args)?),
-        Command::RenderEpisode(args) => learner::render_episode::render_episode(&args),
-        Command::ModelInfo(args) => learner::info::model_info(&args),
-        Command::Serve(args) => learner::serve::serve(&args).map(|_| ()),
+        Command::Results(args) => learner::reporting::results::results_command(&args),
+        Command::PlotCurves(args) => Ok(learner::reporting::plots::plot_curves(&args)?),
+        Command::RenderEpisode(args) => learner::reporting::render_command::render_episode(&args),
+        Command::ModelInfo(args) => learner::reporting::model_info::model_info(&args),
+        Command::Serve(args) => learner::train::serve::serve(&args).map(|_| ()),
     }
 }

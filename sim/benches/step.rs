@@ -7,8 +7,9 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use sim::action::Action;
 use sim::catalog::RoomType;
-use sim::env::{Action, Env, EnvConfig};
+use sim::env::{Env, EnvConfig};
 use sim::generator::{DEFAULT_WORLD_SEED, generate_scene};
 use sim::world::World;
 use std::hint::black_box;

@@ -22,6 +22,7 @@
 //! `step` and `write_observation` never allocate: history is a ring buffer of state
 //! indices into the world's precomputed frames.
 
+use crate::action::Action;
 use crate::catalog::{Class, RoomType, num_detector_classes};
 use crate::generator::{Split, split_scenes};
 use crate::metrics::EpisodeRecord;
@@ -37,46 +38,6 @@ use std::sync::Arc;
 pub const SUCCESS_REWARD: f32 = 10.0;
 /// Reward on every other step *(paper)*.
 pub const STEP_REWARD: f32 = -0.01;
-
-/// The agent's actions *(paper)*: with stop all five, without stop the first four.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Action {
-    MoveAhead,
-    MoveBack,
-    RotateLeft,
-    RotateRight,
-    Stop,
-}
-
-impl Action {
-    /// All actions in index order.
-    pub const ALL: [Action; 5] = [
-        Action::MoveAhead,
-        Action::MoveBack,
-        Action::RotateLeft,
-        Action::RotateRight,
-        Action::Stop,
-    ];
-
-    /// Position in [`Action::ALL`] (the policy's output index).
-    pub fn index(self) -> usize {
-        self as usize
-    }
-
-    /// Inverse of [`Action::index`]; `None` for `index >= 5`.
-    pub fn from_index(index: usize) -> Option<Action> {
-        Action::ALL.get(index).copied()
-    }
-
-    /// The action set of a setting: 5 actions with stop, the first 4 without.
-    pub fn action_set(with_stop: bool) -> &'static [Action] {
-        if with_stop {
-            &Action::ALL
-        } else {
-            &Action::ALL[..4]
-        }
-    }
-}
 
 /// Everything that shapes an episode and its observations.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -23,6 +23,7 @@ use crate::catalog::names::Door;
 use crate::catalog::{Class, NUM_CLASSES, RoomType};
 use crate::priors::{self, CounterPrior, FootprintPrior, PlacementPrior, RoomPriors, Size, Spot};
 use crate::scene::{Cell, Object, Placement, Scene, Side};
+use crate::seeds::splitmix64;
 use crate::validate::validate;
 use crate::world::{World, WorldConfig};
 use rand::seq::SliceRandom;
@@ -112,15 +113,6 @@ impl std::str::FromStr for Split {
     fn from_str(text: &str) -> Result<Split, UnknownSplit> {
         Split::parse(text).ok_or_else(|| UnknownSplit(text.to_string()))
     }
-}
-
-/// SplitMix64 finaliser (Steele, Lea, Flood 2014): a fixed, well-mixing bijection
-/// on u64, used instead of `std` hashing, whose output may change between releases.
-fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// Seed of the first generation attempt for a scene, mixed from its arguments.

@@ -26,6 +26,7 @@
 //!   ablations.
 //! - [`render`]: top-down PNG pictures of scenes, agent poses and paths.
 
+pub mod action;
 pub mod appearance;
 pub mod catalog;
 pub mod env;
@@ -38,6 +39,7 @@ pub mod probe;
 pub mod render;
 pub mod scene;
 pub mod scene_library;
+pub mod seeds;
 pub mod validate;
 pub mod wordvec;
 pub mod world;

@@ -381,7 +381,8 @@ pub fn random_policy_without_stop(
     episodes: usize,
     seed: u64,
 ) -> Result<(f64, f64), crate::env::EnvError> {
-    use crate::env::{Action, Env, EnvConfig, ObjectSplit, TaskSampler};
+    use crate::action::Action;
+    use crate::env::{Env, EnvConfig, ObjectSplit, TaskSampler};
     use crate::generator::Split;
     use rand::{RngExt, SeedableRng};
 

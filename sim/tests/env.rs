@@ -5,10 +5,9 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use sim::action::Action;
 use sim::catalog::{Class, RoomType, names};
-use sim::env::{
-    Action, Env, EnvConfig, EnvError, ObjectSplit, STEP_REWARD, SUCCESS_REWARD, TaskSampler,
-};
+use sim::env::{Env, EnvConfig, EnvError, ObjectSplit, STEP_REWARD, SUCCESS_REWARD, TaskSampler};
 use sim::generator::{DEFAULT_WORLD_SEED, Split};
 use sim::metrics::{self, EpisodeRecord};
 use sim::scene::{Cell, Object, Placement, Scene};

@@ -31,10 +31,10 @@ use iceoryx2::prelude::ServiceName;
 use iceoryx2::service::Service as _;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
 use iceoryx2::service::service_hash::ServiceHash;
-use shared::loss::ReturnMode;
-use shared::model::ModelKind;
-use shared::run_config::{Preset, RunConfig, RuntimeConfig};
-use shared::transport::{Ipc, ServiceNames};
+use learning::loss::ReturnMode;
+use learning::model::ModelKind;
+use runtime::run_config::{Preset, RunConfig, RuntimeConfig};
+use runtime::transport::{Ipc, ServiceNames};
 use sim::RoomType;
 use sim::graph::GraphVariant;
 
@@ -254,7 +254,7 @@ impl RunMarkers {
     /// short-lived node of its own and closes them again before returning.
     pub fn capture_live(&self) -> LiveResources {
         use iceoryx2::prelude::{CallbackProgression, PortFactory as _};
-        use shared::transport::{TrajectoryHeader, TransportNode, WeightsHeader};
+        use runtime::transport::{TrajectoryHeader, TransportNode, WeightsHeader};
 
         let mut ids = BTreeSet::new();
         let config = iceoryx2::config::Config::global_config();
@@ -691,17 +691,19 @@ impl TestRun {
 
     /// Checkpoints on disk, oldest first: (updates, path).
     pub fn checkpoints(&self) -> Vec<(u64, PathBuf)> {
-        shared::run_dir::list_checkpoints(&self.run_dir).unwrap_or_else(|error| {
-            panic!(
-                "cannot list checkpoints of {}: {error:#}",
-                self.run_dir.display()
-            )
-        })
+        runtime::run_dir::RunDir::new(&self.run_dir)
+            .list_checkpoints()
+            .unwrap_or_else(|error| {
+                panic!(
+                    "cannot list checkpoints of {}: {error:#}",
+                    self.run_dir.display()
+                )
+            })
     }
 
     /// The layout hash of this run's model (what checkpoints and messages carry).
     pub fn layout_hash(&self) -> u64 {
-        shared::setup::model_for_run(&self.config)
+        runtime::setup::model_for_run(&self.config)
             .unwrap_or_else(|error| panic!("cannot build the run's model: {error:#}"))
             .layout()
             .layout_hash()
@@ -726,7 +728,7 @@ impl Drop for TestRun {
         }
         if killed_any {
             // Killed processes leave their iceoryx2 resources behind; free them.
-            let _ = shared::transport::cleanup_dead_nodes(Duration::from_millis(500));
+            let _ = runtime::transport::cleanup_dead_nodes(Duration::from_millis(500));
         }
         let _ = std::fs::remove_dir_all(&self.root);
     }

@@ -15,8 +15,8 @@ use std::time::{Duration, Instant};
 
 use crate::common::{FakeLearner, TestRun, read_log, wait_until};
 use actor::{ActorExit, ActorOptions, run_actor};
-use shared::model::ModelKind;
-use shared::transport::{ShutdownFlag, WeightsExpectation};
+use learning::model::ModelKind;
+use runtime::transport::{ShutdownFlag, WeightsExpectation};
 
 /// Long enough for an actor to build its scenes and model on a busy 2-core machine.
 const STARTUP: Duration = Duration::from_secs(60);

@@ -5,11 +5,12 @@
 use crate::common;
 
 use crate::common::TestRun;
-use actor::{Actor, ActorError, actor_seed, episode_summary};
-use shared::model::ModelKind;
-use shared::rollout::RolloutCollector;
-use shared::transport::{TrajectoryHeader, validate};
+use actor::{Actor, ActorError, episode_summary};
+use learning::model::ModelKind;
+use runtime::rollout::RolloutCollector;
+use runtime::transport::{TrajectoryHeader, validate};
 use sim::metrics::EpisodeRecord;
+use sim::seeds::actor_stream_seed as actor_seed;
 
 /// An actor of a tiny A3C run with initial weights loaded as version 5.
 fn loaded_actor(run: &TestRun, id: u32) -> (Actor, Vec<f32>) {
@@ -20,13 +21,13 @@ fn loaded_actor(run: &TestRun, id: u32) -> (Actor, Vec<f32>) {
 }
 
 /// A batch of the run's shape, from a collector built only for its shape.
-fn batch_for(run: &TestRun) -> shared::TrajectoryBatch {
-    let env = shared::setup::env_config(run.cfg.with_stop, &run.cfg.world);
-    let sampler = shared::setup::task_sampler(
+fn batch_for(run: &TestRun) -> learning::TrajectoryBatch {
+    let env = runtime::setup::env_config(run.cfg.with_stop, &run.cfg.world);
+    let sampler = runtime::setup::task_sampler(
         run.cfg.room,
         sim::generator::Split::Train,
         sim::env::ObjectSplit::Known,
-        &shared::setup::scene_source(&run.cfg).unwrap(),
+        &runtime::setup::scene_source(&run.cfg).unwrap(),
         &env,
     )
     .unwrap();

@@ -13,7 +13,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::common::{FakeLearner, TestRun};
-use shared::model::ModelKind;
+use learning::model::ModelKind;
 
 /// Frames per second of one actor over `seconds`, counted from its first delivered
 /// trajectory (startup excluded).

@@ -10,7 +10,7 @@
 //! are the states that do not see the target, whatever the action set), so Tables 1
 //! and 2 share episodes too.
 
-use super::{EvalError, splitmix64};
+use super::EvalError;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -20,6 +20,7 @@ use sim::env::{EnvConfig, ObjectSplit};
 use sim::generator::Split;
 use sim::scene::Cell;
 use sim::scene_library::SceneSource;
+use sim::seeds::splitmix64;
 use sim::world::{World, WorldConfig};
 use std::borrow::Cow;
 use std::sync::Arc;

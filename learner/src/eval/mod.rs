@@ -7,7 +7,7 @@
 //! Flow: [`episodes`] draws a fixed episode list per (room, setting) from the eval
 //! seed, identical for every method; [`runner`] runs a list with a policy (actions
 //! sampled from its softmax, per-episode seeded RNGs) in lockstep batches and
-//! measures it; [`report`] saves what one evaluation measured and aggregates many
+//! measures it; [`tables`] saves what one evaluation measured and aggregates many
 //! into tables. [`evaluate_policy_all_settings`] does the four settings for one
 //! (policy, params); the `learner eval` subcommand loads a checkpoint and calls it
 //! with [`EvalArgs`]; [`best_on_validation`] picks the checkpoint from validation
@@ -16,26 +16,28 @@
 //! # Layout
 //! - [`episodes`]: [`EvalSetting`], [`EpisodeSpec`], [`SceneSet`], [`episode_specs`].
 //! - [`runner`]: [`evaluate`], [`EpisodeActor`], [`PolicyActor`], [`SettingResult`].
-//! - [`report`]: [`EvalReport`], [`aggregate`], [`markdown_table`], [`plain_table`].
+//! - [`tables`]: [`EvalReport`], [`aggregate`], [`markdown_table`], [`plain_table`].
+//! - [`command`]: `learner eval`: a run directory's checkpoints through the protocol.
 
+pub mod command;
 pub mod episodes;
-pub mod report;
 pub mod runner;
+pub mod tables;
 
 pub use episodes::{
     DEFAULT_EPISODES, DEFAULT_EVAL_SEED, EpisodeSpec, EvalSetting, SEEN_EVAL_SCENES, SceneSet,
     SceneSplit, StartRule, draw_episode_specs, episode_specs,
 };
-pub use report::{
-    AverageCell, EvalReport, MeanStd, TABLE_METHODS, Table, TableCell, TableEntry, aggregate,
-    canonical_method, markdown_table, plain_table, report_tables,
-};
 pub use runner::{
     DEFAULT_BATCH, EpisodeActor, EvalOptions, PolicyActor, SettingResult, evaluate, evaluate_with,
 };
+pub use tables::{
+    AverageCell, EvalReport, MeanStd, TABLE_METHODS, Table, TableCell, TableEntry, aggregate,
+    canonical_method, markdown_table, plain_table, report_tables,
+};
 
-use crate::config::parse_room;
-use shared::model::{ModelError, ModelKind, Policy};
+use crate::train::flags::parse_room;
+use learning::model::{ModelError, ModelKind, Policy};
 use sim::RoomType;
 use sim::env::{EnvConfig, EnvError};
 use sim::scene_library::{SceneLibrary, SceneSource};
@@ -133,15 +135,6 @@ pub enum EvalError {
         path: PathBuf,
         source: serde_json::Error,
     },
-}
-
-/// SplitMix64 finaliser (Steele, Lea, Flood 2014): a fixed, well-mixing bijection
-/// on u64 for deriving independent seeds from (seed, room, setting, episode).
-pub(crate) fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// Everything that fixes what an evaluation measures, apart from the policy and the
@@ -471,11 +464,12 @@ impl EvalArgs {
     /// Where the report goes.
     pub fn report_path(&self) -> PathBuf {
         self.out.clone().unwrap_or_else(|| {
-            self.run_dir.join(if self.validation {
-                "eval-validation.json"
+            let run_dir = runtime::run_dir::RunDir::new(&self.run_dir);
+            if self.validation {
+                run_dir.validation_report_path()
             } else {
-                "eval.json"
-            })
+                run_dir.eval_report_path()
+            }
         })
     }
 }
@@ -493,7 +487,7 @@ pub struct RandomBaselineArgs {
     #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
     pub world_seed: u64,
     /// World definition: v2 or v1 (use the trained runs' value).
-    #[arg(long, default_value = "v2", value_parser = crate::config::parse_world)]
+    #[arg(long, default_value = "v2", value_parser = crate::train::flags::parse_world)]
     pub world: sim::world::WorldVersion,
     /// A world definition as JSON instead of --world's preset (use the trained runs'
     /// `world` object of config.json).
@@ -509,10 +503,13 @@ pub struct RandomBaselineArgs {
 impl RandomBaselineArgs {
     /// Runs the baseline and writes its report; returns it.
     pub fn run(&self) -> anyhow::Result<EvalReport> {
-        let world =
-            crate::config::world_config(self.world, self.world_file.as_deref(), self.world_seed)
-                .map_err(anyhow::Error::msg)?;
-        let env_config = crate::setup::env_config(self.stop, &world);
+        let world = crate::train::flags::world_config(
+            self.world,
+            self.world_file.as_deref(),
+            self.world_seed,
+        )
+        .map_err(anyhow::Error::msg)?;
+        let env_config = runtime::setup::env_config(self.stop, &world);
         let protocol = self.protocol.protocol(self.world_seed, None, &world)?;
         let report = evaluate_random_baseline(self.room, &env_config, &protocol)?;
         report.save(&self.report_path())?;

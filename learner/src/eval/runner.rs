@@ -12,15 +12,17 @@
 //! (the random policy, any hand-written [`EpisodeActor`]); a network's batched GEMM
 //! may round differently at another batch size, which can flip a rare sample.
 
+use super::EvalError;
 use super::episodes::{EpisodeSpec, EvalSetting, SceneSet};
-use super::{EvalError, splitmix64};
-use crate::rollout::sample_action;
+use learning::model::{ModelInputs, ModelOutputs, Policy, Workspace};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use runtime::rollout::sample_action;
 use serde::{Deserialize, Serialize};
-use shared::model::{ModelInputs, ModelOutputs, Policy, Workspace};
-use sim::env::{Action, Env, EnvConfig, ObservationLayout};
+use sim::action::Action;
+use sim::env::{Env, EnvConfig, ObservationLayout};
 use sim::metrics::{self, EpisodeRecord};
+use sim::seeds::splitmix64;
 use sim::world::World;
 use std::sync::Arc;
 

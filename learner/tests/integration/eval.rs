@@ -9,11 +9,12 @@ use learner::eval::{
     TableCell, TableEntry, aggregate, draw_episode_specs, episode_specs, evaluate,
     evaluate_random_baseline, evaluate_with, markdown_table, plain_table,
 };
+use learning::model::Policy;
 use rand_chacha::ChaCha8Rng;
-use shared::model::Policy;
 use sim::RoomType;
+use sim::action::Action;
 use sim::catalog::names;
-use sim::env::{Action, Env, EnvConfig, ObjectSplit};
+use sim::env::{Env, EnvConfig, ObjectSplit};
 use sim::generator::DEFAULT_WORLD_SEED;
 use sim::metrics::EpisodeRecord;
 use sim::scene::Cell;
@@ -22,7 +23,7 @@ use std::time::Instant;
 
 /// The environment of these tests: the default world (v2), Stop or not.
 fn env_config(with_stop: bool) -> sim::env::EnvConfig {
-    learner::setup::env_config(with_stop, &sim::world::WorldConfig::default())
+    runtime::setup::env_config(with_stop, &sim::world::WorldConfig::default())
 }
 
 const SEEN_KNOWN: EvalSetting = EvalSetting::PAPER[0];

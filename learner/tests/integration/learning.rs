@@ -16,12 +16,12 @@
 //! The margins were measured in world v1, so the test trains and evaluates there: it
 //! checks the trainer, not the world (world v2 is harder by design).
 
-use learner::config::{ModelArg, Preset, ReturnArg, TrainArgs};
+use learner::eval::command::load_run;
 use learner::eval::{self, EvalOptions, EvalProtocol, EvalSetting, ReportIdentity};
-use learner::evaluate_run::load_run;
-use learner::serial::train_serial;
-use learner::setup;
-use shared::model::Policy;
+use learner::train::flags::{ModelArg, Preset, ReturnArg, TrainArgs};
+use learner::train::serial::train_serial;
+use learning::model::Policy;
+use runtime::setup;
 use sim::RoomType;
 use sim::graph::GraphVariant;
 use sim::world::{WorldConfig, WorldVersion};

@@ -1,22 +1,23 @@
-//! Tests of the learning-curve plots (`learner::plots`) and the episode pictures
-//! (`learner::episode_picture`): reading `metrics.csv` and `config.json`, the
+//! Tests of the learning-curve plots (`learner::reporting::plots`) and the episode pictures
+//! (`learner::reporting::episode_picture`): reading `metrics.csv` and `config.json`, the
 //! resampled mean and standard-deviation band, the PNGs, and episode traces that
 //! follow the world's transition graph.
 
 use clap::Parser;
-use learner::config::TrainArgs;
-use learner::episode_picture::{
+use learner::metrics_csv::{CSV_HEADER, MetricsCsv, MetricsRow};
+use learner::reporting::episode_picture::{
     EpisodeError, EpisodeTrace, episode_picture, render_episode_png, trace_episode,
 };
-use learner::metrics::{CSV_HEADER, MetricsCsv, MetricsRow};
-use learner::plots::{
+use learner::reporting::plots::{
     CurveGroup, CurveMetric, MetricsPoint, PlotCurvesArgs, PlotError, curves_from_run_dirs,
     format_frames, interpolate_at, learning_curves_png, learning_curves_size, mean_curve,
     plot_curves, read_metrics_csv, run_series,
 };
-use shared::model::{ModelKind, ModelSizes, Policy};
+use learner::train::flags::TrainArgs;
+use learning::model::{ModelKind, ModelSizes, Policy};
+use sim::action::Action;
 use sim::catalog::Class;
-use sim::env::{Action, EnvConfig};
+use sim::env::EnvConfig;
 use sim::generator::{DEFAULT_WORLD_SEED, generate_scene};
 use sim::world::World;
 use sim::{Cell, RoomType};
@@ -657,12 +658,12 @@ fn a_random_policy_trace_follows_legal_actions_and_renders() {
 #[test]
 fn a_gcn_policy_traces_reproducibly() {
     let env = EnvConfig::default();
-    let model = learner::setup::build_model(
+    let model = runtime::setup::build_model(
         ModelKind::Gcn,
         ModelSizes::COMPACT,
         env.with_stop,
         &env.world,
-        &learner::setup::Knowledge::builtin(DEFAULT_WORLD_SEED),
+        &runtime::setup::Knowledge::builtin(DEFAULT_WORLD_SEED),
     )
     .unwrap();
     let params = model.initial_params(5);

@@ -3,11 +3,11 @@
 //! and the curve, and model selection that evaluates every snapshot on validation and
 //! picks the best success rate.
 
-use learner::config::{ModelArg, Preset, ReturnArg, TrainArgs};
+use learner::eval::command::{Selection, eval_command};
 use learner::eval::{EvalArgs, ProtocolArgs};
-use learner::evaluate_run::{Selection, eval_command};
-use learner::serial::train_serial;
-use shared::transport::ShutdownFlag;
+use learner::train::flags::{ModelArg, Preset, ReturnArg, TrainArgs};
+use learner::train::serial::train_serial;
+use runtime::transport::ShutdownFlag;
 use sim::RoomType;
 use sim::graph::GraphVariant;
 use std::path::{Path, PathBuf};
@@ -84,7 +84,7 @@ fn metrics_frames(run_dir: &Path) -> Vec<u64> {
 fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
     let tmp = TempDir::new("selection");
     let run_dir = tmp.0.join("run");
-    let cfg = learner::config::new_or_resumed(&train_args(&run_dir), None).unwrap();
+    let cfg = learner::train::flags::new_or_resumed(&train_args(&run_dir), None).unwrap();
 
     // First sitting: stopped (as by SIGINT) once the first snapshot exists.
     let shutdown = ShutdownFlag::install().unwrap();
@@ -107,10 +107,10 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
     assert!(first.checkpoint.is_file());
 
     // A new run in the same directory is refused; resuming continues it.
-    let refused = learner::config::new_or_resumed(&train_args(&run_dir), None).unwrap_err();
+    let refused = learner::train::flags::new_or_resumed(&train_args(&run_dir), None).unwrap_err();
     assert!(format!("{refused:#}").contains("--resume"), "{refused:#}");
     let resumed_cfg =
-        learner::config::new_or_resumed(&train_args(&run_dir), Some(&run_dir)).unwrap();
+        learner::train::flags::new_or_resumed(&train_args(&run_dir), Some(&run_dir)).unwrap();
     let second = train_serial(&resumed_cfg, false, None).unwrap();
     assert!(!second.interrupted);
     assert_eq!(

@@ -2,14 +2,12 @@
 //! validated messages whose every value names its position), drop reasons, sequence
 //! gaps, episode records.
 
-use learner::serve::{
-    BatchCopyError, DropCounts, DropReason, SequenceGaps, copy_message_into_batch, episode_record,
-};
-use shared::model::ModelDims;
-use shared::trajectory::TrajectoryBatch;
-use shared::transport::{
-    EpisodeSummary, Expectation, MessageError, TrajectoryHeader, TrajectoryLayout, encode_index,
-    validate,
+use learner::train::serve::{DropCounts, DropReason, SequenceGaps, episode_record};
+use learning::model::ModelDims;
+use learning::trajectory::TrajectoryBatch;
+use runtime::transport::{
+    BatchCopyError, EpisodeSummary, Expectation, MessageError, TrajectoryHeader, TrajectoryLayout,
+    copy_message_into_batch, encode_index, validate,
 };
 
 const HASH: u64 = 0x5eed;
@@ -191,7 +189,7 @@ fn drop_reasons_are_counted_by_class() {
             got: 3,
         },
         MessageError::NonFinite {
-            region: shared::transport::Region::Rewards,
+            region: runtime::transport::Region::Rewards,
             index: 0,
             value: f32::NAN,
         },

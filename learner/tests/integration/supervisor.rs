@@ -1,9 +1,9 @@
 //! Tests of the supervisor's pure pieces: the restart backoff schedule and run ids.
 
-use learner::supervisor::{
+use learner::train::supervisor::{
     BACKOFF_INITIAL, BACKOFF_MAX, BACKOFF_RESET_AFTER, RestartBackoff, make_run_id,
 };
-use shared::transport::ServiceNames;
+use runtime::transport::ServiceNames;
 use std::path::Path;
 use std::time::Duration;
 

@@ -55,8 +55,8 @@
 //!   states that do not see it and are at least `min_start_actions` (of the room
 //!   type) actions from seeing it.
 
+use crate::action::Action;
 use crate::catalog::{Class, NUM_CATEGORIES, RoomType, names};
-use crate::env::Action;
 use crate::scene::{CELL_SIZE_M, Cell, Placement, Scene, Side};
 use crate::validate::SceneError;
 use std::collections::VecDeque;

@@ -3,9 +3,9 @@
 //! paths against a brute-force search, frames, detector scores, and errors.
 
 use sim::SceneError;
+use sim::action::Action;
 use sim::appearance;
 use sim::catalog::{Class, RoomType, detector_classes, names};
-use sim::env::Action;
 use sim::scene::{Cell, Object, Placement, Scene, Side};
 use sim::world::{NUM_HEADINGS, V2_MIN_START_ACTIONS, World, WorldConfig};
 use std::collections::{HashSet, VecDeque};

@@ -23,7 +23,7 @@ fn markers_differ_between_runs_and_services() {
 
 #[test]
 fn markers_name_the_shared_memory_of_a_live_service() {
-    use shared::transport::{TransportConfig, TransportNode, WeightsExpectation, open_services};
+    use runtime::transport::{TransportConfig, TransportNode, WeightsExpectation, open_services};
     let run_id = format!("harness-markers-{}", std::process::id());
     let markers = RunMarkers::for_run(&run_id);
     assert!(markers.existing_services().is_empty());

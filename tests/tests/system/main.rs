@@ -1,4 +1,5 @@
-//! System tests: multi-process runs with the real binaries (runtime, supervisor, the reproduce script).
+//! System tests: multi-process runs with the real binaries (runtime, supervisor, the
+//! reproduce script, own data) and the workspace's layering.
 //!
 //! One test binary for the crate's integration tests (each file below is a module):
 //! the suite builds and links one release binary instead of one per file, and the
@@ -6,6 +7,7 @@
 //! the other.
 
 mod harness;
+mod layering;
 mod own_data;
 mod reproduce;
 mod runtime;

@@ -17,8 +17,8 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::ServiceName;
-use shared::checkpoint::Checkpoint;
-use shared::transport::{
+use learning::checkpoint::Checkpoint;
+use runtime::transport::{
     Expectation, Ipc, MessageError, Region, TrajectoryHeader, TrajectoryLayout, TransportNode,
     encode_index, validate,
 };
@@ -271,7 +271,7 @@ fn corrupt_newest_checkpoint_is_skipped_for_the_previous_one() {
 }
 
 /// A rogue actor: a trajectory publisher opened with iceoryx2 directly on a run's
-/// service, so it can send headers and payloads that `shared::transport`'s own
+/// service, so it can send headers and payloads that `runtime::transport`'s own
 /// publisher would never produce (e.g. a payload shorter than its header claims).
 struct RoguePublisher {
     publisher: Publisher<Ipc, [f32], TrajectoryHeader>,
@@ -359,7 +359,7 @@ fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
         .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
 
     let cfg = &run.config;
-    let model = shared::setup::model_for_run(cfg).expect("the run's model");
+    let model = runtime::setup::model_for_run(cfg).expect("the run's model");
     let dims = *model.dims();
     let layout_hash = model.layout().layout_hash();
     let expectation = Expectation {

@@ -1,5 +1,5 @@
 //! Shared helpers of the actor tests: tiny run configs in temporary run directories,
-//! unique run ids, and a stand-in learner built on `shared::transport` directly.
+//! unique run ids, and a stand-in learner built on `runtime::transport` directly.
 
 #![allow(dead_code)]
 
@@ -7,10 +7,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-use shared::loss::ReturnMode;
-use shared::model::ModelKind;
-use shared::run_config::{Preset, RunConfig, RuntimeConfig};
-use shared::transport::{
+use learning::loss::ReturnMode;
+use learning::model::ModelKind;
+use runtime::run_config::{Preset, RunConfig, RuntimeConfig};
+use runtime::transport::{
     Expectation, ReceivedTrajectory, ServiceNames, Services, TrajectoryLayout,
     TrajectorySubscriber, TransportNode, WeightsExpectation, WeightsPublisher, open_services,
 };
@@ -92,8 +92,8 @@ impl Drop for TestRun {
 /// What the learner expects of this run's messages, derived independently of the
 /// actor crate (from the run's model and environment configuration).
 pub fn expectations(cfg: &RunConfig) -> (Expectation, WeightsExpectation, Vec<f32>) {
-    let model = shared::setup::model_for_run(cfg).unwrap();
-    let env = shared::setup::env_config(cfg.with_stop, &cfg.world);
+    let model = runtime::setup::model_for_run(cfg).unwrap();
+    let env = runtime::setup::env_config(cfg.with_stop, &cfg.world);
     let observation = ObservationLayout::new(&env);
     let layout = TrajectoryLayout::new(
         cfg.rollout,

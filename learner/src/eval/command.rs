@@ -1,0 +1,276 @@
+//! `learner eval`: loads a trained run (its `config.json` and a checkpoint), rebuilds
+//! the exact model it trained, and runs the evaluation protocol on it. The glue
+//! between the run directory (files) and [`crate::eval`] (the protocol).
+//!
+//! Model selection *(paper §5: "we select the models which perform best on the
+//! validation set")*: by default every selection snapshot and kept checkpoint of the
+//! run is evaluated on the validation scenes with known objects, the one with the best
+//! SPL (success rate breaking ties) is evaluated on the reported settings, and the
+//! candidates' validation figures are written to `<run_dir>/selection.json`.
+
+use crate::eval::{self, EvalArgs, EvalReport, EvalSetting, ReportIdentity, SettingResult};
+use anyhow::{Context, Result, bail};
+use learning::checkpoint::Checkpoint;
+use learning::model::{ModelKind, Policy};
+use runtime::run_config::RunConfig;
+use runtime::run_dir::RunDir;
+use runtime::setup;
+use serde::{Deserialize, Serialize};
+use sim::graph::GraphVariant;
+use sim::scene_library::SceneSource;
+use std::path::{Path, PathBuf};
+
+/// A trained policy and its weights, loaded from a run directory.
+#[derive(Debug)]
+pub struct LoadedRun {
+    pub config: crate::train::flags::RunConfig,
+    pub policy: Policy<f32>,
+    pub params: Vec<f32>,
+    pub frames_trained: u64,
+    pub checkpoint: PathBuf,
+}
+
+/// Loads `run_dir`'s config and the given checkpoint, or its newest readable one
+/// (reporting any newer checkpoint that had to be skipped).
+pub fn load_run(run_dir: &Path, checkpoint: Option<&Path>) -> Result<LoadedRun> {
+    let config = RunDir::new(run_dir).read_config()?;
+    let model = setup::model_for_run(&config)?;
+    let layout_hash = model.layout().layout_hash();
+    let (path, ckpt) = match checkpoint {
+        Some(path) => (path.to_path_buf(), Checkpoint::read(path, layout_hash)?),
+        None => match RunDir::new(run_dir).newest_valid_checkpoint(layout_hash)? {
+            Some((path, ckpt, skipped)) => {
+                for skip in skipped {
+                    eprintln!("warning: skipping unreadable checkpoint: {}", skip.error);
+                }
+                (path, ckpt)
+            }
+            None => bail!("{} has no checkpoint yet", run_dir.display()),
+        },
+    };
+    Ok(LoadedRun {
+        frames_trained: ckpt.counters.frames,
+        params: ckpt.params,
+        policy: Policy::Network(Box::new(model)),
+        config,
+        checkpoint: path,
+    })
+}
+
+/// One checkpoint model selection considered, and how it did on validation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SelectionCandidate {
+    pub checkpoint: PathBuf,
+    pub frames: u64,
+    pub updates: u64,
+    /// Validation success rate and SPL, in [0, 1].
+    pub success_rate: f64,
+    pub spl: f64,
+}
+
+/// What model selection saw and chose: `<run_dir>/selection.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Selection {
+    /// The validation setting, episodes per candidate and the episode-list seed.
+    pub setting: String,
+    pub episodes: usize,
+    pub eval_seed: u64,
+    pub candidates: Vec<SelectionCandidate>,
+    /// Index into `candidates` of the chosen checkpoint.
+    pub chosen: usize,
+}
+
+/// The run's selection candidates: its snapshots and kept checkpoints, oldest first,
+/// one per update count.
+fn selection_candidates(run_dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
+    let run_dir = RunDir::new(run_dir);
+    let mut all = run_dir.list_snapshots()?;
+    for (updates, path) in run_dir.list_checkpoints()? {
+        if !all.iter().any(|(u, _)| *u == updates) {
+            all.push((updates, path));
+        }
+    }
+    all.sort();
+    Ok(all)
+}
+
+/// Model selection: evaluates every candidate checkpoint of `run_dir` on the
+/// validation setting and loads the best (see [`eval::best_on_validation`]).
+/// Unreadable candidates are reported and skipped. Writes `selection.json`.
+pub fn select_on_validation(run_dir: &Path, args: &EvalArgs) -> Result<LoadedRun> {
+    let config = RunDir::new(run_dir).read_config()?;
+    let model = setup::model_for_run(&config)?;
+    let layout_hash = model.layout().layout_hash();
+    let policy = Policy::Network(Box::new(model));
+    let env_config = setup::env_config(config.with_stop, &config.world);
+    let protocol = run_protocol(args, &config)?;
+    let setting = EvalSetting::validation();
+
+    let mut scored: Vec<(SelectionCandidate, SettingResult)> = Vec::new();
+    for (updates, path) in selection_candidates(run_dir)? {
+        let checkpoint = match Checkpoint::read(&path, layout_hash) {
+            Ok(checkpoint) => checkpoint,
+            Err(error) => {
+                eprintln!("warning: skipping unreadable checkpoint: {error}");
+                continue;
+            }
+        };
+        let report = eval::evaluate_policy_settings(
+            &policy,
+            &checkpoint.params,
+            config.room,
+            &[setting],
+            &env_config,
+            &protocol,
+            ReportIdentity::random(),
+        )
+        .with_context(|| format!("validating {}", path.display()))?;
+        let result = report.settings.into_iter().next().context("no result")?;
+        println!(
+            "validation {:>9} frames: SR {:5.1}% SPL {:5.1}%  ({})",
+            checkpoint.counters.frames,
+            100.0 * result.success_rate,
+            100.0 * result.spl,
+            path.display()
+        );
+        let candidate = SelectionCandidate {
+            checkpoint: path,
+            frames: checkpoint.counters.frames,
+            updates,
+            success_rate: result.success_rate,
+            spl: result.spl,
+        };
+        scored.push((candidate, result));
+    }
+    let Some(best) = eval::best_on_validation(&scored) else {
+        bail!(
+            "{} has no readable checkpoint to select from",
+            run_dir.display()
+        );
+    };
+    let chosen = scored
+        .iter()
+        .position(|(c, _)| c.checkpoint == best.checkpoint)
+        .unwrap_or(0);
+    let selection = Selection {
+        setting: setting.slug(),
+        episodes: protocol.episodes,
+        eval_seed: protocol.eval_seed,
+        candidates: scored.into_iter().map(|(c, _)| c).collect(),
+        chosen,
+    };
+    let path = RunDir::new(run_dir).selection_path();
+    std::fs::write(&path, serde_json::to_string_pretty(&selection)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    let chosen = &selection.candidates[selection.chosen];
+    println!(
+        "selected {} ({} frames, validation SPL {:.1}%, SR {:.1}%)",
+        chosen.checkpoint.display(),
+        chosen.frames,
+        100.0 * chosen.spl,
+        100.0 * chosen.success_rate
+    );
+    load_run(run_dir, Some(&chosen.checkpoint))
+}
+
+/// The checkpoint model selection chose for `run_dir` (its `selection.json`), if it
+/// has been run and the file is readable.
+pub fn selected_checkpoint(run_dir: &Path) -> Option<PathBuf> {
+    let text = std::fs::read_to_string(RunDir::new(run_dir).selection_path()).ok()?;
+    let selection: Selection = serde_json::from_str(&text).ok()?;
+    let chosen = selection.candidates.get(selection.chosen)?;
+    Some(chosen.checkpoint.clone())
+}
+
+/// The table name of a trained run: `A3C`, `GCN`, or for a graph ablation
+/// `GCN <variant>` (e.g. `GCN drop-edges:0.2`).
+pub fn run_method_name(kind: ModelKind, graph: &GraphVariant) -> String {
+    match (kind, graph) {
+        (ModelKind::Gcn, GraphVariant::Mined)
+        | (ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores, _) => {
+            eval::method_name(kind).to_string()
+        }
+        (ModelKind::Gcn, variant) => format!("{} {variant}", eval::method_name(kind)),
+    }
+}
+
+/// The table name of a run from its config: [`run_method_name`], with the graph
+/// file's name in parentheses when a GCN was trained on the user's graph
+/// (`GCN (vg.json)`, `GCN drop-edges:0.4 (vg.json)`), so it gets rows of its own.
+pub fn config_method_name(cfg: &crate::train::flags::RunConfig) -> String {
+    let name = run_method_name(cfg.model, &cfg.graph);
+    match (&cfg.graph_file, cfg.model) {
+        (Some(file), ModelKind::Gcn) => {
+            let file_name = file.path.file_name().unwrap_or(file.path.as_os_str());
+            format!("{name} ({})", file_name.to_string_lossy())
+        }
+        _ => name,
+    }
+}
+
+/// The protocol `args` describes for the run `config`: in the run's own scenes (its
+/// scene directory, re-checked, or the built-in ones) unless `--scenes` names others.
+fn run_protocol(args: &EvalArgs, config: &RunConfig) -> Result<eval::EvalProtocol> {
+    let run_scenes = match setup::scene_source(config)? {
+        SceneSource::Files(library) => Some(library),
+        SceneSource::Generated { .. } => None,
+    };
+    Ok(args
+        .protocol
+        .protocol(config.world_seed, run_scenes, &config.world)?)
+}
+
+/// Evaluates a run on the protocol `args` describes; writes and returns the report.
+pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
+    let run = if args.checkpoint.is_some() || args.latest || args.validation {
+        load_run(&args.run_dir, args.checkpoint.as_deref())?
+    } else {
+        select_on_validation(&args.run_dir, args)?
+    };
+    let env_config = setup::env_config(run.config.with_stop, &run.config.world);
+    let protocol = run_protocol(args, &run.config)?;
+    let identity = ReportIdentity {
+        method: config_method_name(&run.config),
+        seed: Some(run.config.seed),
+        frames_trained: Some(run.frames_trained),
+    };
+    let report = eval::evaluate_policy_settings(
+        &run.policy,
+        &run.params,
+        run.config.room,
+        &args.settings(),
+        &env_config,
+        &protocol,
+        identity,
+    )
+    .with_context(|| format!("evaluating {}", run.checkpoint.display()))?;
+    let path = args.report_path();
+    report.save(&path)?;
+    let baseline = if args.with_random {
+        let random = Policy::random(env_config.num_actions());
+        let baseline = eval::evaluate_policy_settings(
+            &random,
+            &[],
+            run.config.room,
+            &args.settings(),
+            &env_config,
+            &protocol,
+            ReportIdentity::random(),
+        )
+        .context("evaluating the random policy")?;
+        let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+        baseline.save(&path.with_file_name(format!("{stem}-random.json")))?;
+        Some(baseline)
+    } else {
+        None
+    };
+    let (plain, markdown) = eval::report_tables(&report, baseline.as_ref());
+    let markdown_path = path.with_extension("md");
+    std::fs::write(&markdown_path, &markdown)
+        .with_context(|| format!("cannot write {}", markdown_path.display()))?;
+    println!("checkpoint {}", run.checkpoint.display());
+    print!("{}", eval::report_summary(&report));
+    print!("\n{plain}");
+    println!("report: {} and {}", path.display(), markdown_path.display());
+    Ok(report)
+}

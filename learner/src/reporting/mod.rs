@@ -1,0 +1,13 @@
+//! Reporting: what runs and evaluations produced, as tables, figures and pictures.
+//!
+//! - [`results`]: `learner results`, RESULTS.md regenerated from a results directory.
+//! - [`plots`]: learning curves (SR and SPL vs frames, mean +- std over seeds) as PNG.
+//! - [`episode_picture`]: one episode traced and drawn top-down.
+//! - [`render_command`]: `render-episode`, one traced episode as a PNG.
+//! - [`model_info`]: `model-info`, parameter count and FLOPs per frame.
+
+pub mod episode_picture;
+pub mod model_info;
+pub mod plots;
+pub mod render_command;
+pub mod results;

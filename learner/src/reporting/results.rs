@@ -1,0 +1,719 @@
+//! `learner results`: regenerates `RESULTS.md` from a results directory written by
+//! `scripts/reproduce.sh`, so that every number in it comes from a file of a run.
+//!
+//! ```text
+//! results/
+//!   machine.txt                  the machine the runs were trained on
+//!   discussion.md                hand-written analysis, copied into RESULTS.md
+//!   reports/random-<room>[-stop].json          random baselines
+//!   runs/<name>/{config.json, metrics.csv, eval.json, selection.json}
+//!   figures/*.png                learning curves and episode pictures
+//! ```
+//!
+//! Tables 1 and 2 hold the paper's methods only (Random, A3C, GCN on the mined
+//! graph); the graph ablations (kitchen, no stop) go to Table 3, whose cells are the
+//! SPL on unseen scenes with novel objects like the paper's (its 0% column, 38.5, is
+//! the kitchen "Unseen scenes, Novel objects" SPL of its Table 2). A run that has no
+//! `eval.json` yet is listed as unfinished and counted nowhere else.
+
+use crate::eval::command::{Selection, config_method_name, run_method_name};
+use crate::eval::tables::PAPER_SEEDS;
+use crate::eval::{
+    EvalReport, EvalSetting, MeanStd, SceneSplit, TABLE_METHODS, aggregate, canonical_method,
+    markdown_table,
+};
+use anyhow::{Context, Result};
+use runtime::run_config::RunConfig;
+use runtime::run_dir::RunDir;
+use sim::RoomType;
+use sim::env::ObjectSplit;
+use sim::graph::GraphVariant;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Flags of `learner results`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ResultsArgs {
+    /// The results directory (written by scripts/reproduce.sh).
+    #[arg(long, default_value = "results")]
+    pub results: PathBuf,
+    /// The Markdown file to regenerate.
+    #[arg(long, default_value = "RESULTS.md")]
+    pub out: PathBuf,
+}
+
+/// One run directory of the results, read back.
+#[derive(Debug)]
+pub struct RunRecord {
+    pub name: String,
+    pub config: RunConfig,
+    /// The evaluation of the selected checkpoint; `None` while unfinished.
+    pub report: Option<EvalReport>,
+    pub selection: Option<Selection>,
+    /// Training wall time and frames at the last `metrics.csv` row.
+    pub wall_s: Option<f64>,
+    pub frames_logged: Option<u64>,
+}
+
+impl RunRecord {
+    /// The run's table method name (`GCN drop-edges:0.2` for an ablation).
+    pub fn method(&self) -> String {
+        config_method_name(&self.config)
+    }
+}
+
+/// Reads every run directory under `<results>/runs`, sorted by name.
+pub fn read_runs(results: &Path) -> Result<Vec<RunRecord>> {
+    let dir = results.join("runs");
+    let mut runs = Vec::new();
+    let entries = match std::fs::read_dir(&dir) {
+        Ok(entries) => entries,
+        Err(err) if err.kind() == std::io::ErrorKind::NotFound => return Ok(runs),
+        Err(err) => return Err(err).with_context(|| format!("cannot list {}", dir.display())),
+    };
+    for entry in entries {
+        let path = entry
+            .with_context(|| format!("cannot list {}", dir.display()))?
+            .path();
+        let run_dir = RunDir::new(&path);
+        if !run_dir.has_config() {
+            continue;
+        }
+        let config = run_dir.read_config()?;
+        let report = match run_dir.eval_report_path() {
+            file if file.is_file() => Some(EvalReport::load(&file)?),
+            _ => None,
+        };
+        let selection = match std::fs::read_to_string(run_dir.selection_path()) {
+            Ok(text) => Some(
+                serde_json::from_str(&text)
+                    .with_context(|| format!("malformed {}", run_dir.selection_path().display()))?,
+            ),
+            Err(_) => None,
+        };
+        let (wall_s, frames_logged) = last_metrics_row(&run_dir.metrics_path());
+        runs.push(RunRecord {
+            name: path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            config,
+            report,
+            selection,
+            wall_s,
+            frames_logged,
+        });
+    }
+    runs.sort_by(|a, b| a.name.cmp(&b.name));
+    Ok(runs)
+}
+
+/// Wall time and frames of the last complete row of a `metrics.csv`.
+fn last_metrics_row(path: &Path) -> (Option<f64>, Option<u64>) {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return (None, None);
+    };
+    for line in text.lines().rev() {
+        let mut fields = line.split(',');
+        if let (Some(Ok(wall)), Some(Ok(frames))) = (
+            fields.next().map(str::parse::<f64>),
+            fields.next().map(str::parse::<u64>),
+        ) {
+            return (Some(wall), Some(frames));
+        }
+    }
+    (None, None)
+}
+
+/// Reads the random-baseline reports under `<results>/reports`.
+fn read_baselines(results: &Path) -> Result<Vec<EvalReport>> {
+    let dir = results.join("reports");
+    let mut reports = Vec::new();
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return Ok(reports);
+    };
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    paths.sort();
+    for path in paths {
+        reports.push(EvalReport::load(&path)?);
+    }
+    Ok(reports)
+}
+
+/// The kitchen no-stop graph variants of Table 3, in its layout.
+const DROP_FRACTIONS: [f32; 4] = [0.2, 0.4, 0.6, 0.8];
+
+/// The setting Table 3 reports (the paper's 38.5 is kitchen unseen/novel SPL).
+const ABLATION_SETTING: EvalSetting = EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel);
+
+/// Kitchen, no-stop reports of one method name.
+fn kitchen_reports<'a>(runs: &'a [RunRecord], method: &str) -> Vec<&'a EvalReport> {
+    runs.iter()
+        .filter(|r| r.config.room == RoomType::Kitchen && !r.config.with_stop)
+        .filter(|r| canonical_method(&r.method()) == canonical_method(method))
+        .filter_map(|r| r.report.as_ref())
+        .collect()
+}
+
+/// Mean ± std (percent) of one metric of one setting over reports; `None` when empty.
+fn setting_stats(
+    reports: &[&EvalReport],
+    setting: EvalSetting,
+    metric: fn(&crate::eval::SettingResult) -> f64,
+) -> Option<MeanStd> {
+    let samples: Vec<f64> = reports
+        .iter()
+        .filter_map(|r| r.setting(setting))
+        .map(|s| 100.0 * metric(s))
+        .collect();
+    MeanStd::of(&samples)
+}
+
+fn stats_text(stats: Option<MeanStd>) -> String {
+    match stats {
+        None => "not run".to_string(),
+        Some(s) if s.n == 1 => format!("{:.1}", s.mean),
+        Some(s) => format!("{:.1} ± {:.1} (n={})", s.mean, s.std, s.n),
+    }
+}
+
+/// Table 3: kitchen, no stop, SPL on unseen scenes / novel objects, for dropped
+/// nodes and edges, plus the fully connected and random graphs.
+pub fn ablation_table(runs: &[RunRecord]) -> String {
+    let spl =
+        |method: &str| setting_stats(&kitchen_reports(runs, method), ABLATION_SETTING, |s| s.spl);
+    let mut out = String::from(
+        "Table 3: knowledge-graph ablations, kitchen without stop. SPL (%) on unseen \
+         scenes with novel objects (the paper's Table 3 and its 38.5 for the full graph \
+         use this setting), one seed per cell unless n says otherwise; 0% is the mined \
+         graph (Table 2's GCN kitchen runs).\n\n",
+    );
+    out.push_str("| Drop % | 0% | 20% | 40% | 60% | 80% |\n|---|---|---|---|---|---|\n");
+    for (label, make) in [
+        (
+            "Objects",
+            GraphVariant::DropNodes as fn(f32) -> GraphVariant,
+        ),
+        (
+            "Relations",
+            GraphVariant::DropEdges as fn(f32) -> GraphVariant,
+        ),
+    ] {
+        let mut row = format!("| {label} | {} |", stats_text(spl("GCN")));
+        for fraction in DROP_FRACTIONS {
+            let method = run_method_name(learning::model::ModelKind::Gcn, &make(fraction));
+            let _ = write!(row, " {} |", stats_text(spl(&method)));
+        }
+        out.push_str(&row);
+        out.push('\n');
+    }
+    let random: Vec<&EvalReport> = runs
+        .iter()
+        .filter(|r| r.config.room == RoomType::Kitchen && !r.config.with_stop)
+        .filter(|r| matches!(r.config.graph, GraphVariant::Random { .. }))
+        .filter(|r| r.config.model == learning::model::ModelKind::Gcn)
+        .filter_map(|r| r.report.as_ref())
+        .collect();
+    // The single-seed ablations are seed 1: the mined graph's seed-1 run is their
+    // like-for-like reference.
+    let mined_seed_1: Vec<&EvalReport> = kitchen_reports(runs, "GCN")
+        .into_iter()
+        .filter(|r| r.seed == Some(1))
+        .collect();
+    let _ = write!(
+        out,
+        "\nMined graph, seed 1 alone (the seed of the single-seed ablations): SPL {}.\n",
+        stats_text(setting_stats(&mined_seed_1, ABLATION_SETTING, |s| s.spl))
+    );
+    let _ = write!(
+        out,
+        "\nFully connected graph: SPL {}. Random graph: SPL {} (paper: 32.5 and 30.1 ± 0.6 \
+         against 38.5 for its knowledge graph).\n",
+        stats_text(spl(&run_method_name(
+            learning::model::ModelKind::Gcn,
+            &GraphVariant::FullyConnected
+        ))),
+        stats_text(setting_stats(&random, ABLATION_SETTING, |s| s.spl)),
+    );
+
+    // All four settings per variant, SPL / SR.
+    out.push_str(
+        "\nEvery ablation run on the four settings, SPL / SR (%), mean over its seeds:\n\n\
+         | Graph | Seeds | Seen, known | Seen, novel | Unseen, known | Unseen, novel |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    let mut groups: Vec<(String, Vec<&EvalReport>)> =
+        vec![("mined".into(), kitchen_reports(runs, "GCN"))];
+    for make in [GraphVariant::DropNodes, GraphVariant::DropEdges] {
+        for fraction in DROP_FRACTIONS {
+            let variant = make(fraction);
+            let method = run_method_name(learning::model::ModelKind::Gcn, &variant);
+            groups.push((variant.to_string(), kitchen_reports(runs, &method)));
+        }
+    }
+    let full = GraphVariant::FullyConnected;
+    groups.push((
+        full.to_string(),
+        kitchen_reports(
+            runs,
+            &run_method_name(learning::model::ModelKind::Gcn, &full),
+        ),
+    ));
+    groups.push(("random (seed = run seed)".into(), random));
+    for (label, reports) in groups {
+        let mut row = format!("| {label} | {} |", reports.len());
+        for setting in EvalSetting::PAPER {
+            let spl = setting_stats(&reports, setting, |s| s.spl);
+            let sr = setting_stats(&reports, setting, |s| s.success_rate);
+            match (spl, sr) {
+                (Some(spl), Some(sr)) => {
+                    let _ = write!(row, " {:.1} / {:.1} |", spl.mean, sr.mean);
+                }
+                _ => row.push_str(" not run |"),
+            }
+        }
+        out.push_str(&row);
+        out.push('\n');
+    }
+    out
+}
+
+/// The per-run appendix: budget, selected checkpoint, wall time.
+pub fn runs_table(runs: &[RunRecord]) -> String {
+    let mut out = String::from(
+        "| Run | Room | Method | Stop | Seed | Budget (frames) | Selected checkpoint (frames) | \
+         Validation SR | Training wall time | Frames/s |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for run in runs {
+        let selected = run
+            .selection
+            .as_ref()
+            .and_then(|s| s.candidates.get(s.chosen));
+        let selected_frames = match &run.report {
+            Some(report) => report.frames_trained.map_or("?".into(), format_frames),
+            None => "unfinished".into(),
+        };
+        let validation = selected.map_or("-".into(), |c| format!("{:.1}%", 100.0 * c.success_rate));
+        let wall = run.wall_s.map_or("-".into(), format_duration);
+        let rate = match (run.wall_s, run.frames_logged) {
+            (Some(wall), Some(frames)) if wall > 0.0 => format!("{:.0}", frames as f64 / wall),
+            _ => "-".into(),
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            run.name,
+            run.config.room,
+            run.method(),
+            if run.config.with_stop { "yes" } else { "no" },
+            run.config.seed,
+            format_frames(run.config.frames),
+            selected_frames,
+            validation,
+            wall,
+            rate
+        );
+    }
+    out
+}
+
+fn format_frames(frames: u64) -> String {
+    if frames >= 1_000_000 {
+        format!("{:.2}M", frames as f64 / 1e6)
+    } else {
+        format!("{:.0}k", frames as f64 / 1e3)
+    }
+}
+
+/// "7m05s" (whole seconds, so 479.6 s is "8m00s", never "7m60s").
+fn format_duration(seconds: f64) -> String {
+    let total = seconds.max(0.0).round() as u64;
+    format!("{}m{:02}s", total / 60, total % 60)
+}
+
+/// Budgets and compute: distinct frame budgets per (method, stop) and total wall.
+fn budget_summary(runs: &[RunRecord]) -> String {
+    let mut out = String::new();
+    let mut groups: Vec<(String, bool, u64, Vec<f64>)> = Vec::new();
+    for run in runs {
+        let key = (
+            canonical_method(&run.method()),
+            run.config.with_stop,
+            run.config.frames,
+        );
+        let index = match groups
+            .iter()
+            .position(|(m, s, f, _)| (m.clone(), *s, *f) == key)
+        {
+            Some(index) => index,
+            None => {
+                groups.push((key.0, key.1, key.2, Vec::new()));
+                groups.len() - 1
+            }
+        };
+        if let Some(wall) = run.wall_s {
+            groups[index].3.push(wall);
+        }
+    }
+    out.push_str("| Method | Stop | Budget (frames) | Runs | Mean training wall time |\n|---|---|---|---|---|\n");
+    for (method, stop, frames, walls) in &groups {
+        let mean = walls.iter().sum::<f64>() / walls.len().max(1) as f64;
+        let _ = writeln!(
+            out,
+            "| {method} | {} | {} | {} | {} |",
+            if *stop { "yes" } else { "no" },
+            format_frames(*frames),
+            walls.len(),
+            if walls.is_empty() {
+                "-".into()
+            } else {
+                format_duration(mean)
+            }
+        );
+    }
+    let total: f64 = runs.iter().filter_map(|r| r.wall_s).sum();
+    let finished = runs.iter().filter(|r| r.report.is_some()).count();
+    let _ = writeln!(
+        out,
+        "\n{} runs, {} evaluated; {:.1} h of training wall time in total (runs trained \
+         two at a time, one per core).",
+        runs.len(),
+        finished,
+        total / 3600.0
+    );
+    out
+}
+
+/// Lists the PNGs under `<results>/figures` whose name starts with `prefix`.
+fn figures(results: &Path, prefix: &str) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(results.join("figures")) else {
+        return Vec::new();
+    };
+    let mut found: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "png")
+                && p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with(prefix))
+        })
+        .collect();
+    found.sort();
+    found
+}
+
+/// A path as a Markdown link target relative to the directory of `out`.
+fn relative_to(out: &Path, path: &Path) -> String {
+    let base = out.parent().filter(|p| !p.as_os_str().is_empty());
+    let shown = match base {
+        Some(base) => path.strip_prefix(base).unwrap_or(path),
+        None => path,
+    };
+    shown.display().to_string()
+}
+
+/// The evaluation protocol, as `learner eval` runs it.
+const PROTOCOL: &str = "Protocol (the paper's section 5, docs/WORLD.md): one model per room \
+    type; each run is evaluated at the checkpoint with the best SPL (success rate \
+    breaking ties) on the validation scenes 21-25 with known objects, chosen among ten \
+    snapshots (one per tenth of the budget) and the last kept checkpoints; then on \
+    fixed, seeded episodes, 250 per scene, identical for every method and seed: seen \
+    scenes (five of the training scenes: 1, 5, 9, 13, 17) or unseen scenes (26-30), \
+    known (training) or novel target objects, starting as training starts (Tables 1 \
+    and 2) or from any pose that does not see the target (Tables 1b and 2b). Actions \
+    are sampled from the policy. Random is the uniform policy on the same episodes. \
+    Reproduce with `scripts/reproduce.sh` (resumable); regenerate this file with \
+    `scripts/reproduce.sh --report-only`.\n\n";
+
+/// The protocol before episodes were drawn per scene (reports without any-start
+/// settings), for results directories evaluated then.
+const PROTOCOL_BEFORE_PER_SCENE: &str = "Protocol (the paper's section 5, as evaluated before \
+    the per-scene protocol): one model per room type; each run is evaluated at the \
+    checkpoint with the best success rate on the validation scenes 21-25 with known \
+    objects, chosen among ten snapshots (one per tenth of the budget) and the last kept \
+    checkpoints; then on 250 fixed, seeded episodes per setting, identical for every \
+    method and seed: seen scenes (1-20) or unseen scenes (26-30), known (training) or \
+    novel target objects. Actions are sampled from the policy. Random is the uniform \
+    policy on the same episodes. Reproduce with `scripts/reproduce.sh` (resumable); \
+    regenerate this file with `scripts/reproduce.sh --report-only`.\n\n";
+
+/// Renders RESULTS.md from the results directory.
+pub fn render_results(args: &ResultsArgs) -> Result<String> {
+    let results = args.results.as_path();
+    let runs = read_runs(results)?;
+    let baselines = read_baselines(results)?;
+    let machine = std::fs::read_to_string(results.join("machine.txt")).unwrap_or_default();
+    let discussion = std::fs::read_to_string(results.join("discussion.md")).unwrap_or_default();
+
+    let mut reports: Vec<EvalReport> = baselines;
+    reports.extend(
+        runs.iter()
+            .filter(|r| TABLE_METHODS.contains(&canonical_method(&r.method()).as_str()))
+            .filter_map(|r| r.report.clone()),
+    );
+    let table = aggregate(&reports);
+
+    let mut out = String::new();
+    out.push_str("# Results\n\n");
+    let _ = writeln!(
+        out,
+        "<!-- Generated by `learner results --results {} --out {}` (run by \
+         scripts/reproduce.sh). Do not edit: the analysis lives in {}/discussion.md. -->\n",
+        results.display(),
+        args.out.display(),
+        results.display()
+    );
+    // Reports from before the per-scene protocol have no any-start settings; their
+    // directory is described as it was evaluated.
+    let per_scene_protocol = reports
+        .iter()
+        .flat_map(|r| &r.settings)
+        .any(|s| s.setting.starts == crate::eval::StartRule::AnyStart);
+    out.push_str(if per_scene_protocol {
+        PROTOCOL
+    } else {
+        PROTOCOL_BEFORE_PER_SCENE
+    });
+    if !machine.trim().is_empty() {
+        out.push_str("Machine:\n\n");
+        for line in machine.lines().filter(|l| !l.trim().is_empty()) {
+            let _ = writeln!(out, "- {line}");
+        }
+        out.push('\n');
+    }
+    out.push_str("## Budgets\n\n");
+    out.push_str(&budget_summary(&runs));
+    out.push('\n');
+
+    for with_stop in [true, false] {
+        let _ = writeln!(
+            out,
+            "## {}\n",
+            if with_stop {
+                "With the stop action"
+            } else {
+                "Without the stop action"
+            }
+        );
+        if reports.iter().any(|r| r.with_stop == with_stop) {
+            out.push_str(&markdown_table(&table, with_stop));
+        } else {
+            out.push_str("Not run.\n");
+        }
+        out.push('\n');
+    }
+    let _ = writeln!(
+        out,
+        "Cells show SPL / success rate in %, mean ± sample standard deviation over the \
+         training seeds ({PAPER_SEEDS} per method unless marked); Random is one \
+         evaluation (n=1). \"not run\" marks a cell this results directory has no \
+         evaluated run for.\n"
+    );
+
+    out.push_str("## Knowledge-graph ablations\n\n");
+    out.push_str(&ablation_table(&runs));
+    out.push('\n');
+
+    out.push_str("## Learning curves\n\n");
+    let curves = figures(results, "curves");
+    if curves.is_empty() {
+        out.push_str("None drawn yet.\n\n");
+    }
+    for path in curves {
+        let _ = writeln!(
+            out,
+            "![learning curves]({})\n",
+            relative_to(&args.out, &path)
+        );
+    }
+    out.push_str("## Episodes\n\n");
+    let episodes = figures(results, "episode");
+    if episodes.is_empty() {
+        out.push_str("None drawn yet.\n\n");
+    } else {
+        out.push_str(
+            "GCN, seed 1, at its selected checkpoint, in unseen scene 26 with a novel \
+             target (the first of the room's novel categories present), start and actions \
+             drawn with the seed in the title; one success and one failure per room where \
+             the first 40 seeds gave both.\n\n",
+        );
+    }
+    for path in episodes {
+        let name = path
+            .file_stem()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let _ = writeln!(out, "![{name}]({})\n", relative_to(&args.out, &path));
+    }
+    if !discussion.trim().is_empty() {
+        out.push_str(discussion.trim_end());
+        out.push_str("\n\n");
+    }
+    out.push_str("## Every run\n\n");
+    out.push_str(&runs_table(&runs));
+    Ok(out)
+}
+
+/// `learner results`: writes the regenerated RESULTS.md.
+pub fn results_command(args: &ResultsArgs) -> Result<()> {
+    let text = render_results(args)?;
+    std::fs::write(&args.out, text)
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::SettingResult;
+    use crate::train::flags::TrainArgs;
+    use clap::Parser;
+    use sim::catalog::names;
+    use sim::metrics::EpisodeRecord;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: TrainArgs,
+    }
+
+    /// A results directory removed when the guard drops.
+    struct TempDir(PathBuf);
+
+    impl Drop for TempDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    /// A report whose every setting has `successes` successes out of 4 episodes, each
+    /// success in twice the shortest path (so SPL = SR / 2).
+    fn report(method: &str, seed: Option<u64>, successes: usize) -> EvalReport {
+        let settings = EvalSetting::PAPER
+            .iter()
+            .map(|&setting| {
+                let records = (0..4)
+                    .map(|i| EpisodeRecord {
+                        success: i < successes,
+                        actions: 10,
+                        shortest: 5,
+                        target: names::Mug,
+                        scene_index: 26,
+                    })
+                    .collect();
+                SettingResult::from_records(setting, records)
+            })
+            .collect();
+        EvalReport {
+            room: RoomType::Kitchen,
+            method: method.to_string(),
+            seed,
+            with_stop: false,
+            frames_trained: seed.map(|_| 1000),
+            eval_seed: 1,
+            action_seed: 1,
+            world_seed: 1,
+            scene_files: None,
+            settings,
+        }
+    }
+
+    fn write_run(results: &Path, name: &str, flags: &[&str], report: Option<&EvalReport>) {
+        let dir = results.join("runs").join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        let run_dir = dir.display().to_string();
+        let mut argv = vec!["train", "--run-dir", run_dir.as_str(), "--frames", "1000"];
+        argv.extend_from_slice(flags);
+        let cfg = Cli::parse_from(argv).args.resolve().unwrap();
+        std::fs::write(
+            dir.join("config.json"),
+            serde_json::to_string_pretty(&cfg).unwrap(),
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("metrics.csv"),
+            format!(
+                "{}\n90.000,1000,25,11.1,40,0.5,0.2,10.0,0,0,0,0,0,0,0,0\n",
+                crate::metrics_csv::CSV_HEADER
+            ),
+        )
+        .unwrap();
+        if let Some(report) = report {
+            report.save(&dir.join("eval.json")).unwrap();
+        }
+    }
+
+    #[test]
+    fn durations_round_to_whole_seconds() {
+        assert_eq!(format_duration(479.6), "8m00s");
+        assert_eq!(format_duration(65.2), "1m05s");
+        assert_eq!(format_duration(0.0), "0m00s");
+    }
+
+    #[test]
+    fn results_put_methods_in_tables_1_2_and_graph_variants_in_table_3() {
+        let tmp = TempDir(std::env::temp_dir().join(format!("results-md-{}", std::process::id())));
+        let results = tmp.0.as_path();
+        write_run(
+            results,
+            "kitchen-gcn-s1",
+            &["--model", "gcn", "--seed", "1"],
+            Some(&report("GCN", Some(1), 4)),
+        );
+        write_run(
+            results,
+            "kitchen-gcn-s2",
+            &["--model", "gcn", "--seed", "2"],
+            Some(&report("GCN", Some(2), 2)),
+        );
+        write_run(
+            results,
+            "kitchen-gcn-drop-nodes-0.2-s1",
+            &["--model", "gcn", "--graph", "drop-nodes:0.2"],
+            Some(&report("GCN drop-nodes:0.2", Some(1), 1)),
+        );
+        write_run(results, "kitchen-a3c-s1", &["--model", "a3c"], None);
+        report("Random", None, 0)
+            .save(&results.join("reports").join("random-kitchen.json"))
+            .unwrap();
+
+        let args = ResultsArgs {
+            results: results.to_path_buf(),
+            out: results.join("RESULTS.md"),
+        };
+        let text = render_results(&args).unwrap();
+
+        // Table 2: GCN over its two seeds (SR 100 and 50: mean 75, SPL half of it);
+        // the unfinished A3C run is "not run"; the ablation is not a Table 2 row.
+        assert!(
+            text.contains("| GCN | 37.5 ± 17.7 / 75.0 ± 35.4 (n=2) |"),
+            "{text}"
+        );
+        assert!(text.contains("|  | A3C | not run |"), "{text}");
+        let table2 =
+            &text[text.find("## Without the stop").unwrap()..text.find("## Knowledge").unwrap()];
+        assert!(!table2.contains("drop-nodes"), "{table2}");
+        // Table 3: 0% is the GCN mean (SPL 37.5), 20% the ablation run (SPL 12.5).
+        assert!(
+            text.contains("| Objects | 37.5 ± 17.7 (n=2) | 12.5 | not run | not run | not run |"),
+            "{text}"
+        );
+        assert!(
+            text.contains("| Relations | 37.5 ± 17.7 (n=2) | not run |"),
+            "{text}"
+        );
+        assert!(
+            text.contains("Fully connected graph: SPL not run"),
+            "{text}"
+        );
+        // Every run listed, the unfinished one as such.
+        assert!(
+            text.contains("| kitchen-a3c-s1 | kitchen | A3C | no | 1 | 1k | unfinished |"),
+            "{text}"
+        );
+    }
+}

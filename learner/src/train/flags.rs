@@ -1,0 +1,888 @@
+//! The run configuration: every hyperparameter declared once, with the doc comment
+//! that is its `--help` text, saved as `config.json` in every run directory.
+
+use clap::Args;
+use learning::loss::ReturnMode;
+use learning::model::ModelKind;
+use runtime::run_config::Hyperparameters;
+use sim::RoomType;
+use sim::graph::GraphVariant;
+use sim::world::{WorldConfig, WorldVersion};
+use std::path::{Path, PathBuf};
+
+pub use runtime::run_config::{Preset, RunConfig};
+
+/// Command-line spelling of [`ModelKind`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModelArg {
+    /// The A3C baseline (no graph).
+    A3c,
+    /// Control: A3C with the target's word vector zeroed.
+    A3cBlind,
+    /// Control: A3C plus the detector scores into the joint layer, no graph.
+    A3cScores,
+    /// A3C plus the GCN over the knowledge graph (the paper's model).
+    Gcn,
+}
+
+impl From<ModelArg> for ModelKind {
+    fn from(m: ModelArg) -> ModelKind {
+        match m {
+            ModelArg::A3c => ModelKind::A3c,
+            ModelArg::A3cBlind => ModelKind::A3cBlind,
+            ModelArg::A3cScores => ModelKind::A3cScores,
+            ModelArg::Gcn => ModelKind::Gcn,
+        }
+    }
+}
+
+/// Command-line spelling of [`ReturnMode`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReturnArg {
+    /// V-trace targets (IMPALA), correcting for policy lag.
+    Vtrace,
+    /// Plain n-step returns (A3C).
+    Nstep,
+}
+
+impl From<ReturnArg> for ReturnMode {
+    fn from(r: ReturnArg) -> ReturnMode {
+        match r {
+            ReturnArg::Vtrace => ReturnMode::VTrace,
+            ReturnArg::Nstep => ReturnMode::NStep,
+        }
+    }
+}
+
+/// The loss's and RMSProp's constants; each flag left out keeps A3C's / the paper's
+/// value (`runtime::run_config::Hyperparameters::default`), and config.json records
+/// them all.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct HyperparameterArgs {
+    /// Discount γ [default: 0.99].
+    #[arg(long)]
+    pub gamma: Option<f64>,
+    /// Entropy bonus coefficient [default: 0.01].
+    #[arg(long)]
+    pub entropy_coef: Option<f64>,
+    /// Value loss coefficient [default: 0.5].
+    #[arg(long)]
+    pub value_coef: Option<f64>,
+    /// V-trace ρ̄ [default: 1].
+    #[arg(long)]
+    pub rho_bar: Option<f64>,
+    /// V-trace c̄ [default: 1].
+    #[arg(long)]
+    pub c_bar: Option<f64>,
+    /// RMSProp decay α [default: 0.99].
+    #[arg(long)]
+    pub rmsprop_alpha: Option<f64>,
+    /// RMSProp ε, added to sqrt(v) [default: 0.1].
+    #[arg(long)]
+    pub rmsprop_eps: Option<f64>,
+    /// Global gradient-norm clip [default: 40].
+    #[arg(long)]
+    pub max_grad_norm: Option<f64>,
+}
+
+impl HyperparameterArgs {
+    /// The defaults with the flags given applied, checked.
+    pub fn resolve(&self) -> Result<Hyperparameters, String> {
+        let d = Hyperparameters::default();
+        let h = Hyperparameters {
+            gamma: self.gamma.unwrap_or(d.gamma),
+            entropy_coef: self.entropy_coef.unwrap_or(d.entropy_coef),
+            value_coef: self.value_coef.unwrap_or(d.value_coef),
+            rho_bar: self.rho_bar.unwrap_or(d.rho_bar),
+            c_bar: self.c_bar.unwrap_or(d.c_bar),
+            rmsprop_alpha: self.rmsprop_alpha.unwrap_or(d.rmsprop_alpha),
+            rmsprop_eps: self.rmsprop_eps.unwrap_or(d.rmsprop_eps),
+            max_grad_norm: self.max_grad_norm.unwrap_or(d.max_grad_norm),
+        };
+        h.check()?;
+        Ok(h)
+    }
+}
+
+/// The world of `--world VERSION` or, when given, of `--world-file FILE`.
+pub fn world_config(
+    version: WorldVersion,
+    file: Option<&std::path::Path>,
+    world_seed: u64,
+) -> Result<WorldConfig, String> {
+    match file {
+        Some(path) => WorldConfig::load(path).map_err(|e| e.to_string()),
+        None => Ok(WorldConfig::of_version(version, world_seed)),
+    }
+}
+
+/// `--world v1|v2`.
+pub fn parse_world(text: &str) -> Result<WorldVersion, String> {
+    WorldVersion::parse(text).ok_or_else(|| format!("unknown world '{text}' (v1 or v2)"))
+}
+
+pub fn parse_room(text: &str) -> Result<RoomType, String> {
+    RoomType::parse(text).ok_or_else(|| {
+        format!("unknown room type '{text}' (kitchen, living_room, bedroom, bathroom)")
+    })
+}
+
+fn parse_graph(text: &str) -> Result<GraphVariant, String> {
+    text.parse::<GraphVariant>().map_err(|e| e.to_string())
+}
+
+/// Flags shared by every way of training (serial and multi-process).
+#[derive(Args, Clone, Debug)]
+pub struct TrainArgs {
+    /// Start from this configuration file, JSON or TOML (by extension `.toml`), in
+    /// config.json's format: every key optional, unknown keys are errors, flags given
+    /// on the command line override it. A run's config.json is a valid --config.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The flags typed on the command line (clap ids), filled by the binary from its
+    /// argument matches; with --config only these override the file.
+    #[arg(skip)]
+    pub given: GivenFlags,
+    /// Room type to train on (one model per room type, as in the paper).
+    #[arg(long, default_value = "kitchen", value_parser = parse_room)]
+    pub room: RoomType,
+    /// Network: the A3C baseline or the GCN scene-priors model.
+    #[arg(long, value_enum, default_value_t = ModelArg::Gcn)]
+    pub model: ModelArg,
+    /// Hidden widths.
+    #[arg(long, value_enum, default_value_t = Preset::Compact)]
+    pub preset: Preset,
+    /// Training budget in environment frames (steps that reach the learner). The default
+    /// takes about 10 minutes on 2 cores for the compact GCN: `learner train` (2 actors)
+    /// measured 4.2k-5.2k frames/s end to end on a loaded 2-core machine (kitchen).
+    #[arg(long, default_value_t = 3_000_000)]
+    pub frames: u64,
+    /// Environments stepped in lockstep (one batched forward pass per step).
+    #[arg(long, default_value_t = 16)]
+    pub envs: usize,
+    /// Trajectory length T (steps per environment per update).
+    #[arg(long, default_value_t = 20)]
+    pub rollout: usize,
+    /// Train with the Stop action (episodes end at Stop, success iff the target is visible).
+    #[arg(long)]
+    pub stop: bool,
+    /// Run seed: initialisation, environments, action sampling.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// World seed: with (room, index) it determines every scene (and, in world v2,
+    /// every appearance).
+    #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
+    pub world_seed: u64,
+    /// World definition (docs/WORLD.md): v2 (limited recognition range, appearances
+    /// drawn per world seed, starts at least 5 actions away) or v1 (the first world).
+    #[arg(long, default_value = "v2", value_parser = parse_world)]
+    pub world: WorldVersion,
+    /// A world definition as JSON (the `world` object of a run's config.json, every
+    /// field; docs/WORLD.md) instead of --world's preset: to try other recognition
+    /// ranges, start distances or appearances.
+    #[arg(long, conflicts_with = "world")]
+    pub world_file: Option<PathBuf>,
+    /// Initial RMSProp learning rate, decayed linearly to 0 over the run (paper: 7e-4).
+    #[arg(long, default_value_t = 7e-4)]
+    pub lr: f64,
+    /// Value targets: V-trace or plain n-step returns.
+    #[arg(long, value_enum, default_value_t = ReturnArg::Vtrace)]
+    pub returns: ReturnArg,
+    #[command(flatten)]
+    pub hyperparameters: HyperparameterArgs,
+    /// Knowledge graph: mined, drop-nodes:F, drop-edges:F, full, random[:SEED]; the
+    /// ablations apply to --graph-file's graph when one is given.
+    #[arg(long, default_value = "mined", value_parser = parse_graph)]
+    pub graph: GraphVariant,
+    /// A knowledge graph as JSON (`sim graph --json` writes the mined one; nodes and
+    /// edges by category name) instead of the built-in mined graph. The run records
+    /// its path and checksum; evaluation refuses a file that has changed since.
+    #[arg(long)]
+    pub graph_file: Option<PathBuf>,
+    /// Word vectors of the category names instead of the shipped GloVe 6B 50-d: a
+    /// GloVe text or fastText `.vec` file, any dimension (the model's word input
+    /// follows it). Every word of every category name must be in it. The run records
+    /// the path and a checksum of the categories' vectors.
+    #[arg(long)]
+    pub word_vectors: Option<PathBuf>,
+    /// A scene directory (scene files and a scenes.json manifest assigning each to
+    /// train, val or test; `sim export --split all --out DIR` writes one) instead of
+    /// the built-in scenes. Every scene is checked before training starts; the run
+    /// records the manifest and a checksum of the scenes.
+    #[arg(long)]
+    pub scenes: Option<PathBuf>,
+    /// Run directory (config.json, metrics.csv, checkpoints/); default runs/<room>-<model>-s<seed>.
+    #[arg(long)]
+    pub run_dir: Option<PathBuf>,
+    /// Seconds between progress lines and metrics.csv rows (0: after every update).
+    #[arg(long, default_value_t = 5.0)]
+    pub log_every: f64,
+    /// Threads for the learner's large matrix products. 1 by default: on 2 cores the
+    /// compact model trains ~1.9x faster single-threaded (rayon fork-join overhead
+    /// outweighs the split; measured with `learner train --serial`, 60k frames).
+    #[arg(long, default_value_t = 1)]
+    pub learner_threads: usize,
+}
+
+/// The clap ids of the training flags typed on the command line.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct GivenFlags(std::collections::BTreeSet<String>);
+
+impl GivenFlags {
+    /// The ids in `matches` whose value came from the command line (not a default).
+    pub fn from_matches(matches: &clap::ArgMatches) -> GivenFlags {
+        GivenFlags(
+            matches
+                .ids()
+                .filter(|id| {
+                    matches.value_source(id.as_str())
+                        == Some(clap::parser::ValueSource::CommandLine)
+                })
+                .map(|id| id.as_str().to_string())
+                .collect(),
+        )
+    }
+
+    pub fn contains(&self, id: &str) -> bool {
+        self.0.contains(id)
+    }
+}
+
+/// Which config.json keys each training flag sets (dotted paths), for `--config`:
+/// a flag given on the command line replaces these keys of the file.
+const FLAG_KEYS: &[(&str, &[&str])] = &[
+    ("room", &["room"]),
+    ("model", &["model"]),
+    ("preset", &["preset", "sizes"]),
+    ("frames", &["frames"]),
+    ("envs", &["envs"]),
+    ("rollout", &["rollout"]),
+    ("stop", &["with_stop"]),
+    ("seed", &["seed"]),
+    ("world_seed", &["world_seed"]),
+    ("world", &["world"]),
+    ("world_file", &["world"]),
+    ("lr", &["learning_rate"]),
+    ("returns", &["return_mode"]),
+    ("gamma", &["hyperparameters.gamma"]),
+    ("entropy_coef", &["hyperparameters.entropy_coef"]),
+    ("value_coef", &["hyperparameters.value_coef"]),
+    ("rho_bar", &["hyperparameters.rho_bar"]),
+    ("c_bar", &["hyperparameters.c_bar"]),
+    ("rmsprop_alpha", &["hyperparameters.rmsprop_alpha"]),
+    ("rmsprop_eps", &["hyperparameters.rmsprop_eps"]),
+    ("max_grad_norm", &["hyperparameters.max_grad_norm"]),
+    ("graph", &["graph"]),
+    ("graph_file", &["graph_file"]),
+    ("word_vectors", &["word_vectors"]),
+    ("scenes", &["scenes"]),
+    ("run_dir", &["run_dir"]),
+    ("log_every", &["log_every_s"]),
+    ("learner_threads", &["learner_threads"]),
+];
+
+/// Keys of config.json whose objects a config file may give in part (the rest keep
+/// their defaults); any other object (the world, a recorded file) is given whole.
+const PARTIAL_OBJECTS: [&str; 3] = ["hyperparameters", "runtime", "sizes"];
+
+/// The default run directory: `runs/<room>-<model>[-stop]-s<seed>`.
+pub fn default_run_dir(room: RoomType, model: ModelKind, with_stop: bool, seed: u64) -> PathBuf {
+    PathBuf::from("runs").join(format!(
+        "{}-{}{}-s{}",
+        room.slug(),
+        model.slug(),
+        if with_stop { "-stop" } else { "" },
+        seed
+    ))
+}
+
+/// Reads a config file as a JSON value: TOML when the name ends in `.toml`, else JSON.
+fn read_config_file(path: &Path) -> Result<serde_json::Value, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read config file {}: {e}", path.display()))?;
+    let is_toml = path
+        .extension()
+        .is_some_and(|ext| ext.eq_ignore_ascii_case("toml"));
+    let value: serde_json::Value = if is_toml {
+        let table: toml::Table = toml::from_str(&text)
+            .map_err(|e| format!("config file {} is not valid TOML: {e}", path.display()))?;
+        serde_json::to_value(table).map_err(|e| format!("config file {}: {e}", path.display()))?
+    } else {
+        serde_json::from_str(&text)
+            .map_err(|e| format!("config file {} is not valid JSON: {e}", path.display()))?
+    };
+    if !value.is_object() {
+        return Err(format!(
+            "config file {} must hold an object of settings (the format of a run's config.json)",
+            path.display()
+        ));
+    }
+    Ok(value)
+}
+
+/// The first key of `file` that `known` does not have, as a dotted path, checked one
+/// level into [`PARTIAL_OBJECTS`] and the world.
+fn unknown_key(
+    file: &serde_json::Value,
+    known: &serde_json::Value,
+) -> Option<(String, Vec<String>)> {
+    let (file, known) = (file.as_object()?, known.as_object()?);
+    for (key, value) in file {
+        let Some(known_value) = known.get(key) else {
+            return Some((key.clone(), known.keys().cloned().collect()));
+        };
+        let nested = PARTIAL_OBJECTS.contains(&key.as_str()) || key == "world";
+        if nested
+            && let (Some(inner), Some(known_inner)) = (value.as_object(), known_value.as_object())
+            && let Some(inner_key) = inner.keys().find(|k| !known_inner.contains_key(*k))
+        {
+            return Some((
+                format!("{key}.{inner_key}"),
+                known_inner.keys().cloned().collect(),
+            ));
+        }
+    }
+    None
+}
+
+/// Sets the dotted `path` of `target` to the same path's value in `source`.
+fn copy_key(target: &mut serde_json::Value, source: &serde_json::Value, path: &str) {
+    let mut from = source;
+    let mut to = target;
+    let parts: Vec<&str> = path.split('.').collect();
+    for (i, part) in parts.iter().enumerate() {
+        let Some(value) = from.get(*part) else { return };
+        from = value;
+        if i + 1 == parts.len() {
+            to[*part] = from.clone();
+        } else {
+            to = &mut to[*part];
+        }
+    }
+}
+
+impl TrainArgs {
+    /// Resolves the flags (over `--config`'s file when one is given) into a run
+    /// configuration, every value checked ([`RunConfig::check`]).
+    pub fn resolve(&self) -> Result<RunConfig, String> {
+        let cfg = match &self.config {
+            Some(path) => self.resolve_over_file(path)?,
+            None => self.resolve_flags()?,
+        };
+        cfg.check()?;
+        Ok(cfg)
+    }
+
+    /// The configuration of `--config FILE` with the flags given on the command line
+    /// applied over it. Keys the file leaves out take the flags' defaults; a world
+    /// left out is `--world`'s preset of the resolved world seed; sizes left out
+    /// follow the preset; the run directory left out is the default for the resolved
+    /// room, model and seed; recorded files (graph, word vectors, scenes) are read
+    /// again and must still hold what the file recorded.
+    fn resolve_over_file(&self, path: &Path) -> Result<RunConfig, String> {
+        let named = |error: String| format!("config file {}: {error}", path.display());
+        let file = read_config_file(path)?;
+        let flags = serde_json::to_value(self.resolve_flags()?).map_err(|e| e.to_string())?;
+        if let Some((key, known)) = unknown_key(&file, &flags) {
+            return Err(named(format!(
+                "unknown key '{key}' (known here: {})",
+                known.join(", ")
+            )));
+        }
+        let mut merged = flags.clone();
+        for (key, value) in file.as_object().into_iter().flatten() {
+            match (value.as_object(), PARTIAL_OBJECTS.contains(&key.as_str())) {
+                (Some(inner), true) => {
+                    for (inner_key, inner_value) in inner {
+                        merged[key][inner_key] = inner_value.clone();
+                    }
+                }
+                _ => merged[key] = value.clone(),
+            }
+        }
+        let given = |id: &str| self.given.contains(id);
+        for (id, keys) in FLAG_KEYS {
+            if given(id) {
+                for key in *keys {
+                    copy_key(&mut merged, &flags, key);
+                }
+            }
+        }
+        let in_file = |key: &str| file.get(key).is_some();
+        let world_seed = merged["world_seed"].as_u64().unwrap_or(self.world_seed);
+        if !in_file("world") && !given("world") && !given("world_file") {
+            let world = WorldConfig::of_version(self.world, world_seed);
+            merged["world"] = serde_json::to_value(world).map_err(|e| e.to_string())?;
+        }
+        // A new run: the supervisor gives it a run id of its own.
+        merged["runtime"]["run_id"] = serde_json::Value::String(String::new());
+        let mut cfg: RunConfig = serde_path_to_error::deserialize(&merged)
+            .map_err(|error| named(format!("key '{}': {}", error.path(), error.inner())))?;
+        if !in_file("sizes") && !given("preset") {
+            cfg.sizes = cfg.preset.sizes();
+        }
+        if !in_file("run_dir") && !given("run_dir") {
+            cfg.run_dir = default_run_dir(cfg.room, cfg.model, cfg.with_stop, cfg.seed);
+        }
+        if !given("graph_file")
+            && let Some(recorded) = &cfg.graph_file
+        {
+            recorded.load().map_err(named)?;
+        }
+        if !given("word_vectors")
+            && let Some(recorded) = &cfg.word_vectors
+        {
+            recorded.load().map_err(named)?;
+        }
+        if !given("scenes")
+            && let Some(recorded) = &cfg.scenes
+        {
+            let library = recorded.load(&cfg.world).map_err(named)?;
+            library
+                .check_trainable(cfg.room, &cfg.world)
+                .map_err(|e| named(e.to_string()))?;
+        }
+        cfg.check().map_err(named)?;
+        Ok(cfg)
+    }
+
+    /// Resolves the flags alone into a run configuration (derived values computed
+    /// here, once).
+    fn resolve_flags(&self) -> Result<RunConfig, String> {
+        let args = self;
+        let model: ModelKind = args.model.into();
+        let run_dir = args
+            .run_dir
+            .clone()
+            .unwrap_or_else(|| default_run_dir(args.room, model, args.stop, args.seed));
+        let world = world_config(args.world, args.world_file.as_deref(), args.world_seed)?;
+        let scenes = args
+            .scenes
+            .as_deref()
+            .map(|dir| runtime::run_config::SceneFilesRef::record(dir, args.room, &world))
+            .transpose()?;
+        Ok(RunConfig {
+            room: args.room,
+            model,
+            preset: args.preset,
+            sizes: args.preset.sizes(),
+            frames: args.frames,
+            envs: args.envs,
+            rollout: args.rollout,
+            with_stop: args.stop,
+            seed: args.seed,
+            world_seed: args.world_seed,
+            world,
+            learning_rate: args.lr,
+            return_mode: args.returns.into(),
+            hyperparameters: args.hyperparameters.resolve()?,
+            graph: args.graph,
+            graph_file: args
+                .graph_file
+                .as_deref()
+                .map(runtime::run_config::GraphFileRef::record)
+                .transpose()?,
+            word_vectors: args
+                .word_vectors
+                .as_deref()
+                .map(runtime::run_config::WordVectorsRef::record)
+                .transpose()?,
+            scenes,
+            run_dir,
+            log_every_s: args.log_every,
+            learner_threads: args.learner_threads,
+            runtime: runtime::run_config::RuntimeConfig::default(),
+        })
+    }
+}
+
+/// The configuration of a training run: a new run's from `args` (refusing a directory
+/// that already holds a run), or with `resume` that directory's own `config.json`
+/// (the flags are then ignored). Used by both trainers.
+pub fn new_or_resumed(args: &TrainArgs, resume: Option<&Path>) -> anyhow::Result<RunConfig> {
+    use anyhow::Context;
+    match resume {
+        Some(dir) => {
+            let mut cfg = runtime::run_dir::RunDir::new(dir)
+                .read_config()
+                .with_context(|| format!("cannot resume {}", dir.display()))?;
+            cfg.run_dir = dir.to_path_buf();
+            cfg.check().map_err(|error| {
+                anyhow::anyhow!("cannot resume {}: config.json: {error}", dir.display())
+            })?;
+            Ok(cfg)
+        }
+        None => {
+            let cfg = args.resolve().map_err(anyhow::Error::msg)?;
+            if runtime::run_dir::RunDir::new(&cfg.run_dir).has_config() {
+                anyhow::bail!(
+                    "{} already holds a run: pass --resume {} to continue it, or choose another --run-dir",
+                    cfg.run_dir.display(),
+                    cfg.run_dir.display()
+                );
+            }
+            Ok(cfg)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        train: TrainArgs,
+    }
+
+    fn resolve(flags: &[&str]) -> Result<RunConfig, String> {
+        let argv = std::iter::once("train").chain(flags.iter().copied());
+        Cli::try_parse_from(argv)
+            .map_err(|e| e.to_string())?
+            .train
+            .resolve()
+    }
+
+    #[test]
+    fn every_hyperparameter_reaches_config_json_and_the_learner() {
+        let cfg = resolve(&[]).unwrap();
+        assert_eq!(cfg.hyperparameters, Hyperparameters::default());
+        let cfg = resolve(&[
+            "--gamma",
+            "0.95",
+            "--entropy-coef",
+            "0.02",
+            "--max-grad-norm",
+            "10",
+        ])
+        .unwrap();
+        let json: serde_json::Value = serde_json::to_value(&cfg).unwrap();
+        let h = &json["hyperparameters"];
+        assert_eq!(h["gamma"], 0.95);
+        assert_eq!(h["entropy_coef"], 0.02);
+        assert_eq!(h["value_coef"], 0.5);
+        assert_eq!(h["rmsprop_alpha"], 0.99);
+        for key in ["rho_bar", "c_bar", "rmsprop_eps", "max_grad_norm"] {
+            assert!(h[key].is_number(), "{key} recorded");
+        }
+        let learner = crate::train::common::learner_config(&cfg);
+        assert_eq!(learner.loss.gamma, 0.95);
+        assert_eq!(learner.loss.entropy_coef, 0.02);
+        assert_eq!(learner.optimizer.max_grad_norm, 10.0);
+        assert_eq!(learner.optimizer.total_frames, cfg.frames);
+        // A config.json written before the constants were recorded reads as the defaults.
+        let mut old = json.clone();
+        old.as_object_mut().unwrap().remove("hyperparameters");
+        let old: RunConfig = serde_json::from_value(old).unwrap();
+        assert_eq!(old.hyperparameters, Hyperparameters::default());
+    }
+
+    #[test]
+    fn a_graph_file_is_recorded_used_and_checked_when_the_model_is_built() {
+        use sim::catalog::names::{CoffeeMachine, Mug, Sink};
+        use sim::graph::KnowledgeGraph;
+        let dir = std::env::temp_dir().join(format!("priornav-graph-file-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        struct Cleanup(PathBuf);
+        impl Drop for Cleanup {
+            fn drop(&mut self) {
+                let _ = std::fs::remove_dir_all(&self.0);
+            }
+        }
+        let _cleanup = Cleanup(dir.clone());
+        let path = dir.join("graph.json");
+        let graph = KnowledgeGraph::from_edges([(Mug, CoffeeMachine)]).unwrap();
+        graph.save_json(&path).unwrap();
+
+        let flags = ["--model", "gcn", "--graph", "drop-edges:0.5"];
+        let cfg =
+            resolve(&[&flags[..], &["--graph-file", path.to_str().unwrap()]].concat()).unwrap();
+        let recorded = cfg.graph_file.clone().expect("recorded");
+        assert!(recorded.path.is_absolute(), "{recorded:?}");
+        assert_eq!(recorded.checksum.len(), 16);
+        assert!(runtime::setup::model_for_run(&cfg).is_ok());
+        // Its runs get rows of their own in the tables.
+        assert_eq!(
+            crate::eval::command::config_method_name(&cfg),
+            "GCN drop-edges:0.5 (graph.json)"
+        );
+        // The same graph written differently is the same graph.
+        let compact: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        std::fs::write(&path, compact.to_string()).unwrap();
+        assert!(runtime::setup::model_for_run(&cfg).is_ok());
+        // Another graph in its place is refused, naming the file.
+        KnowledgeGraph::from_edges([(Mug, Sink)])
+            .unwrap()
+            .save_json(&path)
+            .unwrap();
+        let err = format!("{:#}", runtime::setup::model_for_run(&cfg).unwrap_err());
+        assert!(err.contains("holds another graph"), "{err}");
+        assert!(err.contains("graph.json"), "{err}");
+        // A file that is not a graph stops training before it starts.
+        std::fs::write(&path, "{\"nodes\": 3}").unwrap();
+        let err = resolve(&["--graph-file", path.to_str().unwrap()]).unwrap_err();
+        assert!(err.contains("graph.json"), "{err}");
+        let err = resolve(&["--graph-file", "/nonexistent/graph.json"]).unwrap_err();
+        assert!(err.contains("/nonexistent/graph.json"), "{err}");
+    }
+
+    #[test]
+    fn word_vectors_of_any_dimension_are_recorded_used_and_checked() {
+        let dir = std::env::temp_dir().join(format!("priornav-words-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        struct Cleanup(PathBuf);
+        impl Drop for Cleanup {
+            fn drop(&mut self) {
+                let _ = std::fs::remove_dir_all(&self.0);
+            }
+        }
+        let _cleanup = Cleanup(dir.clone());
+        let mut words: Vec<String> = sim::catalog::Class::categories()
+            .flat_map(|c| sim::wordvec::split_class_name(c.name()))
+            .collect();
+        words.sort();
+        words.dedup();
+        // A fastText-style file: header "count dim", 3-d vectors, one extra word.
+        let write = |skip: Option<&str>, first: f32, extra: f32| {
+            let kept: Vec<&String> = words.iter().filter(|w| Some(w.as_str()) != skip).collect();
+            let mut text = format!("{} 3\n", kept.len() + 1);
+            for (i, word) in kept.iter().enumerate() {
+                let v = if i == 0 { first } else { i as f32 * 0.01 };
+                text.push_str(&format!("{word} {v} 0.5 -0.25\n"));
+            }
+            text.push_str(&format!("zebra {extra} 1 1\n"));
+            let path = dir.join("words.vec");
+            std::fs::write(&path, text).unwrap();
+            path
+        };
+        let path = write(None, 0.3, 0.0);
+        let cfg = resolve(&["--model", "gcn", "--word-vectors", path.to_str().unwrap()]).unwrap();
+        let recorded = cfg.word_vectors.clone().expect("recorded");
+        assert_eq!(recorded.dim, 3);
+        let model = runtime::setup::model_for_run(&cfg).unwrap();
+        assert_eq!(model.dims().word_dim, 3);
+        // Another word of the file may change; a category's vector may not.
+        write(None, 0.3, 9.0);
+        assert!(runtime::setup::model_for_run(&cfg).is_ok());
+        write(None, 0.7, 9.0);
+        let err = format!("{:#}", runtime::setup::model_for_run(&cfg).unwrap_err());
+        assert!(
+            err.contains("other word vectors") && err.contains("words.vec"),
+            "{err}"
+        );
+        // A category word missing from the file: named with the file, before training.
+        let missing = words
+            .iter()
+            .find(|w| w.as_str() == "coffee")
+            .unwrap()
+            .clone();
+        let path = write(Some(&missing), 0.3, 0.0);
+        let err = resolve(&["--word-vectors", path.to_str().unwrap()]).unwrap_err();
+        assert!(
+            err.contains("'coffee'") && err.contains("CoffeeMachine") && err.contains("words.vec"),
+            "{err}"
+        );
+    }
+
+    /// Resolves `flags` the way the binary does: the typed flags recorded as given.
+    fn resolve_given(flags: &[&str]) -> Result<RunConfig, String> {
+        use clap::{CommandFactory, FromArgMatches};
+        let argv = std::iter::once("train").chain(flags.iter().copied());
+        let matches = Cli::command()
+            .try_get_matches_from(argv)
+            .map_err(|e| e.to_string())?;
+        let mut train = Cli::from_arg_matches(&matches)
+            .map_err(|e| e.to_string())?
+            .train;
+        train.given = GivenFlags::from_matches(&matches);
+        train.resolve()
+    }
+
+    struct TempDir(PathBuf);
+    impl TempDir {
+        fn new(name: &str) -> TempDir {
+            let dir = std::env::temp_dir().join(format!("priornav-{name}-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).unwrap();
+            TempDir(dir)
+        }
+        fn write(&self, name: &str, text: &str) -> String {
+            let path = self.0.join(name);
+            std::fs::write(&path, text).unwrap();
+            path.to_str().unwrap().to_string()
+        }
+    }
+    impl Drop for TempDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    #[test]
+    fn every_training_flag_says_which_config_keys_it_sets() {
+        use clap::CommandFactory;
+        let command = Cli::command();
+        let config = serde_json::to_value(resolve(&[]).unwrap()).unwrap();
+        for arg in command.get_arguments() {
+            let id = arg.get_id().as_str();
+            if ["config", "help"].contains(&id) {
+                continue;
+            }
+            let keys = FLAG_KEYS
+                .iter()
+                .find(|(flag, _)| *flag == id)
+                .unwrap_or_else(|| panic!("--{id} is missing from FLAG_KEYS"))
+                .1;
+            for key in keys {
+                let mut value = &config;
+                for part in key.split('.') {
+                    value = value
+                        .get(part)
+                        .unwrap_or_else(|| panic!("--{id} names '{key}', not in config.json"));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_run_config_is_a_valid_config_file_and_flags_override_it() {
+        let dir = TempDir::new("config-file");
+        let original = resolve(&[
+            "--room",
+            "bathroom",
+            "--model",
+            "a3c",
+            "--frames",
+            "12345",
+            "--gamma",
+            "0.9",
+            "--world-seed",
+            "77",
+            "--run-dir",
+            "runs/x",
+        ])
+        .unwrap();
+        let path = dir.write(
+            "config.json",
+            &serde_json::to_string_pretty(&original).unwrap(),
+        );
+        let copy = resolve_given(&["--config", &path, "--run-dir", "runs/y"]).unwrap();
+        assert_eq!(
+            RunConfig {
+                run_dir: original.run_dir.clone(),
+                ..copy.clone()
+            },
+            original
+        );
+        assert_eq!(copy.run_dir, PathBuf::from("runs/y"));
+        // A typed flag wins over the file; a flag left at its default does not.
+        let over = resolve_given(&[
+            "--config",
+            &path,
+            "--frames",
+            "500",
+            "--entropy-coef",
+            "0.03",
+        ])
+        .unwrap();
+        assert_eq!(over.frames, 500);
+        assert_eq!(over.hyperparameters.entropy_coef, 0.03);
+        assert_eq!(over.hyperparameters.gamma, 0.9, "the file's value stays");
+        assert_eq!(over.room, RoomType::Bathroom);
+        assert_eq!(over.world_seed, 77);
+    }
+
+    #[test]
+    fn a_partial_toml_file_fills_the_rest_with_defaults() {
+        let dir = TempDir::new("config-toml");
+        let path = dir.write(
+            "run.toml",
+            "room = \"bedroom\"\nseed = 4\nworld_seed = 9\npreset = \"paper\"\n\n\
+             [hyperparameters]\nvalue_coef = 0.25\n",
+        );
+        let cfg = resolve_given(&["--config", &path]).unwrap();
+        let defaults = resolve(&[]).unwrap();
+        assert_eq!(cfg.room, RoomType::Bedroom);
+        assert_eq!(cfg.hyperparameters.value_coef, 0.25);
+        assert_eq!(cfg.hyperparameters.gamma, defaults.hyperparameters.gamma);
+        assert_eq!(cfg.sizes, Preset::Paper.sizes(), "sizes follow the preset");
+        assert_eq!(
+            cfg.world,
+            WorldConfig::v2(9),
+            "the world follows the world seed"
+        );
+        assert_eq!(cfg.run_dir, PathBuf::from("runs/bedroom-gcn-s4"));
+        assert_eq!(cfg.frames, defaults.frames);
+    }
+
+    #[test]
+    fn bad_config_files_are_refused_naming_the_key() {
+        let dir = TempDir::new("config-bad");
+        for (name, text, expected) in [
+            (
+                "a.json",
+                r#"{"frames": 10, "fraems": 3}"#,
+                "unknown key 'fraems'",
+            ),
+            (
+                "b.json",
+                r#"{"hyperparameters": {"gama": 0.9}}"#,
+                "unknown key 'hyperparameters.gama'",
+            ),
+            (
+                "c.json",
+                r#"{"envs": 0}"#,
+                "envs (--envs) must be in 1..=4096, got 0",
+            ),
+            ("d.json", r#"{"envs": "four"}"#, "key 'envs'"),
+            (
+                "e.json",
+                r#"{"runtime": {"actors": 9}}"#,
+                "runtime.actors (--actors) must be in 1..=8, got 9",
+            ),
+            ("f.json", r#"{"frames": 10"#, "is not valid JSON"),
+            ("g.toml", "frames = ", "is not valid TOML"),
+            ("h.json", "[1, 2]", "must hold an object"),
+            ("i.json", r#"{"world": {"version": "v2"}}"#, "key 'world'"),
+        ] {
+            let path = dir.write(name, text);
+            let err = resolve_given(&["--config", &path]).unwrap_err();
+            assert!(err.contains(expected), "{name}: {err}");
+            assert!(err.contains(name), "{name} names the file: {err}");
+        }
+        let err = resolve_given(&["--config", "/nonexistent/run.toml"]).unwrap_err();
+        assert!(err.contains("/nonexistent/run.toml"), "{err}");
+    }
+
+    #[test]
+    fn out_of_range_hyperparameters_are_named() {
+        for (flags, named) in [
+            (
+                ["--gamma", "1.5"],
+                "hyperparameters.gamma (--gamma) must be in (0, 1]",
+            ),
+            (
+                ["--rmsprop-alpha", "1"],
+                "(--rmsprop-alpha) must be in [0, 1)",
+            ),
+            (["--entropy-coef", "NaN"], "(--entropy-coef) must be >= 0"),
+            (["--max-grad-norm", "0"], "(--max-grad-norm) must be > 0"),
+            (["--envs", "0"], "envs (--envs) must be in 1..=4096, got 0"),
+            (["--frames", "0"], "frames (--frames) must be at least 1"),
+            (
+                ["--lr", "0"],
+                "learning_rate (--lr) must be a positive number",
+            ),
+            (
+                ["--log-every", "NaN"],
+                "log_every_s (--log-every) must be a number >= 0",
+            ),
+        ] {
+            let err = resolve(&flags).unwrap_err();
+            assert!(err.contains(named), "{err}");
+        }
+    }
+}

@@ -1,0 +1,477 @@
+//! `learner serve --run-dir DIR`: the learner process of the multi-process system.
+//!
+//! Plumbing only (event loop, IPC, signals, clocks, files); every number is computed by
+//! [`learning::update::Learner`]. One cycle:
+//!
+//! ```text
+//!   receive a round (every actor in turn) ──validate──> bad: counted by reason, dropped
+//!        │ valid
+//!        v
+//!   copy_message_into_batch(view, slot)   M = messages_per_update slots of E columns
+//!        │ M slots filled
+//!        v
+//!   Learner::update(batch) ──> publish weights (version = policy_version)
+//!        │
+//!   every log_every_s: progress line + metrics.csv row
+//!   every checkpoint_every_s: atomic checkpoint, prune to keep_checkpoints
+//! ```
+//!
+//! Shutdown protocol: the loop ends when the frame budget is reached or SIGINT/SIGTERM
+//! sets the [`ShutdownFlag`] (checked every cycle; an idle cycle sleeps at most
+//! [`RECEIVE_CYCLE`] in `node.wait`, which a signal interrupts). A partly filled batch
+//! is discarded, a final checkpoint is written, `final: updates N frames F` is printed,
+//! and the ports are dropped (removing this process's shared memory). Exit code 0.
+//!
+//! Resume: the newest checkpoint that reads cleanly is restored (weights, optimizer,
+//! counters: the update count and policy version continue from it). Newer checkpoints
+//! that fail to read are reported and renamed to `*.ckpt.corrupt`, so that neither the
+//! next resume nor pruning ever considers them again.
+
+use crate::metrics_csv::{MetricsCsv, MetricsRow};
+use crate::train::common::{EPISODE_WINDOW, EpisodeWindow, learner_config, progress_line};
+use crate::train::persistence::{CheckpointWriter, SnapshotSchedule, resume};
+use anyhow::{Context, Result};
+use learning::trajectory::TrajectoryBatch;
+use learning::update::{Learner, UpdateStats};
+use runtime::run_dir::RunDir;
+use runtime::setup;
+use runtime::transport::{
+    EpisodeSummary, Expectation, MessageError, ServiceNames, ShutdownFlag, TrajectoryLayout,
+    TransportNode, WeightsExpectation, copy_message_into_batch, open_services,
+};
+use sim::catalog::Class;
+use sim::metrics::EpisodeRecord;
+use std::collections::{BTreeMap, VecDeque};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Sleep of an idle cycle (no trajectory queued): short enough that a message waits at
+/// most 10 ms and the shutdown flag is checked 100 times a second, long enough that an
+/// idle learner costs no CPU.
+pub const RECEIVE_CYCLE: Duration = Duration::from_millis(10);
+
+/// Seconds without a valid trajectory before the learner says it is waiting (once per
+/// interval), so a run without actors is visible in the log.
+const WAITING_NOTICE_S: f64 = 10.0;
+
+/// Flags of the hidden `learner serve` subcommand.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ServeArgs {
+    /// Run directory holding config.json (written by `learner train`).
+    #[arg(long)]
+    pub run_dir: PathBuf,
+}
+
+/// Why the learner dropped a message: the coarse class of its [`MessageError`] (or of
+/// a failure after validation). Counted per class and shown in the progress line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum DropReason {
+    /// Not a trajectory (wrong magic).
+    Magic,
+    /// Written by an incompatible message version.
+    Version,
+    /// Another model or observation layout (layout hash).
+    Layout,
+    /// T, E, V, C or |A| differ, or are out of bounds, or the batch refused the shape.
+    Shape,
+    /// Payload length differs from the header's dimensions.
+    Length,
+    /// The episode table is too long or holds an impossible episode.
+    Episodes,
+    /// NaN or infinity in the payload.
+    NonFinite,
+    /// An action, target, done flag or log-probability outside its range.
+    OutOfRange,
+    /// The update refused the batch the message was part of (counted per message).
+    UpdateRejected,
+}
+
+impl DropReason {
+    /// Every reason, in display order.
+    pub const ALL: [DropReason; 9] = [
+        DropReason::Magic,
+        DropReason::Version,
+        DropReason::Layout,
+        DropReason::Shape,
+        DropReason::Length,
+        DropReason::Episodes,
+        DropReason::NonFinite,
+        DropReason::OutOfRange,
+        DropReason::UpdateRejected,
+    ];
+
+    /// The class of a validation failure.
+    pub fn of(error: &MessageError) -> DropReason {
+        match error {
+            MessageError::WrongMagic { .. } => DropReason::Magic,
+            MessageError::WrongVersion { .. } => DropReason::Version,
+            MessageError::LayoutHashMismatch { .. } => DropReason::Layout,
+            MessageError::DimensionMismatch { .. } | MessageError::DimensionOutOfBounds { .. } => {
+                DropReason::Shape
+            }
+            MessageError::PayloadLength { .. } => DropReason::Length,
+            MessageError::TooManyEpisodes { .. } | MessageError::BadEpisode { .. } => {
+                DropReason::Episodes
+            }
+            MessageError::NonFinite { .. } => DropReason::NonFinite,
+            MessageError::ActionOutOfRange { .. }
+            | MessageError::TargetOutOfRange { .. }
+            | MessageError::BadDone { .. }
+            | MessageError::PositiveLogProb { .. } => DropReason::OutOfRange,
+        }
+    }
+
+    /// Short name for the progress line.
+    pub fn name(self) -> &'static str {
+        match self {
+            DropReason::Magic => "magic",
+            DropReason::Version => "version",
+            DropReason::Layout => "layout",
+            DropReason::Shape => "shape",
+            DropReason::Length => "length",
+            DropReason::Episodes => "episodes",
+            DropReason::NonFinite => "non-finite",
+            DropReason::OutOfRange => "out-of-range",
+            DropReason::UpdateRejected => "update-rejected",
+        }
+    }
+}
+
+/// Dropped messages, counted by [`DropReason`].
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct DropCounts {
+    counts: [u64; DropReason::ALL.len()],
+}
+
+impl DropCounts {
+    /// Counts one dropped message.
+    pub fn count(&mut self, reason: DropReason) {
+        self.counts[reason as usize] += 1;
+    }
+
+    /// Messages dropped for `reason`.
+    pub fn get(&self, reason: DropReason) -> u64 {
+        self.counts[reason as usize]
+    }
+
+    /// Messages dropped in all.
+    pub fn total(&self) -> u64 {
+        self.counts.iter().sum()
+    }
+
+    /// `"layout 2, non-finite 1"`: the non-zero counts; empty when nothing was dropped.
+    pub fn breakdown(&self) -> String {
+        DropReason::ALL
+            .iter()
+            .filter(|&&reason| self.get(reason) > 0)
+            .map(|&reason| format!("{} {}", reason.name(), self.get(reason)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// Detects lost messages from each actor's sequence numbers (the actor's send reached
+/// nobody, e.g. while the learner was down, or the queue stayed full).
+#[derive(Clone, Debug, Default)]
+pub struct SequenceGaps {
+    /// actor id -> the sequence number expected next.
+    next: BTreeMap<u32, u64>,
+    /// Messages missing in the sequences seen so far.
+    lost: u64,
+}
+
+impl SequenceGaps {
+    /// Records a received message; returns how many of this actor's messages were
+    /// skipped before it. A sequence number below the expected one means the actor
+    /// restarted (its counter began again at 0) and is not a loss.
+    pub fn observe(&mut self, actor_id: u32, sequence: u64) -> u64 {
+        let gap = match self.next.get(&actor_id) {
+            Some(&expected) if sequence > expected => sequence - expected,
+            _ => 0,
+        };
+        self.next.insert(actor_id, sequence + 1);
+        self.lost += gap;
+        gap
+    }
+
+    /// Messages lost so far.
+    pub fn lost(&self) -> u64 {
+        self.lost
+    }
+}
+
+/// An episode summary from a message header as the metrics window records it.
+pub fn episode_record(summary: &EpisodeSummary) -> EpisodeRecord {
+    EpisodeRecord {
+        success: summary.success == 1,
+        actions: summary.actions,
+        shortest: summary.shortest,
+        // Validation guarantees target < 53, so it fits a u8.
+        target: Class(summary.target.min(u32::from(u8::MAX)) as u8),
+        scene_index: summary.scene_index,
+    }
+}
+
+/// Why the serve loop ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    /// `config.frames` frames were trained.
+    BudgetReached,
+    /// SIGINT or SIGTERM.
+    Signal,
+}
+
+/// What a finished `learner serve` reports.
+#[derive(Clone, Debug)]
+pub struct ServeSummary {
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// Update counter at the end (continues across resumes).
+    pub updates: u64,
+    /// Frames trained at the end (continues across resumes).
+    pub frames: u64,
+    /// Updates done by this process.
+    pub updates_this_process: u64,
+    /// Messages dropped by this process.
+    pub dropped: DropCounts,
+    /// The final checkpoint.
+    pub checkpoint: PathBuf,
+}
+
+/// The serial trainer's progress line plus the multi-process counters.
+fn serve_progress_line(
+    row: &MetricsRow,
+    budget: u64,
+    dropped: &DropCounts,
+    gaps: &SequenceGaps,
+    actors: usize,
+) -> String {
+    let breakdown = dropped.breakdown();
+    format!(
+        "{} | dropped {}{} | lost {} | actors {}",
+        progress_line(row, budget),
+        dropped.total(),
+        if breakdown.is_empty() {
+            String::new()
+        } else {
+            format!(" ({breakdown})")
+        },
+        gaps.lost(),
+        actors
+    )
+}
+
+/// `learner serve`: runs the learner process until the budget or a signal (see the
+/// module doc). Installs the signal handlers first.
+pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
+    let shutdown = ShutdownFlag::install()?;
+    let run_dir = &RunDir::new(&args.run_dir);
+    let cfg = run_dir.read_config()?;
+    std::fs::create_dir_all(run_dir.checkpoints_dir())
+        .with_context(|| format!("cannot create {}", run_dir.checkpoints_dir().display()))?;
+    let config_json = serde_json::to_string_pretty(&cfg)?;
+
+    // Model, learner, resume.
+    let model = setup::model_for_run(&cfg)?;
+    let dims = *model.dims();
+    let layout_hash = model.layout().layout_hash();
+    let mut learner = Learner::new(model, learner_config(&cfg), cfg.seed);
+    learner.set_threads(cfg.learner_threads);
+    // The learner process draws no random numbers: the state is carried unchanged
+    // from checkpoint to checkpoint.
+    let rng = resume(&mut learner, run_dir, cfg.seed)?;
+    let writer = CheckpointWriter {
+        rng,
+        config_json: &config_json,
+        run_dir,
+        keep: cfg.runtime.keep_checkpoints,
+    };
+    let mut snapshots = SnapshotSchedule::new(cfg.frames, learner.counters().frames);
+
+    // Transport: one node, the run's two services, our two ports.
+    let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
+    let node = TransportNode::create("learner")?;
+    let services = open_services(&node, &names, &cfg.runtime.transport_config())?;
+    let layout = TrajectoryLayout::new(cfg.rollout, cfg.envs, dims.visual_len, dims.scores_len)?;
+    let expectation = Expectation {
+        layout_hash,
+        layout,
+        num_actions: dims.num_actions as u32,
+    };
+    let trajectories = services.trajectory_subscriber(expectation)?;
+    let mut weights = services.weights_publisher(WeightsExpectation {
+        layout_hash,
+        len: learner.params().len(),
+    })?;
+    weights.publish(learner.counters().policy_version, learner.params())?;
+
+    // Buffers, reused for the whole run.
+    let messages_per_update = cfg.runtime.messages_per_update.max(1);
+    let mut batch = TrajectoryBatch::zeros(cfg.rollout, messages_per_update * cfg.envs, &dims);
+    let mut window = EpisodeWindow::new(EPISODE_WINDOW);
+    let (mut csv, wall_offset_s) =
+        MetricsCsv::open_resumed(&run_dir.metrics_path(), learner.counters().frames)?;
+    let mut dropped = DropCounts::default();
+    let mut gaps = SequenceGaps::default();
+
+    println!(
+        "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {} frames; run {}",
+        cfg.room,
+        cfg.model.slug(),
+        cfg.preset,
+        learner.params().len(),
+        messages_per_update,
+        cfg.envs,
+        cfg.rollout,
+        cfg.frames,
+        cfg.runtime.run_id
+    );
+
+    let start = Instant::now();
+    let start_updates = learner.counters().updates;
+    let mut last_log = Instant::now();
+    let mut last_log_frames = learner.counters().frames;
+    let mut last_checkpoint = Instant::now();
+    let mut last_checkpoint_updates = learner.counters().updates;
+    let mut last_message = Instant::now();
+    let mut last: Option<UpdateStats> = None;
+    let mut logged_stats_updates = learner.counters().updates;
+    let mut filled = 0usize;
+    let mut pending = VecDeque::new();
+
+    let stop = loop {
+        if shutdown.requested() {
+            break StopReason::Signal;
+        }
+        if learner.counters().frames >= cfg.frames {
+            break StopReason::BudgetReached;
+        }
+        // A (re)started actor gets the latest weights from history at once.
+        weights.update_connections()?;
+
+        // Drain the queue until a batch is complete.
+        // A round takes turns between the actors (see receive_round); its samples stay
+        // borrowed until worked off, also across an update.
+        if pending.is_empty() {
+            trajectories.receive_round(&mut pending)?;
+        }
+        let received_any = !pending.is_empty();
+        while let Some(received) = pending.pop_front() {
+            let copied = match received.view() {
+                Ok(view) => {
+                    gaps.observe(view.actor_id(), view.sequence());
+                    for summary in view.episodes() {
+                        window.push(episode_record(summary));
+                    }
+                    copy_message_into_batch(&view, filled, &mut batch)
+                        .map_err(|_| DropReason::Shape)
+                }
+                Err(error) => Err(DropReason::of(&error)),
+            };
+            drop(received);
+            match copied {
+                Ok(()) => {
+                    filled += 1;
+                    last_message = Instant::now();
+                }
+                Err(reason) => dropped.count(reason),
+            }
+            if filled == messages_per_update {
+                filled = 0;
+                match learner.update(&batch) {
+                    Ok(stats) => {
+                        last = Some(stats);
+                        weights.publish(stats.counters.policy_version, learner.params())?;
+                        if snapshots.due(stats.counters.frames) {
+                            writer.snapshot(&learner)?;
+                        }
+                    }
+                    Err(error) => {
+                        eprintln!("dropped a batch of {messages_per_update} messages: {error}");
+                        for _ in 0..messages_per_update {
+                            dropped.count(DropReason::UpdateRejected);
+                        }
+                    }
+                }
+                break;
+            }
+        }
+
+        // Progress line and CSV row.
+        let counters = learner.counters();
+        if let Some(stats) = &last {
+            let done = counters.frames >= cfg.frames;
+            let due = last_log.elapsed().as_secs_f64() >= cfg.log_every_s;
+            if counters.updates > logged_stats_updates && (done || due) {
+                let elapsed = last_log.elapsed().as_secs_f64().max(1e-9);
+                let mut row = MetricsRow::from_update(
+                    wall_offset_s + start.elapsed().as_secs_f64(),
+                    (counters.frames - last_log_frames) as f64 / elapsed,
+                    &window,
+                    stats,
+                );
+                row.messages_dropped = dropped.total();
+                row.messages_lost = gaps.lost();
+                csv.append(&row)?;
+                println!(
+                    "{}",
+                    serve_progress_line(
+                        &row,
+                        cfg.frames,
+                        &dropped,
+                        &gaps,
+                        trajectories.publisher_count()
+                    )
+                );
+                last_log = Instant::now();
+                last_log_frames = counters.frames;
+                logged_stats_updates = counters.updates;
+            }
+        }
+        if last_message.elapsed().as_secs_f64() >= WAITING_NOTICE_S {
+            println!(
+                "waiting for trajectories: {} actor(s) connected, dropped {}",
+                trajectories.publisher_count(),
+                dropped.total()
+            );
+            last_message = Instant::now();
+        }
+
+        // Periodic checkpoint.
+        if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s
+            && counters.updates > last_checkpoint_updates
+        {
+            writer.checkpoint(&learner)?;
+            last_checkpoint = Instant::now();
+            last_checkpoint_updates = counters.updates;
+        }
+
+        if !received_any {
+            node.wait(RECEIVE_CYCLE);
+        }
+    };
+
+    // Final checkpoint, always (also on a signal: nothing newer than it is lost).
+    let checkpoint = writer.checkpoint(&learner)?;
+    let counters = learner.counters();
+    println!(
+        "checkpoint {} ({})",
+        checkpoint.display(),
+        match stop {
+            StopReason::BudgetReached => "budget reached",
+            StopReason::Signal => "stopped by signal",
+        }
+    );
+    println!(
+        "final: updates {} frames {}",
+        counters.updates, counters.frames
+    );
+    Ok(ServeSummary {
+        stop,
+        updates: counters.updates,
+        frames: counters.frames,
+        updates_this_process: counters.updates - start_updates,
+        dropped,
+        checkpoint,
+    })
+}

@@ -1,0 +1,605 @@
+//! `learner train` (without `--serial`): the supervisor of a multi-process run. It
+//! creates the run directory and its `config.json` (or reuses a run's with `--resume`),
+//! starts one `learner serve` and N `actor` processes, restarts whatever dies, stops
+//! everything gracefully on SIGINT/SIGTERM, and at the end evaluates the trained run.
+//!
+//! ```text
+//!   learner train ──spawn──> learner serve --run-dir DIR   stdout teed to terminal + logs/learner.log
+//!        │        ──spawn──> actor --run-dir DIR --id K    stdout+stderr to logs/actor-K.log
+//!        │   every 100 ms: try_wait each child
+//!        │     non-zero exit or signal ─> cleanup_dead_nodes, restart after backoff (0.5 s .. 8 s)
+//!        │     learner exit 0 (budget reached) ─> SIGTERM actors (5 s, then SIGKILL), evaluate
+//!        └── SIGINT/SIGTERM ─> SIGTERM all, wait for the learner's final checkpoint (30 s),
+//!                              SIGKILL stragglers, cleanup_dead_nodes, check shared memory
+//! ```
+//!
+//! Shutdown protocol: children run in their own process group, so a terminal's Ctrl-C
+//! reaches only the supervisor, which forwards it as SIGTERM in a fixed order of events
+//! (no child ever sees a stop it was not told of). On Linux every child also gets
+//! SIGTERM from the kernel if the supervisor itself dies (`PR_SET_PDEATHSIG`), so
+//! killing the supervisor never leaves a learner training alone.
+
+use crate::eval::{DEFAULT_BATCH, DEFAULT_EPISODES, DEFAULT_EVAL_SEED, EvalArgs, ProtocolArgs};
+use crate::train::flags::TrainArgs;
+use anyhow::{Context, Result, bail};
+use iceoryx2::prelude::{MessagingPattern, ServiceName};
+use iceoryx2::service::Service as _;
+use iceoryx2::service::service_hash::ServiceHash;
+use runtime::run_config::RunConfig;
+use runtime::run_dir::RunDir;
+use runtime::transport::{Ipc, ServiceNames, ShutdownFlag, cleanup_dead_nodes};
+use std::collections::BTreeSet;
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// How often the supervisor looks at its children and its shutdown flag.
+const POLL: Duration = Duration::from_millis(100);
+/// First restart delay: long enough that a crash loop costs little CPU, short enough
+/// that a single crash is barely noticed.
+pub const BACKOFF_INITIAL: Duration = Duration::from_millis(500);
+/// Longest restart delay (the delay doubles per consecutive crash up to this).
+pub const BACKOFF_MAX: Duration = Duration::from_secs(8);
+/// A child that lived this long before dying starts again from [`BACKOFF_INITIAL`]:
+/// its crash is a new incident, not part of a crash loop.
+pub const BACKOFF_RESET_AFTER: Duration = Duration::from_secs(30);
+/// Consecutive crashes, each within [`BACKOFF_RESET_AFTER`] of its start, after which
+/// the supervisor gives up (a broken config or binary would otherwise loop forever):
+/// with the schedule above that is about a minute of retrying.
+pub const MAX_QUICK_CRASHES: u32 = 10;
+/// How long a stopping learner may take for its final checkpoint before SIGKILL.
+const LEARNER_STOP_TIMEOUT: Duration = Duration::from_secs(30);
+/// How long stopping actors may take before SIGKILL.
+const ACTOR_STOP_TIMEOUT: Duration = Duration::from_secs(5);
+/// Per-node wait when cleaning the shared memory of dead processes.
+const CLEANUP_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// The restart delay schedule of one child: 0.5 s, doubling per consecutive crash up
+/// to 8 s; a crash after 30 s of life starts again at 0.5 s.
+#[derive(Clone, Debug)]
+pub struct RestartBackoff {
+    next: Duration,
+    quick_crashes: u32,
+}
+
+impl Default for RestartBackoff {
+    fn default() -> Self {
+        RestartBackoff {
+            next: BACKOFF_INITIAL,
+            quick_crashes: 0,
+        }
+    }
+}
+
+impl RestartBackoff {
+    /// The delay before restarting a child that crashed after living `lived`.
+    pub fn delay_after(&mut self, lived: Duration) -> Duration {
+        if lived >= BACKOFF_RESET_AFTER {
+            self.next = BACKOFF_INITIAL;
+            self.quick_crashes = 0;
+        }
+        self.quick_crashes += 1;
+        let delay = self.next;
+        self.next = (self.next * 2).min(BACKOFF_MAX);
+        delay
+    }
+
+    /// Crashes in a row, each soon after its start.
+    pub fn quick_crashes(&self) -> u32 {
+        self.quick_crashes
+    }
+}
+
+/// A run id for `run_dir` made of its directory name, the supervisor's pid and the time
+/// in hex, limited to the characters and length [`ServiceNames::for_run`] accepts.
+pub fn make_run_id(run_dir: &Path, pid: u32, unix_millis: u128) -> String {
+    let base: String = run_dir
+        .file_name()
+        .map(|name| name.to_string_lossy().into_owned())
+        .unwrap_or_default()
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let suffix = format!("{pid:x}-{unix_millis:x}");
+    // Room for "-" + suffix within the 64-byte limit.
+    let room = runtime::transport::services::MAX_RUN_ID_LEN - suffix.len() - 1;
+    let base = if base.is_empty() { "run" } else { &base };
+    let base: String = base.chars().take(room).collect();
+    format!("{base}-{suffix}")
+}
+
+/// `learner train` options beyond the training flags.
+#[derive(Clone, Debug, Default)]
+pub struct SupervisorOptions {
+    /// Actor processes; `None`: the run's config (2 for a new run).
+    pub actors: Option<usize>,
+    /// Continue this run directory with its own config.json.
+    pub resume: Option<PathBuf>,
+    /// Do not evaluate at the end.
+    pub skip_eval: bool,
+}
+
+/// How a supervised run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunOutcome {
+    /// The learner reached the frame budget and exited 0.
+    Finished,
+    /// SIGINT/SIGTERM stopped the run.
+    Interrupted,
+}
+
+/// What a supervised run reports.
+#[derive(Clone, Debug)]
+pub struct SupervisorSummary {
+    pub outcome: RunOutcome,
+    pub run_dir: PathBuf,
+    pub wall_s: f64,
+    /// Restarts per child name.
+    pub restarts: Vec<(String, u32)>,
+    /// iceoryx2 services of this run still existing after the cleanup (should be none).
+    pub leftover_services: Vec<String>,
+    /// `/dev/shm` entries carrying this run's service hashes after the cleanup.
+    pub leftover_shm: Vec<String>,
+}
+
+/// One child process under supervision, restarted on failure.
+#[derive(Debug)]
+struct Supervised {
+    /// `learner` or `actor-K`: log file stem and name in messages.
+    name: String,
+    program: PathBuf,
+    args: Vec<String>,
+    log_path: PathBuf,
+    /// The learner's stdout is teed to the terminal.
+    echo_stdout: bool,
+    process: Option<Child>,
+    tee: Option<JoinHandle<()>>,
+    started: Instant,
+    restarts: u32,
+    backoff: RestartBackoff,
+    restart_at: Option<Instant>,
+    /// Exited 0 on its own: not restarted.
+    finished: bool,
+}
+
+impl Supervised {
+    fn new(name: String, program: PathBuf, args: Vec<String>, logs: &Path, echo: bool) -> Self {
+        Supervised {
+            log_path: logs.join(format!("{name}.log")),
+            name,
+            program,
+            args,
+            echo_stdout: echo,
+            process: None,
+            tee: None,
+            started: Instant::now(),
+            restarts: 0,
+            backoff: RestartBackoff::default(),
+            restart_at: None,
+            finished: false,
+        }
+    }
+
+    /// Starts the process (appending to its log file).
+    fn spawn(&mut self) -> Result<()> {
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.log_path)
+            .with_context(|| format!("cannot open {}", self.log_path.display()))?;
+        let mut command = Command::new(&self.program);
+        command
+            .args(&self.args)
+            .stdin(Stdio::null())
+            .stderr(log.try_clone()?)
+            .process_group(0);
+        if self.echo_stdout {
+            command.stdout(Stdio::piped());
+        } else {
+            command.stdout(log.try_clone()?);
+        }
+        #[cfg(target_os = "linux")]
+        // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+        unsafe {
+            command.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let mut child = command
+            .spawn()
+            .with_context(|| format!("cannot start {} ({})", self.name, self.program.display()))?;
+        if let Some(stdout) = child.stdout.take() {
+            let mut log = log;
+            self.tee = Some(std::thread::spawn(move || {
+                for line in BufReader::new(stdout).lines() {
+                    let Ok(line) = line else { break };
+                    println!("{line}");
+                    let _ = writeln!(log, "{line}");
+                }
+            }));
+        }
+        self.process = Some(child);
+        self.started = Instant::now();
+        self.restart_at = None;
+        Ok(())
+    }
+
+    /// Reaps the process if it exited.
+    fn try_exit(&mut self) -> Result<Option<ExitStatus>> {
+        let Some(child) = self.process.as_mut() else {
+            return Ok(None);
+        };
+        let status = child
+            .try_wait()
+            .with_context(|| format!("cannot wait for {}", self.name))?;
+        if status.is_some() {
+            self.process = None;
+            if let Some(tee) = self.tee.take() {
+                let _ = tee.join();
+            }
+        }
+        Ok(status)
+    }
+
+    fn signal(&self, signal: libc::c_int) {
+        if let Some(child) = &self.process {
+            // SAFETY: kill(2) on our own, not yet reaped child's pid.
+            unsafe {
+                libc::kill(child.id() as libc::pid_t, signal);
+            }
+        }
+    }
+}
+
+/// Describes an exit status the way the restart log line shows it.
+fn describe(status: ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exit status {code}"),
+        (None, Some(signal)) => format!("killed by signal {signal}"),
+        (None, None) => "exit status unknown".to_string(),
+    }
+}
+
+/// Sends `signal` to every running child in `children`, then waits up to `timeout` for
+/// them to exit; SIGKILLs and reaps whoever is left. Returns the names of those killed.
+fn stop_children(
+    children: &mut [&mut Supervised],
+    signal: libc::c_int,
+    timeout: Duration,
+) -> Vec<String> {
+    for child in children.iter() {
+        child.signal(signal);
+    }
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline && children.iter().any(|c| c.process.is_some()) {
+        for child in children.iter_mut() {
+            let _ = child.try_exit();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut killed = Vec::new();
+    for child in children.iter_mut() {
+        if let Some(mut process) = child.process.take() {
+            let _ = process.kill();
+            let _ = process.wait();
+            if let Some(tee) = child.tee.take() {
+                let _ = tee.join();
+            }
+            killed.push(child.name.clone());
+        }
+    }
+    killed
+}
+
+/// The run's config: a new run's (fresh run id, written to `config.json`), or the
+/// resumed run's own.
+fn prepare_run(args: &TrainArgs, options: &SupervisorOptions) -> Result<RunConfig> {
+    let mut cfg = crate::train::flags::new_or_resumed(args, options.resume.as_deref())?;
+    if cfg.runtime.run_id.is_empty() || options.resume.is_none() {
+        let millis = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_millis())
+            .unwrap_or(0);
+        cfg.runtime.run_id = make_run_id(&cfg.run_dir, std::process::id(), millis);
+    }
+    if let Some(actors) = options.actors {
+        cfg.runtime.actors = actors;
+        if options.resume.is_none() {
+            // One message from each actor per update.
+            cfg.runtime.messages_per_update = actors;
+        }
+    }
+    cfg.check().map_err(anyhow::Error::msg)?;
+    ServiceNames::for_run(&cfg.runtime.run_id)?;
+    let run_dir = RunDir::new(&cfg.run_dir);
+    run_dir.create_with_config(&cfg)?;
+    std::fs::create_dir_all(run_dir.logs_dir())
+        .with_context(|| format!("cannot create {}", run_dir.logs_dir().display()))?;
+    Ok(cfg)
+}
+
+/// The `/dev/shm` entries iceoryx2 created (`iox2*`).
+fn shm_entries() -> BTreeSet<String> {
+    std::fs::read_dir("/dev/shm")
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|name| name.starts_with("iox2"))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// This run's services that iceoryx2 still reports, and the `/dev/shm` entries that
+/// carry their service hashes (iceoryx2 names shared memory after the hash of the
+/// service name, not the name).
+fn leftovers(names: &ServiceNames) -> (Vec<String>, Vec<String>) {
+    let config = iceoryx2::config::Config::global_config();
+    let mut services = Vec::new();
+    let mut hashes = Vec::new();
+    for name in [&names.trajectories, &names.weights] {
+        let Ok(service) = ServiceName::new(name) else {
+            continue;
+        };
+        if Ipc::does_exist(&service, config, MessagingPattern::PublishSubscribe).unwrap_or(false) {
+            services.push(name.clone());
+        }
+        hashes.push(
+            ServiceHash::new::<<Ipc as iceoryx2::service::Service>::ServiceNameHasher>(
+                &service,
+                MessagingPattern::PublishSubscribe,
+            )
+            .as_str()
+            .to_string(),
+        );
+    }
+    let files = shm_entries()
+        .into_iter()
+        .filter(|entry| hashes.iter().any(|hash| entry.contains(hash.as_str())))
+        .collect();
+    (services, files)
+}
+
+fn note(message: &str) {
+    eprintln!("supervisor: {message}");
+}
+
+/// `learner train`: runs a supervised multi-process training (see the module doc).
+pub fn train_supervised(
+    args: &TrainArgs,
+    options: &SupervisorOptions,
+) -> Result<SupervisorSummary> {
+    let shutdown = ShutdownFlag::install()?;
+
+    let learner_exe = std::env::current_exe().context("cannot locate the learner executable")?;
+    let actor_exe = learner_exe.with_file_name("actor");
+    if !actor_exe.is_file() {
+        bail!(
+            "actor binary not found at {}: build it with cargo build --release -p actor",
+            actor_exe.display()
+        );
+    }
+    // Only now touch the run directory (a missing binary must not leave a half-made run).
+    let cfg = prepare_run(args, options)?;
+    let run_dir = cfg.run_dir.clone();
+    let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
+    let logs = RunDir::new(&run_dir).logs_dir();
+    let dir_arg = run_dir.to_string_lossy().into_owned();
+    let mut learner = Supervised::new(
+        "learner".into(),
+        learner_exe,
+        vec!["serve".into(), "--run-dir".into(), dir_arg.clone()],
+        &logs,
+        true,
+    );
+    let mut actors: Vec<Supervised> = (0..cfg.runtime.actors)
+        .map(|k| {
+            Supervised::new(
+                format!("actor-{k}"),
+                actor_exe.clone(),
+                vec![
+                    "--run-dir".into(),
+                    dir_arg.clone(),
+                    "--id".into(),
+                    k.to_string(),
+                ],
+                &logs,
+                false,
+            )
+        })
+        .collect();
+
+    // Stale shared memory of killed processes (e.g. a previous supervisor's children).
+    let shm_before = shm_entries();
+    let cleaned = cleanup_dead_nodes(CLEANUP_TIMEOUT)?;
+    if cleaned.cleaned + cleaned.failed > 0 {
+        note(&format!(
+            "cleaned {} dead node(s) ({} failed)",
+            cleaned.cleaned, cleaned.failed
+        ));
+    }
+    note(&format!(
+        "run {} in {}: 1 learner + {} actor(s) x {} envs, logs in {}",
+        cfg.runtime.run_id,
+        run_dir.display(),
+        cfg.runtime.actors,
+        cfg.envs,
+        logs.display()
+    ));
+    let start = Instant::now();
+    learner.spawn()?;
+    for actor in &mut actors {
+        actor.spawn()?;
+    }
+
+    // Supervise.
+    let outcome = loop {
+        if shutdown.requested() {
+            break RunOutcome::Interrupted;
+        }
+        let mut learner_done = false;
+        let mut give_up: Option<(String, PathBuf)> = None;
+        for child in std::iter::once(&mut learner).chain(actors.iter_mut()) {
+            if let Some(status) = child.try_exit()? {
+                if shutdown.requested() {
+                    break;
+                }
+                if status.success() {
+                    child.finished = true;
+                    if child.name == "learner" {
+                        learner_done = true;
+                    } else {
+                        note(&format!(
+                            "{} exited 0 on its own; not restarting it",
+                            child.name
+                        ));
+                    }
+                    continue;
+                }
+                let lived = child.started.elapsed();
+                let delay = child.backoff.delay_after(lived);
+                if child.backoff.quick_crashes() >= MAX_QUICK_CRASHES {
+                    give_up = Some((child.name.clone(), child.log_path.clone()));
+                    break;
+                }
+                child.restarts += 1;
+                child.restart_at = Some(Instant::now() + delay);
+                note(&format!(
+                    "restarting {} ({}), restart #{} in {:.1} s",
+                    child.name,
+                    describe(status),
+                    child.restarts,
+                    delay.as_secs_f64()
+                ));
+            }
+        }
+        if let Some((name, log)) = give_up {
+            let mut all: Vec<&mut Supervised> = std::iter::once(&mut learner)
+                .chain(actors.iter_mut())
+                .collect();
+            stop_children(&mut all, libc::SIGTERM, LEARNER_STOP_TIMEOUT);
+            let _ = cleanup_dead_nodes(CLEANUP_TIMEOUT);
+            bail!(
+                "{name} crashed {MAX_QUICK_CRASHES} times in a row, each within {} s of starting; giving up (see {})",
+                BACKOFF_RESET_AFTER.as_secs(),
+                log.display()
+            );
+        }
+        if shutdown.requested() {
+            break RunOutcome::Interrupted;
+        }
+        if learner_done {
+            break RunOutcome::Finished;
+        }
+        for child in std::iter::once(&mut learner).chain(actors.iter_mut()) {
+            if child.restart_at.is_some_and(|at| Instant::now() >= at) {
+                let cleaned = cleanup_dead_nodes(CLEANUP_TIMEOUT)?;
+                if cleaned.cleaned > 0 {
+                    note(&format!("cleaned {} dead node(s)", cleaned.cleaned));
+                }
+                child.spawn()?;
+            }
+        }
+        std::thread::sleep(POLL);
+    };
+
+    // Stop.
+    let mut all: Vec<&mut Supervised> = match outcome {
+        RunOutcome::Finished => {
+            note("budget reached: stopping the actors");
+            actors.iter_mut().collect()
+        }
+        RunOutcome::Interrupted => {
+            note("stopping: SIGTERM to all children, waiting for the learner's final checkpoint");
+            std::iter::once(&mut learner)
+                .chain(actors.iter_mut())
+                .collect()
+        }
+    };
+    let timeout = match outcome {
+        RunOutcome::Finished => ACTOR_STOP_TIMEOUT,
+        RunOutcome::Interrupted => LEARNER_STOP_TIMEOUT,
+    };
+    let killed = stop_children(&mut all, libc::SIGTERM, timeout);
+    if !killed.is_empty() {
+        note(&format!(
+            "killed {} after {} s: {}",
+            killed.len(),
+            timeout.as_secs(),
+            killed.join(", ")
+        ));
+    }
+
+    // Shared memory.
+    let cleaned = cleanup_dead_nodes(CLEANUP_TIMEOUT)?;
+    let (leftover_services, leftover_shm) = leftovers(&names);
+    let new_entries = shm_entries().difference(&shm_before).count();
+    note(&format!(
+        "shared memory: {} dead node(s) cleaned; services of this run left: {}; /dev/shm entries of this run left: {}; new /dev/shm/iox2* entries since the start (any run): {}",
+        cleaned.cleaned,
+        leftover_services.len(),
+        leftover_shm.len(),
+        new_entries
+    ));
+
+    let restarts = std::iter::once(&learner)
+        .chain(actors.iter())
+        .map(|c| (c.name.clone(), c.restarts))
+        .collect();
+    let summary = SupervisorSummary {
+        outcome,
+        run_dir: run_dir.clone(),
+        wall_s: start.elapsed().as_secs_f64(),
+        restarts,
+        leftover_services,
+        leftover_shm,
+    };
+    note(&format!(
+        "{} after {:.1} s",
+        match outcome {
+            RunOutcome::Finished => "finished",
+            RunOutcome::Interrupted => "interrupted",
+        },
+        summary.wall_s
+    ));
+
+    // Evaluation on the paper's protocol.
+    match outcome {
+        RunOutcome::Finished if !options.skip_eval => {
+            let eval_args = EvalArgs {
+                run_dir: run_dir.clone(),
+                checkpoint: None,
+                latest: false,
+                validation: false,
+                out: None,
+                with_random: true,
+                protocol: ProtocolArgs {
+                    episodes: DEFAULT_EPISODES,
+                    eval_seed: DEFAULT_EVAL_SEED,
+                    action_seed: 1,
+                    batch: DEFAULT_BATCH,
+                    scenes: None,
+                },
+            };
+            crate::eval::command::eval_command(&eval_args)?;
+        }
+        _ => note(&format!(
+            "evaluate with: learner eval --run-dir {}",
+            run_dir.display()
+        )),
+    }
+    Ok(summary)
+}

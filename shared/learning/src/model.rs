@@ -1,0 +1,1222 @@
+//! The two policies of the paper, two controls, and a random baseline: batched
+//! forward passes into a reusable [`Workspace`], and hand-written backward passes into
+//! a flat gradient buffer.
+//!
+//! Controls (so that a GCN gain can be attributed): **A3C-blind** is the A3C baseline
+//! with the target's word vector replaced by zeros; **A3C-scores** is the A3C baseline
+//! plus `s = ReLU(FC(scores [C] -> E))` as a third block of the joint input (3E wide),
+//! the GCN's extra input without the graph.
+//!
+//! A3C baseline *(paper §3.2)*:
+//! ```text
+//! visual   = ReLU(FC(frames [V] -> E))          semantic = ReLU(FC(word(target) [D] -> E))
+//! hidden   = ReLU(FC([visual, semantic] 2E -> H))
+//! logits   = FC(hidden -> |A|)                  value    = FC(hidden -> 1)
+//! ```
+//! GCN *(paper §4)* adds a graph branch and widens the joint input to 3E:
+//! ```text
+//! s        = ReLU(FC_s(scores [C] -> E))                      (the same for every node)
+//! Xw       = ReLU(FC_w(word table [N, D] -> E))               (independent of the observation)
+//! h0[n]    = [s, Xw[n]]                                       [N, 2E]
+//! h1       = ReLU(Â h0 W1)  [N, G]     h2 = ReLU(Â h1 W2)  [N, G]     z = Â h2 W3  [N]
+//! graph    = ReLU(FC(z [N] -> E))
+//! hidden   = ReLU(FC([visual, semantic, graph] 3E -> H))
+//! ```
+//! **The last GCN layer has no ReLU** (the paper's figure draws one after each of the
+//! three layers). With a single output channel per node, a ReLU there would zero both
+//! the node's feature and every gradient through it whenever its pre-activation is
+//! negative, and nothing else feeds the graph embedding; the `FC(N -> E) + ReLU` that
+//! follows already supplies the nonlinearity. So `z` is linear.
+//!
+//! Batching: inputs are row-major `[B, ...]`; the GCN activations are node-major
+//! `[N, B, G]` so that each GCN layer is two GEMMs for the whole batch (see
+//! [`crate::layers`]). Concatenated features are column blocks of one `[B, 3E]` buffer,
+//! written and read in place.
+//!
+//! Parallelism: each GEMM runs on faer's rayon pool when the model is given more than
+//! one thread *and* the product has at least [`PARALLEL_MIN_MACS`] multiply-adds;
+//! smaller products run sequentially.
+
+use faer::{Accum, Par};
+use serde::{Deserialize, Serialize};
+
+use crate::layers::{
+    Activation, Dense, Graph, GraphConv, GraphConvGrads, GraphInputConv, GraphInputGrads,
+    GraphInputScratch, GraphInputs, NodeMajor, RowMajor, RowMajorMut,
+};
+use crate::params::{ParamError, ParamInit, ParamLayout};
+use crate::scalar::Real;
+
+/// Products smaller than this many multiply-adds run single-threaded even when the model
+/// is given several threads ([`Model::set_threads`]): below ~2M MACs (~20 µs on one
+/// core), a rayon fork-join costs a noticeable fraction of the product itself.
+///
+/// Measured with `cargo bench -p learning --bench model` on the shared 2-core machine:
+/// two threads were *slower* than one for every model at batches 64 and 160 (compact
+/// GCN forward+backward at 160: 3.5k vs 5.2k samples/s; A3C: 93k vs 114k), because the
+/// other core is busy with other work. So models default to one thread; use process-level
+/// parallelism (actors, learner) instead, and enable threads only on an otherwise idle
+/// machine.
+pub const PARALLEL_MIN_MACS: usize = 1 << 21;
+
+/// Input and output dimensions of a model (from the simulator's observation layout).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ModelDims {
+    /// V: length of the visual input, 4 frames concatenated.
+    pub visual_len: usize,
+    /// C: number of detector classes (length of the score vector).
+    pub scores_len: usize,
+    /// D: word-vector dimension (50 for the shipped GloVe vectors).
+    pub word_dim: usize,
+    /// N: number of graph nodes = target categories (53).
+    pub num_nodes: usize,
+    /// |A|: number of actions (5 with Stop, 4 without).
+    pub num_actions: usize,
+}
+
+/// Hidden widths of a model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ModelSizes {
+    /// E: width of each embedding (visual, semantic, graph, and each half of a node input).
+    pub embed: usize,
+    /// G: width of the two hidden GCN layers.
+    pub gcn_hidden: usize,
+    /// H: width of the joint hidden layer.
+    pub joint_hidden: usize,
+}
+
+impl ModelSizes {
+    /// The paper's widths: E = 512, G = 1024, H = 512 *(paper §3.2, §4)*.
+    pub const PAPER: ModelSizes = ModelSizes {
+        embed: 512,
+        gcn_hidden: 1024,
+        joint_hidden: 512,
+    };
+
+    /// The default preset for 2-core machines: E = 128, G = 128, H = 128.
+    ///
+    /// Chosen by measurement (`cargo bench -p learning --bench model`, one core of the shared
+    /// 2-core machine, observation dims V = 1088, C = 29, D = 50, N = 53):
+    /// - The GCN's cost is dominated by layer 2, `2 N G²` FLOPs per frame. At the paper's
+    ///   G = 1024 the GCN needs 121 MFLOP forward + 241 MFLOP backward per frame and ran at
+    ///   ~210 samples/s forward+backward (batch 160): 1M frames would take ~80 core-minutes
+    ///   of learner time alone.
+    /// - At 128/128/128 it needs 2.9 + 5.6 MFLOP per frame (plus 3.1 + 4.9 MFLOP per call,
+    ///   shared by the batch) and measured 5.2k-8.2k samples/s forward+backward at batch
+    ///   160 and 22k-32k samples/s forward at batch 8 (actor inference). 1M frames then
+    ///   cost ~3-4 core-minutes of model math, leaving most of a 10-20 minute, 2-core
+    ///   run to the simulator, IPC and the other processes. G = 256 would roughly
+    ///   quadruple layer 2 and make the 10-minute end of that range doubtful on a shared
+    ///   machine.
+    /// - 128 still keeps every layer wider than its inputs' information content: the
+    ///   53-node graph vector, 29 scores, 50-d words, and a 1088-d visual input that is
+    ///   4 x 16 rays x 17 features (the paper compresses 8192 -> 512, 16x; this is 8.5x).
+    pub const COMPACT: ModelSizes = ModelSizes {
+        embed: 128,
+        gcn_hidden: 128,
+        joint_hidden: 128,
+    };
+
+    /// [`ModelSizes::PAPER`].
+    pub fn paper() -> Self {
+        Self::PAPER
+    }
+
+    /// [`ModelSizes::COMPACT`].
+    pub fn compact() -> Self {
+        Self::COMPACT
+    }
+}
+
+impl Default for ModelSizes {
+    fn default() -> Self {
+        Self::COMPACT
+    }
+}
+
+/// Which network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelKind {
+    /// The A3C baseline without the graph *(paper §3.2)*.
+    A3c,
+    /// Control: A3C with the target's word vector zeroed (what knowing the target buys).
+    A3cBlind,
+    /// Control: A3C plus the detector scores through `FC(C -> E)` into the joint layer,
+    /// no graph (the GCN's extra input without the graph).
+    A3cScores,
+    /// A3C plus the GCN over the knowledge graph *(paper §4)*.
+    Gcn,
+}
+
+impl ModelKind {
+    /// Every kind, in table order.
+    pub const ALL: [ModelKind; 4] = [
+        ModelKind::A3c,
+        ModelKind::A3cBlind,
+        ModelKind::A3cScores,
+        ModelKind::Gcn,
+    ];
+
+    /// Lower-case name (`a3c`, `a3c-blind`, `a3c-scores`, `gcn`), also the layout's
+    /// kind tag.
+    pub fn slug(self) -> &'static str {
+        match self {
+            ModelKind::A3c => "a3c",
+            ModelKind::A3cBlind => "a3c-blind",
+            ModelKind::A3cScores => "a3c-scores",
+            ModelKind::Gcn => "gcn",
+        }
+    }
+
+    /// Parses [`ModelKind::slug`].
+    pub fn parse(text: &str) -> Option<Self> {
+        ModelKind::ALL.into_iter().find(|kind| kind.slug() == text)
+    }
+
+    /// Whether the network reads the detector scores.
+    pub fn uses_scores(self) -> bool {
+        matches!(self, ModelKind::A3cScores | ModelKind::Gcn)
+    }
+}
+
+/// Errors from building or running a model.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ModelError {
+    /// A dimension or width is zero.
+    #[error("model dimension `{name}` is zero")]
+    ZeroDimension {
+        /// Which dimension.
+        name: &'static str,
+    },
+    /// A constant or input buffer has the wrong length.
+    #[error("`{what}` holds {actual} values, expected {expected}")]
+    Length {
+        /// Which buffer (e.g. `inputs.visual`, `node_words`).
+        what: &'static str,
+        /// Required length.
+        expected: usize,
+        /// Given length.
+        actual: usize,
+    },
+    /// A constant (word table or adjacency) contains NaN or infinity.
+    #[error("constant `{what}` has a non-finite value at index {index}")]
+    NonFiniteConstant {
+        /// Which constant.
+        what: &'static str,
+        /// First offending index.
+        index: usize,
+    },
+    /// A target category index is not a graph node.
+    #[error("target {target} of sample {sample} is not below num_nodes = {num_nodes}")]
+    TargetOutOfRange {
+        /// Sample index in the batch.
+        sample: usize,
+        /// The offending target.
+        target: u32,
+        /// N.
+        num_nodes: usize,
+    },
+    /// A batch of zero samples.
+    #[error("empty batch")]
+    EmptyBatch,
+    /// `backward` was called without a matching `forward` on this workspace.
+    #[error(
+        "backward for a batch of {requested} samples, but the workspace holds a forward of {held:?}"
+    )]
+    NoMatchingForward {
+        /// Batch size given to backward.
+        requested: usize,
+        /// Batch size of the last forward (None: no forward yet).
+        held: Option<usize>,
+    },
+    /// The parameter buffer does not match the layout.
+    #[error(transparent)]
+    Params(#[from] ParamError),
+}
+
+/// The constant inputs a model holds: not parameters, never trained.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelConstants<T> {
+    /// Word vectors of the graph nodes, `[N, D]` row-major; row `t` is target `t`'s vector.
+    pub node_words: Vec<T>,
+    /// Â, the Kipf-normalised adjacency, `[N, N]` row-major. Only the GCN uses it; the
+    /// A3C model accepts an empty vector.
+    pub adj_norm: Vec<T>,
+}
+
+/// One batch of observations.
+#[derive(Clone, Copy, Debug)]
+pub struct ModelInputs<'a, T> {
+    /// B.
+    pub batch: usize,
+    /// 4 stacked frames per sample, `[B, V]`.
+    pub visual: &'a [T],
+    /// Detector scores per sample, `[B, C]` (ignored by the A3C model, which accepts an
+    /// empty slice).
+    pub scores: &'a [T],
+    /// Target category per sample, `[B]`, each `< N`.
+    pub targets: &'a [u32],
+}
+
+/// Where a forward pass writes its results.
+#[derive(Debug)]
+pub struct ModelOutputs<'a, T> {
+    /// Policy logits, `[B, |A|]`.
+    pub logits: &'a mut [T],
+    /// State values, `[B]`.
+    pub values: &'a mut [T],
+}
+
+/// The graph branch's layers (GCN model only).
+#[derive(Clone, Debug, PartialEq)]
+struct GraphBranch {
+    /// FC_s: scores [C] -> E, ReLU.
+    scores: Dense,
+    /// FC_w: node word vector [D] -> E, ReLU.
+    node_word: Dense,
+    /// GCN layer 1: [2E] -> G, ReLU.
+    gcn1: GraphInputConv,
+    /// GCN layer 2: G -> G, ReLU.
+    gcn2: GraphConv,
+    /// GCN layer 3: G -> 1, linear (see the module doc).
+    gcn3: GraphConv,
+    /// FC: [N] -> E, ReLU.
+    graph: Dense,
+}
+
+/// An A3C or GCN network: its layers (parameter ranges), constants and layout.
+/// Parameters are passed to every call as a flat slice, so weights received over IPC
+/// are used in place.
+#[derive(Clone, Debug)]
+pub struct Model<T> {
+    kind: ModelKind,
+    dims: ModelDims,
+    sizes: ModelSizes,
+    layout: ParamLayout,
+    visual: Dense,
+    semantic: Dense,
+    graph_branch: Option<GraphBranch>,
+    /// A3C-scores only: `FC(scores [C] -> E)` into the joint input's third block.
+    scores_branch: Option<Dense>,
+    joint: Dense,
+    policy: Dense,
+    value: Dense,
+    /// [N, D]
+    node_words: Vec<T>,
+    /// [N, N]
+    adj_norm: Vec<T>,
+    /// [N]
+    adj_row_sums: Vec<T>,
+    threads: usize,
+}
+
+fn check_len(what: &'static str, expected: usize, actual: usize) -> Result<(), ModelError> {
+    if expected == actual {
+        Ok(())
+    } else {
+        Err(ModelError::Length {
+            what,
+            expected,
+            actual,
+        })
+    }
+}
+
+fn check_finite<T: Real>(what: &'static str, values: &[T]) -> Result<(), ModelError> {
+    match values.iter().position(|value| !value.is_finite()) {
+        Some(index) => Err(ModelError::NonFiniteConstant { what, index }),
+        None => Ok(()),
+    }
+}
+
+impl<T: Real> Model<T> {
+    /// Builds the network: declares its parameters and takes its constants.
+    pub fn new(
+        kind: ModelKind,
+        dims: ModelDims,
+        sizes: ModelSizes,
+        constants: ModelConstants<T>,
+    ) -> Result<Self, ModelError> {
+        for (name, value) in [
+            ("visual_len", dims.visual_len),
+            ("word_dim", dims.word_dim),
+            ("num_nodes", dims.num_nodes),
+            ("num_actions", dims.num_actions),
+            ("embed", sizes.embed),
+            ("joint_hidden", sizes.joint_hidden),
+        ] {
+            if value == 0 {
+                return Err(ModelError::ZeroDimension { name });
+            }
+        }
+        if kind.uses_scores() && dims.scores_len == 0 {
+            return Err(ModelError::ZeroDimension { name: "scores_len" });
+        }
+        if kind == ModelKind::Gcn && sizes.gcn_hidden == 0 {
+            return Err(ModelError::ZeroDimension { name: "gcn_hidden" });
+        }
+        let (nodes, embed) = (dims.num_nodes, sizes.embed);
+        check_len(
+            "node_words",
+            nodes * dims.word_dim,
+            constants.node_words.len(),
+        )?;
+        check_finite("node_words", &constants.node_words)?;
+        let adj_row_sums = match kind {
+            ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores => Vec::new(),
+            ModelKind::Gcn => {
+                check_len("adj_norm", nodes * nodes, constants.adj_norm.len())?;
+                check_finite("adj_norm", &constants.adj_norm)?;
+                constants
+                    .adj_norm
+                    .chunks_exact(nodes)
+                    .map(|row| row.iter().copied().sum())
+                    .collect()
+            }
+        };
+
+        let mut layout = ParamLayout::new(kind.slug());
+        let relu = Activation::Relu;
+        let visual = Dense::declare(
+            &mut layout,
+            "visual",
+            (dims.visual_len, embed),
+            relu,
+            ParamInit::HeUniform,
+        );
+        let semantic = Dense::declare(
+            &mut layout,
+            "semantic",
+            (dims.word_dim, embed),
+            relu,
+            ParamInit::HeUniform,
+        );
+        let graph_branch = (kind == ModelKind::Gcn).then(|| {
+            let hidden = sizes.gcn_hidden;
+            GraphBranch {
+                scores: Dense::declare(
+                    &mut layout,
+                    "scores",
+                    (dims.scores_len, embed),
+                    relu,
+                    ParamInit::HeUniform,
+                ),
+                node_word: Dense::declare(
+                    &mut layout,
+                    "node_word",
+                    (dims.word_dim, embed),
+                    relu,
+                    ParamInit::HeUniform,
+                ),
+                gcn1: GraphInputConv::declare(&mut layout, "gcn1", embed, hidden),
+                gcn2: GraphConv::declare(
+                    &mut layout,
+                    "gcn2",
+                    (hidden, hidden),
+                    relu,
+                    ParamInit::HeUniform,
+                ),
+                gcn3: GraphConv::declare(
+                    &mut layout,
+                    "gcn3",
+                    (hidden, 1),
+                    Activation::Identity,
+                    ParamInit::XavierUniform { gain: 1.0 },
+                ),
+                graph: Dense::declare(
+                    &mut layout,
+                    "graph",
+                    (nodes, embed),
+                    relu,
+                    ParamInit::HeUniform,
+                ),
+            }
+        });
+        let scores_branch = (kind == ModelKind::A3cScores).then(|| {
+            Dense::declare(
+                &mut layout,
+                "scores",
+                (dims.scores_len, embed),
+                relu,
+                ParamInit::HeUniform,
+            )
+        });
+        let joint_in = joint_width(kind, &sizes);
+        let joint = Dense::declare(
+            &mut layout,
+            "joint",
+            (joint_in, sizes.joint_hidden),
+            relu,
+            ParamInit::HeUniform,
+        );
+        let policy = Dense::declare(
+            &mut layout,
+            "policy",
+            (sizes.joint_hidden, dims.num_actions),
+            Activation::Identity,
+            ParamInit::XavierUniform {
+                gain: POLICY_INIT_GAIN,
+            },
+        );
+        let value = Dense::declare(
+            &mut layout,
+            "value",
+            (sizes.joint_hidden, 1),
+            Activation::Identity,
+            ParamInit::XavierUniform { gain: 1.0 },
+        );
+        Ok(Self {
+            kind,
+            dims,
+            sizes,
+            layout,
+            visual,
+            semantic,
+            graph_branch,
+            scores_branch,
+            joint,
+            policy,
+            value,
+            node_words: constants.node_words,
+            adj_norm: constants.adj_norm,
+            adj_row_sums,
+            threads: 1,
+        })
+    }
+
+    /// Lets large GEMMs use `threads` rayon workers (1 = always sequential).
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.max(1);
+    }
+
+    /// The network kind.
+    pub fn kind(&self) -> ModelKind {
+        self.kind
+    }
+
+    /// Input/output dimensions.
+    pub fn dims(&self) -> &ModelDims {
+        &self.dims
+    }
+
+    /// Hidden widths.
+    pub fn sizes(&self) -> &ModelSizes {
+        &self.sizes
+    }
+
+    /// The parameter layout.
+    pub fn layout(&self) -> &ParamLayout {
+        &self.layout
+    }
+
+    /// A freshly initialised parameter buffer (see [`ParamLayout::initialise`]).
+    pub fn initial_params(&self, seed: u64) -> Vec<T> {
+        self.layout.initialise(seed)
+    }
+
+    fn par(&self, macs: usize) -> Par {
+        if self.threads > 1 && macs >= PARALLEL_MIN_MACS {
+            Par::rayon(self.threads)
+        } else {
+            Par::Seq
+        }
+    }
+
+    fn check_inputs(&self, params: &[T], inputs: &ModelInputs<'_, T>) -> Result<(), ModelError> {
+        self.layout.check_len(params.len())?;
+        let batch = inputs.batch;
+        if batch == 0 {
+            return Err(ModelError::EmptyBatch);
+        }
+        check_len(
+            "inputs.visual",
+            batch * self.dims.visual_len,
+            inputs.visual.len(),
+        )?;
+        if self.kind.uses_scores() {
+            check_len(
+                "inputs.scores",
+                batch * self.dims.scores_len,
+                inputs.scores.len(),
+            )?;
+        }
+        check_len("inputs.targets", batch, inputs.targets.len())?;
+        if let Some((sample, &target)) = inputs
+            .targets
+            .iter()
+            .enumerate()
+            .find(|(_, target)| **target as usize >= self.dims.num_nodes)
+        {
+            return Err(ModelError::TargetOutOfRange {
+                sample,
+                target,
+                num_nodes: self.dims.num_nodes,
+            });
+        }
+        Ok(())
+    }
+
+    /// Batched forward pass: writes `logits [B, |A|]` and `values [B]`, keeping every
+    /// activation in `workspace` for [`Model::backward`]. Does not allocate once the
+    /// workspace has seen a batch this large.
+    pub fn forward(
+        &self,
+        params: &[T],
+        workspace: &mut Workspace<T>,
+        inputs: ModelInputs<'_, T>,
+        outputs: ModelOutputs<'_, T>,
+    ) -> Result<(), ModelError> {
+        self.check_inputs(params, &inputs)?;
+        let batch = inputs.batch;
+        check_len(
+            "outputs.logits",
+            batch * self.dims.num_actions,
+            outputs.logits.len(),
+        )?;
+        check_len("outputs.values", batch, outputs.values.len())?;
+        let ws = workspace;
+        ws.prepare(self, batch);
+        let (embed, width, word_dim) = (
+            self.sizes.embed,
+            joint_width(self.kind, &self.sizes),
+            self.dims.word_dim,
+        );
+
+        // Visual branch -> joint_in[:, 0..E]
+        self.visual.forward(
+            self.par(batch * self.dims.visual_len * embed),
+            params,
+            RowMajor::new(inputs.visual, batch, self.dims.visual_len),
+            RowMajorMut::columns(&mut ws.joint_in, batch, width, 0, embed),
+        );
+        // Semantic branch -> joint_in[:, E..2E] (A3C-blind: the word is zeros)
+        for (row, &target) in ws
+            .target_words
+            .chunks_exact_mut(word_dim)
+            .zip(inputs.targets)
+        {
+            if self.kind == ModelKind::A3cBlind {
+                row.fill(T::default());
+            } else {
+                let start = target as usize * word_dim;
+                row.copy_from_slice(&self.node_words[start..start + word_dim]);
+            }
+        }
+        self.semantic.forward(
+            self.par(batch * word_dim * embed),
+            params,
+            RowMajor::new(&ws.target_words, batch, word_dim),
+            RowMajorMut::columns(&mut ws.joint_in, batch, width, embed, embed),
+        );
+        // Graph branch (GCN) or score branch (A3C-scores) -> joint_in[:, 2E..3E]
+        if let Some(branch) = &self.graph_branch {
+            self.graph_forward(branch, params, ws, &inputs);
+        }
+        if let Some(scores) = &self.scores_branch {
+            scores.forward(
+                self.par(batch * self.dims.scores_len * embed),
+                params,
+                RowMajor::new(inputs.scores, batch, self.dims.scores_len),
+                RowMajorMut::columns(&mut ws.joint_in, batch, width, 2 * embed, embed),
+            );
+        }
+        // Joint layer and heads
+        let hidden = self.sizes.joint_hidden;
+        self.joint.forward(
+            self.par(batch * width * hidden),
+            params,
+            RowMajor::new(&ws.joint_in, batch, width),
+            RowMajorMut::new(&mut ws.hidden, batch, hidden),
+        );
+        let hidden_rows = RowMajor::new(&ws.hidden, batch, hidden);
+        self.policy.forward(
+            Par::Seq,
+            params,
+            hidden_rows,
+            RowMajorMut::new(outputs.logits, batch, self.dims.num_actions),
+        );
+        self.value.forward(
+            Par::Seq,
+            params,
+            hidden_rows,
+            RowMajorMut::new(outputs.values, batch, 1),
+        );
+        ws.forward_batch = Some(batch);
+        Ok(())
+    }
+
+    fn graph(&self) -> Graph<'_, T> {
+        Graph {
+            adj_norm: &self.adj_norm,
+            adj_row_sums: &self.adj_row_sums,
+            nodes: self.dims.num_nodes,
+        }
+    }
+
+    fn graph_forward(
+        &self,
+        branch: &GraphBranch,
+        params: &[T],
+        ws: &mut Workspace<T>,
+        inputs: &ModelInputs<'_, T>,
+    ) {
+        let (batch, nodes) = (inputs.batch, self.dims.num_nodes);
+        let (embed, hidden) = (self.sizes.embed, self.sizes.gcn_hidden);
+        let width = joint_width(self.kind, &self.sizes);
+        let graph = self.graph();
+        // s [B, E] and Xw [N, E]
+        branch.scores.forward(
+            self.par(batch * self.dims.scores_len * embed),
+            params,
+            RowMajor::new(inputs.scores, batch, self.dims.scores_len),
+            RowMajorMut::new(&mut ws.score_embed, batch, embed),
+        );
+        branch.node_word.forward(
+            self.par(nodes * self.dims.word_dim * embed),
+            params,
+            RowMajor::new(&self.node_words, nodes, self.dims.word_dim),
+            RowMajorMut::new(&mut ws.node_embed, nodes, embed),
+        );
+        // h1 [N, B, G]
+        branch.gcn1.forward(
+            self.par(nodes * embed * hidden),
+            params,
+            graph,
+            GraphInputs {
+                batch,
+                score_embed: &ws.score_embed,
+                node_embed: &ws.node_embed,
+            },
+            GraphInputScratch {
+                score_proj: &mut ws.score_proj,
+                node_proj: &mut ws.node_proj,
+                node_term: &mut ws.node_term,
+            },
+            &mut ws.h1,
+        );
+        // h2 [N, B, G]
+        branch.gcn2.forward(
+            self.par(nodes * batch * hidden * hidden),
+            params,
+            graph,
+            NodeMajor {
+                data: &ws.h1,
+                batch,
+                features: hidden,
+            },
+            &mut ws.product,
+            &mut ws.h2,
+        );
+        // z [N, B]
+        branch.gcn3.forward(
+            self.par(nodes * batch * hidden),
+            params,
+            graph,
+            NodeMajor {
+                data: &ws.h2,
+                batch,
+                features: hidden,
+            },
+            &mut ws.product3,
+            &mut ws.node_scores,
+        );
+        // graph_in [B, N] = z^T
+        for node in 0..nodes {
+            for sample in 0..batch {
+                ws.graph_in[sample * nodes + node] = ws.node_scores[node * batch + sample];
+            }
+        }
+        branch.graph.forward(
+            self.par(batch * nodes * embed),
+            params,
+            RowMajor::new(&ws.graph_in, batch, nodes),
+            RowMajorMut::columns(&mut ws.joint_in, batch, width, 2 * embed, embed),
+        );
+    }
+
+    /// Backward pass for the batch last run through [`Model::forward`] on `workspace`
+    /// (pass the same `params` and `inputs`): given dL/d(logits) `[B, |A|]` and
+    /// dL/d(values) `[B]`, accumulates dL/d(params) into `grads` (parameter layout).
+    pub fn backward(
+        &self,
+        params: &[T],
+        workspace: &mut Workspace<T>,
+        inputs: ModelInputs<'_, T>,
+        (d_logits, d_values): (&[T], &[T]),
+        grads: &mut [T],
+    ) -> Result<(), ModelError> {
+        self.check_inputs(params, &inputs)?;
+        let batch = inputs.batch;
+        if workspace.forward_batch != Some(batch) {
+            return Err(ModelError::NoMatchingForward {
+                requested: batch,
+                held: workspace.forward_batch,
+            });
+        }
+        check_len("d_logits", batch * self.dims.num_actions, d_logits.len())?;
+        check_len("d_values", batch, d_values.len())?;
+        check_len("grads", self.layout.len(), grads.len())?;
+        let ws = workspace;
+        let (embed, hidden) = (self.sizes.embed, self.sizes.joint_hidden);
+        let width = joint_width(self.kind, &self.sizes);
+
+        // Heads: both feed d_hidden.
+        ws.d_logits.copy_from_slice(d_logits);
+        ws.d_values.copy_from_slice(d_values);
+        let hidden_rows = RowMajor::new(&ws.hidden, batch, hidden);
+        self.policy.backward(
+            Par::Seq,
+            params,
+            (
+                hidden_rows,
+                RowMajor::new(&ws.logits_unused, 0, self.dims.num_actions),
+            ),
+            RowMajorMut::new(&mut ws.d_logits, batch, self.dims.num_actions),
+            grads,
+            Some((
+                RowMajorMut::new(&mut ws.d_hidden, batch, hidden),
+                Accum::Replace,
+            )),
+        );
+        self.value.backward(
+            Par::Seq,
+            params,
+            (hidden_rows, RowMajor::new(&ws.logits_unused, 0, 1)),
+            RowMajorMut::new(&mut ws.d_values, batch, 1),
+            grads,
+            Some((
+                RowMajorMut::new(&mut ws.d_hidden, batch, hidden),
+                Accum::Add,
+            )),
+        );
+        // Joint layer -> d_joint [B, width]
+        self.joint.backward(
+            self.par(batch * width * hidden),
+            params,
+            (RowMajor::new(&ws.joint_in, batch, width), hidden_rows),
+            RowMajorMut::new(&mut ws.d_hidden, batch, hidden),
+            grads,
+            Some((
+                RowMajorMut::new(&mut ws.d_joint, batch, width),
+                Accum::Replace,
+            )),
+        );
+        // Visual and semantic branches (their inputs are data: no input gradient).
+        self.visual.backward(
+            self.par(batch * self.dims.visual_len * embed),
+            params,
+            (
+                RowMajor::new(inputs.visual, batch, self.dims.visual_len),
+                RowMajor::columns(&ws.joint_in, batch, width, 0, embed),
+            ),
+            RowMajorMut::columns(&mut ws.d_joint, batch, width, 0, embed),
+            grads,
+            None,
+        );
+        self.semantic.backward(
+            self.par(batch * self.dims.word_dim * embed),
+            params,
+            (
+                RowMajor::new(&ws.target_words, batch, self.dims.word_dim),
+                RowMajor::columns(&ws.joint_in, batch, width, embed, embed),
+            ),
+            RowMajorMut::columns(&mut ws.d_joint, batch, width, embed, embed),
+            grads,
+            None,
+        );
+        if let Some(branch) = &self.graph_branch {
+            self.graph_backward(branch, params, ws, &inputs, grads);
+        }
+        if let Some(scores) = &self.scores_branch {
+            scores.backward(
+                self.par(batch * self.dims.scores_len * embed),
+                params,
+                (
+                    RowMajor::new(inputs.scores, batch, self.dims.scores_len),
+                    RowMajor::columns(&ws.joint_in, batch, width, 2 * embed, embed),
+                ),
+                RowMajorMut::columns(&mut ws.d_joint, batch, width, 2 * embed, embed),
+                grads,
+                None,
+            );
+        }
+        Ok(())
+    }
+
+    fn graph_backward(
+        &self,
+        branch: &GraphBranch,
+        params: &[T],
+        ws: &mut Workspace<T>,
+        inputs: &ModelInputs<'_, T>,
+        grads: &mut [T],
+    ) {
+        let (batch, nodes) = (inputs.batch, self.dims.num_nodes);
+        let (embed, hidden) = (self.sizes.embed, self.sizes.gcn_hidden);
+        let width = joint_width(self.kind, &self.sizes);
+        let graph = self.graph();
+        // FC(N -> E): d_graph_in [B, N], then transpose into dz [N, B]
+        branch.graph.backward(
+            self.par(batch * nodes * embed),
+            params,
+            (
+                RowMajor::new(&ws.graph_in, batch, nodes),
+                RowMajor::columns(&ws.joint_in, batch, width, 2 * embed, embed),
+            ),
+            RowMajorMut::columns(&mut ws.d_joint, batch, width, 2 * embed, embed),
+            grads,
+            Some((
+                RowMajorMut::new(&mut ws.d_graph_in, batch, nodes),
+                Accum::Replace,
+            )),
+        );
+        for node in 0..nodes {
+            for sample in 0..batch {
+                ws.d_node_scores[node * batch + sample] = ws.d_graph_in[sample * nodes + node];
+            }
+        }
+        // GCN layer 3 -> d_h2
+        branch.gcn3.backward(
+            self.par(nodes * batch * hidden),
+            params,
+            graph,
+            (
+                NodeMajor {
+                    data: &ws.h2,
+                    batch,
+                    features: hidden,
+                },
+                &ws.node_scores,
+            ),
+            GraphConvGrads {
+                d_output: &mut ws.d_node_scores,
+                scratch: &mut ws.product3,
+                grads,
+                d_input: Some(&mut ws.d_h2),
+            },
+        );
+        // GCN layer 2 -> d_h1
+        branch.gcn2.backward(
+            self.par(nodes * batch * hidden * hidden),
+            params,
+            graph,
+            (
+                NodeMajor {
+                    data: &ws.h1,
+                    batch,
+                    features: hidden,
+                },
+                &ws.h2,
+            ),
+            GraphConvGrads {
+                d_output: &mut ws.d_h2,
+                scratch: &mut ws.product,
+                grads,
+                d_input: Some(&mut ws.d_h1),
+            },
+        );
+        // GCN layer 1 -> ds [B, E], dXw [N, E]
+        branch.gcn1.backward(
+            self.par(nodes * embed * hidden),
+            params,
+            graph,
+            (
+                GraphInputs {
+                    batch,
+                    score_embed: &ws.score_embed,
+                    node_embed: &ws.node_embed,
+                },
+                &ws.h1,
+            ),
+            GraphInputScratch {
+                score_proj: &mut ws.score_proj,
+                node_proj: &mut ws.node_proj,
+                node_term: &mut ws.node_term,
+            },
+            GraphInputGrads {
+                d_output: &mut ws.d_h1,
+                grads,
+                d_score_embed: &mut ws.d_score_embed,
+                d_node_embed: &mut ws.d_node_embed,
+            },
+        );
+        // FC_s and FC_w (inputs are data and constants: no input gradient)
+        branch.scores.backward(
+            self.par(batch * self.dims.scores_len * embed),
+            params,
+            (
+                RowMajor::new(inputs.scores, batch, self.dims.scores_len),
+                RowMajor::new(&ws.score_embed, batch, embed),
+            ),
+            RowMajorMut::new(&mut ws.d_score_embed, batch, embed),
+            grads,
+            None,
+        );
+        branch.node_word.backward(
+            self.par(nodes * self.dims.word_dim * embed),
+            params,
+            (
+                RowMajor::new(&self.node_words, nodes, self.dims.word_dim),
+                RowMajor::new(&ws.node_embed, nodes, embed),
+            ),
+            RowMajorMut::new(&mut ws.d_node_embed, nodes, embed),
+            grads,
+            None,
+        );
+    }
+}
+
+/// Gain of the policy head's Xavier init: starts the policy within ~1% of uniform
+/// (the usual A3C practice of a near-zero policy initialisation).
+const POLICY_INIT_GAIN: f64 = 0.01;
+
+/// Width of the joint layer's input: [visual, semantic], [visual, semantic, scores]
+/// or [visual, semantic, graph].
+fn joint_width(kind: ModelKind, sizes: &ModelSizes) -> usize {
+    match kind {
+        ModelKind::A3c | ModelKind::A3cBlind => 2 * sizes.embed,
+        ModelKind::A3cScores | ModelKind::Gcn => 3 * sizes.embed,
+    }
+}
+
+/// Every activation of a forward pass and every intermediate gradient of a backward
+/// pass, kept between calls so that repeated calls allocate nothing. Buffers grow to
+/// the largest batch seen and never shrink their capacity.
+#[derive(Clone, Debug, Default)]
+pub struct Workspace<T> {
+    /// Batch of the last successful forward.
+    forward_batch: Option<usize>,
+    /// [B, D]
+    target_words: Vec<T>,
+    /// [B, 2E or 3E]: visual | semantic | graph embeddings.
+    joint_in: Vec<T>,
+    /// [B, H]
+    hidden: Vec<T>,
+    /// [B, E]
+    score_embed: Vec<T>,
+    /// [N, E]
+    node_embed: Vec<T>,
+    /// [B, G]
+    score_proj: Vec<T>,
+    /// [N, G]
+    node_proj: Vec<T>,
+    /// [N, G]
+    node_term: Vec<T>,
+    /// [N, B, G]
+    h1: Vec<T>,
+    /// [N, B, G]
+    product: Vec<T>,
+    /// [N, B, G]
+    h2: Vec<T>,
+    /// [N, B]
+    product3: Vec<T>,
+    /// [N, B]: the GCN's output z.
+    node_scores: Vec<T>,
+    /// [B, N]: z transposed, the input of FC(N -> E).
+    graph_in: Vec<T>,
+    /// Empty: heads have identity activations, so their outputs are not needed for
+    /// masking and the backward pass is given this zero-row view instead.
+    logits_unused: Vec<T>,
+    /// [B, |A|]
+    d_logits: Vec<T>,
+    /// [B]
+    d_values: Vec<T>,
+    /// [B, H]
+    d_hidden: Vec<T>,
+    /// [B, 2E or 3E]
+    d_joint: Vec<T>,
+    /// [B, N]
+    d_graph_in: Vec<T>,
+    /// [N, B]
+    d_node_scores: Vec<T>,
+    /// [N, B, G]
+    d_h2: Vec<T>,
+    /// [N, B, G]
+    d_h1: Vec<T>,
+    /// [B, E]
+    d_score_embed: Vec<T>,
+    /// [N, E]
+    d_node_embed: Vec<T>,
+}
+
+impl<T: Real> Workspace<T> {
+    /// An empty workspace; buffers are sized by the first forward.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Sizes every buffer for `batch` samples of `model`.
+    fn prepare(&mut self, model: &Model<T>, batch: usize) {
+        let zero = T::default();
+        let dims = &model.dims;
+        let sizes = &model.sizes;
+        let width = joint_width(model.kind, sizes);
+        let (nodes, embed, hidden) = (dims.num_nodes, sizes.embed, sizes.gcn_hidden);
+        self.forward_batch = None;
+        let resize = |buffer: &mut Vec<T>, len: usize| buffer.resize(len, zero);
+        resize(&mut self.target_words, batch * dims.word_dim);
+        resize(&mut self.joint_in, batch * width);
+        resize(&mut self.hidden, batch * sizes.joint_hidden);
+        resize(&mut self.d_logits, batch * dims.num_actions);
+        resize(&mut self.d_values, batch);
+        resize(&mut self.d_hidden, batch * sizes.joint_hidden);
+        resize(&mut self.d_joint, batch * width);
+        if model.kind == ModelKind::Gcn {
+            resize(&mut self.score_embed, batch * embed);
+            resize(&mut self.node_embed, nodes * embed);
+            resize(&mut self.score_proj, batch * hidden);
+            resize(&mut self.node_proj, nodes * hidden);
+            resize(&mut self.node_term, nodes * hidden);
+            for buffer in [
+                &mut self.h1,
+                &mut self.product,
+                &mut self.h2,
+                &mut self.d_h1,
+                &mut self.d_h2,
+            ] {
+                resize(buffer, nodes * batch * hidden);
+            }
+            for buffer in [
+                &mut self.product3,
+                &mut self.node_scores,
+                &mut self.graph_in,
+                &mut self.d_graph_in,
+                &mut self.d_node_scores,
+            ] {
+                resize(buffer, nodes * batch);
+            }
+            resize(&mut self.d_score_embed, batch * embed);
+            resize(&mut self.d_node_embed, nodes * embed);
+        }
+    }
+}
+
+/// A policy the evaluator and actors can run: a network, or the random baseline.
+#[derive(Clone, Debug)]
+pub enum Policy<T> {
+    /// Uniform over actions: zero logits and zero values, no parameters.
+    Random {
+        /// |A|.
+        num_actions: usize,
+        /// The empty layout (zero parameters).
+        layout: ParamLayout,
+    },
+    /// An A3C or GCN network (boxed: a model is much larger than the random variant).
+    Network(Box<Model<T>>),
+}
+
+impl<T: Real> Policy<T> {
+    /// The random baseline over `num_actions` actions.
+    pub fn random(num_actions: usize) -> Self {
+        Policy::Random {
+            num_actions,
+            layout: ParamLayout::new("random"),
+        }
+    }
+
+    /// A network policy.
+    pub fn network(model: Model<T>) -> Self {
+        Policy::Network(Box::new(model))
+    }
+
+    /// The parameter layout (empty for the random policy).
+    pub fn layout(&self) -> &ParamLayout {
+        match self {
+            Policy::Random { layout, .. } => layout,
+            Policy::Network(model) => model.layout(),
+        }
+    }
+
+    /// |A|.
+    pub fn num_actions(&self) -> usize {
+        match self {
+            Policy::Random { num_actions, .. } => *num_actions,
+            Policy::Network(model) => model.dims().num_actions,
+        }
+    }
+
+    /// Batched forward pass (see [`Model::forward`]); the random policy writes zero
+    /// logits (a uniform softmax) and zero values.
+    pub fn forward(
+        &self,
+        params: &[T],
+        workspace: &mut Workspace<T>,
+        inputs: ModelInputs<'_, T>,
+        outputs: ModelOutputs<'_, T>,
+    ) -> Result<(), ModelError> {
+        match self {
+            Policy::Network(model) => model.forward(params, workspace, inputs, outputs),
+            Policy::Random {
+                num_actions,
+                layout,
+            } => {
+                layout.check_len(params.len())?;
+                if inputs.batch == 0 {
+                    return Err(ModelError::EmptyBatch);
+                }
+                check_len(
+                    "outputs.logits",
+                    inputs.batch * num_actions,
+                    outputs.logits.len(),
+                )?;
+                check_len("outputs.values", inputs.batch, outputs.values.len())?;
+                outputs.logits.fill(T::default());
+                outputs.values.fill(T::default());
+                Ok(())
+            }
+        }
+    }
+}
+
+/// FLOPs (2 per multiply-add, GEMMs only) per frame of a forward pass and of the
+/// matching backward pass, counting the work that scales with the batch size.
+///
+/// The GCN also does work once per call, shared by the whole batch (the node word
+/// embedding and `Â Xw W_bottom`): see [`flops_per_call`].
+pub fn flops_per_frame(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) -> (u64, u64) {
+    let fc = |inputs: usize, outputs: usize| 2 * (inputs * outputs) as u64;
+    let (embed, hidden, actions) = (sizes.embed, sizes.joint_hidden, dims.num_actions);
+    let width = joint_width(kind, sizes);
+    // Layers whose input is data have no input gradient: backward = 1x forward;
+    // the others: weight gradient + input gradient = 2x forward.
+    let data_fed = fc(dims.visual_len, embed) + fc(dims.word_dim, embed);
+    let inner = fc(width, hidden) + fc(hidden, actions) + fc(hidden, 1);
+    let (mut forward, mut backward) = (data_fed + inner, data_fed + 2 * inner);
+    if kind == ModelKind::A3cScores {
+        let scores = fc(dims.scores_len, embed);
+        forward += scores;
+        backward += scores;
+    }
+    if kind == ModelKind::Gcn {
+        let (nodes, gcn) = (dims.num_nodes, sizes.gcn_hidden);
+        let scores = fc(dims.scores_len, embed);
+        // Layer 1 per sample: P = s W_top; the sum a P + Q (not a GEMM) is not counted.
+        let layer1 = fc(embed, gcn);
+        let layer2 = fc(nodes * gcn, gcn) + fc(nodes * nodes, gcn);
+        let layer3 = fc(nodes * gcn, 1) + fc(nodes * nodes, 1);
+        let graph_fc = fc(nodes, embed);
+        forward += scores + layer1 + layer2 + layer3 + graph_fc;
+        // Layer 1 backward: dP = a^T dZ (N G), dW_top (E G), ds (E G).
+        let layer1_backward = fc(nodes, gcn) + 2 * layer1;
+        backward += scores + layer1_backward + 2 * (layer2 + layer3 + graph_fc);
+    }
+    (forward, backward)
+}
+
+/// FLOPs (2 per multiply-add) done once per forward / backward call whatever the batch
+/// size: the GCN's node word embedding and node term `Â (Xw W_bottom)`. Zero for the
+/// A3C kinds.
+pub fn flops_per_call(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) -> (u64, u64) {
+    if kind != ModelKind::Gcn {
+        return (0, 0);
+    }
+    let (nodes, embed, gcn) = (dims.num_nodes, sizes.embed, sizes.gcn_hidden);
+    let node_word = 2 * (nodes * dims.word_dim * embed) as u64;
+    let node_proj = 2 * (nodes * embed * gcn) as u64;
+    let node_term = 2 * (nodes * nodes * gcn) as u64;
+    (
+        node_word + node_proj + node_term,
+        node_word + node_term + 2 * node_proj,
+    )
+}

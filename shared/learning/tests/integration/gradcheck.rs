@@ -1,0 +1,603 @@
+//! Central finite-difference checks of every hand-written backward pass, in `f64`.
+//!
+//! Each check builds a scalar loss `L = sum(c ⊙ outputs)` with fixed random
+//! coefficients `c`, runs the analytic backward pass for dL/d(outputs) = c, and compares
+//! every parameter (and input-gradient) entry with `(L(θ + h) - L(θ - h)) / 2h`.
+//!
+//! Tolerance: with h = 1e-5 in f64 the central difference has truncation error
+//! O(h² |L'''|) ≈ 1e-10 and rounding error ≈ 1e-16 |L| / h ≈ 1e-11 at these sizes, so an
+//! allowed error of 1e-6 + 1e-5 |g| sits four orders of magnitude above the numerical
+//! noise and far below the O(|g|) error of any real bug (a wrong transpose, a missed
+//! mask, a dropped term). Tiny dims (N = 5 nodes, E = 3, G = 4, H = 6) make checking
+//! every entry cheap. ReLU kinks: parameters and inputs are continuous random values,
+//! so a pre-activation lands within h of zero with probability ~1e-5 per unit.
+
+use faer::{Accum, Par};
+use learning::layers::{
+    Activation, Dense, Graph, GraphConv, GraphConvGrads, GraphInputConv, GraphInputGrads,
+    GraphInputScratch, GraphInputs, NodeMajor, RowMajor, RowMajorMut,
+};
+use learning::model::{
+    Model, ModelConstants, ModelDims, ModelInputs, ModelKind, ModelOutputs, ModelSizes, Workspace,
+};
+use learning::params::{ParamInit, ParamLayout};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const STEP: f64 = 1e-5;
+
+fn random_vec(rng: &mut ChaCha8Rng, len: usize, scale: f64) -> Vec<f64> {
+    (0..len)
+        .map(|_| (rng.random::<f64>() * 2.0 - 1.0) * scale)
+        .collect()
+}
+
+fn assert_close(what: &str, index: usize, numeric: f64, analytic: f64) {
+    let allowed = 1e-6 + 1e-5 * numeric.abs().max(analytic.abs());
+    assert!(
+        (numeric - analytic).abs() <= allowed,
+        "{what}[{index}]: finite difference {numeric:.10e} vs backward {analytic:.10e}"
+    );
+}
+
+/// Compares `analytic` with central differences of `loss` around `point`, every entry.
+fn check_all(what: &str, point: &[f64], analytic: &[f64], loss: impl Fn(&[f64]) -> f64) {
+    assert_eq!(point.len(), analytic.len(), "{what}: gradient length");
+    let mut probe = point.to_vec();
+    for index in 0..point.len() {
+        probe[index] = point[index] + STEP;
+        let plus = loss(&probe);
+        probe[index] = point[index] - STEP;
+        let minus = loss(&probe);
+        probe[index] = point[index];
+        assert_close(what, index, (plus - minus) / (2.0 * STEP), analytic[index]);
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// A connected, non-regular 5-node graph, Kipf-normalised: Â = D^-1/2 (A + I) D^-1/2.
+fn kipf_adjacency(nodes: usize, edges: &[(usize, usize)]) -> Vec<f64> {
+    let mut adj = vec![0.0; nodes * nodes];
+    for node in 0..nodes {
+        adj[node * nodes + node] = 1.0;
+    }
+    for &(a, b) in edges {
+        adj[a * nodes + b] = 1.0;
+        adj[b * nodes + a] = 1.0;
+    }
+    let degree: Vec<f64> = adj.chunks(nodes).map(|row| row.iter().sum()).collect();
+    for a in 0..nodes {
+        for b in 0..nodes {
+            adj[a * nodes + b] /= (degree[a] * degree[b]).sqrt();
+        }
+    }
+    adj
+}
+
+const EDGES: [(usize, usize); 5] = [(0, 1), (1, 2), (1, 3), (3, 4), (0, 4)];
+
+fn dense_check(activation: Activation) {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (batch, inputs, outputs) = (4, 5, 3);
+    let mut layout = ParamLayout::new("test");
+    let layer = Dense::declare(
+        &mut layout,
+        "fc",
+        (inputs, outputs),
+        activation,
+        ParamInit::HeUniform,
+    );
+    let params = random_vec(&mut rng, layout.len(), 0.8);
+    let input = random_vec(&mut rng, batch * inputs, 1.0);
+    let coeffs = random_vec(&mut rng, batch * outputs, 1.0);
+    let forward = |params: &[f64], input: &[f64]| {
+        let mut output = vec![0.0; batch * outputs];
+        layer.forward(
+            Par::Seq,
+            params,
+            RowMajor::new(input, batch, inputs),
+            RowMajorMut::new(&mut output, batch, outputs),
+        );
+        output
+    };
+    let output = forward(&params, &input);
+    let mut d_output = coeffs.clone();
+    let mut grads = vec![0.0; layout.len()];
+    let mut d_input = vec![0.0; batch * inputs];
+    layer.backward(
+        Par::Seq,
+        &params,
+        (
+            RowMajor::new(&input, batch, inputs),
+            RowMajor::new(&output, batch, outputs),
+        ),
+        RowMajorMut::new(&mut d_output, batch, outputs),
+        &mut grads,
+        Some((
+            RowMajorMut::new(&mut d_input, batch, inputs),
+            Accum::Replace,
+        )),
+    );
+    if activation == Activation::Relu {
+        assert!(
+            output.contains(&0.0) && output.iter().any(|v| *v > 0.0),
+            "test should exercise both ReLU sides"
+        );
+    }
+    check_all("dense params", &params, &grads, |p| {
+        dot(&coeffs, &forward(p, &input))
+    });
+    check_all("dense input", &input, &d_input, |x| {
+        dot(&coeffs, &forward(&params, x))
+    });
+}
+
+#[test]
+fn dense_relu_layer_matches_finite_differences() {
+    dense_check(Activation::Relu);
+}
+
+#[test]
+fn dense_identity_layer_as_used_by_the_heads_matches_finite_differences() {
+    dense_check(Activation::Identity);
+}
+
+#[test]
+fn dense_input_gradient_accumulates_with_accum_add() {
+    let mut layout = ParamLayout::new("test");
+    let layer = Dense::declare(
+        &mut layout,
+        "fc",
+        (2, 2),
+        Activation::Identity,
+        ParamInit::HeUniform,
+    );
+    // W = [[1, 2], [3, 4]], b = 0
+    let params = vec![1.0, 2.0, 3.0, 4.0, 0.0, 0.0];
+    let input = vec![1.0, 1.0];
+    let mut d_output = vec![1.0, 0.0];
+    let mut grads = vec![0.0; 6];
+    let mut d_input = vec![10.0, 20.0];
+    layer.backward(
+        Par::Seq,
+        &params,
+        (RowMajor::new(&input, 1, 2), RowMajor::new(&[], 0, 2)),
+        RowMajorMut::new(&mut d_output, 1, 2),
+        &mut grads,
+        Some((RowMajorMut::new(&mut d_input, 1, 2), Accum::Add)),
+    );
+    // dX = dY W^T = [1, 3], added to [10, 20]
+    assert_eq!(d_input, vec![11.0, 23.0]);
+    assert_eq!(grads, vec![1.0, 0.0, 1.0, 0.0, 1.0, 0.0]);
+}
+
+#[test]
+fn graph_conv_layer_matches_finite_differences() {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let (nodes, batch, inputs, outputs) = (5, 3, 4, 3);
+    // Kipf's Â is symmetric; an asymmetric operator also checks that the backward pass
+    // uses Â^T where it must.
+    let asymmetric = random_vec(&mut rng, nodes * nodes, 0.5);
+    for (adj, activation) in [
+        (kipf_adjacency(nodes, &EDGES), Activation::Relu),
+        (kipf_adjacency(nodes, &EDGES), Activation::Identity),
+        (asymmetric, Activation::Relu),
+    ] {
+        let row_sums: Vec<f64> = adj.chunks(nodes).map(|row| row.iter().sum()).collect();
+        let graph = Graph {
+            adj_norm: &adj,
+            adj_row_sums: &row_sums,
+            nodes,
+        };
+        let mut layout = ParamLayout::new("test");
+        let layer = GraphConv::declare(
+            &mut layout,
+            "gcn",
+            (inputs, outputs),
+            activation,
+            ParamInit::HeUniform,
+        );
+        let params = random_vec(&mut rng, layout.len(), 0.8);
+        let input = random_vec(&mut rng, nodes * batch * inputs, 1.0);
+        let coeffs = random_vec(&mut rng, nodes * batch * outputs, 1.0);
+        let forward = |params: &[f64], input: &[f64]| {
+            let mut product = vec![0.0; nodes * batch * outputs];
+            let mut output = vec![0.0; nodes * batch * outputs];
+            layer.forward(
+                Par::Seq,
+                params,
+                graph,
+                NodeMajor {
+                    data: input,
+                    batch,
+                    features: inputs,
+                },
+                &mut product,
+                &mut output,
+            );
+            output
+        };
+        let output = forward(&params, &input);
+        let mut d_output = coeffs.clone();
+        let mut scratch = vec![0.0; nodes * batch * outputs];
+        let mut grads = vec![0.0; layout.len()];
+        let mut d_input = vec![0.0; nodes * batch * inputs];
+        layer.backward(
+            Par::Seq,
+            &params,
+            graph,
+            (
+                NodeMajor {
+                    data: &input,
+                    batch,
+                    features: inputs,
+                },
+                &output,
+            ),
+            GraphConvGrads {
+                d_output: &mut d_output,
+                scratch: &mut scratch,
+                grads: &mut grads,
+                d_input: Some(&mut d_input),
+            },
+        );
+        check_all("gcn params", &params, &grads, |p| {
+            dot(&coeffs, &forward(p, &input))
+        });
+        check_all("gcn input", &input, &d_input, |x| {
+            dot(&coeffs, &forward(&params, x))
+        });
+    }
+}
+
+#[test]
+fn graph_input_layer_equals_a_plain_gcn_layer_on_the_concatenated_input_and_its_gradients_check() {
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let (nodes, batch, embed, hidden) = (5, 3, 3, 4);
+    // Asymmetric on purpose: checks the Â^T in the backward pass (Kipf's Â is symmetric).
+    let mut adj = kipf_adjacency(nodes, &EDGES);
+    adj[1] += 0.3;
+    adj[nodes * 3 + 2] -= 0.2;
+    let row_sums: Vec<f64> = adj.chunks(nodes).map(|row| row.iter().sum()).collect();
+    let graph = Graph {
+        adj_norm: &adj,
+        adj_row_sums: &row_sums,
+        nodes,
+    };
+    let mut layout = ParamLayout::new("test");
+    let layer = GraphInputConv::declare(&mut layout, "gcn1", embed, hidden);
+    let params = random_vec(&mut rng, layout.len(), 0.8);
+    let score_embed = random_vec(&mut rng, batch * embed, 1.0);
+    let node_embed = random_vec(&mut rng, nodes * embed, 1.0);
+    let coeffs = random_vec(&mut rng, nodes * batch * hidden, 1.0);
+    let forward = |params: &[f64], score_embed: &[f64], node_embed: &[f64]| {
+        let mut output = vec![0.0; nodes * batch * hidden];
+        let (mut p, mut r, mut q) = (
+            vec![0.0; batch * hidden],
+            vec![0.0; nodes * hidden],
+            vec![0.0; nodes * hidden],
+        );
+        layer.forward(
+            Par::Seq,
+            params,
+            graph,
+            GraphInputs {
+                batch,
+                score_embed,
+                node_embed,
+            },
+            GraphInputScratch {
+                score_proj: &mut p,
+                node_proj: &mut r,
+                node_term: &mut q,
+            },
+            &mut output,
+        );
+        output
+    };
+    let output = forward(&params, &score_embed, &node_embed);
+
+    // The factorisation is exact: same result as ReLU(Â X W) with X[n, b] = [s_b, Xw_n].
+    let mut plain_layout = ParamLayout::new("test");
+    let plain = GraphConv::declare(
+        &mut plain_layout,
+        "gcn1",
+        (2 * embed, hidden),
+        Activation::Relu,
+        ParamInit::HeUniform,
+    );
+    let mut concatenated = vec![0.0; nodes * batch * 2 * embed];
+    for node in 0..nodes {
+        for sample in 0..batch {
+            let row = &mut concatenated[(node * batch + sample) * 2 * embed..][..2 * embed];
+            row[..embed].copy_from_slice(&score_embed[sample * embed..][..embed]);
+            row[embed..].copy_from_slice(&node_embed[node * embed..][..embed]);
+        }
+    }
+    let mut product = vec![0.0; nodes * batch * hidden];
+    let mut plain_output = vec![0.0; nodes * batch * hidden];
+    plain.forward(
+        Par::Seq,
+        &params,
+        graph,
+        NodeMajor {
+            data: &concatenated,
+            batch,
+            features: 2 * embed,
+        },
+        &mut product,
+        &mut plain_output,
+    );
+    for (fast, slow) in output.iter().zip(&plain_output) {
+        assert!(
+            (fast - slow).abs() < 1e-12,
+            "factorised {fast} vs plain {slow}"
+        );
+    }
+
+    let mut d_output = coeffs.clone();
+    let mut grads = vec![0.0; layout.len()];
+    let mut d_score_embed = vec![0.0; batch * embed];
+    let mut d_node_embed = vec![0.0; nodes * embed];
+    let (mut p, mut r, mut q) = (
+        vec![0.0; batch * hidden],
+        vec![0.0; nodes * hidden],
+        vec![0.0; nodes * hidden],
+    );
+    layer.backward(
+        Par::Seq,
+        &params,
+        graph,
+        (
+            GraphInputs {
+                batch,
+                score_embed: &score_embed,
+                node_embed: &node_embed,
+            },
+            &output,
+        ),
+        GraphInputScratch {
+            score_proj: &mut p,
+            node_proj: &mut r,
+            node_term: &mut q,
+        },
+        GraphInputGrads {
+            d_output: &mut d_output,
+            grads: &mut grads,
+            d_score_embed: &mut d_score_embed,
+            d_node_embed: &mut d_node_embed,
+        },
+    );
+    check_all("gcn1 params", &params, &grads, |w| {
+        dot(&coeffs, &forward(w, &score_embed, &node_embed))
+    });
+    check_all("gcn1 score input", &score_embed, &d_score_embed, |s| {
+        dot(&coeffs, &forward(&params, s, &node_embed))
+    });
+    check_all("gcn1 node input", &node_embed, &d_node_embed, |x| {
+        dot(&coeffs, &forward(&params, &score_embed, x))
+    });
+}
+
+struct TinyProblem {
+    model: Model<f64>,
+    batch: usize,
+    visual: Vec<f64>,
+    scores: Vec<f64>,
+    targets: Vec<u32>,
+    logit_coeffs: Vec<f64>,
+    value_coeffs: Vec<f64>,
+}
+
+fn tiny_dims() -> ModelDims {
+    ModelDims {
+        visual_len: 7,
+        scores_len: 4,
+        word_dim: 3,
+        num_nodes: 5,
+        num_actions: 5,
+    }
+}
+
+fn tiny_problem(kind: ModelKind, seed: u64) -> TinyProblem {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let dims = tiny_dims();
+    let sizes = ModelSizes {
+        embed: 3,
+        gcn_hidden: 4,
+        joint_hidden: 6,
+    };
+    let constants = ModelConstants {
+        node_words: random_vec(&mut rng, dims.num_nodes * dims.word_dim, 1.0),
+        adj_norm: kipf_adjacency(dims.num_nodes, &EDGES),
+    };
+    let model = Model::new(kind, dims, sizes, constants).unwrap();
+    let batch = 3;
+    TinyProblem {
+        visual: random_vec(&mut rng, batch * dims.visual_len, 1.0),
+        scores: (0..batch * dims.scores_len)
+            .map(|_| rng.random::<f64>())
+            .collect(),
+        targets: vec![4, 1, 1],
+        logit_coeffs: random_vec(&mut rng, batch * dims.num_actions, 1.0),
+        value_coeffs: random_vec(&mut rng, batch, 1.0),
+        model,
+        batch,
+    }
+}
+
+impl TinyProblem {
+    fn inputs(&self) -> ModelInputs<'_, f64> {
+        ModelInputs {
+            batch: self.batch,
+            visual: &self.visual,
+            scores: &self.scores,
+            targets: &self.targets,
+        }
+    }
+
+    fn loss(&self, params: &[f64], workspace: &mut Workspace<f64>) -> f64 {
+        let mut logits = vec![0.0; self.logit_coeffs.len()];
+        let mut values = vec![0.0; self.batch];
+        self.model
+            .forward(
+                params,
+                workspace,
+                self.inputs(),
+                ModelOutputs {
+                    logits: &mut logits,
+                    values: &mut values,
+                },
+            )
+            .unwrap();
+        dot(&self.logit_coeffs, &logits) + dot(&self.value_coeffs, &values)
+    }
+
+    fn analytic(&self, params: &[f64]) -> Vec<f64> {
+        let mut workspace = Workspace::new();
+        self.loss(params, &mut workspace);
+        let mut grads = vec![0.0; params.len()];
+        self.model
+            .backward(
+                params,
+                &mut workspace,
+                self.inputs(),
+                (&self.logit_coeffs, &self.value_coeffs),
+                &mut grads,
+            )
+            .unwrap();
+        grads
+    }
+}
+
+fn whole_model_check(kind: ModelKind) {
+    whole_model_check_except(kind, &[]);
+}
+
+/// [`whole_model_check`], where the entries named in `zero_gradient` may (must) have an
+/// identically zero gradient.
+fn whole_model_check_except(kind: ModelKind, zero_gradient: &[&str]) {
+    let problem = tiny_problem(kind, 21);
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    // Random values everywhere (biases too), so every bias gradient is exercised.
+    let params = random_vec(&mut rng, problem.model.layout().len(), 0.7);
+    let grads = problem.analytic(&params);
+    let mut workspace = Workspace::new();
+    for entry in problem.model.layout().entries() {
+        let range = entry.range();
+        let nonzero = grads[range.clone()].iter().any(|g| *g != 0.0);
+        assert_eq!(
+            nonzero,
+            !zero_gradient.contains(&entry.name.as_str()),
+            "{}: gradient identically zero: {}",
+            entry.name,
+            !nonzero
+        );
+        let mut probe = params.clone();
+        for index in range {
+            probe[index] = params[index] + STEP;
+            let plus = problem.loss(&probe, &mut workspace);
+            probe[index] = params[index] - STEP;
+            let minus = problem.loss(&probe, &mut workspace);
+            probe[index] = params[index];
+            assert_close(
+                &entry.name,
+                index - entry.offset,
+                (plus - minus) / (2.0 * STEP),
+                grads[index],
+            );
+        }
+    }
+}
+
+#[test]
+fn whole_a3c_model_matches_finite_differences_on_every_parameter() {
+    whole_model_check(ModelKind::A3c);
+}
+
+#[test]
+fn whole_gcn_model_including_the_graph_branch_matches_finite_differences_on_every_parameter() {
+    whole_model_check(ModelKind::Gcn);
+}
+
+#[test]
+fn whole_a3c_scores_model_matches_finite_differences_on_every_parameter() {
+    whole_model_check(ModelKind::A3cScores);
+}
+
+#[test]
+fn a3c_blind_matches_finite_differences_and_ignores_the_target() {
+    // The word input is zeros: the semantic weights get no gradient, only its bias.
+    whole_model_check_except(ModelKind::A3cBlind, &["semantic.weight"]);
+    let problem = tiny_problem(ModelKind::A3cBlind, 41);
+    let params = problem.model.initial_params(3);
+    let outputs = |targets: &[u32]| {
+        let mut logits = vec![0.0; problem.logit_coeffs.len()];
+        let mut values = vec![0.0; problem.batch];
+        let inputs = ModelInputs {
+            targets,
+            ..problem.inputs()
+        };
+        problem
+            .model
+            .forward(
+                &params,
+                &mut Workspace::new(),
+                inputs,
+                ModelOutputs {
+                    logits: &mut logits,
+                    values: &mut values,
+                },
+            )
+            .unwrap();
+        (logits, values)
+    };
+    assert_eq!(outputs(&[4, 1, 1]), outputs(&[0, 2, 3]));
+    // The A3C baseline does depend on the target.
+    let seeing = tiny_problem(ModelKind::A3c, 41);
+    let a = seeing.loss(&params_of(&seeing, 3), &mut Workspace::new());
+    let mut other = tiny_problem(ModelKind::A3c, 41);
+    other.targets = vec![0, 2, 3];
+    let b = other.loss(&params_of(&other, 3), &mut Workspace::new());
+    assert_ne!(a, b);
+}
+
+fn params_of(problem: &TinyProblem, seed: u64) -> Vec<f64> {
+    problem.model.initial_params(seed)
+}
+
+#[test]
+fn backward_accumulates_into_the_gradient_buffer() {
+    let problem = tiny_problem(ModelKind::Gcn, 31);
+    let params = problem.model.initial_params(5);
+    let once = problem.analytic(&params);
+    let mut workspace = Workspace::new();
+    problem.loss(&params, &mut workspace);
+    let mut twice = once.clone();
+    problem
+        .model
+        .backward(
+            &params,
+            &mut workspace,
+            problem.inputs(),
+            (&problem.logit_coeffs, &problem.value_coeffs),
+            &mut twice,
+        )
+        .unwrap();
+    for (a, b) in once.iter().zip(&twice) {
+        assert!((2.0 * a - b).abs() <= 1e-12 * a.abs().max(1.0));
+    }
+}
+
+#[test]
+fn model_kinds_are_named_by_their_slugs_in_config_files() {
+    for kind in ModelKind::ALL {
+        let json = serde_json::to_string(&kind).unwrap();
+        assert_eq!(json, format!("\"{}\"", kind.slug()));
+        assert_eq!(serde_json::from_str::<ModelKind>(&json).unwrap(), kind);
+        assert_eq!(ModelKind::parse(kind.slug()), Some(kind));
+    }
+}

@@ -1,0 +1,300 @@
+//! `Learner::update` end to end: it learns a contextual bandit (so the signs of the
+//! loss, backward pass and optimizer all line up), rejects bad batches and non-finite
+//! gradients without touching the weights, measures policy lag, and resumes from a
+//! checkpoint bit-for-bit.
+
+use learning::loss::log_softmax_rows;
+use learning::{
+    BatchError, Learner, LearnerConfig, Model, ModelConstants, ModelDims, ModelInputs, ModelKind,
+    ModelOutputs, ModelSizes, RngState, TrajectoryBatch, UpdateError, Workspace,
+};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const ACTIONS: usize = 4;
+const STEPS: usize = 5;
+const ENVS: usize = 16;
+
+fn dims() -> ModelDims {
+    ModelDims {
+        visual_len: 8,
+        scores_len: 3,
+        word_dim: 4,
+        num_nodes: 6,
+        num_actions: ACTIONS,
+    }
+}
+
+fn model(kind: ModelKind) -> Model<f32> {
+    let dims = dims();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let nodes = dims.num_nodes;
+    // A ring graph, Kipf-normalised (every degree is 3 with the self loop).
+    let mut adj_norm = vec![0.0f32; nodes * nodes];
+    for node in 0..nodes {
+        for other in [node, (node + 1) % nodes, (node + nodes - 1) % nodes] {
+            adj_norm[node * nodes + other] = 1.0 / 3.0;
+        }
+    }
+    let constants = ModelConstants {
+        node_words: (0..nodes * dims.word_dim)
+            .map(|_| rng.random::<f32>() - 0.5)
+            .collect(),
+        adj_norm,
+    };
+    Model::new(
+        kind,
+        dims,
+        ModelSizes {
+            embed: 16,
+            gcn_hidden: 16,
+            joint_hidden: 32,
+        },
+        constants,
+    )
+    .unwrap()
+}
+
+fn config() -> LearnerConfig {
+    let mut config = LearnerConfig::paper(1 << 40);
+    // A larger step than the paper's 7e-4 so the test converges in a few hundred updates.
+    config.optimizer.learning_rate = 5e-3;
+    config
+}
+
+/// Observations whose first ACTIONS features one-hot the rewarded action, plus noise.
+fn observe(rng: &mut ChaCha8Rng, visual: &mut [f32], scores: &mut [f32]) -> usize {
+    let correct = rng.random_range(0..ACTIONS);
+    for (index, value) in visual.iter_mut().enumerate() {
+        *value = if index == correct {
+            1.0
+        } else {
+            0.1 * rng.random::<f32>()
+        };
+    }
+    scores.iter_mut().for_each(|s| *s = rng.random::<f32>());
+    correct
+}
+
+/// A bandit batch acted by the learner's current policy: reward 1 for the one-hot
+/// action, every step ends its episode.
+fn bandit_batch(learner: &Learner, rng: &mut ChaCha8Rng) -> TrajectoryBatch {
+    let dims = dims();
+    let mut batch = TrajectoryBatch::zeros(STEPS, ENVS, &dims);
+    let rows = (STEPS + 1) * ENVS;
+    let mut correct = vec![0; rows];
+    for (row, correct) in correct.iter_mut().enumerate() {
+        *correct = observe(
+            rng,
+            &mut batch.visual[row * dims.visual_len..][..dims.visual_len],
+            &mut batch.scores[row * dims.scores_len..][..dims.scores_len],
+        );
+        batch.targets[row] = (row % dims.num_nodes) as u32;
+    }
+    let (mut logits, mut values) = (vec![0.0; rows * ACTIONS], vec![0.0; rows]);
+    let inputs = ModelInputs {
+        batch: rows,
+        visual: &batch.visual,
+        scores: &batch.scores,
+        targets: &batch.targets,
+    };
+    learner
+        .model()
+        .forward(
+            learner.params(),
+            &mut Workspace::new(),
+            inputs,
+            ModelOutputs {
+                logits: &mut logits,
+                values: &mut values,
+            },
+        )
+        .unwrap();
+    let mut log_probs = vec![0.0; logits.len()];
+    log_softmax_rows(&logits, ACTIONS, &mut log_probs);
+    for row in 0..STEPS * ENVS {
+        let probs: Vec<f32> = log_probs[row * ACTIONS..][..ACTIONS]
+            .iter()
+            .map(|lp| lp.exp())
+            .collect();
+        let mut draw = rng.random::<f32>();
+        let action = probs.iter().position(|p| {
+            draw -= p;
+            draw < 0.0
+        });
+        let action = action.unwrap_or(ACTIONS - 1);
+        batch.actions[row] = action as u32;
+        batch.behaviour_log_probs[row] = log_probs[row * ACTIONS + action].min(0.0);
+        batch.rewards[row] = if action == correct[row] { 1.0 } else { 0.0 };
+        batch.dones[row] = true;
+    }
+    batch
+        .policy_versions
+        .fill(learner.counters().policy_version);
+    batch
+}
+
+/// Fraction of fresh contexts where the greedy action is the rewarded one.
+fn greedy_accuracy(learner: &Learner, rng: &mut ChaCha8Rng) -> f64 {
+    let batch = bandit_batch(learner, &mut ChaCha8Rng::seed_from_u64(rng.random()));
+    let rows = STEPS * ENVS;
+    let (mut logits, mut values) = (vec![0.0; rows * ACTIONS], vec![0.0; rows]);
+    let dims = dims();
+    let inputs = ModelInputs {
+        batch: rows,
+        visual: &batch.visual[..rows * dims.visual_len],
+        scores: &batch.scores[..rows * dims.scores_len],
+        targets: &batch.targets[..rows],
+    };
+    learner
+        .model()
+        .forward(
+            learner.params(),
+            &mut Workspace::new(),
+            inputs,
+            ModelOutputs {
+                logits: &mut logits,
+                values: &mut values,
+            },
+        )
+        .unwrap();
+    let hits = (0..rows)
+        .filter(|&row| {
+            let row_logits = &logits[row * ACTIONS..][..ACTIONS];
+            let best = (0..ACTIONS)
+                .max_by(|&a, &b| row_logits[a].total_cmp(&row_logits[b]))
+                .unwrap();
+            batch.visual[row * dims.visual_len + best] == 1.0
+        })
+        .count();
+    hits as f64 / rows as f64
+}
+
+fn learns_the_bandit(kind: ModelKind) {
+    let mut learner = Learner::new(model(kind), config(), 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let before = greedy_accuracy(&learner, &mut rng);
+    let mut first_entropy = None;
+    let mut last = None;
+    for _ in 0..400 {
+        let batch = bandit_batch(&learner, &mut rng);
+        let stats = learner.update(&batch).unwrap();
+        first_entropy.get_or_insert(stats.loss.mean_entropy);
+        last = Some(stats);
+    }
+    let after = greedy_accuracy(&learner, &mut rng);
+    let last = last.unwrap();
+    assert!(
+        before < 0.5,
+        "{kind:?}: an untrained policy should be near chance, got {before}"
+    );
+    assert!(
+        after > 0.9,
+        "{kind:?}: greedy accuracy after training {after} (before {before})"
+    );
+    assert!(
+        last.loss.mean_entropy < first_entropy.unwrap(),
+        "{kind:?}: the policy should sharpen"
+    );
+    assert_eq!(last.counters.updates, 400);
+    assert_eq!(last.counters.frames, 400 * (STEPS * ENVS) as u64);
+}
+
+#[test]
+fn the_a3c_learner_learns_a_contextual_bandit() {
+    learns_the_bandit(ModelKind::A3c);
+}
+
+#[test]
+fn the_gcn_learner_learns_a_contextual_bandit() {
+    learns_the_bandit(ModelKind::Gcn);
+}
+
+#[test]
+fn a_malformed_batch_is_rejected_and_changes_nothing() {
+    let mut learner = Learner::new(model(ModelKind::Gcn), config(), 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let params = learner.params().to_vec();
+    let mut batch = bandit_batch(&learner, &mut rng);
+    batch.rewards[7] = f32::NAN;
+    let error = learner.update(&batch).unwrap_err();
+    assert!(
+        matches!(
+            error,
+            UpdateError::Batch(BatchError::NonFinite {
+                field: "rewards",
+                index: 7
+            })
+        ),
+        "{error}"
+    );
+    let mut batch = bandit_batch(&learner, &mut rng);
+    batch.targets.pop();
+    let error = learner.update(&batch).unwrap_err();
+    assert!(
+        matches!(
+            error,
+            UpdateError::Batch(BatchError::Length {
+                field: "targets",
+                ..
+            })
+        ),
+        "{error}"
+    );
+    assert_eq!(learner.params(), &params[..]);
+    assert_eq!(learner.counters().updates, 0);
+}
+
+#[test]
+fn a_non_finite_gradient_is_rejected_and_changes_nothing() {
+    let mut learner = Learner::new(model(ModelKind::A3c), config(), 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    learner.update(&bandit_batch(&learner, &mut rng)).unwrap();
+    let (params, counters) = (learner.params().to_vec(), learner.counters());
+    let mut batch = bandit_batch(&learner, &mut rng);
+    batch.rewards.fill(f32::MAX); // finite data whose gradient overflows f32
+    let error = learner.update(&batch).unwrap_err();
+    assert!(matches!(error, UpdateError::Optimizer(_)), "{error}");
+    assert_eq!(learner.params(), &params[..]);
+    assert_eq!(learner.counters(), counters);
+    // ...and the learner still works afterwards.
+    learner.update(&bandit_batch(&learner, &mut rng)).unwrap();
+}
+
+#[test]
+fn policy_lag_is_measured_against_the_version_before_the_update() {
+    let mut learner = Learner::new(model(ModelKind::A3c), config(), 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    for _ in 0..3 {
+        learner.update(&bandit_batch(&learner, &mut rng)).unwrap();
+    }
+    let mut batch = bandit_batch(&learner, &mut rng);
+    for (env, version) in batch.policy_versions.iter_mut().enumerate() {
+        *version = [3, 2, 1, 3][env % 4];
+    }
+    let stats = learner.update(&batch).unwrap();
+    assert_eq!((stats.policy_lag.min, stats.policy_lag.max), (0, 2));
+    assert!((stats.policy_lag.mean - 0.75).abs() < 1e-12);
+    assert_eq!(stats.counters.policy_version, 4);
+}
+
+#[test]
+fn restoring_a_checkpoint_resumes_bit_for_bit() {
+    let mut original = Learner::new(model(ModelKind::Gcn), config(), 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..3 {
+        original.update(&bandit_batch(&original, &mut rng)).unwrap();
+    }
+    let checkpoint = original.checkpoint(RngState::capture(&rng), "{}".into());
+    let mut resumed = Learner::new(model(ModelKind::Gcn), config(), 999);
+    resumed.restore(checkpoint.clone()).unwrap();
+    assert_eq!(resumed.counters(), original.counters());
+    let batch = bandit_batch(&original, &mut rng);
+    let a = original.update(&batch).unwrap();
+    let b = resumed.update(&batch).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(original.params(), resumed.params());
+    // A checkpoint of the other model kind is refused.
+    let mut other = Learner::new(model(ModelKind::A3c), config(), 1);
+    assert!(other.restore(checkpoint).is_err());
+}

@@ -1,0 +1,117 @@
+//! Repeated forward and backward passes allocate nothing once the workspace has seen
+//! the batch size (the actor's and the learner's hot path). A counting global allocator
+//! observes every allocation in this test binary, faer's included.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use learning::{
+    Model, ModelConstants, ModelDims, ModelInputs, ModelKind, ModelOutputs, ModelSizes, Workspace,
+};
+
+struct CountingAllocator;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAllocator = CountingAllocator;
+
+#[test]
+fn forward_and_backward_do_not_allocate_after_warm_up() {
+    let dims = ModelDims {
+        visual_len: 64,
+        scores_len: 9,
+        word_dim: 8,
+        num_nodes: 11,
+        num_actions: 5,
+    };
+    let sizes = ModelSizes {
+        embed: 32,
+        gcn_hidden: 48,
+        joint_hidden: 32,
+    };
+    for kind in [ModelKind::A3c, ModelKind::Gcn] {
+        let nodes = dims.num_nodes;
+        let adj_norm = (0..nodes * nodes)
+            .map(|i| if i % (nodes + 1) == 0 { 0.5 } else { 0.05 })
+            .collect();
+        let node_words = (0..nodes * dims.word_dim)
+            .map(|i| (i as f32 * 0.3).sin())
+            .collect();
+        let model = Model::new(
+            kind,
+            dims,
+            sizes,
+            ModelConstants {
+                node_words,
+                adj_norm,
+            },
+        )
+        .unwrap();
+        let params = model.initial_params(1);
+        let batch = 24;
+        let visual: Vec<f32> = (0..batch * dims.visual_len)
+            .map(|i| (i % 7) as f32 * 0.1)
+            .collect();
+        let scores: Vec<f32> = (0..batch * dims.scores_len)
+            .map(|i| (i % 5) as f32 * 0.2)
+            .collect();
+        let targets: Vec<u32> = (0..batch as u32).map(|i| i % nodes as u32).collect();
+        let inputs = ModelInputs {
+            batch,
+            visual: &visual,
+            scores: &scores,
+            targets: &targets,
+        };
+        let (mut logits, mut values) = (vec![0.0; batch * dims.num_actions], vec![0.0; batch]);
+        let (d_logits, d_values) = (vec![0.1; batch * dims.num_actions], vec![0.1; batch]);
+        let mut grads = vec![0.0; params.len()];
+        let mut workspace = Workspace::new();
+        let mut pass = |workspace: &mut Workspace<f32>, batch: usize| {
+            let inputs = ModelInputs {
+                batch,
+                visual: &inputs.visual[..batch * dims.visual_len],
+                scores: &inputs.scores[..batch * dims.scores_len],
+                targets: &inputs.targets[..batch],
+            };
+            let outputs = ModelOutputs {
+                logits: &mut logits[..batch * dims.num_actions],
+                values: &mut values[..batch],
+            };
+            model.forward(&params, workspace, inputs, outputs).unwrap();
+            let gradients = (&d_logits[..batch * dims.num_actions], &d_values[..batch]);
+            model
+                .backward(&params, workspace, inputs, gradients, &mut grads)
+                .unwrap();
+        };
+        pass(&mut workspace, batch);
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        for _ in 0..5 {
+            pass(&mut workspace, batch);
+            pass(&mut workspace, batch / 3); // smaller batches reuse the buffers too
+        }
+        let allocations = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        assert_eq!(
+            allocations, 0,
+            "{kind:?}: {allocations} allocations in 10 warm passes"
+        );
+    }
+}

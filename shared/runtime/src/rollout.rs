@@ -1,0 +1,295 @@
+//! Collecting trajectories: E environments stepped in lockstep, one batched policy
+//! forward pass per step, T steps per trajectory, written time-major into reusable
+//! buffers. This is the actor's half of training; the serial trainer runs it in the
+//! learner's process.
+//!
+//! After [`RolloutCollector::collect`], slot `t < T` of every buffer holds step `t`
+//! (the observation the action was chosen from, the action, its reward, whether the
+//! episode ended with it) and observation slot `T` is the bootstrap observation. An
+//! environment whose episode ended at step `t` is reset at once, so slot `t + 1`
+//! holds the next episode's first observation; the loss cuts the return at `done`.
+
+use learning::model::{ModelInputs, ModelOutputs, Policy, Workspace};
+use learning::trajectory::TrajectoryBatch;
+use rand::{Rng, RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sim::action::Action;
+use sim::env::{Env, EnvConfig, EnvError, ObservationLayout, TaskSampler};
+use sim::metrics::EpisodeRecord;
+
+/// Where a rollout is written, time-major: the serial trainer's [`TrajectoryBatch`],
+/// or the regions of a loaned shared-memory sample (written in place, no copy).
+pub trait RolloutSink {
+    /// T.
+    fn steps(&self) -> usize;
+    /// E.
+    fn envs(&self) -> usize;
+    /// Visual `[E][V]` and scores `[E][C]` of observation slot `t` (`t <= T`).
+    fn observation_mut(&mut self, t: usize) -> (&mut [f32], &mut [f32]);
+    /// The same, read-only (the policy's input).
+    fn observation(&self, t: usize) -> (&[f32], &[f32]);
+    /// Target of observation `slot = t * E + e`.
+    fn set_target(&mut self, slot: usize, target: u32);
+    /// Action, reward, done and behaviour log-probability of step `slot = t * E + e`.
+    fn set_step(&mut self, slot: usize, action: u32, reward: f32, done: bool, log_prob: f32);
+}
+
+impl RolloutSink for TrajectoryBatch {
+    fn steps(&self) -> usize {
+        self.steps
+    }
+    fn envs(&self) -> usize {
+        self.envs
+    }
+    fn observation_mut(&mut self, t: usize) -> (&mut [f32], &mut [f32]) {
+        let (v, c) = (self.visual.len(), self.scores.len());
+        let rows = (self.steps + 1) * self.envs;
+        let (v, c) = (v / rows * self.envs, c / rows * self.envs);
+        (
+            &mut self.visual[t * v..(t + 1) * v],
+            &mut self.scores[t * c..(t + 1) * c],
+        )
+    }
+    fn observation(&self, t: usize) -> (&[f32], &[f32]) {
+        let rows = (self.steps + 1) * self.envs;
+        let (v, c) = (
+            self.visual.len() / rows * self.envs,
+            self.scores.len() / rows * self.envs,
+        );
+        (
+            &self.visual[t * v..(t + 1) * v],
+            &self.scores[t * c..(t + 1) * c],
+        )
+    }
+    fn set_target(&mut self, slot: usize, target: u32) {
+        self.targets[slot] = target;
+    }
+    fn set_step(&mut self, slot: usize, action: u32, reward: f32, done: bool, log_prob: f32) {
+        self.actions[slot] = action;
+        self.rewards[slot] = reward;
+        self.dones[slot] = done;
+        self.behaviour_log_probs[slot] = log_prob;
+    }
+}
+
+/// E environments, the task sampler that feeds them, and the scratch the policy needs.
+#[derive(Debug)]
+pub struct RolloutCollector {
+    envs: Vec<Env>,
+    sampler: TaskSampler,
+    layout: ObservationLayout,
+    actions: &'static [Action],
+    rng: ChaCha8Rng,
+    workspace: Workspace<f32>,
+    /// `[E][|A|]`
+    logits: Vec<f32>,
+    /// `[E]`
+    values: Vec<f32>,
+    /// `[E]`: targets of the current observation slot (the policy's input).
+    targets: Vec<u32>,
+}
+
+impl RolloutCollector {
+    /// `envs` environments over `sampler`'s scenes, seeded from `seed`, each already
+    /// reset into its first episode.
+    pub fn new(
+        env_config: &EnvConfig,
+        sampler: TaskSampler,
+        envs: usize,
+        seed: u64,
+    ) -> Result<RolloutCollector, EnvError> {
+        env_config.check()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut sampler = sampler;
+        let mut list = Vec::with_capacity(envs);
+        for _ in 0..envs {
+            let mut env = Env::new(env_config, rng.random());
+            let (world, target) = sampler.draw(&mut rng);
+            env.reset(world, target, &mut rng)?;
+            list.push(env);
+        }
+        let actions = Action::action_set(env_config.with_stop);
+        Ok(RolloutCollector {
+            envs: list,
+            sampler,
+            layout: ObservationLayout::new(env_config),
+            actions,
+            rng,
+            workspace: Workspace::new(),
+            logits: vec![0.0; envs * actions.len()],
+            values: vec![0.0; envs],
+            targets: vec![0; envs],
+        })
+    }
+
+    pub fn layout(&self) -> &ObservationLayout {
+        &self.layout
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn num_actions(&self) -> usize {
+        self.actions.len()
+    }
+
+    /// A batch sized for `steps` steps of these environments.
+    pub fn batch(&self, steps: usize) -> TrajectoryBatch {
+        let e = self.envs.len();
+        let (rows, observed) = (steps * e, (steps + 1) * e);
+        TrajectoryBatch {
+            steps,
+            envs: e,
+            visual: vec![0.0; observed * self.layout.visual_len],
+            scores: vec![0.0; observed * self.layout.scores_len],
+            targets: vec![0; observed],
+            actions: vec![0; rows],
+            rewards: vec![0.0; rows],
+            dones: vec![false; rows],
+            behaviour_log_probs: vec![0.0; rows],
+            policy_versions: vec![0; e],
+        }
+    }
+
+    /// Runs `out.steps()` lockstep steps with `policy(params)`, writing them into `out`
+    /// and every finished episode into `finished`. Does not allocate once warm.
+    pub fn collect<S: RolloutSink + ?Sized>(
+        &mut self,
+        policy: &Policy<f32>,
+        params: &[f32],
+        out: &mut S,
+        finished: &mut Vec<EpisodeRecord>,
+    ) -> Result<(), CollectError> {
+        let (e, a) = (self.envs.len(), self.actions.len());
+        let (v, c) = (self.layout.visual_len, self.layout.scores_len);
+        if out.envs() != e
+            || out.observation(0).0.len() != e * v
+            || out.observation(0).1.len() != e * c
+        {
+            return Err(CollectError::Shape(format!(
+                "sink of {} environments x {} steps does not match {e} environments with \
+                 {v} visual and {c} score values",
+                out.envs(),
+                out.steps()
+            )));
+        }
+        for t in 0..out.steps() {
+            self.write_observations(out, t);
+            {
+                let (visual, scores) = out.observation(t);
+                policy.forward(
+                    params,
+                    &mut self.workspace,
+                    ModelInputs {
+                        batch: e,
+                        visual,
+                        scores,
+                        targets: &self.targets,
+                    },
+                    ModelOutputs {
+                        logits: &mut self.logits,
+                        values: &mut self.values,
+                    },
+                )?;
+            }
+            for (env_index, env) in self.envs.iter_mut().enumerate() {
+                let logits = &self.logits[env_index * a..(env_index + 1) * a];
+                let (action, log_prob) = sample_action(logits, &mut self.rng);
+                let outcome = env.step(self.actions[action]);
+                out.set_step(
+                    t * e + env_index,
+                    action as u32,
+                    outcome.reward,
+                    outcome.done,
+                    log_prob,
+                );
+                if outcome.done {
+                    if let Some(record) = outcome.episode {
+                        finished.push(record);
+                    }
+                    let (world, target) = self.sampler.draw(&mut self.rng);
+                    env.reset(world, target, &mut self.rng)?;
+                }
+            }
+        }
+        let steps = out.steps();
+        self.write_observations(out, steps);
+        Ok(())
+    }
+
+    fn write_observations<S: RolloutSink + ?Sized>(&mut self, out: &mut S, t: usize) {
+        let (v, c, e) = (
+            self.layout.visual_len,
+            self.layout.scores_len,
+            self.envs.len(),
+        );
+        let (visual, scores) = out.observation_mut(t);
+        for (env_index, env) in self.envs.iter().enumerate() {
+            env.write_observation(
+                &mut visual[env_index * v..(env_index + 1) * v],
+                &mut scores[env_index * c..(env_index + 1) * c],
+            );
+            self.targets[env_index] = env.target().index() as u32;
+        }
+        for env_index in 0..e {
+            out.set_target(t * e + env_index, self.targets[env_index]);
+        }
+    }
+}
+
+/// Samples an action index from `softmax(logits)`; returns it with its log-probability.
+pub fn sample_action<R: Rng + ?Sized>(logits: &[f32], rng: &mut R) -> (usize, f32) {
+    let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let total: f32 = logits.iter().map(|&l| (l - max).exp()).sum();
+    let log_total = total.ln();
+    let mut u = rng.random::<f32>() * total;
+    let mut chosen = logits.len() - 1;
+    for (i, &l) in logits.iter().enumerate() {
+        let w = (l - max).exp();
+        if u < w {
+            chosen = i;
+            break;
+        }
+        u -= w;
+    }
+    (chosen, logits[chosen] - max - log_total)
+}
+
+/// Why collecting a rollout failed.
+#[derive(Debug, thiserror::Error)]
+pub enum CollectError {
+    /// The policy rejected its inputs (wrong parameter count, dimensions).
+    #[error("policy forward pass failed: {0}")]
+    Model(#[from] learning::model::ModelError),
+    /// An environment could not be reset.
+    #[error("environment reset failed: {0}")]
+    Env(#[from] EnvError),
+    /// Buffers and collector disagree on their shape.
+    #[error("rollout buffers do not match the collector: {0}")]
+    Shape(String),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampled_actions_follow_the_softmax() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let logits = [0.0f32, (3.0f32).ln(), f32::NEG_INFINITY, 0.0];
+        let mut counts = [0usize; 4];
+        for _ in 0..50_000 {
+            let (a, log_p) = sample_action(&logits, &mut rng);
+            counts[a] += 1;
+            let expected = [0.2f32, 0.6, 0.0, 0.2][a].ln();
+            assert!(
+                (log_p - expected).abs() < 1e-5,
+                "log p {log_p} vs {expected}"
+            );
+        }
+        assert_eq!(counts[2], 0);
+        let share = counts[1] as f64 / 50_000.0;
+        assert!((share - 0.6).abs() < 0.01, "share of action 1: {share}");
+    }
+}

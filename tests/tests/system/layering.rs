@@ -1,0 +1,69 @@
+//! The crates' layering (ARCHITECTURE.md), checked on their manifests: each crate
+//! depends only on the layers below it.
+//!
+//! ```text
+//!   sim  <-  runtime  <-  actor, learner
+//!   learning  <-  runtime
+//! ```
+//!
+//! `learning` (the math) builds without the simulator, iceoryx2, clap or anyhow;
+//! `sim` depends on no other workspace crate; the actor never depends on the learner.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+/// The names of the `[dependencies]` of the crate in `dir` (relative to the workspace).
+fn dependencies(dir: &str) -> BTreeSet<String> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let path = root.join(dir).join("Cargo.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let manifest: toml::Table = text.parse().unwrap();
+    manifest
+        .get("dependencies")
+        .and_then(|d| d.as_table())
+        .map(|d| d.keys().cloned().collect())
+        .unwrap_or_default()
+}
+
+fn assert_none_of(dir: &str, forbidden: &[&str]) {
+    let deps = dependencies(dir);
+    assert!(!deps.is_empty(), "{dir} has no [dependencies]: wrong path?");
+    for name in forbidden {
+        assert!(
+            !deps.contains(*name),
+            "{dir} must not depend on {name} (ARCHITECTURE.md); it has {deps:?}"
+        );
+    }
+}
+
+#[test]
+fn the_math_crate_knows_no_simulator_ipc_or_command_line() {
+    assert_none_of(
+        "shared/learning",
+        &[
+            "sim",
+            "runtime",
+            "actor",
+            "learner",
+            "iceoryx2",
+            "clap",
+            "anyhow",
+            "signal-hook",
+        ],
+    );
+}
+
+#[test]
+fn the_simulator_depends_on_no_other_workspace_crate() {
+    assert_none_of(
+        "sim",
+        &["learning", "runtime", "actor", "learner", "iceoryx2"],
+    );
+}
+
+#[test]
+fn the_runtime_and_the_actor_never_depend_on_the_learner() {
+    assert_none_of("shared/runtime", &["actor", "learner"]);
+    assert_none_of("actor", &["learner"]);
+}
