@@ -1,7 +1,7 @@
 //! Placement priors as data: one [`RoomPriors`] table per room type, which the
 //! scene generator (`generator`) interprets. Nothing here is code that places
 //! objects; the tables say *what* goes *where* and how likely, so the priors can
-//! be read, reviewed and changed in one place (SPEC 2.3).
+//! be read, reviewed and changed in one place (docs/WORLD.md, Placement priors).
 //!
 //! A table holds the room's footprint size range, the counter runs (kitchen
 //! counters, the bathroom vanity), and an ordered list of [`PlacementPrior`]
@@ -283,7 +283,7 @@ const COUNTER: &[Class] = &[TableTop, Cabinet];
 /// Any surface class.
 const ANY: &[Class] = &[];
 
-/// Food: near the Fridge, on a table, or next to a Bowl *(SPEC 2.3)*.
+/// Food: near the Fridge, on a table, or next to a Bowl *(docs/WORLD.md, Placement priors)*.
 #[rustfmt::skip]
 const FOOD_SPOTS: &[WeightedSpot] = &[
     at(0.4, Spot::SurfaceNear { on: ANY, of: &[Fridge], within: 3 }),

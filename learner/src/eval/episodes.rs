@@ -386,7 +386,7 @@ fn evaluated_worlds(scenes: &SceneSet) -> Vec<&Arc<World>> {
 /// scene with its own RNG seeded from (`eval_seed`, room, setting, scene): the target
 /// uniformly among the split's categories that are targets there (they have a
 /// training start state, `World::start_states`), the start uniformly among the
-/// states `starts` allows, as training draws them (SPEC 2.4). A scene holding no
+/// states `starts` allows, as training draws them (docs/PROTOCOL.md). A scene holding no
 /// target category of the split gets no episodes.
 pub fn draw_episode_specs(
     scenes: &SceneSet,

@@ -91,7 +91,8 @@ pub fn read_runs(results: &Path) -> Result<Vec<RunRecord>> {
             ),
             Err(_) => None,
         };
-        let (wall_s, frames_logged) = last_metrics_row(&run_dir.metrics_path());
+        let last = crate::metrics_csv::last_row(&run_dir.metrics_path());
+        let (wall_s, frames_logged) = (last.as_ref().map(|r| r.wall_s), last.map(|r| r.frames));
         runs.push(RunRecord {
             name: path
                 .file_name()
@@ -106,23 +107,6 @@ pub fn read_runs(results: &Path) -> Result<Vec<RunRecord>> {
     }
     runs.sort_by(|a, b| a.name.cmp(&b.name));
     Ok(runs)
-}
-
-/// Wall time and frames of the last complete row of a `metrics.csv`.
-fn last_metrics_row(path: &Path) -> (Option<f64>, Option<u64>) {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return (None, None);
-    };
-    for line in text.lines().rev() {
-        let mut fields = line.split(',');
-        if let (Some(Ok(wall)), Some(Ok(frames))) = (
-            fields.next().map(str::parse::<f64>),
-            fields.next().map(str::parse::<u64>),
-        ) {
-            return (Some(wall), Some(frames));
-        }
-    }
-    (None, None)
 }
 
 /// Reads the random-baseline reports under `<results>/reports`.
@@ -637,8 +621,15 @@ mod tests {
         std::fs::write(
             dir.join("metrics.csv"),
             format!(
-                "{}\n90.000,1000,25,11.1,40,0.5,0.2,10.0,0,0,0,0,0,0,0,0\n",
-                crate::metrics_csv::CSV_HEADER
+                "{}\n{}\n",
+                crate::metrics_csv::csv_header(),
+                crate::metrics_csv::MetricsRow {
+                    wall_s: 90.0,
+                    frames: 1000,
+                    updates: 25,
+                    ..Default::default()
+                }
+                .csv_line()
             ),
         )
         .unwrap();

@@ -4,7 +4,7 @@
 //! follow the world's transition graph.
 
 use clap::Parser;
-use learner::metrics_csv::{CSV_HEADER, MetricsCsv, MetricsRow};
+use learner::metrics_csv::{MetricsCsv, MetricsCsvError, MetricsRow, csv_header};
 use learner::reporting::episode_picture::{
     EpisodeError, EpisodeTrace, episode_picture, render_episode_png, trace_episode,
 };
@@ -155,7 +155,8 @@ fn malformed_rows_are_reported_with_file_and_line() {
         f[index] = value;
         f.join(",")
     };
-    let column = |name: &str| CSV_HEADER.split(',').position(|c| c == name).unwrap();
+    let header = csv_header();
+    let column = |name: &str| header.split(',').position(|c| c == name).unwrap();
     check_malformed(
         "bad_frames",
         &with(column("frames"), "12x"),
@@ -166,7 +167,7 @@ fn malformed_rows_are_reported_with_file_and_line() {
         &with(column("spl"), "zero"),
         &["line 4", "`spl`", "`zero`"],
     );
-    let header_has = format!("header has {}", CSV_HEADER.split(',').count());
+    let header_has = format!("header has {}", header.split(',').count());
     check_malformed(
         "short_row",
         &fields[..5].join(","),
@@ -197,12 +198,12 @@ fn a_header_without_a_needed_column_or_no_header_is_an_error() {
     std::fs::write(&empty, "").unwrap();
     assert!(matches!(
         read_metrics_csv(&empty),
-        Err(PlotError::EmptyCsv { .. })
+        Err(PlotError::Metrics(MetricsCsvError::Empty { .. }))
     ));
     let absent = dir.join("absent.csv");
     assert!(matches!(
         read_metrics_csv(&absent),
-        Err(PlotError::Io { .. })
+        Err(PlotError::Metrics(MetricsCsvError::Io { .. }))
     ));
 }
 
@@ -441,10 +442,10 @@ fn duplicate_seeds_mixed_settings_and_bad_configs_are_refused() {
     std::fs::copy(a.join("metrics.csv"), broken.join("metrics.csv")).unwrap();
     for (config, expected) in [
         ("{ not json", "not valid JSON"),
-        (r#"{"model": "gcn", "seed": 1}"#, "no `room` field"),
+        (r#"{"model": "gcn", "seed": 1}"#, "missing field `room`"),
         (
             r#"{"room": "Attic", "model": "gcn", "seed": 1}"#,
-            "not a room type",
+            "`room`: unknown variant `Attic`",
         ),
         (
             r#"{"room": "Kitchen", "model": "rnn", "seed": 1}"#,

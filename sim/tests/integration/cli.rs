@@ -43,7 +43,7 @@ fn stats_json_reports_every_room_near_the_spec_sizes() {
     let stats: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rooms = stats["rooms"].as_array().unwrap();
     assert_eq!(rooms.len(), 4);
-    // SPEC 2.1 medians of reachable cells, +-30%.
+    // Medians of reachable cells (docs/WORLD.md, Scenes), +-30%.
     let expected = [
         ("Kitchen", 95.0),
         ("LivingRoom", 220.0),

@@ -1,6 +1,6 @@
 //! The scene generator: determinism, validity of all 120 benchmark scenes (they
 //! pass `validate` and compile into a `World`), the split helpers, the prior
-//! corpus, the reachable-floor helper, room sizes against SPEC 2.1, and speed.
+//! corpus, the reachable-floor helper, room sizes against docs/WORLD.md (Scenes), and speed.
 //!
 //! Run with `--nocapture` to see the measured size and timing figures.
 
@@ -250,7 +250,7 @@ fn free_floor_count(scene: &Scene) -> usize {
         .count()
 }
 
-/// SPEC 2.1 medians of reachable floor cells (AI2-THOR's), per room type.
+/// Medians of reachable floor cells (AI2-THOR's, docs/WORLD.md, Scenes), per room type.
 fn spec_median(room: RoomType) -> f64 {
     match room {
         RoomType::Kitchen => 95.0,
@@ -279,7 +279,7 @@ fn reachable_floor_sizes_match_the_spec() {
         let median = (sizes[14] + sizes[15]) as f64 / 2.0;
         let (min, max) = (sizes[0], sizes[29]);
         println!(
-            "{room}: reachable floor cells median {median} min {min} max {max} (SPEC ~{})",
+            "{room}: reachable floor cells median {median} min {min} max {max} (docs/WORLD.md ~{})",
             spec_median(room)
         );
         let target = spec_median(room);

@@ -704,7 +704,7 @@ fn builtin_graph_is_deterministic_sensible_and_in_the_density_band() {
             "{a}-{b}"
         );
     }
-    // The strongest placement priors of SPEC 2.3 show up as edges.
+    // The strongest placement priors (docs/WORLD.md, Placement priors) show up as edges.
     for (a, b) in [
         (Pan, StoveBurner),
         (StoveKnob, StoveBurner),

@@ -78,7 +78,7 @@ fn every_room_category_has_an_entry_with_allowed_mounts() {
                     );
                 }
             }
-            // Small-object categories come 1 to 3 at a time (SPEC 2.3).
+            // Small-object categories come 1 to 3 at a time (docs/WORLD.md, Placement priors).
             if entry.spots.iter().all(|s| s.spot.mount() == Mount::Surface) {
                 assert!(*entry.count.end() <= 3, "{room} {class}: {:?}", entry.count);
             }
