@@ -36,7 +36,8 @@ usage: scripts/reproduce.sh [options]
   --jobs N               runs trained at once (default 2)
   --trainer serial|multi serial trainer (default) or the multi-process `learner train`
   --results DIR          where runs, reports and figures go (default results)
-  --results-md FILE      the Markdown file regenerated at the end (default RESULTS.md)
+  --results-md FILE      the Markdown file regenerated at the end (default RESULTS.md with
+                         the default --results, else DIR/RESULTS.md)
   --episodes N           evaluation episodes per scene per setting (default 250, the paper's)
   --picture-tries N      action seeds tried per room for a success and a failure picture (default 40)
   --report-only          skip training and evaluation; redraw figures and RESULTS.md
@@ -57,7 +58,7 @@ ABLATIONS=yes
 JOBS=2
 TRAINER=serial
 RESULTS=results
-RESULTS_MD=RESULTS.md
+RESULTS_MD=
 EPISODES=250
 PICTURE_TRIES=40
 REPORT_ONLY=no
@@ -85,6 +86,11 @@ while [[ $# -gt 0 ]]; do
 done
 
 die() { echo "reproduce.sh: $*" >&2; exit 2; }
+# The repository's RESULTS.md belongs to the default results directory; any other
+# results directory gets its own, so a side experiment never overwrites it.
+if [[ -z "$RESULTS_MD" ]]; then
+    if [[ "$RESULTS" == results ]]; then RESULTS_MD=RESULTS.md; else RESULTS_MD="$RESULTS/RESULTS.md"; fi
+fi
 [[ "$FRAMES" =~ ^[1-9][0-9]*$ ]] || die "--frames must be a positive integer, got '$FRAMES'"
 [[ "$JOBS" =~ ^[1-9][0-9]*$ ]] || die "--jobs must be a positive integer, got '$JOBS'"
 [[ "$EPISODES" =~ ^[1-9][0-9]*$ ]] || die "--episodes must be a positive integer, got '$EPISODES'"
