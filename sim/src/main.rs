@@ -13,7 +13,7 @@ use sim::render::{ScenePicture, render_graph_png, render_scene_png};
 use sim::scene_library::{SceneLibrary, write_library};
 use sim::validate::{load_scene, save_scene};
 use sim::world::{World, WorldConfig, WorldVersion};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -197,27 +197,14 @@ fn run(cli: Cli) -> Result<()> {
             agent,
             target,
             out,
-        } => {
-            let scene = match (file, room, scene) {
-                (Some(path), _, _) => load_scene(&path)?,
-                (None, Some(room), Some(index)) => generate_scene(room, index, cli.world_seed),
-                _ => bail!("give --room and --scene, or --file"),
-            };
-            let mut picture = ScenePicture::new(&scene);
-            picture.title = format!("{} scene {}", scene.room, scene.index);
-            if let Some((x, y, heading)) = agent {
-                let cell = sim::Cell::new(x, y);
-                if !scene.is_inside(cell) {
-                    bail!("agent cell ({x}, {y}) is not inside the room");
-                }
-                picture.agent = Some((cell, heading));
-                picture.fov = Some((world_config.fov_deg, world_config.visibility_m));
-            }
-            picture.target = target;
-            render_scene_png(&picture, &out)?;
-            println!("wrote {}", out.display());
-            Ok(())
-        }
+        } => render(
+            (file, room, scene),
+            agent,
+            target,
+            &out,
+            cli.world_seed,
+            &world_config,
+        ),
         Command::Graph {
             out,
             dot,
@@ -228,70 +215,10 @@ fn run(cli: Cli) -> Result<()> {
             room,
         } => {
             let graph = match &visual_genome {
-                Some(path) => {
-                    let synonyms = match &synonyms {
-                        Some(file) => sim::graph::Synonyms::load_json(file)?,
-                        None => sim::graph::Synonyms::default(),
-                    };
-                    let (graph, report) =
-                        KnowledgeGraph::from_visual_genome(path, &synonyms, threshold)?;
-                    println!(
-                        "{}: {} images, {} relationships, {} between two categories; \
-                         threshold {threshold}: {} nodes, {} edges, density {:.1}%",
-                        path.display(),
-                        report.scene_count,
-                        report.relations_seen,
-                        report.relations_counted,
-                        graph.num_nodes(),
-                        graph.num_edges(),
-                        100.0 * graph.density()
-                    );
-                    if !report.unmapped_names.is_empty() {
-                        let shown: Vec<String> = report
-                            .unmapped_names
-                            .iter()
-                            .take(20)
-                            .map(|(name, count)| format!("{name} ({count})"))
-                            .collect();
-                        println!(
-                            "{} names map to no category (add them with --synonyms); most \
-                             frequent: {}",
-                            report.unmapped_names.len(),
-                            shown.join(", ")
-                        );
-                    }
-                    graph
-                }
+                Some(path) => graph_from_visual_genome(path, synonyms.as_deref(), threshold)?,
                 None => KnowledgeGraph::builtin(cli.world_seed),
             };
-            let novel: Vec<Class> = match room {
-                Some(room) => room.test_categories().to_vec(),
-                None => RoomType::ALL
-                    .iter()
-                    .flat_map(|r| r.test_categories())
-                    .copied()
-                    .collect(),
-            };
-            // An output named *.json gets the JSON form without asking for it.
-            if json || out.extension().is_some_and(|e| e == "json") {
-                graph.save_json(&out)?;
-            } else if dot {
-                std::fs::write(&out, graph.to_dot(&novel))
-                    .with_context(|| format!("cannot write {}", out.display()))?;
-            } else {
-                let names: Vec<&str> = Class::categories().map(Class::name).collect();
-                let edges: Vec<(usize, usize)> = graph
-                    .edges()
-                    .into_iter()
-                    .map(|(a, b)| (a.index(), b.index()))
-                    .collect();
-                let highlighted: Vec<bool> =
-                    Class::categories().map(|c| novel.contains(&c)).collect();
-                let title = "knowledge graph (novel categories highlighted)";
-                render_graph_png(&names, &edges, &highlighted, title, &out)?;
-            }
-            println!("wrote {}", out.display());
-            Ok(())
+            write_graph(&graph, room, dot, json, &out)
         }
         Command::Synonyms => {
             println!("{}", sim::graph::Synonyms::extra_table_json());
@@ -360,6 +287,114 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// `sim render`: a scene (from a file, or generated) top-down as a PNG.
+fn render(
+    source: (Option<PathBuf>, Option<RoomType>, Option<u32>),
+    agent: Option<(u16, u16, u8)>,
+    target: Option<Class>,
+    out: &Path,
+    world_seed: u64,
+    world_config: &WorldConfig,
+) -> Result<()> {
+    let scene = match source {
+        (Some(path), _, _) => load_scene(&path)?,
+        (None, Some(room), Some(index)) => generate_scene(room, index, world_seed),
+        _ => bail!("give --room and --scene, or --file"),
+    };
+    let mut picture = ScenePicture::new(&scene);
+    picture.title = format!("{} scene {}", scene.room, scene.index);
+    if let Some((x, y, heading)) = agent {
+        let cell = sim::Cell::new(x, y);
+        if !scene.is_inside(cell) {
+            bail!("agent cell ({x}, {y}) is not inside the room");
+        }
+        picture.agent = Some((cell, heading));
+        picture.fov = Some((world_config.fov_deg, world_config.visibility_m));
+    }
+    picture.target = target;
+    render_scene_png(&picture, out)?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// `sim graph --visual-genome FILE`: the paper's graph from Visual Genome, with what
+/// was counted and which names did not map printed.
+fn graph_from_visual_genome(
+    path: &Path,
+    synonyms: Option<&Path>,
+    threshold: u32,
+) -> Result<KnowledgeGraph> {
+    let synonyms = match synonyms {
+        Some(file) => sim::graph::Synonyms::load_json(file)?,
+        None => sim::graph::Synonyms::default(),
+    };
+    let (graph, report) = KnowledgeGraph::from_visual_genome(path, &synonyms, threshold)?;
+    println!(
+        "{}: {} images, {} relationships, {} between two categories; \
+         threshold {threshold}: {} nodes, {} edges, density {:.1}%",
+        path.display(),
+        report.scene_count,
+        report.relations_seen,
+        report.relations_counted,
+        graph.num_nodes(),
+        graph.num_edges(),
+        100.0 * graph.density()
+    );
+    if !report.unmapped_names.is_empty() {
+        let shown: Vec<String> = report
+            .unmapped_names
+            .iter()
+            .take(20)
+            .map(|(name, count)| format!("{name} ({count})"))
+            .collect();
+        println!(
+            "{} names map to no category (add them with --synonyms); most \
+             frequent: {}",
+            report.unmapped_names.len(),
+            shown.join(", ")
+        );
+    }
+    Ok(graph)
+}
+
+/// Writes `graph` as JSON (`--json`, or an output named *.json), Graphviz (`--dot`)
+/// or a PNG, novel categories (of `room`, or of every room) highlighted.
+fn write_graph(
+    graph: &KnowledgeGraph,
+    room: Option<RoomType>,
+    dot: bool,
+    json: bool,
+    out: &Path,
+) -> Result<()> {
+    let novel: Vec<Class> = match room {
+        Some(room) => room.test_categories().to_vec(),
+        None => RoomType::ALL
+            .iter()
+            .flat_map(|r| r.test_categories())
+            .copied()
+            .collect(),
+    };
+    // An output named *.json gets the JSON form without asking for it.
+    if json || out.extension().is_some_and(|e| e == "json") {
+        graph.save_json(out)?;
+    } else if dot {
+        std::fs::write(out, graph.to_dot(&novel))
+            .with_context(|| format!("cannot write {}", out.display()))?;
+    } else {
+        let names: Vec<&str> = Class::categories().map(Class::name).collect();
+        let edges: Vec<(usize, usize)> = graph
+            .edges()
+            .into_iter()
+            .map(|(a, b)| (a.index(), b.index()))
+            .collect();
+        let highlighted: Vec<bool> = Class::categories().map(|c| novel.contains(&c)).collect();
+        let title = "knowledge graph (novel categories highlighted)";
+        render_graph_png(&names, &edges, &highlighted, title, out)?;
+    }
+    println!("wrote {}", out.display());
+    Ok(())
 }
 
 /// Summary of one room type's 30 scenes.

@@ -157,24 +157,39 @@ pub fn train_serial(
         interrupted,
     };
     if verbose {
-        let frames_per_s = (summary.frames - resumed_at.frames) as f64 / summary.wall_s.max(1e-9);
-        println!(
-            "{}: {} frames, {:.1} s in this process ({:.0} frames/s), {} updates, {} episodes; last {} episodes: SR {:.1}%, SPL {:.1}%{}",
-            if interrupted { "interrupted" } else { "done" },
-            summary.frames,
-            summary.wall_s,
-            frames_per_s,
-            summary.updates,
-            summary.episodes,
-            window.len(),
-            100.0 * summary.success_rate,
-            100.0 * summary.spl,
-            last.map_or(String::new(), |s| format!(
-                ", final lr {:.2e}",
-                s.learning_rate
-            ))
-        );
-        println!("checkpoint: {}", summary.checkpoint.display());
+        print_summary(&summary, resumed_at.frames, window.len(), last.as_ref());
     }
     Ok(summary)
+}
+
+/// The serial run's closing lines: frames, time, rate, the rolling SR/SPL, the final
+/// learning rate and the checkpoint.
+fn print_summary(
+    summary: &SerialSummary,
+    frames_at_start: u64,
+    window_len: usize,
+    last: Option<&UpdateStats>,
+) {
+    let frames_per_s = (summary.frames - frames_at_start) as f64 / summary.wall_s.max(1e-9);
+    println!(
+        "{}: {} frames, {:.1} s in this process ({:.0} frames/s), {} updates, {} episodes; last {} episodes: SR {:.1}%, SPL {:.1}%{}",
+        if summary.interrupted {
+            "interrupted"
+        } else {
+            "done"
+        },
+        summary.frames,
+        summary.wall_s,
+        frames_per_s,
+        summary.updates,
+        summary.episodes,
+        window_len,
+        100.0 * summary.success_rate,
+        100.0 * summary.spl,
+        last.map_or(String::new(), |s| format!(
+            ", final lr {:.2e}",
+            s.learning_rate
+        ))
+    );
+    println!("checkpoint: {}", summary.checkpoint.display());
 }

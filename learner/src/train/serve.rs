@@ -31,13 +31,16 @@ use crate::metrics_csv::{MetricsCsv, MetricsRow};
 use crate::train::common::{EPISODE_WINDOW, EpisodeWindow, learner_config, progress_line};
 use crate::train::persistence::{CheckpointWriter, SnapshotSchedule, resume};
 use anyhow::{Context, Result};
+use learning::checkpoint::TrainingCounters;
+use learning::model::ModelDims;
 use learning::trajectory::TrajectoryBatch;
 use learning::update::{Learner, UpdateStats};
+use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
 use runtime::setup;
 use runtime::transport::{
-    EpisodeSummary, Expectation, MessageError, ServiceNames, ShutdownFlag, TrajectoryLayout,
-    TransportNode, WeightsExpectation, copy_message_into_batch, open_services,
+    EpisodeSummary, Expectation, MessageError, ReceivedTrajectory, ServiceNames, ShutdownFlag,
+    TrajectoryLayout, TransportNode, WeightsExpectation, copy_message_into_batch, open_services,
 };
 use sim::catalog::Class;
 use sim::metrics::EpisodeRecord;
@@ -261,6 +264,125 @@ fn serve_progress_line(
     )
 }
 
+/// The learner's intake: validated messages copied into the next update's batch,
+/// with the episode window and the drop and gap counters they feed.
+struct Intake {
+    /// The update batch: `messages_per_update` slots of E columns.
+    batch: TrajectoryBatch,
+    /// Slots of `batch` filled so far.
+    filled: usize,
+    messages_per_update: usize,
+    window: EpisodeWindow,
+    dropped: DropCounts,
+    gaps: SequenceGaps,
+    /// When the last message was taken (for the "waiting for trajectories" notice).
+    last_message: Instant,
+}
+
+impl Intake {
+    fn new(cfg: &RunConfig, dims: &ModelDims, messages_per_update: usize) -> Intake {
+        Intake {
+            batch: TrajectoryBatch::zeros(cfg.rollout, messages_per_update * cfg.envs, dims),
+            filled: 0,
+            messages_per_update,
+            window: EpisodeWindow::new(EPISODE_WINDOW),
+            dropped: DropCounts::default(),
+            gaps: SequenceGaps::default(),
+            last_message: Instant::now(),
+        }
+    }
+
+    /// Validates one received message and copies it into the next free slot (or counts
+    /// why it was dropped); the sample is released at once. True when the batch is
+    /// full (and the next message starts a new one).
+    fn take(&mut self, received: ReceivedTrajectory) -> bool {
+        let copied = match received.view() {
+            Ok(view) => {
+                self.gaps.observe(view.actor_id(), view.sequence());
+                for summary in view.episodes() {
+                    self.window.push(episode_record(summary));
+                }
+                copy_message_into_batch(&view, self.filled, &mut self.batch)
+                    .map_err(|_| DropReason::Shape)
+            }
+            Err(error) => Err(DropReason::of(&error)),
+        };
+        drop(received);
+        match copied {
+            Ok(()) => {
+                self.filled += 1;
+                self.last_message = Instant::now();
+            }
+            Err(reason) => self.dropped.count(reason),
+        }
+        if self.filled == self.messages_per_update {
+            self.filled = 0;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// The progress line and the metrics.csv row, every `log_every_s` and at the end.
+struct Progress {
+    csv: MetricsCsv,
+    /// Wall time of the run before this process (continued across resumes).
+    wall_offset_s: f64,
+    start: Instant,
+    last_log: Instant,
+    last_log_frames: u64,
+    logged_updates: u64,
+}
+
+impl Progress {
+    fn new(csv: MetricsCsv, wall_offset_s: f64, counters: TrainingCounters) -> Progress {
+        Progress {
+            csv,
+            wall_offset_s,
+            start: Instant::now(),
+            last_log: Instant::now(),
+            last_log_frames: counters.frames,
+            logged_updates: counters.updates,
+        }
+    }
+
+    /// Logs `stats` (the newest update's) when a line is due and there was an update
+    /// since the last one.
+    fn log_if_due(
+        &mut self,
+        cfg: &RunConfig,
+        stats: &UpdateStats,
+        intake: &Intake,
+        actors: usize,
+    ) -> Result<()> {
+        let counters = stats.counters;
+        let done = counters.frames >= cfg.frames;
+        let due = self.last_log.elapsed().as_secs_f64() >= cfg.log_every_s;
+        if counters.updates <= self.logged_updates || !(done || due) {
+            return Ok(());
+        }
+        let elapsed = self.last_log.elapsed().as_secs_f64().max(1e-9);
+        let mut row = MetricsRow::from_update(
+            self.wall_offset_s + self.start.elapsed().as_secs_f64(),
+            (counters.frames - self.last_log_frames) as f64 / elapsed,
+            &intake.window,
+            stats,
+        );
+        row.messages_dropped = intake.dropped.total();
+        row.messages_lost = intake.gaps.lost();
+        self.csv.append(&row)?;
+        println!(
+            "{}",
+            serve_progress_line(&row, cfg.frames, &intake.dropped, &intake.gaps, actors)
+        );
+        self.last_log = Instant::now();
+        self.last_log_frames = counters.frames;
+        self.logged_updates = counters.updates;
+        Ok(())
+    }
+}
+
 /// `learner serve`: runs the learner process until the budget or a signal (see the
 /// module doc). Installs the signal handlers first.
 pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
@@ -307,12 +429,10 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
 
     // Buffers, reused for the whole run.
     let messages_per_update = cfg.runtime.messages_per_update.max(1);
-    let mut batch = TrajectoryBatch::zeros(cfg.rollout, messages_per_update * cfg.envs, &dims);
-    let mut window = EpisodeWindow::new(EPISODE_WINDOW);
-    let (mut csv, wall_offset_s) =
+    let mut intake = Intake::new(&cfg, &dims, messages_per_update);
+    let (csv, wall_offset_s) =
         MetricsCsv::open_resumed(&run_dir.metrics_path(), learner.counters().frames)?;
-    let mut dropped = DropCounts::default();
-    let mut gaps = SequenceGaps::default();
+    let mut progress = Progress::new(csv, wall_offset_s, learner.counters());
 
     println!(
         "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {} frames; run {}",
@@ -327,16 +447,10 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         cfg.runtime.run_id
     );
 
-    let start = Instant::now();
     let start_updates = learner.counters().updates;
-    let mut last_log = Instant::now();
-    let mut last_log_frames = learner.counters().frames;
     let mut last_checkpoint = Instant::now();
     let mut last_checkpoint_updates = learner.counters().updates;
-    let mut last_message = Instant::now();
     let mut last: Option<UpdateStats> = None;
-    let mut logged_stats_updates = learner.counters().updates;
-    let mut filled = 0usize;
     let mut pending = VecDeque::new();
 
     let stop = loop {
@@ -357,28 +471,9 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         }
         let received_any = !pending.is_empty();
         while let Some(received) = pending.pop_front() {
-            let copied = match received.view() {
-                Ok(view) => {
-                    gaps.observe(view.actor_id(), view.sequence());
-                    for summary in view.episodes() {
-                        window.push(episode_record(summary));
-                    }
-                    copy_message_into_batch(&view, filled, &mut batch)
-                        .map_err(|_| DropReason::Shape)
-                }
-                Err(error) => Err(DropReason::of(&error)),
-            };
-            drop(received);
-            match copied {
-                Ok(()) => {
-                    filled += 1;
-                    last_message = Instant::now();
-                }
-                Err(reason) => dropped.count(reason),
-            }
-            if filled == messages_per_update {
-                filled = 0;
-                match learner.update(&batch) {
+            let batch_full = intake.take(received);
+            if batch_full {
+                match learner.update(&intake.batch) {
                     Ok(stats) => {
                         last = Some(stats);
                         weights.publish(stats.counters.policy_version, learner.params())?;
@@ -389,7 +484,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
                     Err(error) => {
                         eprintln!("dropped a batch of {messages_per_update} messages: {error}");
                         for _ in 0..messages_per_update {
-                            dropped.count(DropReason::UpdateRejected);
+                            intake.dropped.count(DropReason::UpdateRejected);
                         }
                     }
                 }
@@ -397,44 +492,17 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             }
         }
 
-        // Progress line and CSV row.
         let counters = learner.counters();
         if let Some(stats) = &last {
-            let done = counters.frames >= cfg.frames;
-            let due = last_log.elapsed().as_secs_f64() >= cfg.log_every_s;
-            if counters.updates > logged_stats_updates && (done || due) {
-                let elapsed = last_log.elapsed().as_secs_f64().max(1e-9);
-                let mut row = MetricsRow::from_update(
-                    wall_offset_s + start.elapsed().as_secs_f64(),
-                    (counters.frames - last_log_frames) as f64 / elapsed,
-                    &window,
-                    stats,
-                );
-                row.messages_dropped = dropped.total();
-                row.messages_lost = gaps.lost();
-                csv.append(&row)?;
-                println!(
-                    "{}",
-                    serve_progress_line(
-                        &row,
-                        cfg.frames,
-                        &dropped,
-                        &gaps,
-                        trajectories.publisher_count()
-                    )
-                );
-                last_log = Instant::now();
-                last_log_frames = counters.frames;
-                logged_stats_updates = counters.updates;
-            }
+            progress.log_if_due(&cfg, stats, &intake, trajectories.publisher_count())?;
         }
-        if last_message.elapsed().as_secs_f64() >= WAITING_NOTICE_S {
+        if intake.last_message.elapsed().as_secs_f64() >= WAITING_NOTICE_S {
             println!(
                 "waiting for trajectories: {} actor(s) connected, dropped {}",
                 trajectories.publisher_count(),
-                dropped.total()
+                intake.dropped.total()
             );
-            last_message = Instant::now();
+            intake.last_message = Instant::now();
         }
 
         // Periodic checkpoint.
@@ -471,7 +539,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         updates: counters.updates,
         frames: counters.frames,
         updates_this_process: counters.updates - start_updates,
-        dropped,
+        dropped: intake.dropped,
         checkpoint,
     })
 }

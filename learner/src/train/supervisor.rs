@@ -397,30 +397,7 @@ pub fn train_supervised(
     let run_dir = cfg.run_dir.clone();
     let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
     let logs = RunDir::new(&run_dir).logs_dir();
-    let dir_arg = run_dir.to_string_lossy().into_owned();
-    let mut learner = Supervised::new(
-        "learner".into(),
-        learner_exe,
-        vec!["serve".into(), "--run-dir".into(), dir_arg.clone()],
-        &logs,
-        true,
-    );
-    let mut actors: Vec<Supervised> = (0..cfg.runtime.actors)
-        .map(|k| {
-            Supervised::new(
-                format!("actor-{k}"),
-                actor_exe.clone(),
-                vec![
-                    "--run-dir".into(),
-                    dir_arg.clone(),
-                    "--id".into(),
-                    k.to_string(),
-                ],
-                &logs,
-                false,
-            )
-        })
-        .collect();
+    let (mut learner, mut actors) = children(&cfg, learner_exe, &actor_exe, &logs);
 
     // Stale shared memory of killed processes (e.g. a previous supervisor's children).
     let shm_before = shm_entries();
@@ -445,14 +422,92 @@ pub fn train_supervised(
         actor.spawn()?;
     }
 
-    // Supervise.
-    let outcome = loop {
+    let outcome = supervise(&shutdown, &mut learner, &mut actors)?;
+    stop_after(outcome, &mut learner, &mut actors);
+    let (leftover_services, leftover_shm) = check_shared_memory(&names, &shm_before)?;
+
+    let restarts = std::iter::once(&learner)
+        .chain(actors.iter())
+        .map(|c| (c.name.clone(), c.restarts))
+        .collect();
+    let summary = SupervisorSummary {
+        outcome,
+        run_dir: run_dir.clone(),
+        wall_s: start.elapsed().as_secs_f64(),
+        restarts,
+        leftover_services,
+        leftover_shm,
+    };
+    note(&format!(
+        "{} after {:.1} s",
+        match outcome {
+            RunOutcome::Finished => "finished",
+            RunOutcome::Interrupted => "interrupted",
+        },
+        summary.wall_s
+    ));
+
+    // Evaluation on the paper's protocol.
+    match outcome {
+        RunOutcome::Finished if !options.skip_eval => evaluate_finished_run(&run_dir)?,
+        _ => note(&format!(
+            "evaluate with: learner eval --run-dir {}",
+            run_dir.display()
+        )),
+    }
+    Ok(summary)
+}
+
+/// The supervised processes of a run: `learner serve` and one actor per
+/// `cfg.runtime.actors`, not started yet.
+fn children(
+    cfg: &RunConfig,
+    learner_exe: PathBuf,
+    actor_exe: &Path,
+    logs: &Path,
+) -> (Supervised, Vec<Supervised>) {
+    let dir_arg = cfg.run_dir.to_string_lossy().into_owned();
+    let learner = Supervised::new(
+        "learner".into(),
+        learner_exe,
+        vec!["serve".into(), "--run-dir".into(), dir_arg.clone()],
+        logs,
+        true,
+    );
+    let actors = (0..cfg.runtime.actors)
+        .map(|k| {
+            Supervised::new(
+                format!("actor-{k}"),
+                actor_exe.to_path_buf(),
+                vec![
+                    "--run-dir".into(),
+                    dir_arg.clone(),
+                    "--id".into(),
+                    k.to_string(),
+                ],
+                logs,
+                false,
+            )
+        })
+        .collect();
+    (learner, actors)
+}
+
+/// Watches the children until the learner finishes its budget (`Finished`) or a
+/// signal asks to stop (`Interrupted`); restarts any child that dies, with backoff,
+/// and gives up (stopping everything) on a child that keeps crashing at start.
+fn supervise(
+    shutdown: &ShutdownFlag,
+    learner: &mut Supervised,
+    actors: &mut [Supervised],
+) -> Result<RunOutcome> {
+    loop {
         if shutdown.requested() {
-            break RunOutcome::Interrupted;
+            return Ok(RunOutcome::Interrupted);
         }
         let mut learner_done = false;
         let mut give_up: Option<(String, PathBuf)> = None;
-        for child in std::iter::once(&mut learner).chain(actors.iter_mut()) {
+        for child in std::iter::once(&mut *learner).chain(actors.iter_mut()) {
             if let Some(status) = child.try_exit()? {
                 if shutdown.requested() {
                     break;
@@ -487,7 +542,7 @@ pub fn train_supervised(
             }
         }
         if let Some((name, log)) = give_up {
-            let mut all: Vec<&mut Supervised> = std::iter::once(&mut learner)
+            let mut all: Vec<&mut Supervised> = std::iter::once(&mut *learner)
                 .chain(actors.iter_mut())
                 .collect();
             stop_children(&mut all, libc::SIGTERM, LEARNER_STOP_TIMEOUT);
@@ -499,12 +554,12 @@ pub fn train_supervised(
             );
         }
         if shutdown.requested() {
-            break RunOutcome::Interrupted;
+            return Ok(RunOutcome::Interrupted);
         }
         if learner_done {
-            break RunOutcome::Finished;
+            return Ok(RunOutcome::Finished);
         }
-        for child in std::iter::once(&mut learner).chain(actors.iter_mut()) {
+        for child in std::iter::once(&mut *learner).chain(actors.iter_mut()) {
             if child.restart_at.is_some_and(|at| Instant::now() >= at) {
                 let cleaned = cleanup_dead_nodes(CLEANUP_TIMEOUT)?;
                 if cleaned.cleaned > 0 {
@@ -514,9 +569,14 @@ pub fn train_supervised(
             }
         }
         std::thread::sleep(POLL);
-    };
+    }
+}
 
-    // Stop.
+/// Stops the children after `outcome`: after a finished budget only the actors are
+/// left (the learner has exited with its final checkpoint); after a signal every
+/// child gets SIGTERM and the learner time for its final checkpoint. Stragglers are
+/// killed.
+fn stop_after(outcome: RunOutcome, learner: &mut Supervised, actors: &mut [Supervised]) {
     let mut all: Vec<&mut Supervised> = match outcome {
         RunOutcome::Finished => {
             note("budget reached: stopping the actors");
@@ -524,9 +584,7 @@ pub fn train_supervised(
         }
         RunOutcome::Interrupted => {
             note("stopping: SIGTERM to all children, waiting for the learner's final checkpoint");
-            std::iter::once(&mut learner)
-                .chain(actors.iter_mut())
-                .collect()
+            std::iter::once(learner).chain(actors.iter_mut()).collect()
         }
     };
     let timeout = match outcome {
@@ -542,11 +600,17 @@ pub fn train_supervised(
             killed.join(", ")
         ));
     }
+}
 
-    // Shared memory.
+/// Cleans the dead nodes the children left and reports what of the run is left in
+/// shared memory: (services of this run, its /dev/shm entries).
+fn check_shared_memory(
+    names: &ServiceNames,
+    shm_before: &BTreeSet<String>,
+) -> Result<(Vec<String>, Vec<String>)> {
     let cleaned = cleanup_dead_nodes(CLEANUP_TIMEOUT)?;
-    let (leftover_services, leftover_shm) = leftovers(&names);
-    let new_entries = shm_entries().difference(&shm_before).count();
+    let (leftover_services, leftover_shm) = leftovers(names);
+    let new_entries = shm_entries().difference(shm_before).count();
     note(&format!(
         "shared memory: {} dead node(s) cleaned; services of this run left: {}; /dev/shm entries of this run left: {}; new /dev/shm/iox2* entries since the start (any run): {}",
         cleaned.cleaned,
@@ -554,52 +618,27 @@ pub fn train_supervised(
         leftover_shm.len(),
         new_entries
     ));
+    Ok((leftover_services, leftover_shm))
+}
 
-    let restarts = std::iter::once(&learner)
-        .chain(actors.iter())
-        .map(|c| (c.name.clone(), c.restarts))
-        .collect();
-    let summary = SupervisorSummary {
-        outcome,
-        run_dir: run_dir.clone(),
-        wall_s: start.elapsed().as_secs_f64(),
-        restarts,
-        leftover_services,
-        leftover_shm,
-    };
-    note(&format!(
-        "{} after {:.1} s",
-        match outcome {
-            RunOutcome::Finished => "finished",
-            RunOutcome::Interrupted => "interrupted",
+/// `learner eval` of a finished run with the protocol's defaults and the random
+/// baseline beside it (the main job's final table).
+fn evaluate_finished_run(run_dir: &Path) -> Result<()> {
+    let eval_args = EvalArgs {
+        run_dir: run_dir.to_path_buf(),
+        checkpoint: None,
+        latest: false,
+        validation: false,
+        out: None,
+        with_random: true,
+        protocol: ProtocolArgs {
+            episodes: DEFAULT_EPISODES,
+            eval_seed: DEFAULT_EVAL_SEED,
+            action_seed: 1,
+            batch: DEFAULT_BATCH,
+            scenes: None,
         },
-        summary.wall_s
-    ));
-
-    // Evaluation on the paper's protocol.
-    match outcome {
-        RunOutcome::Finished if !options.skip_eval => {
-            let eval_args = EvalArgs {
-                run_dir: run_dir.clone(),
-                checkpoint: None,
-                latest: false,
-                validation: false,
-                out: None,
-                with_random: true,
-                protocol: ProtocolArgs {
-                    episodes: DEFAULT_EPISODES,
-                    eval_seed: DEFAULT_EVAL_SEED,
-                    action_seed: 1,
-                    batch: DEFAULT_BATCH,
-                    scenes: None,
-                },
-            };
-            crate::eval::command::eval_command(&eval_args)?;
-        }
-        _ => note(&format!(
-            "evaluate with: learner eval --run-dir {}",
-            run_dir.display()
-        )),
-    }
-    Ok(summary)
+    };
+    crate::eval::command::eval_command(&eval_args)?;
+    Ok(())
 }
