@@ -28,6 +28,8 @@
 use std::time::{Duration, Instant};
 
 use runtime::run_config::RunConfig;
+use runtime::run_dir::RunDir;
+use runtime::timing::Stopwatch;
 use runtime::transport::{
     ServiceNames, ShutdownFlag, TrajectoryPublisher, TransportError, TransportNode,
     WeightsSubscriber, open_services,
@@ -180,6 +182,11 @@ struct ActorProcess<'a> {
     rejection_logged: bool,
     /// Weights the transport accepted but [`Actor::load_weights`] refused.
     refused_by_actor: u64,
+    /// Where the time goes: waiting for weights or a learner, taking weights, loaning
+    /// a sample, inference, stepping, sending (a full queue's backpressure included).
+    watch: Stopwatch,
+    /// Where the breakdown is written (`timing/actor-K.json`).
+    timing_path: std::path::PathBuf,
 }
 
 impl ActorProcess<'_> {
@@ -315,10 +322,11 @@ impl ActorProcess<'_> {
     /// One rollout written in place into a loaned sample and sent.
     fn send_rollout(&mut self) -> Result<usize, ProcessError> {
         let version = self.actor.policy_version().ok_or(ActorError::NoWeights)?;
+        self.watch.switch("loan");
         let mut loan = self.ports.trajectories.loan(version)?;
         let finished = {
             let mut regions = loan.regions();
-            self.actor.rollout(&mut regions)?
+            self.actor.rollout(&mut regions, &mut self.watch)?
         };
         for record in finished {
             self.counters.episodes += 1;
@@ -328,6 +336,7 @@ impl ActorProcess<'_> {
             }
         }
         self.counters.frames = self.actor.frames();
+        self.watch.switch("send");
         match loan.send() {
             Ok(recipients) => Ok(recipients),
             // A send can fail inside iceoryx2 while the learner's port is being torn
@@ -359,10 +368,30 @@ impl ActorProcess<'_> {
         ));
         self.last_status = Instant::now();
         self.frames_at_last_status = c.frames;
+        self.save_timing();
+    }
+
+    /// Writes the time breakdown so far into the run directory (best effort: a full
+    /// disk must not stop the actor).
+    fn save_timing(&self) {
+        let breakdown = self.watch.breakdown(self.counters.frames);
+        if let Err(error) = breakdown.save(&self.timing_path) {
+            self.log(&format!(
+                "cannot write {}: {error}",
+                self.timing_path.display()
+            ));
+        }
     }
 
     /// The whole protocol (see the module doc).
     fn run(&mut self) -> Result<ActorExit, ProcessError> {
+        let exit = self.run_protocol();
+        self.save_timing();
+        exit
+    }
+
+    fn run_protocol(&mut self) -> Result<ActorExit, ProcessError> {
+        self.watch.switch("waiting for weights or a learner");
         if let Some(exit) = self.wait_for_first_weights()? {
             return Ok(exit);
         }
@@ -371,12 +400,14 @@ impl ActorProcess<'_> {
         }
         self.last_contact = Instant::now();
         while !self.shutdown.requested() {
+            self.watch.switch("taking weights");
             self.take_weights()?;
             if self.send_rollout()? > 0 {
                 self.counters.delivered += 1;
                 self.last_contact = Instant::now();
             } else {
                 self.counters.undelivered += 1;
+                self.watch.switch("waiting for weights or a learner");
                 if let Some(exit) = self.recover_learner()? {
                     return Ok(exit);
                 }
@@ -397,6 +428,8 @@ pub fn run_actor(
     shutdown: &ShutdownFlag,
 ) -> Result<ActorReport, ProcessError> {
     let start = Instant::now();
+    // Start-up (scene compilation, model) counts as "starting".
+    let watch = Stopwatch::start(&format!("actor-{id}"), "starting");
     let actor = Actor::new(cfg, id)?;
     let ports = open_ports(cfg, &actor)?;
     let layout = actor.trajectory_layout();
@@ -425,6 +458,8 @@ pub fn run_actor(
         frames_at_last_status: 0,
         rejection_logged: false,
         refused_by_actor: 0,
+        watch,
+        timing_path: RunDir::new(&cfg.run_dir).timing_path(&format!("actor-{id}")),
     };
     let exit = process.run()?;
     let report = ActorReport {

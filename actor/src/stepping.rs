@@ -13,6 +13,7 @@ use learning::model::Policy;
 use runtime::rollout::{CollectError, RolloutCollector, RolloutSink};
 use runtime::run_config::RunConfig;
 use runtime::setup;
+use runtime::timing::Stopwatch;
 use runtime::transport::{EpisodeSummary, MessageError, TrajectoryLayout, WeightsExpectation};
 use sim::metrics::EpisodeRecord;
 
@@ -195,6 +196,7 @@ impl Actor {
     pub fn rollout<S: RolloutSink + ?Sized>(
         &mut self,
         sink: &mut S,
+        watch: &mut Stopwatch,
     ) -> Result<&[EpisodeRecord], ActorError> {
         if self.policy_version.is_none() {
             return Err(ActorError::NoWeights);
@@ -208,7 +210,7 @@ impl Actor {
         }
         self.finished.clear();
         self.collector
-            .collect(&self.policy, &self.params, sink, &mut self.finished)?;
+            .collect(&self.policy, &self.params, sink, &mut self.finished, watch)?;
         self.frames += self.frames_per_rollout();
         Ok(&self.finished)
     }

@@ -36,6 +36,11 @@ fn batch_for(run: &TestRun) -> learning::TrajectoryBatch {
         .batch(run.cfg.rollout)
 }
 
+/// A stopwatch for the rollouts (their timing is not what these tests check).
+fn watch() -> runtime::timing::Stopwatch {
+    runtime::timing::Stopwatch::start("actor-test", "stepping")
+}
+
 #[test]
 fn an_actor_refuses_to_act_without_weights_and_refuses_bad_weights() {
     let run = TestRun::new("no-weights", ModelKind::A3c, 2, 5);
@@ -45,7 +50,7 @@ fn an_actor_refuses_to_act_without_weights_and_refuses_bad_weights() {
     assert_eq!(actor.policy_version(), None);
     let mut batch = batch_for(&run);
     assert!(matches!(
-        actor.rollout(&mut batch),
+        actor.rollout(&mut batch, &mut watch()),
         Err(ActorError::NoWeights)
     ));
 
@@ -76,9 +81,9 @@ fn rollouts_fill_the_batch_count_frames_and_depend_on_the_actor_id() {
     let (mut a, mut b, mut c) = (batch_for(&run), batch_for(&run), batch_for(&run));
     a.visual.fill(f32::NAN);
     for _ in 0..3 {
-        first.rollout(&mut a).unwrap();
-        same.rollout(&mut b).unwrap();
-        other.rollout(&mut c).unwrap();
+        first.rollout(&mut a, &mut watch()).unwrap();
+        same.rollout(&mut b, &mut watch()).unwrap();
+        other.rollout(&mut c, &mut watch()).unwrap();
     }
     assert_eq!(first.frames(), 3 * 2 * 5);
     assert!(a.visual.iter().all(|v| v.is_finite()), "every slot written");
@@ -96,7 +101,7 @@ fn rollouts_fill_the_batch_count_frames_and_depend_on_the_actor_id() {
     let mut short_batch = batch_for(&run);
     short_batch.steps = 4;
     assert!(matches!(
-        first.rollout(&mut short_batch),
+        first.rollout(&mut short_batch, &mut watch()),
         Err(ActorError::Collect(_))
     ));
 }
@@ -110,7 +115,7 @@ fn finished_episodes_become_summaries_the_learner_accepts() {
     let mut summaries = Vec::new();
     // Kitchen episodes end within 100 steps, so 2 envs x 60 rollouts x 5 steps end some.
     for _ in 0..60 {
-        for record in actor.rollout(&mut batch).unwrap() {
+        for record in actor.rollout(&mut batch, &mut watch()).unwrap() {
             let summary = episode_summary(record).expect("a consistent record");
             assert_eq!(summary.success, u32::from(record.success));
             assert_eq!(summary.target as usize, record.target.index());

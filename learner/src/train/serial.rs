@@ -16,6 +16,7 @@ use learning::model::Policy;
 use learning::update::{Learner, UpdateStats};
 use runtime::run_dir::RunDir;
 use runtime::setup;
+use runtime::timing::Stopwatch;
 use runtime::transport::ShutdownFlag;
 use std::path::PathBuf;
 
@@ -51,6 +52,7 @@ pub fn train_serial(
     verbose: bool,
     shutdown: Option<&ShutdownFlag>,
 ) -> Result<SerialSummary> {
+    let mut watch = Stopwatch::start("serial", "starting");
     // Run directory and config.json.
     let run_dir = &RunDir::new(&cfg.run_dir);
     let config_json = run_dir.create_with_config(cfg)?;
@@ -111,13 +113,22 @@ pub fn train_serial(
         let version = learner.counters().policy_version;
         finished.clear();
         batch.policy_versions.fill(version);
-        collector.collect(&policy, learner.params(), &mut batch, &mut finished)?;
+        collector.collect(
+            &policy,
+            learner.params(),
+            &mut batch,
+            &mut finished,
+            &mut watch,
+        )?;
         for &episode in &finished {
             window.push(episode);
         }
-        let stats = learner.update(&batch).context("update failed")?;
+        let stats = learner
+            .update_marked(&batch, &mut watch)
+            .context("update failed")?;
         last = Some(stats);
         let frames = stats.counters.frames;
+        watch.switch("checkpointing");
         if snapshots.due(frames) {
             writer.snapshot(&learner)?;
         }
@@ -125,6 +136,7 @@ pub fn train_serial(
             writer.checkpoint(&learner)?;
             last_checkpoint = Instant::now();
         }
+        watch.switch("logging");
         let done = frames >= cfg.frames;
         if done || last_log.elapsed().as_secs_f64() >= cfg.log_every_s {
             let row = MetricsRow::from_update(
@@ -144,8 +156,14 @@ pub fn train_serial(
 
     // Final checkpoint (the serial loop draws its random numbers from the collector,
     // whose stream a resumed run re-seeds; the checkpoint carries the run's RNG state).
+    watch.switch("checkpointing");
     let checkpoint = writer.checkpoint(&learner)?;
     let counters = learner.counters();
+    let timing = watch.breakdown(counters.frames - resumed_at.frames);
+    let timing_path = run_dir.timing_path("serial");
+    if let Err(error) = timing.save(&timing_path) {
+        eprintln!("cannot write {}: {error}", timing_path.display());
+    }
     let summary = SerialSummary {
         frames: counters.frames,
         updates: counters.updates,
@@ -158,6 +176,7 @@ pub fn train_serial(
     };
     if verbose {
         print_summary(&summary, resumed_at.frames, window.len(), last.as_ref());
+        println!("time: {}", timing.line());
     }
     Ok(summary)
 }

@@ -38,6 +38,7 @@ use learning::update::{Learner, UpdateStats};
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
 use runtime::setup;
+use runtime::timing::Stopwatch;
 use runtime::transport::{
     EpisodeSummary, Expectation, MessageError, ReceivedTrajectory, ServiceNames, ShutdownFlag,
     TrajectoryLayout, TransportNode, WeightsExpectation, copy_message_into_batch, open_services,
@@ -264,6 +265,15 @@ fn serve_progress_line(
     )
 }
 
+/// Writes the learner's time breakdown into the run directory (best effort: a full
+/// disk must not stop training; the next write tries again).
+fn save_timing(watch: &Stopwatch, frames: u64, run_dir: &RunDir) {
+    let path = run_dir.timing_path("learner");
+    if let Err(error) = watch.breakdown(frames).save(&path) {
+        eprintln!("cannot write {}: {error}", path.display());
+    }
+}
+
 /// The learner's intake: validated messages copied into the next update's batch,
 /// with the episode window and the drop and gap counters they feed.
 struct Intake {
@@ -348,19 +358,19 @@ impl Progress {
     }
 
     /// Logs `stats` (the newest update's) when a line is due and there was an update
-    /// since the last one.
+    /// since the last one; true when it logged.
     fn log_if_due(
         &mut self,
         cfg: &RunConfig,
         stats: &UpdateStats,
         intake: &Intake,
         actors: usize,
-    ) -> Result<()> {
+    ) -> Result<bool> {
         let counters = stats.counters;
         let done = counters.frames >= cfg.frames;
         let due = self.last_log.elapsed().as_secs_f64() >= cfg.log_every_s;
         if counters.updates <= self.logged_updates || !(done || due) {
-            return Ok(());
+            return Ok(false);
         }
         let elapsed = self.last_log.elapsed().as_secs_f64().max(1e-9);
         let mut row = MetricsRow::from_update(
@@ -379,7 +389,7 @@ impl Progress {
         self.last_log = Instant::now();
         self.last_log_frames = counters.frames;
         self.logged_updates = counters.updates;
-        Ok(())
+        Ok(true)
     }
 }
 
@@ -387,6 +397,7 @@ impl Progress {
 /// module doc). Installs the signal handlers first.
 pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let shutdown = ShutdownFlag::install()?;
+    let mut watch = Stopwatch::start("learner", "starting");
     let run_dir = &RunDir::new(&args.run_dir);
     let cfg = run_dir.read_config()?;
     std::fs::create_dir_all(run_dir.checkpoints_dir())
@@ -448,6 +459,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     );
 
     let start_updates = learner.counters().updates;
+    let start_frames = learner.counters().frames;
     let mut last_checkpoint = Instant::now();
     let mut last_checkpoint_updates = learner.counters().updates;
     let mut last: Option<UpdateStats> = None;
@@ -467,17 +479,21 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         // A round takes turns between the actors (see receive_round); its samples stay
         // borrowed until worked off, also across an update.
         if pending.is_empty() {
+            watch.switch("receiving");
             trajectories.receive_round(&mut pending)?;
         }
         let received_any = !pending.is_empty();
         while let Some(received) = pending.pop_front() {
+            watch.switch("validating and copying");
             let batch_full = intake.take(received);
             if batch_full {
-                match learner.update(&intake.batch) {
+                match learner.update_marked(&intake.batch, &mut watch) {
                     Ok(stats) => {
                         last = Some(stats);
+                        watch.switch("publishing weights");
                         weights.publish(stats.counters.policy_version, learner.params())?;
                         if snapshots.due(stats.counters.frames) {
+                            watch.switch("checkpointing");
                             writer.snapshot(&learner)?;
                         }
                     }
@@ -494,7 +510,10 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
 
         let counters = learner.counters();
         if let Some(stats) = &last {
-            progress.log_if_due(&cfg, stats, &intake, trajectories.publisher_count())?;
+            watch.switch("logging");
+            if progress.log_if_due(&cfg, stats, &intake, trajectories.publisher_count())? {
+                save_timing(&watch, counters.frames - start_frames, run_dir);
+            }
         }
         if intake.last_message.elapsed().as_secs_f64() >= WAITING_NOTICE_S {
             println!(
@@ -509,19 +528,23 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s
             && counters.updates > last_checkpoint_updates
         {
+            watch.switch("checkpointing");
             writer.checkpoint(&learner)?;
             last_checkpoint = Instant::now();
             last_checkpoint_updates = counters.updates;
         }
 
         if !received_any {
+            watch.switch("waiting for trajectories");
             node.wait(RECEIVE_CYCLE);
         }
     };
 
     // Final checkpoint, always (also on a signal: nothing newer than it is lost).
+    watch.switch("checkpointing");
     let checkpoint = writer.checkpoint(&learner)?;
     let counters = learner.counters();
+    save_timing(&watch, counters.frames - start_frames, run_dir);
     println!(
         "checkpoint {} ({})",
         checkpoint.display(),

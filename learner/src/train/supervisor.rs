@@ -397,6 +397,8 @@ pub fn train_supervised(
     let run_dir = cfg.run_dir.clone();
     let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
     let logs = RunDir::new(&run_dir).logs_dir();
+    // Breakdowns of an earlier start of this run would be read as this one's.
+    let _ = std::fs::remove_dir_all(RunDir::new(&run_dir).timing_dir());
     let (mut learner, mut actors) = children(&cfg, learner_exe, &actor_exe, &logs);
 
     // Stale shared memory of killed processes (e.g. a previous supervisor's children).
@@ -424,6 +426,7 @@ pub fn train_supervised(
 
     let outcome = supervise(&shutdown, &mut learner, &mut actors)?;
     stop_after(outcome, &mut learner, &mut actors);
+    print_time_breakdowns(&RunDir::new(&run_dir));
     let (leftover_services, leftover_shm) = check_shared_memory(&names, &shm_before)?;
 
     let restarts = std::iter::once(&learner)
@@ -456,6 +459,26 @@ pub fn train_supervised(
         )),
     }
     Ok(summary)
+}
+
+/// Prints where each process's time went (the breakdowns the learner and the actors
+/// wrote into `timing/`; a restarted process's covers its last life only).
+fn print_time_breakdowns(run_dir: &RunDir) {
+    let Ok(entries) = std::fs::read_dir(run_dir.timing_dir()) else {
+        return;
+    };
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    paths.sort();
+    note("where the time went (per process, this start):");
+    for path in paths {
+        match runtime::timing::TimeBreakdown::load(&path) {
+            Ok(breakdown) => note(&format!("  {}", breakdown.line())),
+            Err(error) => note(&format!("  {error}")),
+        }
+    }
 }
 
 /// The supervised processes of a run: `learner serve` and one actor per

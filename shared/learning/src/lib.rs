@@ -41,4 +41,4 @@ pub use model::{
 pub use optim::{RmsProp, RmsPropConfig};
 pub use params::ParamLayout;
 pub use trajectory::{BatchError, TrajectoryBatch};
-pub use update::{Learner, LearnerConfig, UpdateError, UpdateStats};
+pub use update::{Learner, LearnerConfig, PhaseMarks, UpdateError, UpdatePhase, UpdateStats};

@@ -117,6 +117,40 @@ pub enum RestoreError {
     Optimizer(#[from] OptimError),
 }
 
+/// The phases of one update, in order.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum UpdatePhase {
+    /// Batch validation and the forward passes (bootstrap and acting observations).
+    Forward,
+    /// V-trace / n-step targets and the loss's gradients w.r.t. logits and values.
+    Loss,
+    /// The model's backward pass.
+    Backward,
+    /// Gradient clipping and the RMSProp step.
+    Optimizer,
+}
+
+impl UpdatePhase {
+    pub fn name(self) -> &'static str {
+        match self {
+            UpdatePhase::Forward => "forward",
+            UpdatePhase::Loss => "loss",
+            UpdatePhase::Backward => "backward",
+            UpdatePhase::Optimizer => "optimizer",
+        }
+    }
+}
+
+/// Told when each phase of an update begins (see [`Learner::update_marked`]); `()`
+/// ignores the marks.
+pub trait PhaseMarks {
+    fn enter(&mut self, phase: UpdatePhase);
+}
+
+impl PhaseMarks for () {
+    fn enter(&mut self, _phase: UpdatePhase) {}
+}
+
 /// Parameters, optimizer and every buffer of the update, reused between updates.
 #[derive(Debug)]
 pub struct Learner {
@@ -193,6 +227,17 @@ impl Learner {
 
     /// One training step on `batch` (see the module doc).
     pub fn update(&mut self, batch: &TrajectoryBatch) -> Result<UpdateStats, UpdateError> {
+        self.update_marked(batch, &mut ())
+    }
+
+    /// [`Learner::update`], telling `marks` when each phase begins, so that a caller
+    /// with a clock can time them (the math itself reads no clock).
+    pub fn update_marked(
+        &mut self,
+        batch: &TrajectoryBatch,
+        marks: &mut impl PhaseMarks,
+    ) -> Result<UpdateStats, UpdateError> {
+        marks.enter(UpdatePhase::Forward);
         let dims = *self.model.dims();
         batch.validate(&dims)?;
         let (steps, envs, actions) = (batch.steps, batch.envs, dims.num_actions);
@@ -238,6 +283,7 @@ impl Learner {
             },
         )?;
         // Loss and its gradients
+        marks.enter(UpdatePhase::Loss);
         let rollout = Rollout {
             steps,
             envs,
@@ -256,6 +302,7 @@ impl Learner {
             },
         )?;
         // Backward
+        marks.enter(UpdatePhase::Backward);
         self.grads.fill(0.0);
         self.model.backward(
             &self.params,
@@ -265,6 +312,7 @@ impl Learner {
             &mut self.grads,
         )?;
         // Clip and RMSProp
+        marks.enter(UpdatePhase::Optimizer);
         let step = self
             .optimizer
             .step(&mut self.params, &self.grads, self.counters.frames)?;

@@ -9,6 +9,7 @@
 //! environment whose episode ended at step `t` is reset at once, so slot `t + 1`
 //! holds the next episode's first observation; the loss cuts the return at `done`.
 
+use crate::timing::Stopwatch;
 use learning::model::{ModelInputs, ModelOutputs, Policy, Workspace};
 use learning::trajectory::TrajectoryBatch;
 use rand::{Rng, RngExt, SeedableRng};
@@ -153,13 +154,16 @@ impl RolloutCollector {
     }
 
     /// Runs `out.steps()` lockstep steps with `policy(params)`, writing them into `out`
-    /// and every finished episode into `finished`. Does not allocate once warm.
+    /// and every finished episode into `finished`. Does not allocate once warm. Its
+    /// time goes to `watch`'s parts `inference` (the batched forward pass) and
+    /// `stepping` (environments, observations, sampling); it returns in `stepping`.
     pub fn collect<S: RolloutSink + ?Sized>(
         &mut self,
         policy: &Policy<f32>,
         params: &[f32],
         out: &mut S,
         finished: &mut Vec<EpisodeRecord>,
+        watch: &mut Stopwatch,
     ) -> Result<(), CollectError> {
         let (e, a) = (self.envs.len(), self.actions.len());
         let (v, c) = (self.layout.visual_len, self.layout.scores_len);
@@ -175,8 +179,10 @@ impl RolloutCollector {
             )));
         }
         for t in 0..out.steps() {
+            watch.switch("stepping");
             self.write_observations(out, t);
             {
+                watch.switch("inference");
                 let (visual, scores) = out.observation(t);
                 policy.forward(
                     params,
@@ -193,6 +199,7 @@ impl RolloutCollector {
                     },
                 )?;
             }
+            watch.switch("stepping");
             for (env_index, env) in self.envs.iter_mut().enumerate() {
                 let logits = &self.logits[env_index * a..(env_index + 1) * a];
                 let (action, log_prob) = sample_action(logits, &mut self.rng);

@@ -8,6 +8,7 @@
 //!   checkpoints/checkpoint-00000469.ckpt   newest last (zero-padded update count)
 //!   snapshots/snapshot-00000094.ckpt       selection candidates, never pruned
 //!   logs/                           the supervised processes' output (learner train)
+//!   timing/<process>.json           where each training process's time went
 //!   eval.json                       learner eval's report
 //! ```
 //!
@@ -71,6 +72,17 @@ impl RunDir {
     /// `selection.json`: what model selection saw and chose.
     pub fn selection_path(&self) -> PathBuf {
         self.path.join("selection.json")
+    }
+
+    /// `timing/`: each training process's time breakdown.
+    pub fn timing_dir(&self) -> PathBuf {
+        self.path.join("timing")
+    }
+
+    /// `timing/<process>.json`: where `process` (learner, actor-K, serial) wrote
+    /// its time breakdown.
+    pub fn timing_path(&self, process: &str) -> PathBuf {
+        self.timing_dir().join(format!("{process}.json"))
     }
 
     /// `checkpoints/`: the last few periodic checkpoints.

@@ -98,6 +98,32 @@ fn supervisor_restarts_a_killed_actor_and_updates_continue() {
     // Two messages of 10 frames per update.
     assert_eq!(after.frames(), after.updates() * 20, "{after:?}");
     stop_supervised(&mut run, supervisor);
+
+    // Where the time went: every process wrote its breakdown, the supervisor printed
+    // them; the parts of one add up to its wall time.
+    let logs = run.all_logs();
+    assert!(logs.contains("where the time went"), "{logs}");
+    let breakdown = |process: &str| {
+        let path = run.run_dir.join("timing").join(format!("{process}.json"));
+        runtime::timing::TimeBreakdown::load(&path).unwrap_or_else(|e| panic!("{e}\n{logs}"))
+    };
+    let learner = breakdown("learner");
+    let sum: f64 = learner.parts.values().sum();
+    assert!((sum - learner.wall_s).abs() < 1e-3, "{learner:?}");
+    assert!(
+        learner.parts.get("backward").is_some_and(|s| *s > 0.0),
+        "{learner:?}"
+    );
+    assert!(learner.frames > 0, "{learner:?}");
+    // Actor 0 streamed all along; the restarted actor 1 wrote one for its last life.
+    let actor = breakdown("actor-0");
+    assert!(
+        actor.parts.get("inference").is_some_and(|s| *s > 0.0),
+        "{actor:?}"
+    );
+    assert!(actor.frames > 0, "{actor:?}");
+    breakdown("actor-1");
+    assert!(logs.contains(&learner.line()[..12]), "{logs}");
 }
 
 #[test]

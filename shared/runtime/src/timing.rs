@@ -1,0 +1,172 @@
+//! Where a process's time goes: a [`Stopwatch`] that is always running one named
+//! part (switching parts costs one clock read), and the [`TimeBreakdown`] it adds up
+//! to, which each training process writes into its run directory
+//! (`timing/<process>.json`, see [`crate::run_dir::RunDir::timing_path`]) so that
+//! `learner train` can print every process's breakdown at the end.
+
+use learning::update::{PhaseMarks, UpdatePhase};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// Seconds per part of one process's life, and the wall time they add up to.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimeBreakdown {
+    /// `learner`, `actor-0`, `serial`, ...
+    pub process: String,
+    /// Wall time since the stopwatch started.
+    pub wall_s: f64,
+    /// Frames this process trained on (learner) or produced (actor) meanwhile.
+    pub frames: u64,
+    /// Seconds per part; they sum to `wall_s`.
+    pub parts: BTreeMap<String, f64>,
+}
+
+impl TimeBreakdown {
+    /// One line: `learner 61.2 s, 3,465 frames/s: backward 24.1 s (39%), ...`, parts
+    /// largest first.
+    pub fn line(&self) -> String {
+        let mut parts: Vec<(&String, &f64)> = self.parts.iter().collect();
+        parts.sort_by(|a, b| b.1.total_cmp(a.1));
+        let wall = self.wall_s.max(1e-9);
+        let shown: Vec<String> = parts
+            .iter()
+            .filter(|(_, s)| **s > 0.0)
+            .map(|(name, s)| format!("{name} {s:.1} s ({:.0}%)", 100.0 * **s / wall))
+            .collect();
+        format!(
+            "{} {:.1} s, {:.0} frames/s: {}",
+            self.process,
+            self.wall_s,
+            self.frames as f64 / wall,
+            shown.join(", ")
+        )
+    }
+
+    /// Writes the breakdown as JSON, atomically (a reader never sees half a file).
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)?;
+        }
+        let mut temporary = path.as_os_str().to_owned();
+        temporary.push(".tmp");
+        let json = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+        std::fs::write(&temporary, json)?;
+        std::fs::rename(&temporary, path)
+    }
+
+    /// Reads a breakdown written by [`TimeBreakdown::save`].
+    pub fn load(path: &Path) -> Result<TimeBreakdown, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("malformed {}: {e}", path.display()))
+    }
+}
+
+/// Adds wall time to named parts: exactly one part runs at any moment, from
+/// [`Stopwatch::start`] on.
+#[derive(Debug)]
+pub struct Stopwatch {
+    process: String,
+    started: Instant,
+    current: &'static str,
+    since: Instant,
+    parts: BTreeMap<&'static str, Duration>,
+}
+
+impl Stopwatch {
+    /// Starts timing `process` in part `first`.
+    pub fn start(process: &str, first: &'static str) -> Stopwatch {
+        let now = Instant::now();
+        Stopwatch {
+            process: process.to_string(),
+            started: now,
+            current: first,
+            since: now,
+            parts: BTreeMap::new(),
+        }
+    }
+
+    /// Ends the running part and starts `part`.
+    pub fn switch(&mut self, part: &'static str) {
+        let now = Instant::now();
+        *self.parts.entry(self.current).or_default() += now - self.since;
+        self.current = part;
+        self.since = now;
+    }
+
+    /// The breakdown so far (the running part counted up to now), with `frames`.
+    pub fn breakdown(&self, frames: u64) -> TimeBreakdown {
+        let now = Instant::now();
+        let mut parts: BTreeMap<String, f64> = self
+            .parts
+            .iter()
+            .map(|(name, d)| (name.to_string(), d.as_secs_f64()))
+            .collect();
+        *parts.entry(self.current.to_string()).or_default() += (now - self.since).as_secs_f64();
+        TimeBreakdown {
+            process: self.process.clone(),
+            wall_s: (now - self.started).as_secs_f64(),
+            frames,
+            parts,
+        }
+    }
+}
+
+/// The update's phases become parts of the same names.
+impl PhaseMarks for Stopwatch {
+    fn enter(&mut self, phase: UpdatePhase) {
+        self.switch(phase.name());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parts_add_up_to_the_wall_time_and_the_line_names_the_largest_first() {
+        let mut watch = Stopwatch::start("learner", "waiting");
+        std::thread::sleep(Duration::from_millis(20));
+        watch.switch("backward");
+        std::thread::sleep(Duration::from_millis(40));
+        watch.switch("waiting");
+        let breakdown = watch.breakdown(1000);
+        let sum: f64 = breakdown.parts.values().sum();
+        assert!((sum - breakdown.wall_s).abs() < 1e-6, "{breakdown:?}");
+        assert!(breakdown.parts["backward"] >= 0.04);
+        assert!(breakdown.parts["waiting"] >= 0.02);
+        let line = breakdown.line();
+        assert!(line.starts_with("learner "), "{line}");
+        assert!(
+            line.find("backward").unwrap() < line.find("waiting").unwrap(),
+            "{line}"
+        );
+    }
+
+    #[test]
+    fn a_saved_breakdown_reads_back() {
+        let dir = std::env::temp_dir().join(format!("timing-{}", std::process::id()));
+        let path = dir.join("timing").join("actor-0.json");
+        let breakdown = TimeBreakdown {
+            process: "actor-0".into(),
+            wall_s: 2.0,
+            frames: 64,
+            parts: [
+                ("inference".to_string(), 1.5),
+                ("stepping".to_string(), 0.5),
+            ]
+            .into(),
+        };
+        breakdown.save(&path).unwrap();
+        assert_eq!(TimeBreakdown::load(&path).unwrap(), breakdown);
+        std::fs::write(&path, "{").unwrap();
+        assert!(
+            TimeBreakdown::load(&path)
+                .unwrap_err()
+                .contains("actor-0.json")
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
