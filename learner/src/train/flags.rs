@@ -217,10 +217,12 @@ pub struct TrainArgs {
     /// Seconds between progress lines and metrics.csv rows (0: after every update).
     #[arg(long, default_value_t = 5.0)]
     pub log_every: f64,
-    /// Threads for the learner's large matrix products. 1 by default: on 2 cores the
-    /// compact model trains ~1.9x faster single-threaded (rayon fork-join overhead
-    /// outweighs the split; measured with `learner train --serial`, 60k frames).
-    #[arg(long, default_value_t = 1)]
+    /// Threads of the learner's update, data-parallel: the batch's environments are
+    /// split into this many shards whose forward and backward passes run at once, and
+    /// their gradients are combined into the whole batch's (the same step up to float
+    /// rounding). 1 runs the update on one thread; 0 lets the trainer choose: 1 for
+    /// --serial, 2 for the multi-process learner on a machine with 2+ cores.
+    #[arg(long, default_value_t = 0)]
     pub learner_threads: usize,
 }
 

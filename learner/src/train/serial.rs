@@ -61,7 +61,7 @@ pub fn train_serial(
     let model = setup::model_for_run(cfg)?;
     let policy = Policy::Network(Box::new(model.clone()));
     let mut learner = Learner::new(model, learner_config(cfg), cfg.seed);
-    learner.set_threads(cfg.learner_threads);
+    learner.set_threads(cfg.update_threads(false));
     let rng = persistence::resume(&mut learner, run_dir, cfg.seed)?;
     let writer = CheckpointWriter {
         rng,
@@ -86,13 +86,14 @@ pub fn train_serial(
 
     if verbose {
         println!(
-            "serial training: {} {} ({:?}, {} parameters), {} envs x T={} , {} frames{}; run dir {}",
+            "serial training: {} {} ({:?}, {} parameters), {} envs x T={}, {} update thread(s), {} frames{}; run dir {}",
             cfg.room,
             cfg.model.slug(),
             cfg.preset,
             learner.params().len(),
             cfg.envs,
             cfg.rollout,
+            cfg.update_threads(false),
             cfg.frames,
             if cfg.with_stop { ", with stop" } else { "" },
             cfg.run_dir.display()

@@ -409,7 +409,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let dims = *model.dims();
     let layout_hash = model.layout().layout_hash();
     let mut learner = Learner::new(model, learner_config(&cfg), cfg.seed);
-    learner.set_threads(cfg.learner_threads);
+    learner.set_threads(cfg.update_threads(true));
     // The learner process draws no random numbers: the state is carried unchanged
     // from checkpoint to checkpoint.
     let rng = resume(&mut learner, run_dir, cfg.seed)?;
@@ -446,7 +446,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let mut progress = Progress::new(csv, wall_offset_s, learner.counters());
 
     println!(
-        "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {} frames; run {}",
+        "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {} update thread(s), {} frames; run {}",
         cfg.room,
         cfg.model.slug(),
         cfg.preset,
@@ -454,6 +454,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         messages_per_update,
         cfg.envs,
         cfg.rollout,
+        cfg.update_threads(true),
         cfg.frames,
         cfg.runtime.run_id
     );

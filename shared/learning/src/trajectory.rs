@@ -20,7 +20,7 @@
 use crate::model::ModelDims;
 
 /// T steps from each of B environments.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct TrajectoryBatch {
     /// T.
     pub steps: usize,
@@ -105,6 +105,62 @@ pub enum BatchError {
 }
 
 impl TrajectoryBatch {
+    /// Copies the columns (environments) `envs` of this batch into `out`, resizing it:
+    /// `out` is then the batch of those environments alone, time-major like this one.
+    pub fn copy_envs_into(&self, envs: std::ops::Range<usize>, out: &mut TrajectoryBatch) {
+        let (steps, b, width) = (self.steps, self.envs, envs.len());
+        let observed = (steps + 1) * b;
+        let visual_len = self.visual.len().checked_div(observed).unwrap_or(0);
+        let scores_len = self.scores.len().checked_div(observed).unwrap_or(0);
+        out.steps = steps;
+        out.envs = width;
+        fn gather<T: Copy>(
+            src: &[T],
+            rows: usize,
+            b: usize,
+            per: usize,
+            envs: &std::ops::Range<usize>,
+            dst: &mut Vec<T>,
+        ) {
+            dst.clear();
+            for t in 0..rows {
+                let row = t * b;
+                dst.extend_from_slice(&src[(row + envs.start) * per..(row + envs.end) * per]);
+            }
+        }
+        gather(
+            &self.visual,
+            steps + 1,
+            b,
+            visual_len,
+            &envs,
+            &mut out.visual,
+        );
+        gather(
+            &self.scores,
+            steps + 1,
+            b,
+            scores_len,
+            &envs,
+            &mut out.scores,
+        );
+        gather(&self.targets, steps + 1, b, 1, &envs, &mut out.targets);
+        gather(&self.actions, steps, b, 1, &envs, &mut out.actions);
+        gather(&self.rewards, steps, b, 1, &envs, &mut out.rewards);
+        gather(&self.dones, steps, b, 1, &envs, &mut out.dones);
+        gather(
+            &self.behaviour_log_probs,
+            steps,
+            b,
+            1,
+            &envs,
+            &mut out.behaviour_log_probs,
+        );
+        out.policy_versions.clear();
+        out.policy_versions
+            .extend_from_slice(&self.policy_versions[envs]);
+    }
+
     /// An all-zero batch of the right shape (actions 0, targets 0, no episode ends).
     pub fn zeros(steps: usize, envs: usize, dims: &ModelDims) -> Self {
         let (rows, observed) = (steps * envs, (steps + 1) * envs);

@@ -85,6 +85,9 @@ pub enum UpdateError {
     /// The optimizer rejected the step (non-finite gradient).
     #[error("optimizer: {0}")]
     Optimizer(#[from] OptimError),
+    /// A data-parallel gradient thread panicked (a bug); nothing was changed.
+    #[error("a gradient thread panicked")]
+    WorkerPanicked,
 }
 
 /// Why a checkpoint cannot be restored into this learner.
@@ -128,6 +131,8 @@ pub enum UpdatePhase {
     Backward,
     /// Gradient clipping and the RMSProp step.
     Optimizer,
+    /// Forward, loss and backward of a data-parallel update, all shards at once.
+    ForwardBackward,
 }
 
 impl UpdatePhase {
@@ -137,6 +142,7 @@ impl UpdatePhase {
             UpdatePhase::Loss => "loss",
             UpdatePhase::Backward => "backward",
             UpdatePhase::Optimizer => "optimizer",
+            UpdatePhase::ForwardBackward => "forward + backward (data-parallel)",
         }
     }
 }
@@ -157,9 +163,24 @@ pub struct Learner {
     config: LearnerConfig,
     model: Model<f32>,
     params: Vec<f32>,
-    /// Same layout as `params`.
-    grads: Vec<f32>,
     optimizer: RmsProp,
+    /// One per data-parallel shard (see [`Learner::set_threads`]); `workers[0]` also
+    /// does the whole batch when there is one shard.
+    workers: Vec<GradientWorker>,
+    /// The batch's environment columns for each shard (used with 2+ shards).
+    shards: Vec<TrajectoryBatch>,
+    /// The combined gradient of a data-parallel update, same layout as `params`.
+    grads: Vec<f32>,
+    /// The threads of a data-parallel update, kept for the learner's life (new threads
+    /// for every update would re-allocate and re-fault the products' scratch memory).
+    pool: Option<rayon::ThreadPool>,
+    counters: TrainingCounters,
+}
+
+/// The work of an update up to its gradient on one batch: both forward passes, the
+/// loss, the backward pass. The buffers are reused between updates.
+#[derive(Debug)]
+struct GradientWorker {
     workspace: Workspace<f32>,
     loss: ActorCriticLoss<f32>,
     /// [T*B, |A|]
@@ -174,7 +195,139 @@ pub struct Learner {
     d_logits: Vec<f32>,
     /// [T*B]
     d_values: Vec<f32>,
-    counters: TrainingCounters,
+    /// dL/dparams of this worker's batch.
+    grads: Vec<f32>,
+}
+
+impl GradientWorker {
+    fn new(num_params: usize) -> GradientWorker {
+        GradientWorker {
+            workspace: Workspace::new(),
+            loss: ActorCriticLoss::new(),
+            logits: Vec::new(),
+            values: Vec::new(),
+            bootstrap_logits: Vec::new(),
+            bootstrap_values: Vec::new(),
+            d_logits: Vec::new(),
+            d_values: Vec::new(),
+            grads: vec![0.0; num_params],
+        }
+    }
+
+    /// The loss of `batch` (already validated) and its gradient into `self.grads`.
+    fn gradient(
+        &mut self,
+        model: &Model<f32>,
+        params: &[f32],
+        loss_config: &LossConfig,
+        batch: &TrajectoryBatch,
+        marks: &mut impl PhaseMarks,
+    ) -> Result<LossStats, UpdateError> {
+        let dims = *model.dims();
+        let (steps, envs, actions) = (batch.steps, batch.envs, dims.num_actions);
+        let rows = steps * envs;
+        let (visual_len, scores_len) = (dims.visual_len, dims.scores_len);
+        self.logits.resize(rows * actions, 0.0);
+        self.values.resize(rows, 0.0);
+        self.bootstrap_logits.resize(envs * actions, 0.0);
+        self.bootstrap_values.resize(envs, 0.0);
+        self.d_logits.resize(rows * actions, 0.0);
+        self.d_values.resize(rows, 0.0);
+
+        // Bootstrap values V(x_T)
+        let bootstrap_inputs = ModelInputs {
+            batch: envs,
+            visual: &batch.visual[rows * visual_len..],
+            scores: &batch.scores[rows * scores_len..],
+            targets: &batch.targets[rows..],
+        };
+        model.forward(
+            params,
+            &mut self.workspace,
+            bootstrap_inputs,
+            ModelOutputs {
+                logits: &mut self.bootstrap_logits,
+                values: &mut self.bootstrap_values,
+            },
+        )?;
+        // Forward over the T * B acting observations
+        let inputs = ModelInputs {
+            batch: rows,
+            visual: &batch.visual[..rows * visual_len],
+            scores: &batch.scores[..rows * scores_len],
+            targets: &batch.targets[..rows],
+        };
+        model.forward(
+            params,
+            &mut self.workspace,
+            inputs,
+            ModelOutputs {
+                logits: &mut self.logits,
+                values: &mut self.values,
+            },
+        )?;
+        // Loss and its gradients
+        marks.enter(UpdatePhase::Loss);
+        let rollout = Rollout {
+            steps,
+            envs,
+            actions: &batch.actions,
+            rewards: &batch.rewards,
+            dones: &batch.dones,
+            behaviour_log_probs: &batch.behaviour_log_probs,
+        };
+        let loss = self.loss.compute(
+            loss_config,
+            &rollout,
+            (&self.logits, &self.values, &self.bootstrap_values),
+            LossGrads {
+                d_logits: &mut self.d_logits,
+                d_values: &mut self.d_values,
+            },
+        )?;
+        // Backward
+        marks.enter(UpdatePhase::Backward);
+        self.grads.fill(0.0);
+        model.backward(
+            params,
+            &mut self.workspace,
+            inputs,
+            (&self.d_logits, &self.d_values),
+            &mut self.grads,
+        )?;
+        Ok(loss)
+    }
+}
+
+/// Environment columns `[start, end)` of `envs` split into `shards` contiguous,
+/// near-equal ranges (the first ones one larger when it does not divide).
+fn shard_ranges(envs: usize, shards: usize) -> Vec<std::ops::Range<usize>> {
+    let (base, extra) = (envs / shards, envs % shards);
+    let mut start = 0;
+    (0..shards)
+        .map(|i| {
+            let len = base + usize::from(i < extra);
+            let range = start..start + len;
+            start += len;
+            range
+        })
+        .collect()
+}
+
+/// The loss statistics of a batch from its shards', each weighted by its share of the
+/// environments (the loss averages over environments; every shard has the same T).
+fn combine_loss_stats(parts: &[(f64, LossStats)]) -> LossStats {
+    let mut all = LossStats::default();
+    for (share, stats) in parts {
+        all.total += share * stats.total;
+        all.policy_loss += share * stats.policy_loss;
+        all.value_loss += share * stats.value_loss;
+        all.entropy += share * stats.entropy;
+        all.mean_entropy += share * stats.mean_entropy;
+        all.mean_advantage += share * stats.mean_advantage;
+        all.mean_rho += share * stats.mean_rho;
+    }
+    all
 }
 
 impl Learner {
@@ -184,18 +337,13 @@ impl Learner {
         let optimizer = RmsProp::new(config.optimizer, params.len());
         Self {
             config,
-            grads: vec![0.0; params.len()],
+            workers: vec![GradientWorker::new(params.len())],
+            shards: Vec::new(),
+            grads: Vec::new(),
+            pool: None,
             params,
             optimizer,
             model,
-            workspace: Workspace::new(),
-            loss: ActorCriticLoss::new(),
-            logits: Vec::new(),
-            values: Vec::new(),
-            bootstrap_logits: Vec::new(),
-            bootstrap_values: Vec::new(),
-            d_logits: Vec::new(),
-            d_values: Vec::new(),
             counters: TrainingCounters::default(),
         }
     }
@@ -205,9 +353,31 @@ impl Learner {
         &self.model
     }
 
-    /// Lets the model's large GEMMs use `threads` rayon workers.
+    /// Computes each update's gradient on `threads` threads, data-parallel: the
+    /// batch's environments are split into `threads` near-equal shards, each shard's
+    /// forward, loss and backward run on a thread of their own (single-threaded
+    /// products), and the shards' gradients are summed weighted by their share of the
+    /// environments, which is the whole batch's gradient (the loss averages over
+    /// environments) up to float rounding. 1 (the default) runs the update on the
+    /// calling thread.
     pub fn set_threads(&mut self, threads: usize) {
-        self.model.set_threads(threads);
+        let threads = threads.max(1);
+        let num_params = self.params.len();
+        self.workers.truncate(threads);
+        while self.workers.len() < threads {
+            self.workers.push(GradientWorker::new(num_params));
+        }
+        self.pool = None;
+        if threads > 1 {
+            self.grads.resize(num_params, 0.0);
+            // A pool that cannot start its threads (resource limits) leaves the update
+            // on the calling thread, one shard at a time: slower, the same result.
+            self.pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|i| format!("learner-shard-{i}"))
+                .build()
+                .ok();
+        }
     }
 
     /// The current weights (what actors receive).
@@ -240,82 +410,56 @@ impl Learner {
         marks.enter(UpdatePhase::Forward);
         let dims = *self.model.dims();
         batch.validate(&dims)?;
-        let (steps, envs, actions) = (batch.steps, batch.envs, dims.num_actions);
-        let rows = steps * envs;
-        let (visual_len, scores_len) = (dims.visual_len, dims.scores_len);
-        self.logits.resize(rows * actions, 0.0);
-        self.values.resize(rows, 0.0);
-        self.bootstrap_logits.resize(envs * actions, 0.0);
-        self.bootstrap_values.resize(envs, 0.0);
-        self.d_logits.resize(rows * actions, 0.0);
-        self.d_values.resize(rows, 0.0);
-
-        // Bootstrap values V(x_T)
-        let bootstrap_inputs = ModelInputs {
-            batch: envs,
-            visual: &batch.visual[rows * visual_len..],
-            scores: &batch.scores[rows * scores_len..],
-            targets: &batch.targets[rows..],
+        let shards = self.workers.len().min(batch.envs);
+        let (loss, grads) = if shards <= 1 {
+            let worker = &mut self.workers[0];
+            let loss =
+                worker.gradient(&self.model, &self.params, &self.config.loss, batch, marks)?;
+            (loss, &worker.grads)
+        } else {
+            marks.enter(UpdatePhase::ForwardBackward);
+            let ranges = shard_ranges(batch.envs, shards);
+            self.shards.resize_with(shards, TrajectoryBatch::default);
+            for (range, shard) in ranges.iter().zip(&mut self.shards) {
+                batch.copy_envs_into(range.clone(), shard);
+            }
+            let (model, params, loss_config) = (&self.model, &self.params, &self.config.loss);
+            let mut results: Vec<Result<LossStats, UpdateError>> = (0..shards)
+                .map(|_| Err(UpdateError::WorkerPanicked))
+                .collect();
+            let jobs = self.workers.iter_mut().zip(&self.shards).zip(&mut results);
+            match &self.pool {
+                Some(pool) => pool.scope(|scope| {
+                    for ((worker, shard), result) in jobs {
+                        scope.spawn(move |_| {
+                            *result = worker.gradient(model, params, loss_config, shard, &mut ());
+                        });
+                    }
+                }),
+                None => {
+                    for ((worker, shard), result) in jobs {
+                        *result = worker.gradient(model, params, loss_config, shard, &mut ());
+                    }
+                }
+            }
+            let mut parts = Vec::with_capacity(shards);
+            for (range, result) in ranges.iter().zip(results) {
+                parts.push((range.len() as f64 / batch.envs as f64, result?));
+            }
+            self.grads.fill(0.0);
+            for ((share, _), worker) in parts.iter().zip(&self.workers) {
+                let share = *share as f32;
+                for (sum, g) in self.grads.iter_mut().zip(&worker.grads) {
+                    *sum += share * g;
+                }
+            }
+            (combine_loss_stats(&parts), &self.grads)
         };
-        self.model.forward(
-            &self.params,
-            &mut self.workspace,
-            bootstrap_inputs,
-            ModelOutputs {
-                logits: &mut self.bootstrap_logits,
-                values: &mut self.bootstrap_values,
-            },
-        )?;
-        // Forward over the T * B acting observations
-        let inputs = ModelInputs {
-            batch: rows,
-            visual: &batch.visual[..rows * visual_len],
-            scores: &batch.scores[..rows * scores_len],
-            targets: &batch.targets[..rows],
-        };
-        self.model.forward(
-            &self.params,
-            &mut self.workspace,
-            inputs,
-            ModelOutputs {
-                logits: &mut self.logits,
-                values: &mut self.values,
-            },
-        )?;
-        // Loss and its gradients
-        marks.enter(UpdatePhase::Loss);
-        let rollout = Rollout {
-            steps,
-            envs,
-            actions: &batch.actions,
-            rewards: &batch.rewards,
-            dones: &batch.dones,
-            behaviour_log_probs: &batch.behaviour_log_probs,
-        };
-        let loss = self.loss.compute(
-            &self.config.loss,
-            &rollout,
-            (&self.logits, &self.values, &self.bootstrap_values),
-            LossGrads {
-                d_logits: &mut self.d_logits,
-                d_values: &mut self.d_values,
-            },
-        )?;
-        // Backward
-        marks.enter(UpdatePhase::Backward);
-        self.grads.fill(0.0);
-        self.model.backward(
-            &self.params,
-            &mut self.workspace,
-            inputs,
-            (&self.d_logits, &self.d_values),
-            &mut self.grads,
-        )?;
         // Clip and RMSProp
         marks.enter(UpdatePhase::Optimizer);
         let step = self
             .optimizer
-            .step(&mut self.params, &self.grads, self.counters.frames)?;
+            .step(&mut self.params, grads, self.counters.frames)?;
 
         let policy_lag = self.policy_lag(&batch.policy_versions);
         self.counters.updates += 1;

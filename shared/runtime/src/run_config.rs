@@ -69,6 +69,8 @@ pub struct RunConfig {
     pub scenes: Option<SceneFilesRef>,
     pub run_dir: PathBuf,
     pub log_every_s: f64,
+    /// Threads of the learner's data-parallel update; 0 lets the trainer choose
+    /// ([`RunConfig::update_threads`]).
     pub learner_threads: usize,
     /// Multi-process runtime settings (absent in serial runs' older config files).
     #[serde(default)]
@@ -363,6 +365,22 @@ impl RuntimeConfig {
 }
 
 impl RunConfig {
+    /// The threads the learner's update runs on: `learner_threads`, or with 0 the
+    /// trainer's choice: 1 for the serial trainer (the evaluation protocol runs two at
+    /// a time, one per core), and for the multi-process learner 2 where the machine
+    /// has 2 or more cores (measured on 2 cores: the learner's forward + backward is
+    /// the bottleneck, and two shards beside the actors' inference are 1.4x faster
+    /// than one; docs/PERFORMANCE.md).
+    pub fn update_threads(&self, multi_process: bool) -> usize {
+        match self.learner_threads {
+            0 if multi_process => std::thread::available_parallelism()
+                .map_or(1, |n| n.get())
+                .min(2),
+            0 => 1,
+            threads => threads,
+        }
+    }
+
     /// Every value in its range, checked before any process starts (a bad value would
     /// otherwise stop each child at start-up, over and over); the error names the
     /// config key, the flag that sets it, the allowed range and the value.
@@ -406,9 +424,9 @@ impl RunConfig {
         }
         count(
             "learner_threads",
-            " (--learner-threads)",
+            " (--learner-threads; 0: chosen by the trainer)",
             self.learner_threads,
-            1..=1024,
+            0..=1024,
         )?;
         for (key, value) in [
             ("sizes.embed", self.sizes.embed),

@@ -298,3 +298,76 @@ fn restoring_a_checkpoint_resumes_bit_for_bit() {
     let mut other = Learner::new(model(ModelKind::A3c), config(), 1);
     assert!(other.restore(checkpoint).is_err());
 }
+
+#[test]
+fn a_batch_of_some_environments_keeps_their_columns() {
+    let learner = Learner::new(model(ModelKind::A3c), config(), 1);
+    let batch = bandit_batch(&learner, &mut ChaCha8Rng::seed_from_u64(5));
+    let mut part = TrajectoryBatch::default();
+    batch.copy_envs_into(3..7, &mut part);
+    let (v, c) = (dims().visual_len, dims().scores_len);
+    assert_eq!((part.steps, part.envs), (STEPS, 4));
+    for t in 0..=STEPS {
+        for e in 0..4 {
+            let (src, dst) = (t * ENVS + 3 + e, t * 4 + e);
+            assert_eq!(part.visual[dst * v..][..v], batch.visual[src * v..][..v]);
+            assert_eq!(part.scores[dst * c..][..c], batch.scores[src * c..][..c]);
+            assert_eq!(part.targets[dst], batch.targets[src]);
+            if t < STEPS {
+                assert_eq!(part.actions[dst], batch.actions[src]);
+                assert_eq!(part.rewards[dst], batch.rewards[src]);
+                assert_eq!(part.dones[dst], batch.dones[src]);
+            }
+        }
+    }
+    assert_eq!(part.policy_versions, batch.policy_versions[3..7]);
+    part.validate(&dims()).unwrap();
+}
+
+/// The data-parallel update (the batch's environments split over threads, gradients
+/// weighted by each shard's share) takes the same step as the single-threaded one, up
+/// to float rounding, for even and uneven splits and episodes that cross steps.
+#[test]
+fn data_parallel_updates_equal_the_single_threaded_one() {
+    for kind in [ModelKind::A3c, ModelKind::Gcn] {
+        let probe = Learner::new(model(kind), config(), 7);
+        let mut full = bandit_batch(&probe, &mut ChaCha8Rng::seed_from_u64(11));
+        for (i, done) in full.dones.iter_mut().enumerate() {
+            *done = i % 3 == 0;
+        }
+        for (envs, threads) in [(ENVS, 2), (ENVS - 1, 2), (ENVS - 3, 3)] {
+            let mut batch = TrajectoryBatch::default();
+            full.copy_envs_into(0..envs, &mut batch);
+            let mut single = Learner::new(model(kind), config(), 7);
+            let mut parallel = Learner::new(model(kind), config(), 7);
+            parallel.set_threads(threads);
+            let (a, b) = (
+                single.update(&batch).unwrap(),
+                parallel.update(&batch).unwrap(),
+            );
+            let close = |x: f64, y: f64, what: &str| {
+                assert!(
+                    (x - y).abs() <= 1e-5 * (1.0 + x.abs()),
+                    "{kind:?} envs {envs} threads {threads}: {what} {x} vs {y}"
+                );
+            };
+            close(a.loss.total, b.loss.total, "loss");
+            close(a.loss.mean_entropy, b.loss.mean_entropy, "entropy");
+            close(a.loss.value_loss, b.loss.value_loss, "value loss");
+            close(a.grad_norm, b.grad_norm, "gradient norm");
+            assert_eq!(a.counters, b.counters);
+            let scale = single.params().iter().fold(0.0f32, |m, p| m.max(p.abs()));
+            let worst = single
+                .params()
+                .iter()
+                .zip(parallel.params())
+                .fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
+            assert!(
+                worst <= 1e-6 * (1.0 + scale),
+                "{kind:?} envs {envs} threads {threads}: params differ by {worst}"
+            );
+            // And the step moved the weights: the comparison is not between no-ops.
+            assert!(single.params() != probe.params());
+        }
+    }
+}
