@@ -26,7 +26,7 @@ pub fn resume(learner: &mut Learner, run_dir: &RunDir, seed: u64) -> Result<RngS
     match run_dir.newest_valid_checkpoint(layout_hash)? {
         Some((path, checkpoint, skipped)) => {
             for skip in skipped {
-                println!(
+                say!(
                     "skipped corrupt checkpoint {}: {}",
                     skip.path.display(),
                     skip.error
@@ -37,7 +37,7 @@ pub fn resume(learner: &mut Learner, run_dir: &RunDir, seed: u64) -> Result<RngS
             learner
                 .restore(checkpoint)
                 .with_context(|| format!("cannot restore {}", path.display()))?;
-            println!(
+            say!(
                 "resumed from {} at update {}",
                 path.display(),
                 learner.counters().updates
@@ -45,7 +45,7 @@ pub fn resume(learner: &mut Learner, run_dir: &RunDir, seed: u64) -> Result<RngS
             Ok(rng)
         }
         None => {
-            println!("starting fresh");
+            say!("starting fresh");
             Ok(RngState::capture(&ChaCha8Rng::seed_from_u64(seed)))
         }
     }

@@ -382,7 +382,7 @@ impl Progress {
         row.messages_dropped = intake.dropped.total();
         row.messages_lost = intake.gaps.lost();
         self.csv.append(&row)?;
-        println!(
+        say!(
             "{}",
             serve_progress_line(&row, cfg.frames, &intake.dropped, &intake.gaps, actors)
         );
@@ -445,7 +445,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         MetricsCsv::open_resumed(&run_dir.metrics_path(), learner.counters().frames)?;
     let mut progress = Progress::new(csv, wall_offset_s, learner.counters());
 
-    println!(
+    say!(
         "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {} update thread(s), {} frames; run {}",
         cfg.room,
         cfg.model.slug(),
@@ -517,7 +517,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             }
         }
         if intake.last_message.elapsed().as_secs_f64() >= WAITING_NOTICE_S {
-            println!(
+            say!(
                 "waiting for trajectories: {} actor(s) connected, dropped {}",
                 trajectories.publisher_count(),
                 intake.dropped.total()
@@ -546,7 +546,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let checkpoint = writer.checkpoint(&learner)?;
     let counters = learner.counters();
     save_timing(&watch, counters.frames - start_frames, run_dir);
-    println!(
+    say!(
         "checkpoint {} ({})",
         checkpoint.display(),
         match stop {
@@ -554,9 +554,10 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             StopReason::Signal => "stopped by signal",
         }
     );
-    println!(
+    say!(
         "final: updates {} frames {}",
-        counters.updates, counters.frames
+        counters.updates,
+        counters.frames
     );
     Ok(ServeSummary {
         stop,

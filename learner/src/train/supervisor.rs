@@ -225,7 +225,8 @@ impl Supervised {
             self.tee = Some(std::thread::spawn(move || {
                 for line in BufReader::new(stdout).lines() {
                     let Ok(line) = line else { break };
-                    println!("{line}");
+                    // A terminal or pipe that went away must not stop the log.
+                    say!("{line}");
                     let _ = writeln!(log, "{line}");
                 }
             }));

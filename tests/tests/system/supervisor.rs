@@ -199,3 +199,36 @@ fn supervisor_restarts_a_killed_learner_which_resumes_from_its_checkpoint() {
     );
     stop_supervised(&mut run, supervisor);
 }
+
+#[test]
+fn a_learner_whose_supervisor_is_killed_stops_cleanly_with_a_final_checkpoint() {
+    let (run, supervisor) = start_supervised("supervisor-killed");
+    run.wait_for_metrics(STARTUP, |row| row.updates() >= 5)
+        .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
+    let learner = child_pid(&run, &["serve"])
+        .unwrap_or_else(|| panic!("learner not found:\n{}", run.all_logs()));
+    // The supervisor dies without a word; the kernel tells its children (SIGTERM),
+    // and the learner's stdout, a pipe to the dead supervisor, is broken.
+    run.signal(supervisor, "KILL");
+    let run_dir = run.run_dir_arg();
+    assert!(
+        wait_until(SHUTDOWN, || processes_mentioning(&[&run_dir]).is_empty()),
+        "children outlived the killed supervisor: {:?}\n{}",
+        processes_mentioning(&[&run_dir]),
+        run.all_logs()
+    );
+    assert!(!process_alive(learner));
+    let learner_log = std::fs::read_to_string(run.run_dir.join("logs/learner.log")).unwrap();
+    assert!(
+        !learner_log.contains("panicked"),
+        "the learner panicked instead of stopping:\n{learner_log}"
+    );
+    // Its final checkpoint holds every update it logged.
+    let logged = run.last_metrics().map_or(0, |row| row.updates());
+    let newest = run.checkpoints().last().map_or(0, |(updates, _)| *updates);
+    assert!(
+        newest >= logged,
+        "newest checkpoint at update {newest}, metrics logged {logged}:\n{}",
+        run.all_logs()
+    );
+}
