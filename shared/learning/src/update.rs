@@ -12,6 +12,13 @@
 //! 6. RMSProp with global-norm clipping ([`crate::optim`]); a non-finite gradient is
 //!    rejected and changes nothing;
 //! 7. counters: updates + 1, frames + T * B, policy version + 1.
+//!
+//! With [`Learner::set_threads`]`(n > 1)`, steps 2-5 are data-parallel: the batch's
+//! environments are split into n shards ([`TrajectoryBatch::copy_envs_into`]), each
+//! shard's forward, loss and backward run on a thread of a pool kept for the learner's
+//! life, and the gradients are summed weighted by each shard's share of the
+//! environments, which is the whole batch's gradient because the loss averages over
+//! environments (equal up to float rounding; a test checks it).
 
 use crate::checkpoint::{Checkpoint, RngState, TrainingCounters};
 use crate::loss::{ActorCriticLoss, LossConfig, LossError, LossGrads, LossStats, Rollout};
