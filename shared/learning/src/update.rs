@@ -92,9 +92,6 @@ pub enum UpdateError {
     /// The optimizer rejected the step (non-finite gradient).
     #[error("optimizer: {0}")]
     Optimizer(#[from] OptimError),
-    /// A data-parallel gradient thread panicked (a bug); nothing was changed.
-    #[error("a gradient thread panicked")]
-    WorkerPanicked,
 }
 
 /// Why a checkpoint cannot be restored into this learner.
@@ -431,24 +428,25 @@ impl Learner {
                 batch.copy_envs_into(range.clone(), shard);
             }
             let (model, params, loss_config) = (&self.model, &self.params, &self.config.loss);
-            let mut results: Vec<Result<LossStats, UpdateError>> = (0..shards)
-                .map(|_| Err(UpdateError::WorkerPanicked))
-                .collect();
-            let jobs = self.workers.iter_mut().zip(&self.shards).zip(&mut results);
-            match &self.pool {
-                Some(pool) => pool.scope(|scope| {
-                    for ((worker, shard), result) in jobs {
-                        scope.spawn(move |_| {
-                            *result = worker.gradient(model, params, loss_config, shard, &mut ());
-                        });
-                    }
+            let gradient = |(worker, shard): (&mut GradientWorker, &TrajectoryBatch)| {
+                worker.gradient(model, params, loss_config, shard, &mut ())
+            };
+            let results: Vec<Result<LossStats, UpdateError>> = match &self.pool {
+                Some(pool) => pool.install(|| {
+                    use rayon::prelude::*;
+                    self.workers
+                        .par_iter_mut()
+                        .zip(self.shards.par_iter())
+                        .map(gradient)
+                        .collect()
                 }),
-                None => {
-                    for ((worker, shard), result) in jobs {
-                        *result = worker.gradient(model, params, loss_config, shard, &mut ());
-                    }
-                }
-            }
+                None => self
+                    .workers
+                    .iter_mut()
+                    .zip(&self.shards)
+                    .map(gradient)
+                    .collect(),
+            };
             let mut parts = Vec::with_capacity(shards);
             for (range, result) in ranges.iter().zip(results) {
                 parts.push((range.len() as f64 / batch.envs as f64, result?));
