@@ -32,6 +32,8 @@ usage: scripts/reproduce.sh [options]
   --world-file FILE      a world definition as JSON instead of --world's preset (docs/WORLD.md)
   --seeds LIST           training seeds (default 1,2,3)
   --frames N             frame budget of every run (default 1000000)
+  --stop-curriculum N    start-distance curriculum of the with-Stop runs, in frames
+                         (`learner train --start-curriculum-frames`; default 0: off)
   --ablations yes|no     the kitchen graph ablations (default yes)
   --jobs N               runs trained at once (default 2)
   --trainer serial|multi serial trainer (default) or the multi-process `learner train`
@@ -54,6 +56,7 @@ WORLD=v2
 WORLD_FILE=
 SEEDS="1,2,3"
 FRAMES=1000000
+STOP_CURRICULUM=0
 ABLATIONS=yes
 JOBS=2
 TRAINER=serial
@@ -72,6 +75,7 @@ while [[ $# -gt 0 ]]; do
         --world-file) WORLD_FILE="$2"; shift 2 ;;
         --seeds) SEEDS="$2"; shift 2 ;;
         --frames) FRAMES="$2"; shift 2 ;;
+        --stop-curriculum) STOP_CURRICULUM="$2"; shift 2 ;;
         --ablations) ABLATIONS="$2"; shift 2 ;;
         --jobs) JOBS="$2"; shift 2 ;;
         --trainer) TRAINER="$2"; shift 2 ;;
@@ -92,6 +96,7 @@ if [[ -z "$RESULTS_MD" ]]; then
     if [[ "$RESULTS" == results ]]; then RESULTS_MD=RESULTS.md; else RESULTS_MD="$RESULTS/RESULTS.md"; fi
 fi
 [[ "$FRAMES" =~ ^[1-9][0-9]*$ ]] || die "--frames must be a positive integer, got '$FRAMES'"
+[[ "$STOP_CURRICULUM" =~ ^[0-9]+$ ]] || die "--stop-curriculum must be a number of frames, got '$STOP_CURRICULUM'"
 [[ "$JOBS" =~ ^[1-9][0-9]*$ ]] || die "--jobs must be a positive integer, got '$JOBS'"
 [[ "$EPISODES" =~ ^[1-9][0-9]*$ ]] || die "--episodes must be a positive integer, got '$EPISODES'"
 [[ "$PICTURE_TRIES" =~ ^[1-9][0-9]*$ ]] || die "--picture-tries must be a positive integer, got '$PICTURE_TRIES'"
@@ -136,7 +141,7 @@ plan() {
     for room in $(split "$STOP_ROOMS"); do
         for seed in $(split "$SEEDS"); do
             for method in $(split "$METHODS"); do
-                printf '%s\t%s\n' "$room-$method-stop-s$seed" "--room $room --model $method --seed $seed --stop"
+                printf '%s\t%s\n' "$room-$method-stop-s$seed" "--room $room --model $method --seed $seed --stop --start-curriculum-frames $STOP_CURRICULUM"
             done
         done
     done

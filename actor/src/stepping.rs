@@ -79,6 +79,9 @@ pub struct Actor {
     finished: Vec<EpisodeRecord>,
     /// Environment steps taken so far (E per lockstep step).
     frames: u64,
+    /// Learner frames per update (all actors' messages of one update), to tell the
+    /// start curriculum where training stands from the weights' version.
+    learner_frames_per_update: u64,
 }
 
 impl Actor {
@@ -119,6 +122,8 @@ impl Actor {
             // At most one episode ends per environment step.
             finished: Vec::with_capacity(cfg.envs * cfg.rollout),
             frames: 0,
+            learner_frames_per_update: cfg.frames_per_update()
+                * cfg.runtime.messages_per_update as u64,
         })
     }
 
@@ -209,6 +214,9 @@ impl Actor {
             ))));
         }
         self.finished.clear();
+        let version = self.policy_version.unwrap_or(0);
+        self.collector
+            .set_learner_frames(version.saturating_mul(self.learner_frames_per_update));
         self.collector
             .collect(&self.policy, &self.params, sink, &mut self.finished, watch)?;
         self.frames += self.frames_per_rollout();

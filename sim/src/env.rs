@@ -254,6 +254,33 @@ impl Env {
         Ok(())
     }
 
+    /// Starts an episode like [`Env::reset`], but from the world's start states
+    /// together with the closer ones at least `min_actions` away (a start-distance
+    /// curriculum's minimum, below the world's own): uniformly over both. With
+    /// `min_actions` at or above the world's minimum it is [`Env::reset`], random
+    /// draws included.
+    pub fn reset_with_minimum<R: Rng + ?Sized>(
+        &mut self,
+        world: Arc<World>,
+        target: Class,
+        min_actions: u32,
+        rng: &mut R,
+    ) -> Result<(), EnvError> {
+        let closer = world.closer_start_states(target, min_actions);
+        let starts = world.start_states(target);
+        if closer.is_empty() || starts.is_empty() {
+            return self.reset(world, target, rng);
+        }
+        self.check_world(&world, target)?;
+        let pick = rng.random_range(0..starts.len() + closer.len());
+        let state = match pick.checked_sub(starts.len()) {
+            None => starts[pick],
+            Some(index) => closer[index],
+        } as usize;
+        self.begin(world, target, state);
+        Ok(())
+    }
+
     /// Starts an episode at a given pose (for tests and evaluation); the target may
     /// already be visible there.
     pub fn reset_at(

@@ -431,6 +431,7 @@ pub fn tiny_config(run_dir: &Path, run_id: &str) -> RunConfig {
         world_seed: sim::generator::DEFAULT_WORLD_SEED,
         world: sim::world::WorldConfig::default(),
         learning_rate: 7e-4,
+        start_curriculum_frames: 0,
         return_mode: ReturnMode::VTrace,
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,

@@ -185,6 +185,12 @@ pub struct TrainArgs {
     /// Initial RMSProp learning rate, decayed linearly to 0 over the run (paper: 7e-4).
     #[arg(long, default_value_t = 7e-4)]
     pub lr: f64,
+    /// Start-distance curriculum: for this many frames training episodes may start
+    /// closer to the target than the world's minimum (from 1 action, raised in equal
+    /// stages), then at the world's minimum; 0: off. Evaluation always starts at the
+    /// world's minimum. Helps the with-Stop setting learn to stop (docs/WORLD.md).
+    #[arg(long, default_value_t = 0)]
+    pub start_curriculum_frames: u64,
     /// Value targets: V-trace or plain n-step returns.
     #[arg(long, value_enum, default_value_t = ReturnArg::Vtrace)]
     pub returns: ReturnArg,
@@ -265,6 +271,7 @@ const FLAG_KEYS: &[(&str, &[&str])] = &[
     ("world", &["world"]),
     ("world_file", &["world"]),
     ("lr", &["learning_rate"]),
+    ("start_curriculum_frames", &["start_curriculum_frames"]),
     ("returns", &["return_mode"]),
     ("gamma", &["hyperparameters.gamma"]),
     ("entropy_coef", &["hyperparameters.entropy_coef"]),
@@ -476,6 +483,7 @@ impl TrainArgs {
             world_seed: args.world_seed,
             world,
             learning_rate: args.lr,
+            start_curriculum_frames: args.start_curriculum_frames,
             return_mode: args.returns.into(),
             hyperparameters: args.hyperparameters.resolve()?,
             graph: args.graph,

@@ -114,6 +114,7 @@ pub fn train_serial(
         let version = learner.counters().policy_version;
         finished.clear();
         batch.policy_versions.fill(version);
+        collector.set_learner_frames(learner.counters().frames);
         collector.collect(
             &policy,
             learner.params(),

@@ -43,6 +43,7 @@ fn train_args(model: ModelArg, run_dir: &std::path::Path) -> TrainArgs {
         world: WorldVersion::V1,
         world_file: None,
         lr: 2e-3,
+        start_curriculum_frames: 0,
         returns: ReturnArg::Vtrace,
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,

@@ -49,6 +49,7 @@ fn train_args(run_dir: &Path) -> TrainArgs {
         world: sim::world::WorldVersion::V2,
         world_file: None,
         lr: 7e-4,
+        start_curriculum_frames: 0,
         returns: ReturnArg::Vtrace,
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,

@@ -73,11 +73,38 @@ impl RolloutSink for TrajectoryBatch {
     }
 }
 
+/// A start-distance curriculum for training: episodes start closer to the target
+/// early in a run and at the world's minimum start distance from `frames` learner
+/// frames on. With minimum m, the minimum in force at learner frame f < `frames` is
+/// `1 + floor((m - 1) f / frames)`: m - 1 equal stages from 1 up. Each episode then
+/// starts uniformly among the states at least that far away. `frames` 0: off, every
+/// episode starts at the world's minimum. Evaluation never uses it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StartCurriculum {
+    pub frames: u64,
+}
+
+impl StartCurriculum {
+    /// The minimum start distance in force at `learner_frames`, for a world whose own
+    /// minimum is `world_minimum`.
+    pub fn minimum(&self, world_minimum: u32, learner_frames: u64) -> u32 {
+        if learner_frames >= self.frames || world_minimum <= 1 {
+            return world_minimum;
+        }
+        let stages = u128::from(world_minimum - 1);
+        let reached = stages * u128::from(learner_frames) / u128::from(self.frames);
+        1 + reached as u32
+    }
+}
+
 /// E environments, the task sampler that feeds them, and the scratch the policy needs.
 #[derive(Debug)]
 pub struct RolloutCollector {
     envs: Vec<Env>,
     sampler: TaskSampler,
+    curriculum: StartCurriculum,
+    /// The learner frames the curriculum's minimum is taken at.
+    learner_frames: u64,
     layout: ObservationLayout,
     actions: &'static [Action],
     rng: ChaCha8Rng,
@@ -113,6 +140,8 @@ impl RolloutCollector {
         Ok(RolloutCollector {
             envs: list,
             sampler,
+            curriculum: StartCurriculum::default(),
+            learner_frames: 0,
             layout: ObservationLayout::new(env_config),
             actions,
             rng,
@@ -125,6 +154,16 @@ impl RolloutCollector {
 
     pub fn layout(&self) -> &ObservationLayout {
         &self.layout
+    }
+
+    /// Episodes that start from now on follow `curriculum` (off by default).
+    pub fn set_curriculum(&mut self, curriculum: StartCurriculum) {
+        self.curriculum = curriculum;
+    }
+
+    /// Where training stands, for the curriculum: the learner's frame count.
+    pub fn set_learner_frames(&mut self, frames: u64) {
+        self.learner_frames = frames;
     }
 
     pub fn num_envs(&self) -> usize {
@@ -216,7 +255,9 @@ impl RolloutCollector {
                         finished.push(record);
                     }
                     let (world, target) = self.sampler.draw(&mut self.rng);
-                    env.reset(world, target, &mut self.rng)?;
+                    let world_minimum = world.config().min_start_actions.of(world.room());
+                    let minimum = self.curriculum.minimum(world_minimum, self.learner_frames);
+                    env.reset_with_minimum(world, target, minimum, &mut self.rng)?;
                 }
             }
         }
@@ -280,6 +321,22 @@ pub enum CollectError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_curriculum_raises_the_minimum_in_equal_stages_to_the_worlds() {
+        let curriculum = StartCurriculum { frames: 4_000 };
+        let minima: Vec<u32> = [0, 999, 1_000, 2_500, 3_999, 4_000, 10_000]
+            .iter()
+            .map(|&f| curriculum.minimum(5, f))
+            .collect();
+        assert_eq!(minima, [1, 1, 2, 3, 4, 5, 5]);
+        assert_eq!(StartCurriculum::default().minimum(5, 0), 5, "off");
+        assert_eq!(curriculum.minimum(1, 0), 1);
+        assert_eq!(
+            StartCurriculum { frames: u64::MAX }.minimum(200, u64::MAX - 1),
+            199
+        );
+    }
 
     #[test]
     fn sampled_actions_follow_the_softmax() {

@@ -49,6 +49,12 @@ pub struct RunConfig {
     #[serde(default = "WorldConfig::v1")]
     pub world: WorldConfig,
     pub learning_rate: f64,
+    /// Training episodes start closer to the target for this many learner frames,
+    /// then at the world's minimum start distance
+    /// ([`crate::rollout::StartCurriculum`]); 0: off. Config files written before it
+    /// existed have none: off.
+    #[serde(default)]
+    pub start_curriculum_frames: u64,
     pub return_mode: ReturnMode,
     /// The loss's and the optimiser's constants. Config files written before they
     /// were recorded have none: those runs used the defaults.
@@ -459,6 +465,13 @@ impl RunConfig {
             1..=10_000,
         )?;
         Ok(())
+    }
+
+    /// The run's start-distance curriculum.
+    pub fn start_curriculum(&self) -> crate::rollout::StartCurriculum {
+        crate::rollout::StartCurriculum {
+            frames: self.start_curriculum_frames,
+        }
     }
 
     /// Frames per update in the serial trainer: every environment contributes one

@@ -150,7 +150,8 @@ pub fn task_sampler(
 
 /// The training experience of a run: `cfg.envs` environments over its room's train
 /// scenes with known objects, stepped and sampled from the stream `stream_seed` (see
-/// `sim::seeds`). The actor process and the serial trainer both collect with it.
+/// `sim::seeds`), under the run's start curriculum (the caller tells it the learner's
+/// frames). The actor process and the serial trainer both collect with it.
 pub fn training_collector(cfg: &RunConfig, stream_seed: u64) -> Result<RolloutCollector> {
     let env = env_config(cfg.with_stop, &cfg.world);
     let sampler = task_sampler(
@@ -160,5 +161,8 @@ pub fn training_collector(cfg: &RunConfig, stream_seed: u64) -> Result<RolloutCo
         &scene_source(cfg)?,
         &env,
     )?;
-    RolloutCollector::new(&env, sampler, cfg.envs, stream_seed).context("starting the environments")
+    let mut collector = RolloutCollector::new(&env, sampler, cfg.envs, stream_seed)
+        .context("starting the environments")?;
+    collector.set_curriculum(cfg.start_curriculum());
+    Ok(collector)
 }

@@ -483,6 +483,10 @@ pub struct World {
     distances: Vec<u16>,
     /// Per present category (same order), states from which it is not visible.
     start_states: Vec<Vec<u32>>,
+    /// Per present category (same order), the states closer than the world's minimum
+    /// start distance but not seeing it (1 <= distance < minimum), farthest first:
+    /// the extra starts of a start-distance curriculum.
+    closer_starts: Vec<Vec<u32>>,
     /// `[num_states][frame_len]`.
     frames: Vec<f32>,
     frame_len: usize,
@@ -546,12 +550,14 @@ impl World {
         // Shortest paths and start states.
         let mut distances = vec![NO_PATH; categories_present.len() * num_states];
         let mut start_states = Vec::with_capacity(categories_present.len());
+        let mut closer_starts = Vec::with_capacity(categories_present.len());
         let min_start = cfg.min_start_actions.of(scene.room);
         for (slot, class) in categories_present.iter().enumerate() {
             let bit = 1u64 << class.index();
             let dist = &mut distances[slot * num_states..(slot + 1) * num_states];
             bfs_from_success(&transitions, &visible, bit, dist);
             start_states.push(states_at_least(dist, min_start));
+            closer_starts.push(states_closer_than(dist, min_start));
         }
 
         // Frames and detector scores.
@@ -585,6 +591,7 @@ impl World {
             category_slot,
             distances,
             start_states,
+            closer_starts,
             frames,
             frame_len,
             detector_base,
@@ -681,6 +688,23 @@ impl World {
     pub fn start_states(&self, class: Class) -> &[u32] {
         self.slot(class)
             .map_or(&[], |slot| self.start_states[slot].as_slice())
+    }
+
+    /// The states from which `class` is not visible, at least `min_actions` actions
+    /// away but closer than the world's minimum start distance: what a start-distance
+    /// curriculum adds to [`World::start_states`] while its minimum is below the
+    /// world's. Empty when `min_actions` is at least the world's minimum or the class
+    /// is absent.
+    pub fn closer_start_states(&self, class: Class, min_actions: u32) -> &[u32] {
+        let Some(slot) = self.slot(class) else {
+            return &[];
+        };
+        let num_states = self.num_states();
+        let dist = &self.distances[slot * num_states..(slot + 1) * num_states];
+        let closer = &self.closer_starts[slot];
+        let floor = min_actions.max(1);
+        let keep = closer.partition_point(|&s| u32::from(dist[s as usize]) >= floor);
+        &closer[..keep]
     }
 
     /// States from which `class` is not visible and at least `min_actions` actions
@@ -925,6 +949,18 @@ fn states_at_least(dist: &[u16], min_actions: u32) -> Vec<u32> {
             d != NO_PATH && u32::from(d) >= min_actions.max(1)
         })
         .collect()
+}
+
+/// States with `1 <= dist < min_actions`, farthest first (ties in state order).
+fn states_closer_than(dist: &[u16], min_actions: u32) -> Vec<u32> {
+    let mut states: Vec<u32> = (0..dist.len() as u32)
+        .filter(|&s| {
+            let d = dist[s as usize];
+            d != NO_PATH && d >= 1 && u32::from(d) < min_actions
+        })
+        .collect();
+    states.sort_by_key(|&s| std::cmp::Reverse(dist[s as usize]));
+    states
 }
 
 fn bfs_from_success(transitions: &[[u32; 4]], visible: &[u64], bit: u64, dist: &mut [u16]) {

@@ -705,6 +705,81 @@ fn world_v2_starts_are_at_least_the_minimum_distance_away() {
 }
 
 #[test]
+fn curriculum_starts_add_exactly_the_closer_states_a_reduced_minimum_allows() {
+    let sc =
+        sim::generator::generate_scene(RoomType::Kitchen, 2, sim::generator::DEFAULT_WORLD_SEED);
+    let minimum = V2_MIN_START_ACTIONS.of(RoomType::Kitchen);
+    let world = World::compile(&sc, &WorldConfig::default()).unwrap();
+    let mut added_any = false;
+    for &class in world.categories_present() {
+        let length = |s: u32| world.shortest_path_len(s as usize, class, false).unwrap();
+        assert!(world.closer_start_states(class, minimum).is_empty());
+        for floor in 1..minimum {
+            let closer = world.closer_start_states(class, floor);
+            assert!(
+                closer
+                    .iter()
+                    .all(|&s| (floor..minimum).contains(&length(s)))
+            );
+            let mut union: Vec<u32> = world
+                .start_states(class)
+                .iter()
+                .chain(closer)
+                .copied()
+                .collect();
+            union.sort_unstable();
+            assert_eq!(
+                union,
+                world.start_states_at_least(class, floor),
+                "{class} >= {floor}"
+            );
+            added_any |= !closer.is_empty();
+        }
+    }
+    assert!(
+        added_any,
+        "a kitchen has poses closer than {minimum} actions"
+    );
+}
+
+#[test]
+fn a_reset_at_the_worlds_minimum_is_a_plain_reset() {
+    use rand::SeedableRng;
+    let sc =
+        sim::generator::generate_scene(RoomType::Kitchen, 2, sim::generator::DEFAULT_WORLD_SEED);
+    let world = std::sync::Arc::new(World::compile(&sc, &WorldConfig::default()).unwrap());
+    let cfg = sim::env::EnvConfig {
+        with_stop: false,
+        ..sim::env::EnvConfig::default()
+    };
+    let minimum = V2_MIN_START_ACTIONS.of(RoomType::Kitchen);
+    let target = world.categories_present()[0];
+    let (mut plain, mut floored) = (sim::env::Env::new(&cfg, 3), sim::env::Env::new(&cfg, 3));
+    let mut rng_plain = rand::rngs::SmallRng::seed_from_u64(9);
+    let mut rng_floored = rand::rngs::SmallRng::seed_from_u64(9);
+    for _ in 0..50 {
+        plain.reset(world.clone(), target, &mut rng_plain).unwrap();
+        floored
+            .reset_with_minimum(world.clone(), target, minimum, &mut rng_floored)
+            .unwrap();
+        assert_eq!(plain.pose(), floored.pose());
+    }
+    let mut starts_closer = 0;
+    for _ in 0..200 {
+        floored
+            .reset_with_minimum(world.clone(), target, 1, &mut rng_floored)
+            .unwrap();
+        let shortest = floored.shortest_path_len();
+        assert!(shortest >= 1);
+        starts_closer += usize::from(shortest < minimum);
+    }
+    assert!(
+        starts_closer > 0,
+        "a minimum of 1 starts some episodes closer"
+    );
+}
+
+#[test]
 fn world_v2_appearances_follow_the_world_seed() {
     let (a, b) = (WorldConfig::v2(1).appearance, WorldConfig::v2(2).appearance);
     assert_ne!(a.prototype(names::Mug, 8), b.prototype(names::Mug, 8));

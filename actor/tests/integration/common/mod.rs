@@ -55,6 +55,7 @@ impl TestRun {
             world_seed: sim::generator::DEFAULT_WORLD_SEED,
             world: sim::world::WorldConfig::default(),
             learning_rate: 7e-4,
+            start_curriculum_frames: 0,
             return_mode: ReturnMode::VTrace,
             hyperparameters: Default::default(),
             graph: GraphVariant::Mined,
