@@ -16,9 +16,12 @@
 #   ablations:    kitchen, no stop, GCN: drop 20/40/60/80% of the nodes or of the
 #                 edges, fully connected graph (seed 1), random graph (seeds 1-3)
 #
-# Why serial, two at a time: on 2 cores two serial runs train ~1.5x more frames per
-# second in total than one multi-process run (docs/PERFORMANCE.md), and every run of
-# the protocol is independent. `--trainer multi` uses `learner train` instead.
+# The trainer (`--trainer auto`, the default) is the one that finishes the protocol
+# soonest on this machine, from docs/PERFORMANCE.md's measurements on 2 cores: while
+# at least as many runs remain as the machine has cores, serial runs, one per core
+# (two serial GCN runs side by side train 1.28x the frames/s of one multi-process
+# run); with fewer runs than cores, one multi-process run at a time (`learner train`
+# on all cores: 1.59x one serial run). The choice is printed and kept in machine.txt.
 set -euo pipefail
 
 usage() {
@@ -35,8 +38,10 @@ usage: scripts/reproduce.sh [options]
   --stop-curriculum N    start-distance curriculum of the with-Stop runs, in frames
                          (`learner train --start-curriculum-frames`; default 0: off)
   --ablations yes|no     the kitchen graph ablations (default yes)
-  --jobs N               runs trained at once (default 2)
-  --trainer serial|multi serial trainer (default) or the multi-process `learner train`
+  --jobs N               runs trained at once (default: chosen with the trainer)
+  --trainer auto|serial|multi
+                         the serial trainer, the multi-process `learner train`, or
+                         (default) the one that finishes soonest here (see above)
   --results DIR          where runs, reports and figures go (default results)
   --results-md FILE      the Markdown file regenerated at the end (default RESULTS.md with
                          the default --results, else DIR/RESULTS.md)
@@ -58,8 +63,8 @@ SEEDS="1,2,3"
 FRAMES=1000000
 STOP_CURRICULUM=0
 ABLATIONS=yes
-JOBS=2
-TRAINER=serial
+JOBS=
+TRAINER=auto
 RESULTS=results
 RESULTS_MD=
 EPISODES=250
@@ -97,11 +102,11 @@ if [[ -z "$RESULTS_MD" ]]; then
 fi
 [[ "$FRAMES" =~ ^[1-9][0-9]*$ ]] || die "--frames must be a positive integer, got '$FRAMES'"
 [[ "$STOP_CURRICULUM" =~ ^[0-9]+$ ]] || die "--stop-curriculum must be a number of frames, got '$STOP_CURRICULUM'"
-[[ "$JOBS" =~ ^[1-9][0-9]*$ ]] || die "--jobs must be a positive integer, got '$JOBS'"
+[[ -z "$JOBS" || "$JOBS" =~ ^[1-9][0-9]*$ ]] || die "--jobs must be a positive integer, got '$JOBS'"
 [[ "$EPISODES" =~ ^[1-9][0-9]*$ ]] || die "--episodes must be a positive integer, got '$EPISODES'"
 [[ "$PICTURE_TRIES" =~ ^[1-9][0-9]*$ ]] || die "--picture-tries must be a positive integer, got '$PICTURE_TRIES'"
 [[ "$ABLATIONS" == yes || "$ABLATIONS" == no ]] || die "--ablations must be yes or no"
-[[ "$TRAINER" == serial || "$TRAINER" == multi ]] || die "--trainer must be serial or multi"
+[[ "$TRAINER" == auto || "$TRAINER" == serial || "$TRAINER" == multi ]] || die "--trainer must be auto, serial or multi"
 [[ "$WORLD" == v1 || "$WORLD" == v2 ]] || die "--world must be v1 or v2"
 if [[ -n "$WORLD_FILE" ]]; then
     [[ -f "$WORLD_FILE" ]] || die "--world-file: no such file '$WORLD_FILE'"
@@ -179,8 +184,12 @@ run_one() {
     else
         echo "[train]  $name"
     fi
-    local train=(train)
-    if [[ "$TRAINER" == serial ]]; then train+=(--serial); else train+=(--skip-eval); fi
+    local train=(train) trainer="$TRAINER"
+    # A resumed run keeps the trainer it started with (a serial run has no run id).
+    if [[ ${#resume[@]} -gt 0 ]]; then
+        if grep -q '"run_id": ""' "$dir/config.json"; then trainer=serial; else trainer=multi; fi
+    fi
+    if [[ "$trainer" == serial ]]; then train+=(--serial); else train+=(--skip-eval); fi
     if [[ ${#resume[@]} -gt 0 ]]; then
         train+=("${resume[@]}")
     else
@@ -206,7 +215,40 @@ random_baseline() {
     echo "[random] $room${stop:+ with stop}"
 }
 
+# --- The trainer: the one that finishes the pending runs soonest here. -----------------
+choose_trainer() {
+    local cores pending=0 name flags reason
+    cores=$(nproc)
+    while IFS=$'\t' read -r name flags; do
+        [[ -f "$RUNS/$name/eval.json" ]] || pending=$((pending + 1))
+    done < <(plan)
+    if [[ "$TRAINER" == auto ]]; then
+        if [[ $pending -eq 0 ]]; then
+            TRAINER=serial
+            reason="nothing left to train"
+        elif [[ $cores -lt 2 || $pending -ge $cores ]]; then
+            TRAINER=serial
+            reason="$pending run(s) to train on $cores core(s): one serial run per core trains the most frames/s in total"
+        else
+            TRAINER=multi
+            reason="$pending run(s) to train on $cores cores: fewer runs than cores, so each run gets the multi-process trainer on all of them"
+        fi
+    else
+        reason="as asked"
+    fi
+    if [[ -z "$JOBS" ]]; then
+        if [[ "$TRAINER" == serial ]]; then
+            JOBS=$cores
+            [[ $pending -ge 1 && $pending -lt $JOBS ]] && JOBS=$pending
+        else
+            JOBS=1
+        fi
+    fi
+    echo "[trainer] $TRAINER, $JOBS run(s) at a time ($reason)"
+}
+
 if [[ "$REPORT_ONLY" == no ]]; then
+    choose_trainer
     # Machine description for RESULTS.md (rewritten each sitting; the last one wins).
     {
         echo "cpu: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')"

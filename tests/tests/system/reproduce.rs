@@ -35,6 +35,8 @@ fn reproduce(root: &Path, extra: &[&str]) -> Output {
         "no",
         "--jobs",
         "1",
+        "--trainer",
+        "serial",
         "--episodes",
         "3",
         "--picture-tries",
@@ -79,6 +81,10 @@ fn the_protocol_script_trains_evaluates_reports_and_resumes() {
     let log = text(&first);
     assert!(first.status.success(), "{log}");
     assert!(log.contains("[train]  bathroom-gcn-s1"), "{log}");
+    assert!(
+        log.contains("[trainer] serial, 1 run(s) at a time (as asked)"),
+        "{log}"
+    );
     assert!(log.contains("[done]   bathroom-gcn-s1"), "{log}");
     for file in ["eval.json", "selection.json", "metrics.csv", "config.json"] {
         assert!(run.join(file).is_file(), "{file} missing\n{log}");
