@@ -1,17 +1,21 @@
 //! A training run's checkpoints on disk, shared by both trainers (`serial` and
 //! `serve`): resuming from the newest readable checkpoint, periodic checkpoints pruned
-//! to the last few, and the selection snapshots (one per tenth of the frame budget)
-//! that model selection later evaluates on the validation scenes.
+//! to the last few (written on a thread of their own, [`BackgroundCheckpoints`], so the
+//! update loop only pays for a copy of the learner's state), and the selection
+//! snapshots (one per tenth of the frame budget) that model selection later evaluates
+//! on the validation scenes.
 //!
 //! File plumbing only; what a checkpoint holds is [`learning::checkpoint`]'s business.
 
 use anyhow::{Context, Result};
-use learning::checkpoint::RngState;
+use learning::checkpoint::{Checkpoint, RngState};
 use learning::update::Learner;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use runtime::run_dir::RunDir;
 use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
 
 /// Selection snapshots per run: one each time training passes another tenth of the
 /// frame budget, the last one at the end.
@@ -74,6 +78,11 @@ pub struct CheckpointWriter<'a> {
 }
 
 impl CheckpointWriter<'_> {
+    /// A copy of the learner's state as a checkpoint, for [`BackgroundCheckpoints`].
+    pub fn state(&self, learner: &Learner) -> Checkpoint {
+        learner.checkpoint(self.rng, self.config_json.to_string())
+    }
+
     /// Writes an atomic checkpoint after `learner.counters().updates` updates and
     /// prunes old ones to the newest `keep`. Returns its path.
     pub fn checkpoint(&self, learner: &Learner) -> Result<PathBuf> {
@@ -99,6 +108,124 @@ impl CheckpointWriter<'_> {
             .write(&path)
             .with_context(|| format!("cannot write snapshot {}", path.display()))?;
         Ok(path)
+    }
+}
+
+/// Says what went wrong with a periodic checkpoint (nothing when it was written):
+/// training goes on, the newest checkpoint on disk stays what it was, and the next
+/// one tries again.
+pub fn report_checkpoint(outcome: &CheckpointOutcome) {
+    if let Err(error) = &outcome.result {
+        say!(
+            "warning: checkpoint at update {} not written: {error:#}; training goes on, the \
+             newest checkpoint on disk is unchanged and the next one tries again",
+            outcome.updates
+        );
+    }
+}
+
+/// What became of one periodic checkpoint handed to [`BackgroundCheckpoints`].
+#[derive(Debug)]
+pub struct CheckpointOutcome {
+    /// The learner's update count it holds.
+    pub updates: u64,
+    /// Where it went, or why it could not be written (the previous checkpoints are
+    /// untouched then: a write goes to a temporary file renamed into place).
+    pub result: Result<PathBuf>,
+}
+
+/// Periodic checkpoints written by a thread of their own: [`BackgroundCheckpoints::offer`]
+/// hands over a copy of the learner's state and returns at once, the thread encodes,
+/// writes (atomically, checksummed: [`Checkpoint::write`]) and prunes. At most one write
+/// is in flight; an offer made while one is still going is declined, and the caller
+/// offers again later. A failed write (disk full, directory gone) comes back as an
+/// outcome and training goes on; the next offer retries.
+#[derive(Debug)]
+pub struct BackgroundCheckpoints {
+    requests: Option<mpsc::SyncSender<Checkpoint>>,
+    outcomes: mpsc::Receiver<CheckpointOutcome>,
+    thread: Option<JoinHandle<()>>,
+    in_flight: bool,
+}
+
+impl BackgroundCheckpoints {
+    /// Starts the writer for `run_dir`'s checkpoints, keeping the newest `keep`.
+    pub fn start(run_dir: RunDir, keep: usize) -> Result<BackgroundCheckpoints> {
+        let (requests, incoming) = mpsc::sync_channel::<Checkpoint>(1);
+        let (report, outcomes) = mpsc::channel();
+        let thread = std::thread::Builder::new()
+            .name("checkpoints".into())
+            .spawn(move || {
+                for checkpoint in incoming {
+                    let updates = checkpoint.counters.updates;
+                    let path = run_dir.checkpoint_path(updates);
+                    let result = checkpoint
+                        .write(&path)
+                        .with_context(|| format!("cannot write checkpoint {}", path.display()))
+                        .and_then(|()| run_dir.prune_checkpoints(keep.max(1)))
+                        .map(|()| path);
+                    if report.send(CheckpointOutcome { updates, result }).is_err() {
+                        break;
+                    }
+                }
+            })
+            .context("cannot start the checkpoint thread")?;
+        Ok(BackgroundCheckpoints {
+            requests: Some(requests),
+            outcomes,
+            thread: Some(thread),
+            in_flight: false,
+        })
+    }
+
+    /// Whether a write is still going.
+    pub fn busy(&self) -> bool {
+        self.in_flight
+    }
+
+    /// Hands `checkpoint` to the writer; `false` (and nothing done) while the previous
+    /// write is still in flight.
+    pub fn offer(&mut self, checkpoint: Checkpoint) -> bool {
+        if self.in_flight {
+            return false;
+        }
+        let Some(requests) = &self.requests else {
+            return false;
+        };
+        self.in_flight = requests.send(checkpoint).is_ok();
+        self.in_flight
+    }
+
+    /// The outcome of the write in flight, if it has finished.
+    pub fn poll(&mut self) -> Option<CheckpointOutcome> {
+        let outcome = self.outcomes.try_recv().ok()?;
+        self.in_flight = false;
+        Some(outcome)
+    }
+
+    /// Waits for the write in flight (if any), stops the thread and returns that
+    /// write's outcome.
+    pub fn finish(mut self) -> Option<CheckpointOutcome> {
+        let outcome = if self.in_flight {
+            self.outcomes.recv().ok()
+        } else {
+            None
+        };
+        self.stop();
+        outcome
+    }
+
+    fn stop(&mut self) {
+        self.requests = None;
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+impl Drop for BackgroundCheckpoints {
+    fn drop(&mut self) {
+        self.stop();
     }
 }
 
@@ -143,6 +270,121 @@ impl SnapshotSchedule {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use learning::checkpoint::TrainingCounters;
+
+    /// A directory removed when the guard drops, even when the test fails.
+    struct TempDir(PathBuf);
+
+    impl TempDir {
+        fn new(name: &str) -> TempDir {
+            let path = std::env::temp_dir().join(format!(
+                "priornav-persistence-{name}-{}",
+                std::process::id()
+            ));
+            let _ = std::fs::remove_dir_all(&path);
+            std::fs::create_dir_all(&path).unwrap();
+            TempDir(path)
+        }
+    }
+
+    impl Drop for TempDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    fn state(updates: u64) -> Checkpoint {
+        Checkpoint {
+            layout_hash: 7,
+            counters: TrainingCounters {
+                updates,
+                frames: updates * 640,
+                policy_version: updates,
+            },
+            rng: RngState::capture(&ChaCha8Rng::seed_from_u64(1)),
+            config_json: "{}".into(),
+            params: vec![updates as f32; 1000],
+            optimizer_square_avg: vec![0.5; 1000],
+            optimizer_steps: updates,
+        }
+    }
+
+    /// Offers `checkpoint` and waits for its outcome.
+    fn write(writer: &mut BackgroundCheckpoints, checkpoint: Checkpoint) -> CheckpointOutcome {
+        assert!(writer.offer(checkpoint), "the writer was idle");
+        loop {
+            if let Some(outcome) = writer.poll() {
+                return outcome;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+    }
+
+    #[test]
+    fn background_checkpoints_are_written_pruned_and_readable() {
+        let dir = TempDir::new("written");
+        let run_dir = RunDir::new(&dir.0);
+        std::fs::create_dir_all(run_dir.checkpoints_dir()).unwrap();
+        let mut writer = BackgroundCheckpoints::start(run_dir.clone(), 3).unwrap();
+        for updates in 1..=5 {
+            let outcome = write(&mut writer, state(updates));
+            assert_eq!(outcome.updates, updates);
+            assert_eq!(outcome.result.unwrap(), run_dir.checkpoint_path(updates));
+        }
+        assert!(writer.finish().is_none(), "nothing was in flight");
+        let kept: Vec<u64> = run_dir
+            .list_checkpoints()
+            .unwrap()
+            .into_iter()
+            .map(|(u, _)| u)
+            .collect();
+        assert_eq!(kept, [3, 4, 5]);
+        let (_, newest, skipped) = run_dir.newest_valid_checkpoint(7).unwrap().unwrap();
+        assert!(skipped.is_empty());
+        assert_eq!(newest, state(5));
+    }
+
+    #[test]
+    fn an_offer_while_a_write_is_in_flight_is_declined_and_finish_waits_for_it() {
+        let dir = TempDir::new("busy");
+        let run_dir = RunDir::new(&dir.0);
+        std::fs::create_dir_all(run_dir.checkpoints_dir()).unwrap();
+        let mut writer = BackgroundCheckpoints::start(run_dir.clone(), 3).unwrap();
+        assert!(writer.offer(state(1)));
+        assert!(writer.busy());
+        assert!(!writer.offer(state(2)), "one write at a time");
+        let outcome = writer.finish().expect("the write in flight");
+        assert_eq!(outcome.updates, 1);
+        assert!(outcome.result.is_ok());
+        assert!(run_dir.checkpoint_path(1).is_file());
+        assert!(!run_dir.checkpoint_path(2).exists());
+    }
+
+    #[test]
+    fn a_failed_background_write_is_reported_keeps_the_previous_checkpoint_and_is_retried() {
+        let dir = TempDir::new("failing");
+        let run_dir = RunDir::new(&dir.0);
+        std::fs::create_dir_all(run_dir.checkpoints_dir()).unwrap();
+        let mut writer = BackgroundCheckpoints::start(run_dir.clone(), 3).unwrap();
+        assert!(write(&mut writer, state(1)).result.is_ok());
+        // The checkpoint directory disappears behind a regular file: writes fail
+        // (also for root, which file permissions would not stop).
+        let aside = dir.0.join("checkpoints.aside");
+        std::fs::rename(run_dir.checkpoints_dir(), &aside).unwrap();
+        std::fs::write(run_dir.checkpoints_dir(), b"not a directory").unwrap();
+        let failed = write(&mut writer, state(2));
+        let error = format!("{:#}", failed.result.unwrap_err());
+        assert!(error.contains("cannot write checkpoint"), "{error}");
+        assert!(error.contains("checkpoint-00000002"), "{error}");
+        // The directory comes back: the previous checkpoint is intact, the retry works.
+        std::fs::remove_file(run_dir.checkpoints_dir()).unwrap();
+        std::fs::rename(&aside, run_dir.checkpoints_dir()).unwrap();
+        let (_, previous, _) = run_dir.newest_valid_checkpoint(7).unwrap().unwrap();
+        assert_eq!(previous, state(1));
+        assert!(write(&mut writer, state(3)).result.is_ok());
+        let (_, newest, _) = run_dir.newest_valid_checkpoint(7).unwrap().unwrap();
+        assert_eq!(newest, state(3));
+    }
 
     #[test]
     fn snapshots_fall_on_each_tenth_of_the_budget() {

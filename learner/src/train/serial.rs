@@ -71,6 +71,8 @@ pub fn train_serial(
     };
     let resumed_at = learner.counters();
     let mut snapshots = SnapshotSchedule::new(cfg.frames, resumed_at.frames);
+    let mut background =
+        persistence::BackgroundCheckpoints::start(run_dir.clone(), cfg.runtime.keep_checkpoints)?;
     let (mut csv, wall_offset_s) =
         MetricsCsv::open_resumed(&run_dir.metrics_path(), resumed_at.frames)?;
 
@@ -134,8 +136,13 @@ pub fn train_serial(
         if snapshots.due(frames) {
             writer.snapshot(&learner)?;
         }
-        if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s {
-            writer.checkpoint(&learner)?;
+        if let Some(outcome) = background.poll() {
+            persistence::report_checkpoint(&outcome);
+        }
+        if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s
+            && !background.busy()
+        {
+            background.offer(writer.state(&learner));
             last_checkpoint = Instant::now();
         }
         watch.switch("logging");
@@ -159,6 +166,9 @@ pub fn train_serial(
     // Final checkpoint (the serial loop draws its random numbers from the collector,
     // whose stream a resumed run re-seeds; the checkpoint carries the run's RNG state).
     watch.switch("checkpointing");
+    if let Some(outcome) = background.finish() {
+        persistence::report_checkpoint(&outcome);
+    }
     let checkpoint = writer.checkpoint(&learner)?;
     let counters = learner.counters();
     let timing = watch.breakdown(counters.frames - resumed_at.frames);

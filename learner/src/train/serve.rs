@@ -29,7 +29,9 @@
 
 use crate::metrics_csv::{MetricsCsv, MetricsRow};
 use crate::train::common::{EPISODE_WINDOW, EpisodeWindow, learner_config, progress_line};
-use crate::train::persistence::{CheckpointWriter, SnapshotSchedule, resume};
+use crate::train::persistence::{
+    BackgroundCheckpoints, CheckpointWriter, SnapshotSchedule, report_checkpoint, resume,
+};
 use anyhow::{Context, Result};
 use learning::checkpoint::TrainingCounters;
 use learning::model::ModelDims;
@@ -420,6 +422,8 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         keep: cfg.runtime.keep_checkpoints,
     };
     let mut snapshots = SnapshotSchedule::new(cfg.frames, learner.counters().frames);
+    let mut background =
+        BackgroundCheckpoints::start(run_dir.clone(), cfg.runtime.keep_checkpoints)?;
 
     // Transport: one node, the run's two services, our two ports.
     let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
@@ -525,12 +529,16 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             intake.last_message = Instant::now();
         }
 
-        // Periodic checkpoint.
+        // Periodic checkpoint: a copy of the state here, the write on its own thread.
+        if let Some(outcome) = background.poll() {
+            report_checkpoint(&outcome);
+        }
         if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s
             && counters.updates > last_checkpoint_updates
+            && !background.busy()
         {
             watch.switch("checkpointing");
-            writer.checkpoint(&learner)?;
+            background.offer(writer.state(&learner));
             last_checkpoint = Instant::now();
             last_checkpoint_updates = counters.updates;
         }
@@ -541,8 +549,12 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         }
     };
 
-    // Final checkpoint, always (also on a signal: nothing newer than it is lost).
+    // Final checkpoint, always (also on a signal: nothing newer than it is lost),
+    // after the periodic write in flight.
     watch.switch("checkpointing");
+    if let Some(outcome) = background.finish() {
+        report_checkpoint(&outcome);
+    }
     let checkpoint = writer.checkpoint(&learner)?;
     let counters = learner.counters();
     save_timing(&watch, counters.frames - start_frames, run_dir);

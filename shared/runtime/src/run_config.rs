@@ -345,13 +345,14 @@ pub struct RuntimeConfig {
 impl Default for RuntimeConfig {
     /// Two actors (measured best on 2 cores: one core each for the learner and for
     /// the actors' inference), one message from each per update, a checkpoint every
-    /// 30 s, the last 3 kept.
+    /// 2 s (written on a thread of its own, so a killed learner loses at most ~2 s of
+    /// updates), the last 3 kept.
     fn default() -> Self {
         RuntimeConfig {
             run_id: String::new(),
             actors: 2,
             messages_per_update: 2,
-            checkpoint_every_s: 30.0,
+            checkpoint_every_s: 2.0,
             keep_checkpoints: 3,
             max_actors: 8,
         }
