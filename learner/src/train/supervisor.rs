@@ -44,12 +44,14 @@ pub const BACKOFF_INITIAL: Duration = Duration::from_millis(500);
 /// Longest restart delay (the delay doubles per consecutive crash up to this).
 pub const BACKOFF_MAX: Duration = Duration::from_secs(8);
 /// A child that lived this long before dying starts again from [`BACKOFF_INITIAL`]:
-/// its crash is a new incident, not part of a crash loop.
-pub const BACKOFF_RESET_AFTER: Duration = Duration::from_secs(30);
+/// its crash is a new incident, not part of a crash loop. Short, so that a kill storm
+/// (a kill every few seconds) always restarts after [`BACKOFF_INITIAL`], and long
+/// enough that a child failing at start-up (it dies within a second) counts.
+pub const BACKOFF_RESET_AFTER: Duration = Duration::from_secs(5);
 /// Consecutive crashes, each within [`BACKOFF_RESET_AFTER`] of its start, after which
-/// the supervisor gives up (a broken config or binary would otherwise loop forever):
-/// with the schedule above that is about a minute of retrying.
-pub const MAX_QUICK_CRASHES: u32 = 10;
+/// the supervisor gives up with that child's error (a broken config or binary would
+/// otherwise loop forever): with the schedule above about 8 s of retrying.
+pub const MAX_QUICK_CRASHES: u32 = 5;
 /// How long a stopping learner may take for its final checkpoint before SIGKILL.
 const LEARNER_STOP_TIMEOUT: Duration = Duration::from_secs(30);
 /// How long stopping actors may take before SIGKILL.
@@ -572,8 +574,9 @@ fn supervise(
             stop_children(&mut all, libc::SIGTERM, LEARNER_STOP_TIMEOUT);
             let _ = cleanup_dead_nodes(CLEANUP_TIMEOUT);
             bail!(
-                "{name} crashed {MAX_QUICK_CRASHES} times in a row, each within {} s of starting; giving up (see {})",
+                "{name} crashed {MAX_QUICK_CRASHES} times in a row, each within {} s of starting; giving up. Its last words: {} (see {})",
                 BACKOFF_RESET_AFTER.as_secs(),
+                last_words(&log),
                 log.display()
             );
         }
@@ -594,6 +597,19 @@ fn supervise(
         }
         std::thread::sleep(POLL);
     }
+}
+
+/// The last non-empty line of a child's log (its error, when it failed at start-up).
+fn last_words(log: &Path) -> String {
+    std::fs::read_to_string(log)
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .rev()
+                .find(|line| !line.trim().is_empty())
+                .map(|line| line.trim().to_string())
+        })
+        .unwrap_or_else(|| "(its log is empty)".into())
 }
 
 /// Stops the children after `outcome`: after a finished budget only the actors are

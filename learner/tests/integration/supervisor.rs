@@ -29,10 +29,11 @@ fn backoff_doubles_from_half_a_second_to_eight() {
     );
     assert_eq!(backoff.quick_crashes(), 7);
     assert_eq!((BACKOFF_INITIAL, BACKOFF_MAX), (ms(500), ms(8000)));
+    assert_eq!(BACKOFF_RESET_AFTER, ms(5000));
 }
 
 #[test]
-fn backoff_resets_after_thirty_seconds_of_life() {
+fn backoff_resets_after_five_seconds_of_life() {
     let mut backoff = RestartBackoff::default();
     for _ in 0..4 {
         backoff.delay_after(ms(10));

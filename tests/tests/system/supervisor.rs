@@ -231,4 +231,54 @@ fn a_learner_whose_supervisor_is_killed_stops_cleanly_with_a_final_checkpoint() 
         "newest checkpoint at update {newest}, metrics logged {logged}:\n{}",
         run.all_logs()
     );
+
+    // `learner train --resume` continues the run from there.
+    let mut run = run;
+    let resumed = run.spawn(
+        "supervisor-resumed",
+        &binaries().learner,
+        &["train", "--resume", &run_dir, "--skip-eval"],
+    );
+    run.wait_for_line(resumed, &format!("at update {newest}"), STARTUP)
+        .unwrap_or_else(|| panic!("not resumed at update {newest}:\n{}", run.all_logs()));
+    run.wait_for_metrics(STARTUP, |row| row.updates() >= newest + 5)
+        .unwrap_or_else(|| panic!("no updates after resuming:\n{}", run.all_logs()));
+    stop_supervised(&mut run, resumed);
+}
+
+#[test]
+fn a_child_that_fails_at_start_up_again_and_again_stops_the_supervisor_with_its_error() {
+    let (mut run, supervisor) = start_supervised("supervisor-gives-up");
+    run.wait_for_metrics(STARTUP, |row| row.updates() >= 5)
+        .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
+    let mut victim = None;
+    assert!(
+        wait_until(STARTUP, || {
+            victim = child_pid(&run, &["--id", "1"]);
+            victim.is_some()
+        }),
+        "actor 1 not found:\n{}",
+        run.all_logs()
+    );
+    // config.json broken by hand under the running training: a restarted child cannot
+    // start any more.
+    std::fs::write(run.run_dir.join("config.json"), "{ \"room\": ").unwrap();
+    system_tests::signal(victim.unwrap(), "KILL");
+    // Restarts after 0.5 + 1 + 2 + 4 s, then it gives up.
+    let status = run
+        .wait_exit(supervisor, Duration::from_secs(120))
+        .unwrap_or_else(|| panic!("the supervisor kept restarting:\n{}", run.all_logs()));
+    assert!(!status.success(), "{}", run.all_logs());
+    let logs = run.all_logs();
+    assert!(logs.contains("actor-1 crashed 5 times in a row"), "{logs}");
+    assert!(
+        logs.contains("config.json"),
+        "the child's error is named:\n{logs}"
+    );
+    let run_dir = run.run_dir_arg();
+    assert!(
+        wait_until(SHUTDOWN, || processes_mentioning(&[&run_dir]).is_empty()),
+        "children outlived the supervisor: {:?}\n{logs}",
+        processes_mentioning(&[&run_dir]),
+    );
 }
