@@ -7,6 +7,7 @@
 //! the other.
 
 mod harness;
+mod kill_storm;
 mod layering;
 mod own_data;
 mod reproduce;

@@ -1,0 +1,183 @@
+//! A kill storm under the supervisor (`learner train`): while a small budget trains,
+//! SIGKILLs at evenly spaced points of the budget, of the learner and of a randomly
+//! chosen actor in turn (a seeded choice). Asserts that the budget is reached; that every
+//! restarted learner resumed from the newest checkpoint written before its kill (so
+//! training never goes back by more than one checkpoint interval); that the final
+//! weights are finite and are the newest checkpoint, at the final update count the
+//! learner printed; and that no process or shared memory of the run is left.
+//!
+//! Each kill waits on state (the run's frame count passing the kill's mark, the victim
+//! process existing), never on time, so a slow machine only makes it take longer.
+
+use std::path::PathBuf;
+use std::time::{Duration, SystemTime};
+
+use learning::checkpoint::Checkpoint;
+use system_tests::{TestRun, binaries, process_alive, processes_mentioning, wait_until};
+
+/// Kills in the storm.
+const KILLS: u64 = 6;
+/// The budget: 20 frames per update (2 actors x 2 envs x T = 5).
+const BUDGET_FRAMES: u64 = 40_000;
+/// Generous bound for any one step of the storm (a restart, the next mark).
+const STEP: Duration = Duration::from_secs(90);
+
+/// The live pid of the run's process whose arguments contain all of `args`.
+fn child_pid(run: &TestRun, args: &[&str]) -> Option<u32> {
+    let run_dir = run.run_dir_arg();
+    let mut wanted = vec![run_dir.as_str()];
+    wanted.extend_from_slice(args);
+    match processes_mentioning(&wanted).as_slice() {
+        [pid] => Some(*pid),
+        _ => None,
+    }
+}
+
+fn learner_log(run: &TestRun) -> String {
+    std::fs::read_to_string(run.run_dir.join("logs/learner.log")).unwrap_or_default()
+}
+
+/// The update counts of every `resumed from ... at update N` line of the learner's log.
+fn resumes(run: &TestRun) -> Vec<u64> {
+    learner_log(run)
+        .lines()
+        .filter(|line| line.starts_with("resumed from"))
+        .filter_map(|line| line.rsplit(' ').next()?.parse().ok())
+        .collect()
+}
+
+/// The newest checkpoint whose file was complete (renamed into place) by `moment`.
+fn newest_written_by(run: &TestRun, moment: SystemTime) -> Option<(u64, PathBuf)> {
+    run.checkpoints().into_iter().rfind(|(_, path)| {
+        std::fs::metadata(path)
+            .and_then(|meta| meta.modified())
+            .is_ok_and(|written| written <= moment)
+    })
+}
+
+#[test]
+fn a_kill_storm_loses_at_most_one_checkpoint_interval_per_learner_kill_and_the_budget_is_reached() {
+    let mut run = TestRun::new("kill-storm");
+    run.config.frames = BUDGET_FRAMES;
+    run.config.runtime.actors = 2;
+    run.config.runtime.messages_per_update = 2;
+    run.config.runtime.checkpoint_every_s = 0.5;
+    run.config.runtime.keep_checkpoints = 1000;
+    run.write_config();
+    let run_dir = run.run_dir_arg();
+    let supervisor = run.spawn(
+        "supervisor",
+        &binaries().learner,
+        &["train", "--resume", &run_dir, "--skip-eval"],
+    );
+    let live = {
+        run.wait_for_metrics(STEP, |row| row.updates() >= 1)
+            .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
+        run.markers().capture_live()
+    };
+
+    let mut state = 0x5eed_u64;
+    let mut learner_kills = 0;
+    for kill in 0..KILLS {
+        let mark = BUDGET_FRAMES * (kill + 1) / (KILLS + 2);
+        run.wait_for_metrics(STEP, |row| row.frames() >= mark)
+            .unwrap_or_else(|| {
+                panic!(
+                    "kill {kill}: {mark} frames not reached:\n{}",
+                    run.all_logs()
+                )
+            });
+        state = sim::seeds::splitmix64(state);
+        let victim_args: &[&str] = match (kill % 2, state % 2) {
+            (0, _) => &["serve"],
+            (_, 0) => &["--id", "0"],
+            _ => &["--id", "1"],
+        };
+        let mut victim = None;
+        assert!(
+            wait_until(STEP, || {
+                victim = child_pid(&run, victim_args);
+                victim.is_some()
+            }),
+            "kill {kill}: no {victim_args:?} process:\n{}",
+            run.all_logs()
+        );
+        let victim = victim.unwrap();
+        let resumes_before = resumes(&run).len();
+        let killed_at = SystemTime::now();
+        system_tests::signal(victim, "KILL");
+        assert!(
+            wait_until(STEP, || !process_alive(victim)),
+            "kill {kill}: {victim} survived SIGKILL"
+        );
+        if victim_args == ["serve"] {
+            learner_kills += 1;
+            let newest = newest_written_by(&run, killed_at).map_or(0, |(updates, _)| updates);
+            assert!(
+                wait_until(STEP, || resumes(&run).len() > resumes_before),
+                "kill {kill}: the learner was not restarted:\n{}",
+                run.all_logs()
+            );
+            let resumed_at = resumes(&run)[resumes_before];
+            assert!(
+                resumed_at >= newest,
+                "kill {kill}: resumed at update {resumed_at}, but checkpoint {newest} was written before the kill"
+            );
+        } else {
+            assert!(
+                wait_until(STEP, || child_pid(&run, victim_args)
+                    .is_some_and(|pid| pid != victim)),
+                "kill {kill}: {victim_args:?} was not restarted:\n{}",
+                run.all_logs()
+            );
+        }
+    }
+
+    let status = run
+        .wait_exit(supervisor, STEP * 2)
+        .unwrap_or_else(|| panic!("the budget was not reached:\n{}", run.all_logs()));
+    assert!(status.success(), "{}", run.all_logs());
+    let log = learner_log(&run);
+    let final_line = log
+        .lines()
+        .rfind(|line| line.starts_with("final: updates"))
+        .unwrap_or_else(|| panic!("no final line:\n{log}"));
+    let final_updates: u64 = final_line
+        .split_whitespace()
+        .nth(2)
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{final_line}"));
+    let (newest_updates, newest_path) = run.checkpoints().pop().expect("a checkpoint");
+    assert_eq!(newest_updates, final_updates, "{final_line}");
+    let layout_hash = runtime::setup::model_for_run(&run.config)
+        .expect("model")
+        .layout()
+        .layout_hash();
+    let checkpoint = Checkpoint::read(&newest_path, layout_hash)
+        .unwrap_or_else(|e| panic!("{}: {e}", newest_path.display()));
+    assert!(
+        checkpoint.counters.frames >= BUDGET_FRAMES,
+        "{:?}",
+        checkpoint.counters
+    );
+    assert!(checkpoint.params.iter().all(|v| v.is_finite()));
+    assert!(
+        resumes(&run).len() >= learner_kills,
+        "{learner_kills} learner kills, {} resumes",
+        resumes(&run).len()
+    );
+
+    assert!(
+        wait_until(STEP, || processes_mentioning(&[&run_dir]).is_empty()),
+        "left running: {:?}\n{}",
+        processes_mentioning(&[&run_dir]),
+        run.all_logs()
+    );
+    assert!(
+        wait_until(STEP, || live.leftovers().is_empty()
+            && run.markers().existing_services().is_empty()),
+        "left behind: {:?}, services {:?}",
+        live.leftovers(),
+        run.markers().existing_services()
+    );
+}
