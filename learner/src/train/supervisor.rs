@@ -326,11 +326,95 @@ fn prepare_run(args: &TrainArgs, options: &SupervisorOptions) -> Result<RunConfi
     }
     cfg.check().map_err(anyhow::Error::msg)?;
     ServiceNames::for_run(&cfg.runtime.run_id)?;
+    if let Some(free) = free_bytes(Path::new(SHARED_MEMORY_DIR)) {
+        let needed = shared_memory_bytes(&cfg)?;
+        if let Some(problem) = shared_memory_shortfall(&needed, free) {
+            bail!("{problem}");
+        }
+    }
     let run_dir = RunDir::new(&cfg.run_dir);
     run_dir.create_with_config(&cfg)?;
     std::fs::create_dir_all(run_dir.logs_dir())
         .with_context(|| format!("cannot create {}", run_dir.logs_dir().display()))?;
     Ok(cfg)
+}
+
+/// Where iceoryx2 keeps its shared memory on Linux.
+const SHARED_MEMORY_DIR: &str = "/dev/shm";
+
+/// The shared memory a run's services map, by part (iceoryx2 preallocates every
+/// sample a port may ever hold; `runtime::transport::TransportConfig`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SharedMemoryNeed {
+    /// Actor processes, each with a trajectory publisher.
+    pub actors: usize,
+    /// One actor's trajectory queues, bytes.
+    pub per_actor: u64,
+    /// The learner's weights publisher, bytes.
+    pub weights: u64,
+}
+
+impl SharedMemoryNeed {
+    pub fn total(&self) -> u64 {
+        self.actors as u64 * self.per_actor + self.weights
+    }
+}
+
+/// What `cfg`'s services will map in shared memory.
+pub fn shared_memory_bytes(cfg: &RunConfig) -> Result<SharedMemoryNeed> {
+    let model = runtime::setup::model_for_run(cfg)?;
+    let dims = model.dims();
+    let layout = runtime::transport::TrajectoryLayout::new(
+        cfg.rollout,
+        cfg.envs,
+        dims.visual_len,
+        dims.scores_len,
+    )?;
+    let transport = cfg.runtime.transport_config();
+    Ok(SharedMemoryNeed {
+        actors: cfg.runtime.actors,
+        per_actor: transport.trajectory_memory_bytes(&layout) as u64,
+        weights: transport.weights_memory_bytes(model.layout().len()) as u64,
+    })
+}
+
+/// The error to stop with when `need` does not fit in `free` bytes of shared memory
+/// (tmpfs maps the segments sparsely, so an oversized run would start and then die
+/// of SIGBUS at its first write past the limit); `None` when it fits.
+pub fn shared_memory_shortfall(need: &SharedMemoryNeed, free: u64) -> Option<String> {
+    const MIB: f64 = 1024.0 * 1024.0;
+    (need.total() > free).then(|| {
+        format!(
+            "the run's shared memory needs {:.0} MiB ({} actor(s) x {:.1} MiB of trajectory \
+             queues + {:.1} MiB of weights), but {SHARED_MEMORY_DIR} has {:.0} MiB free: \
+             enlarge it (in Docker `--shm-size=1g`; else `mount -o remount,size=1G \
+             {SHARED_MEMORY_DIR}`), or train with fewer --actors or --envs",
+            need.total() as f64 / MIB,
+            need.actors,
+            need.per_actor as f64 / MIB,
+            need.weights as f64 / MIB,
+            free as f64 / MIB
+        )
+    })
+}
+
+/// Bytes an unprivileged process may still allocate on the filesystem at `path`, or
+/// `None` when it cannot be asked (no such directory).
+fn free_bytes(path: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let c_path = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
+    let mut stats = std::mem::MaybeUninit::<libc::statvfs>::uninit();
+    // SAFETY: `c_path` is a valid NUL-terminated string and `stats` is writable
+    // memory of the right type; statvfs fills it completely when it returns 0.
+    let status = unsafe { libc::statvfs(c_path.as_ptr(), stats.as_mut_ptr()) };
+    if status != 0 {
+        return None;
+    }
+    // SAFETY: statvfs returned 0, so `stats` is initialised.
+    let stats = unsafe { stats.assume_init() };
+    // The field types differ between targets (u32 on 32-bit ones).
+    #[allow(clippy::unnecessary_cast)]
+    Some(stats.f_bavail as u64 * stats.f_frsize as u64)
 }
 
 /// The `/dev/shm` entries iceoryx2 created (`iox2*`).
@@ -427,7 +511,7 @@ pub fn train_supervised(
         actor.spawn()?;
     }
 
-    let outcome = supervise(&shutdown, &mut learner, &mut actors)?;
+    let outcome = supervise(&shutdown, &RunDir::new(&run_dir), &mut learner, &mut actors)?;
     stop_after(outcome, &mut learner, &mut actors);
     print_time_breakdowns(&RunDir::new(&run_dir));
     let (leftover_services, leftover_shm) = check_shared_memory(&names, &shm_before)?;
@@ -521,15 +605,29 @@ fn children(
 
 /// Watches the children until the learner finishes its budget (`Finished`) or a
 /// signal asks to stop (`Interrupted`); restarts any child that dies, with backoff,
-/// and gives up (stopping everything) on a child that keeps crashing at start.
+/// and gives up (stopping everything) on a child that keeps crashing at start, or
+/// on a run directory removed under the running training.
 fn supervise(
     shutdown: &ShutdownFlag,
+    run_dir: &RunDir,
     learner: &mut Supervised,
     actors: &mut [Supervised],
 ) -> Result<RunOutcome> {
     loop {
         if shutdown.requested() {
             return Ok(RunOutcome::Interrupted);
+        }
+        if !run_dir.has_config() {
+            let mut all: Vec<&mut Supervised> = std::iter::once(&mut *learner)
+                .chain(actors.iter_mut())
+                .collect();
+            stop_children(&mut all, libc::SIGTERM, LEARNER_STOP_TIMEOUT);
+            let _ = cleanup_dead_nodes(CLEANUP_TIMEOUT);
+            bail!(
+                "the run directory {} was removed (or lost its config.json) under the running \
+                 training; the learner and actors are stopped (nothing is left to save to)",
+                run_dir.path().display()
+            );
         }
         let mut learner_done = false;
         let mut give_up: Option<(String, PathBuf)> = None;

@@ -1,7 +1,9 @@
-//! Tests of the supervisor's pure pieces: the restart backoff schedule and run ids.
+//! Tests of the supervisor's pure pieces: the restart backoff schedule, run ids and
+//! the shared-memory check.
 
 use learner::train::supervisor::{
     BACKOFF_INITIAL, BACKOFF_MAX, BACKOFF_RESET_AFTER, RestartBackoff, make_run_id,
+    shared_memory_bytes, shared_memory_shortfall,
 };
 use runtime::transport::ServiceNames;
 use std::path::Path;
@@ -67,4 +69,34 @@ fn run_ids_are_valid_service_names_and_unique_per_start() {
         make_run_id(Path::new("a"), 1, 2),
         make_run_id(Path::new("a"), 1, 3)
     );
+}
+
+#[test]
+fn a_run_that_does_not_fit_in_shared_memory_is_refused_with_the_size_it_needs() {
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        train: learner::train::flags::TrainArgs,
+    }
+    // `learner train` with every default (nothing is written: resolving reads nothing).
+    let cfg = <Cli as clap::Parser>::parse_from(["learner"])
+        .train
+        .resolve()
+        .unwrap();
+    let need = shared_memory_bytes(&cfg).unwrap();
+    // The default run: 2 actors, GCN compact, 16 envs x T = 20 in the kitchen; measured
+    // in /dev/shm while such a run trained: 2 x 19.9 MB of trajectory segments and
+    // 23.1 MB of weights (62.9 MB).
+    assert_eq!(need.actors, 2);
+    assert!(
+        (19_000_000..21_000_000).contains(&need.per_actor),
+        "{need:?}"
+    );
+    assert!((22_000_000..24_000_000).contains(&need.weights), "{need:?}");
+    assert!(shared_memory_shortfall(&need, need.total()).is_none());
+    let problem = shared_memory_shortfall(&need, 64 * 1024 * 1024 - need.total() / 2)
+        .expect("a 64 MiB /dev/shm half full is too small");
+    assert!(problem.contains("needs 60 MiB"), "{problem}");
+    assert!(problem.contains("2 actor(s) x 19.0 MiB"), "{problem}");
+    assert!(problem.contains("--shm-size"), "{problem}");
 }

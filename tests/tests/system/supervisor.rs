@@ -282,3 +282,27 @@ fn a_child_that_fails_at_start_up_again_and_again_stops_the_supervisor_with_its_
         processes_mentioning(&[&run_dir]),
     );
 }
+
+#[test]
+fn a_run_directory_removed_under_a_running_training_stops_it_with_a_clear_error() {
+    let (mut run, supervisor) = start_supervised("supervisor-dir-removed");
+    run.wait_for_metrics(STARTUP, |row| row.updates() >= 5)
+        .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
+    std::fs::remove_dir_all(&run.run_dir).unwrap();
+    let status = run
+        .wait_exit(supervisor, STARTUP)
+        .unwrap_or_else(|| panic!("the supervisor went on:\n{}", run.all_logs()));
+    assert!(!status.success());
+    let log = run.log(supervisor);
+    assert!(
+        log.contains("was removed (or lost its config.json) under the running training"),
+        "{log}"
+    );
+    assert!(!log.contains("restarting"), "no crash loop:\n{log}");
+    let run_dir = run.run_dir_arg();
+    assert!(
+        wait_until(SHUTDOWN, || processes_mentioning(&[&run_dir]).is_empty()),
+        "children outlived the supervisor: {:?}\n{log}",
+        processes_mentioning(&[&run_dir]),
+    );
+}
