@@ -56,6 +56,9 @@ enum Command {
     RenderEpisode(learner::reporting::render_command::RenderEpisodeArgs),
     /// Print a model's parameter count and FLOPs per frame.
     ModelInfo(learner::reporting::model_info::ModelInfoArgs),
+    /// The multi-process trainer's throughput model: calibrate per-frame costs on one
+    /// run's time breakdowns, check them against other runs, predict N cores.
+    Scaling(learner::reporting::scaling::ScalingArgs),
     /// The learner process of a multi-process run (started by `learner train`).
     #[command(hide = true)]
     Serve(learner::train::serve::ServeArgs),
@@ -134,6 +137,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::PlotCurves(args) => Ok(learner::reporting::plots::plot_curves(&args)?),
         Command::RenderEpisode(args) => learner::reporting::render_command::render_episode(&args),
         Command::ModelInfo(args) => learner::reporting::model_info::model_info(&args),
+        Command::Scaling(args) => learner::reporting::scaling::scaling_command(&args),
         Command::Serve(args) => learner::train::serve::serve(&args).map(|_| ()),
     }
 }

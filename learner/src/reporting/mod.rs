@@ -5,9 +5,11 @@
 //! - [`episode_picture`]: one episode traced and drawn top-down.
 //! - [`render_command`]: `render-episode`, one traced episode as a PNG.
 //! - [`model_info`]: `model-info`, parameter count and FLOPs per frame.
+//! - [`scaling`]: `scaling`, the multi-process trainer's throughput model against runs.
 
 pub mod episode_picture;
 pub mod model_info;
 pub mod plots;
 pub mod render_command;
 pub mod results;
+pub mod scaling;

@@ -21,6 +21,31 @@ pub struct TimeBreakdown {
     pub frames: u64,
     /// Seconds per part; they sum to `wall_s`.
     pub parts: BTreeMap<String, f64>,
+    /// CPU time of the whole process (user + system, all threads) since it started;
+    /// parts are wall time, so on a busy machine this is what the process cost.
+    /// Breakdowns written before it was recorded read 0.
+    #[serde(default)]
+    pub cpu_s: f64,
+    /// Cores this process could run on (its CPU affinity); 0 in breakdowns written
+    /// before it was recorded.
+    #[serde(default)]
+    pub cores: usize,
+}
+
+/// CPU time this process has used so far (user + system, every thread), seconds; 0
+/// if the system cannot tell.
+pub fn process_cpu_s() -> f64 {
+    let mut usage = std::mem::MaybeUninit::<libc::rusage>::uninit();
+    // SAFETY: `usage` is writable memory of the right type; getrusage fills it
+    // completely when it returns 0.
+    let status = unsafe { libc::getrusage(libc::RUSAGE_SELF, usage.as_mut_ptr()) };
+    if status != 0 {
+        return 0.0;
+    }
+    // SAFETY: getrusage returned 0, so `usage` is initialised.
+    let usage = unsafe { usage.assume_init() };
+    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    seconds(usage.ru_utime) + seconds(usage.ru_stime)
 }
 
 impl TimeBreakdown {
@@ -110,6 +135,8 @@ impl Stopwatch {
             wall_s: (now - self.started).as_secs_f64(),
             frames,
             parts,
+            cpu_s: process_cpu_s(),
+            cores: std::thread::available_parallelism().map_or(0, |n| n.get()),
         }
     }
 }
@@ -146,6 +173,27 @@ mod tests {
     }
 
     #[test]
+    fn the_breakdown_carries_the_cpu_time_spent() {
+        let watch = Stopwatch::start("serial", "working");
+        let before = process_cpu_s();
+        // Work until this process has used 20 ms more CPU (however busy the machine).
+        let mut x = 0u64;
+        let spin = Instant::now();
+        while process_cpu_s() < before + 0.02 && spin.elapsed() < Duration::from_secs(60) {
+            for _ in 0..100_000 {
+                x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+            }
+        }
+        let breakdown = watch.breakdown(1);
+        assert!(breakdown.cpu_s >= before + 0.02, "{breakdown:?}, {before}");
+        // Written before cpu_s existed: reads 0.
+        let old: TimeBreakdown =
+            serde_json::from_str(r#"{"process":"actor-0","wall_s":1.0,"frames":2,"parts":{}}"#)
+                .unwrap();
+        assert_eq!(old.cpu_s, 0.0);
+    }
+
+    #[test]
     fn a_saved_breakdown_reads_back() {
         let dir = std::env::temp_dir().join(format!("timing-{}", std::process::id()));
         let path = dir.join("timing").join("actor-0.json");
@@ -158,6 +206,8 @@ mod tests {
                 ("stepping".to_string(), 0.5),
             ]
             .into(),
+            cpu_s: 1.25,
+            cores: 2,
         };
         breakdown.save(&path).unwrap();
         assert_eq!(TimeBreakdown::load(&path).unwrap(), breakdown);
