@@ -36,7 +36,8 @@ usage: scripts/reproduce.sh [options]
   --seeds LIST           training seeds (default 1,2,3)
   --frames N             frame budget of every run (default 1000000)
   --stop-curriculum N    start-distance curriculum of the with-Stop runs, in frames
-                         (`learner train --start-curriculum-frames`; default 0: off)
+                         (`learner train --start-curriculum-frames`; default 3/8 of
+                         --frames, as world v2's calibration used: 3M of 8M; 0: off)
   --ablations yes|no     the kitchen graph ablations (default yes)
   --jobs N               runs trained at once (default: chosen with the trainer)
   --trainer auto|serial|multi
@@ -61,7 +62,7 @@ WORLD=v2
 WORLD_FILE=
 SEEDS="1,2,3"
 FRAMES=1000000
-STOP_CURRICULUM=0
+STOP_CURRICULUM=
 ABLATIONS=yes
 JOBS=
 TRAINER=auto
@@ -101,6 +102,7 @@ if [[ -z "$RESULTS_MD" ]]; then
     if [[ "$RESULTS" == results ]]; then RESULTS_MD=RESULTS.md; else RESULTS_MD="$RESULTS/RESULTS.md"; fi
 fi
 [[ "$FRAMES" =~ ^[1-9][0-9]*$ ]] || die "--frames must be a positive integer, got '$FRAMES'"
+[[ -n "$STOP_CURRICULUM" ]] || STOP_CURRICULUM=$((FRAMES * 3 / 8))
 [[ "$STOP_CURRICULUM" =~ ^[0-9]+$ ]] || die "--stop-curriculum must be a number of frames, got '$STOP_CURRICULUM'"
 [[ -z "$JOBS" || "$JOBS" =~ ^[1-9][0-9]*$ ]] || die "--jobs must be a positive integer, got '$JOBS'"
 [[ "$EPISODES" =~ ^[1-9][0-9]*$ ]] || die "--episodes must be a positive integer, got '$EPISODES'"
