@@ -515,6 +515,31 @@ impl TestRun {
         self.run_dir.display().to_string()
     }
 
+    /// The one live process of this run whose arguments contain all of `args`
+    /// besides the run directory (e.g. `["serve"]`, `["--id", "1"]`): how a test finds
+    /// the children a supervisor started.
+    pub fn child_pid(&self, args: &[&str]) -> Option<u32> {
+        let run_dir = self.run_dir_arg();
+        let mut wanted = vec![run_dir.as_str()];
+        wanted.extend_from_slice(args);
+        match processes_mentioning(&wanted).as_slice() {
+            [pid] => Some(*pid),
+            _ => None,
+        }
+    }
+
+    /// Waits up to `timeout` for [`Self::child_pid`]; panics with every log if none.
+    pub fn wait_for_child(&self, args: &[&str], timeout: Duration) -> u32 {
+        let mut found = None;
+        if !wait_until(timeout, || {
+            found = self.child_pid(args);
+            found.is_some()
+        }) {
+            panic!("no {args:?} process of the run:\n{}", self.all_logs());
+        }
+        found.unwrap()
+    }
+
     /// This run's iceoryx2 markers.
     pub fn markers(&self) -> RunMarkers {
         RunMarkers::for_run(&self.run_id)

@@ -618,11 +618,7 @@ fn supervise(
             return Ok(RunOutcome::Interrupted);
         }
         if !run_dir.has_config() {
-            let mut all: Vec<&mut Supervised> = std::iter::once(&mut *learner)
-                .chain(actors.iter_mut())
-                .collect();
-            stop_children(&mut all, libc::SIGTERM, LEARNER_STOP_TIMEOUT);
-            let _ = cleanup_dead_nodes(CLEANUP_TIMEOUT);
+            stop_everything(learner, actors);
             bail!(
                 "the run directory {} was removed (or lost its config.json) under the running \
                  training; the learner and actors are stopped (nothing is left to save to)",
@@ -666,11 +662,7 @@ fn supervise(
             }
         }
         if let Some((name, log)) = give_up {
-            let mut all: Vec<&mut Supervised> = std::iter::once(&mut *learner)
-                .chain(actors.iter_mut())
-                .collect();
-            stop_children(&mut all, libc::SIGTERM, LEARNER_STOP_TIMEOUT);
-            let _ = cleanup_dead_nodes(CLEANUP_TIMEOUT);
+            stop_everything(learner, actors);
             bail!(
                 "{name} crashed {MAX_QUICK_CRASHES} times in a row, each within {} s of starting; giving up. Its last words: {} (see {})",
                 BACKOFF_RESET_AFTER.as_secs(),
@@ -695,6 +687,14 @@ fn supervise(
         }
         std::thread::sleep(POLL);
     }
+}
+
+/// Stops every child (SIGTERM, then SIGKILL after the learner's timeout) and cleans
+/// the shared memory of any that died: before the supervisor gives up on a run.
+fn stop_everything(learner: &mut Supervised, actors: &mut [Supervised]) {
+    let mut all: Vec<&mut Supervised> = std::iter::once(learner).chain(actors.iter_mut()).collect();
+    stop_children(&mut all, libc::SIGTERM, LEARNER_STOP_TIMEOUT);
+    let _ = cleanup_dead_nodes(CLEANUP_TIMEOUT);
 }
 
 /// The last non-empty line of a child's log (its error, when it failed at start-up).

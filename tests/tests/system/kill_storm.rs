@@ -22,17 +22,6 @@ const BUDGET_FRAMES: u64 = 40_000;
 /// Generous bound for any one step of the storm (a restart, the next mark).
 const STEP: Duration = Duration::from_secs(90);
 
-/// The live pid of the run's process whose arguments contain all of `args`.
-fn child_pid(run: &TestRun, args: &[&str]) -> Option<u32> {
-    let run_dir = run.run_dir_arg();
-    let mut wanted = vec![run_dir.as_str()];
-    wanted.extend_from_slice(args);
-    match processes_mentioning(&wanted).as_slice() {
-        [pid] => Some(*pid),
-        _ => None,
-    }
-}
-
 fn learner_log(run: &TestRun) -> String {
     std::fs::read_to_string(run.run_dir.join("logs/learner.log")).unwrap_or_default()
 }
@@ -93,16 +82,7 @@ fn a_kill_storm_loses_at_most_one_checkpoint_interval_per_learner_kill_and_the_b
             (_, 0) => &["--id", "0"],
             _ => &["--id", "1"],
         };
-        let mut victim = None;
-        assert!(
-            wait_until(STEP, || {
-                victim = child_pid(&run, victim_args);
-                victim.is_some()
-            }),
-            "kill {kill}: no {victim_args:?} process:\n{}",
-            run.all_logs()
-        );
-        let victim = victim.unwrap();
+        let victim = run.wait_for_child(victim_args, STEP);
         let resumes_before = resumes(&run).len();
         let killed_at = SystemTime::now();
         system_tests::signal(victim, "KILL");
@@ -125,7 +105,8 @@ fn a_kill_storm_loses_at_most_one_checkpoint_interval_per_learner_kill_and_the_b
             );
         } else {
             assert!(
-                wait_until(STEP, || child_pid(&run, victim_args)
+                wait_until(STEP, || run
+                    .child_pid(victim_args)
                     .is_some_and(|pid| pid != victim)),
                 "kill {kill}: {victim_args:?} was not restarted:\n{}",
                 run.all_logs()

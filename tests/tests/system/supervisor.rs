@@ -33,19 +33,6 @@ fn start_supervised(name: &str) -> (TestRun, Proc) {
     (run, supervisor)
 }
 
-/// The one live process of the run whose arguments contain all of `args` (besides the
-/// run directory), e.g. `["serve"]` or `["--id", "1"]`.
-fn child_pid(run: &TestRun, args: &[&str]) -> Option<u32> {
-    let run_dir = run.run_dir_arg();
-    let mut wanted = vec![run_dir.as_str()];
-    wanted.extend_from_slice(args);
-    let found = processes_mentioning(&wanted);
-    match found.as_slice() {
-        [pid] => Some(*pid),
-        _ => None,
-    }
-}
-
 /// SIGINT to the supervisor: it stops its children and exits 0; none is left.
 fn stop_supervised(run: &mut TestRun, supervisor: Proc) {
     run.interrupt_and_expect_clean_exit(supervisor, SHUTDOWN);
@@ -64,16 +51,7 @@ fn supervisor_restarts_a_killed_actor_and_updates_continue() {
     let before = run
         .wait_for_metrics(STARTUP, |row| row.updates() >= 5)
         .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
-    let mut victim = None;
-    assert!(
-        wait_until(STARTUP, || {
-            victim = child_pid(&run, &["--id", "1"]);
-            victim.is_some()
-        }),
-        "actor 1 not found:\n{}",
-        run.all_logs()
-    );
-    let victim = victim.unwrap();
+    let victim = run.wait_for_child(&["--id", "1"], STARTUP);
 
     system_tests::signal(victim, "KILL");
     let restart_note = run
@@ -83,7 +61,7 @@ fn supervisor_restarts_a_killed_actor_and_updates_continue() {
     let mut successor = None;
     assert!(
         wait_until(STARTUP, || {
-            successor = child_pid(&run, &["--id", "1"]).filter(|&pid| pid != victim);
+            successor = run.child_pid(&["--id", "1"]).filter(|&pid| pid != victim);
             successor.is_some()
         }),
         "actor 1 was not restarted:\n{}",
@@ -134,7 +112,8 @@ fn supervisor_restarts_a_killed_learner_which_resumes_from_its_checkpoint() {
         "fewer than 2 checkpoints:\n{}",
         run.all_logs()
     );
-    let learner = child_pid(&run, &["serve"])
+    let learner = run
+        .child_pid(&["serve"])
         .unwrap_or_else(|| panic!("no learner process:\n{}", run.all_logs()));
     let frames_at_kill = run.last_metrics().map_or(0, |row| row.frames());
 
@@ -205,7 +184,8 @@ fn a_learner_whose_supervisor_is_killed_stops_cleanly_with_a_final_checkpoint() 
     let (run, supervisor) = start_supervised("supervisor-killed");
     run.wait_for_metrics(STARTUP, |row| row.updates() >= 5)
         .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
-    let learner = child_pid(&run, &["serve"])
+    let learner = run
+        .child_pid(&["serve"])
         .unwrap_or_else(|| panic!("learner not found:\n{}", run.all_logs()));
     // The supervisor dies without a word; the kernel tells its children (SIGTERM),
     // and the learner's stdout, a pipe to the dead supervisor, is broken.
@@ -251,19 +231,11 @@ fn a_child_that_fails_at_start_up_again_and_again_stops_the_supervisor_with_its_
     let (mut run, supervisor) = start_supervised("supervisor-gives-up");
     run.wait_for_metrics(STARTUP, |row| row.updates() >= 5)
         .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
-    let mut victim = None;
-    assert!(
-        wait_until(STARTUP, || {
-            victim = child_pid(&run, &["--id", "1"]);
-            victim.is_some()
-        }),
-        "actor 1 not found:\n{}",
-        run.all_logs()
-    );
+    let victim = run.wait_for_child(&["--id", "1"], STARTUP);
     // config.json broken by hand under the running training: a restarted child cannot
     // start any more.
     std::fs::write(run.run_dir.join("config.json"), "{ \"room\": ").unwrap();
-    system_tests::signal(victim.unwrap(), "KILL");
+    system_tests::signal(victim, "KILL");
     // Restarts after 0.5 + 1 + 2 + 4 s, then it gives up.
     let status = run
         .wait_exit(supervisor, Duration::from_secs(120))
