@@ -164,6 +164,93 @@ fn stats_text(stats: Option<MeanStd>) -> String {
     }
 }
 
+/// How far apart two methods' SPL means are, in pooled seed standard deviations
+/// (`sqrt((s1^2 + s2^2) / 2)`), and what that says; `None` with fewer than 2 seeds of
+/// either method.
+fn verdict(gcn: MeanStd, other: MeanStd) -> Option<(f64, &'static str)> {
+    if gcn.n < 2 || other.n < 2 {
+        return None;
+    }
+    let pooled = ((gcn.std * gcn.std + other.std * other.std) / 2.0).sqrt();
+    let difference = gcn.mean - other.mean;
+    let text = if difference > 2.0 * pooled {
+        "GCN ahead by more than 2 pooled SDs"
+    } else if difference < -2.0 * pooled {
+        "GCN behind by more than 2 pooled SDs"
+    } else {
+        "within 2 pooled SDs: no difference shown"
+    };
+    Some((pooled, text))
+}
+
+/// The paper's claim, as the control asks it: GCN against A3C-scores (the same
+/// detector scores, no graph), SPL on unseen scenes with novel objects (and the other
+/// settings beside it), per room and Stop setting where both have evaluated runs.
+pub fn claim_table(runs: &[RunRecord]) -> String {
+    let settings = [
+        (
+            "unseen scenes, novel objects",
+            EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel),
+        ),
+        (
+            "unseen scenes, known objects",
+            EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Known),
+        ),
+        (
+            "seen scenes, novel objects",
+            EvalSetting::new(SceneSplit::Seen, ObjectSplit::Novel),
+        ),
+        (
+            "seen scenes, known objects",
+            EvalSetting::new(SceneSplit::Seen, ObjectSplit::Known),
+        ),
+    ];
+    let reports_of = |room: RoomType, with_stop: bool, method: &str| -> Vec<&EvalReport> {
+        runs.iter()
+            .filter(|r| r.config.room == room && r.config.with_stop == with_stop)
+            .filter(|r| canonical_method(&r.method()) == canonical_method(method))
+            .filter_map(|r| r.report.as_ref())
+            .collect()
+    };
+    let mut out = String::from(
+        "| room | Stop | setting | GCN SPL | A3C-scores SPL | GCN − A3C-scores | pooled SD | verdict |\n\
+         |---|---|---|---|---|---|---|---|\n",
+    );
+    let mut rows = 0;
+    for room in RoomType::ALL {
+        for with_stop in [true, false] {
+            let gcn = reports_of(room, with_stop, "GCN");
+            let scores = reports_of(room, with_stop, "A3C-scores");
+            if gcn.is_empty() || scores.is_empty() {
+                continue;
+            }
+            for (name, setting) in settings {
+                let spl = |reports: &[&EvalReport]| setting_stats(reports, setting, |s| s.spl);
+                let (Some(g), Some(a)) = (spl(&gcn), spl(&scores)) else {
+                    continue;
+                };
+                let (pooled, text) = match verdict(g, a) {
+                    Some((pooled, text)) => (format!("{pooled:.1}"), text),
+                    None => ("-".into(), "fewer than 2 seeds: no verdict"),
+                };
+                let _ = writeln!(
+                    out,
+                    "| {room} | {} | {name} | {} | {} | {:+.1} | {pooled} | {text} |",
+                    if with_stop { "yes" } else { "no" },
+                    stats_text(Some(g)),
+                    stats_text(Some(a)),
+                    g.mean - a.mean
+                );
+                rows += 1;
+            }
+        }
+    }
+    if rows == 0 {
+        return "No room has evaluated runs of both GCN and A3C-scores yet.\n".into();
+    }
+    out
+}
+
 /// Table 3: kitchen, no stop, SPL on unseen scenes / novel objects, for dropped
 /// nodes and edges, plus the fully connected and random graphs.
 pub fn ablation_table(runs: &[RunRecord]) -> String {
@@ -497,6 +584,16 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
          evaluated run for.\n"
     );
 
+    out.push_str("## GCN against A3C-scores (the paper's claim, with its control)\n\n");
+    out.push_str(
+        "SPL in %, mean ± sample std over seeds (n seeds). A3C-scores gets the same \
+         detector scores as the GCN through a fully connected layer, without the graph, so \
+         a GCN lead over it is what the graph adds. The verdict compares the difference \
+         of the means with 2 pooled seed standard deviations.\n\n",
+    );
+    out.push_str(&claim_table(&runs));
+    out.push('\n');
+
     out.push_str("## Knowledge-graph ablations\n\n");
     out.push_str(&ablation_table(&runs));
     out.push('\n');
@@ -706,5 +803,57 @@ mod tests {
             text.contains("| kitchen-a3c-s1 | kitchen | A3C | no | 1 | 1k | unfinished |"),
             "{text}"
         );
+    }
+
+    #[test]
+    fn the_claim_table_compares_gcn_with_a3c_scores_in_pooled_seed_deviations() {
+        let tmp =
+            TempDir(std::env::temp_dir().join(format!("results-claim-{}", std::process::id())));
+        let results = tmp.0.as_path();
+        for (seed, gcn, scores) in [(1, 4, 1), (2, 3, 2)] {
+            write_run(
+                results,
+                &format!("kitchen-gcn-s{seed}"),
+                &["--model", "gcn", "--seed", &seed.to_string()],
+                Some(&report("GCN", Some(seed), gcn)),
+            );
+            write_run(
+                results,
+                &format!("kitchen-a3c-scores-s{seed}"),
+                &["--model", "a3c-scores", "--seed", &seed.to_string()],
+                Some(&report("A3C-scores", Some(seed), scores)),
+            );
+        }
+        let runs = read_runs(results).unwrap();
+        let table = claim_table(&runs);
+        // SPL = SR / 2: GCN 50 and 37.5, A3C-scores 12.5 and 25; both std 8.8.
+        assert!(
+            table.contains(
+                "| kitchen | no | unseen scenes, novel objects | 43.8 ± 8.8 (n=2) | 18.8 ± 8.8 (n=2) | +25.0 | 8.8 | GCN ahead by more than 2 pooled SDs |"
+            ),
+            "{table}"
+        );
+        // One seed each: no verdict.
+        std::fs::remove_dir_all(results.join("runs/kitchen-gcn-s2")).unwrap();
+        let table = claim_table(&read_runs(results).unwrap());
+        assert!(table.contains("fewer than 2 seeds: no verdict"), "{table}");
+        assert_eq!(
+            verdict(
+                MeanStd {
+                    mean: 20.0,
+                    std: 5.0,
+                    n: 3
+                },
+                MeanStd {
+                    mean: 12.0,
+                    std: 5.0,
+                    n: 3
+                }
+            )
+            .map(|v| v.1),
+            Some("within 2 pooled SDs: no difference shown")
+        );
+        std::fs::remove_dir_all(results.join("runs")).unwrap();
+        assert!(claim_table(&[]).starts_with("No room has"));
     }
 }
