@@ -321,4 +321,7 @@ pictures() {
 for room in $(split "$NO_STOP_ROOMS"); do pictures "$RUNS/$room-gcn-s1" "$room"; done
 for room in $(split "$STOP_ROOMS"); do pictures "$RUNS/$room-gcn-stop-s1" "$room-stop"; done
 
-"$LEARNER" results --results "$RESULTS" --out "$RESULTS_MD"
+# The repository's RESULTS.md keeps world v1's runs (results/v1) as its appendix.
+appendix=()
+if [[ "$RESULTS" == results && -d results/v1/runs ]]; then appendix=(--appendix results/v1); fi
+"$LEARNER" results --results "$RESULTS" "${appendix[@]}" --out "$RESULTS_MD"
