@@ -568,6 +568,17 @@ impl TestRun {
         Proc(self.children.len() - 1)
     }
 
+    /// `learner train --resume <run> --skip-eval`: the supervisor over the run's own
+    /// config.json (written by [`Self::write_config`]).
+    pub fn spawn_supervisor(&mut self, label: &str) -> Proc {
+        let run_dir = self.run_dir_arg();
+        self.spawn(
+            label,
+            &binaries().learner,
+            &["train", "--resume", &run_dir, "--skip-eval"],
+        )
+    }
+
     /// `learner serve --run-dir <run>`.
     pub fn spawn_learner_serve(&mut self, label: &str) -> Proc {
         let run_dir = self.run_dir_arg();

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::time::{Duration, SystemTime};
 
 use learning::checkpoint::Checkpoint;
-use system_tests::{TestRun, binaries, process_alive, processes_mentioning, wait_until};
+use system_tests::{TestRun, process_alive, processes_mentioning, wait_until};
 
 /// Kills in the storm.
 const KILLS: u64 = 6;
@@ -54,11 +54,7 @@ fn a_kill_storm_loses_at_most_one_checkpoint_interval_per_learner_kill_and_the_b
     run.config.runtime.keep_checkpoints = 1000;
     run.write_config();
     let run_dir = run.run_dir_arg();
-    let supervisor = run.spawn(
-        "supervisor",
-        &binaries().learner,
-        &["train", "--resume", &run_dir, "--skip-eval"],
-    );
+    let supervisor = run.spawn_supervisor("supervisor");
     let live = {
         run.wait_for_metrics(STEP, |row| row.updates() >= 1)
             .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));

@@ -11,7 +11,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime};
 
-use system_tests::{Proc, TestRun, binaries, process_alive, processes_mentioning, wait_until};
+use system_tests::{Proc, TestRun, process_alive, processes_mentioning, wait_until};
 
 /// Upper bound for the supervisor to start its children and the first updates.
 const STARTUP: Duration = Duration::from_secs(45);
@@ -24,12 +24,7 @@ fn start_supervised(name: &str) -> (TestRun, Proc) {
     run.config.runtime.actors = 2;
     run.config.runtime.messages_per_update = 2;
     run.write_config();
-    let run_dir = run.run_dir_arg();
-    let supervisor = run.spawn(
-        "supervisor",
-        &binaries().learner,
-        &["train", "--resume", &run_dir, "--skip-eval"],
-    );
+    let supervisor = run.spawn_supervisor("supervisor");
     (run, supervisor)
 }
 
@@ -214,11 +209,7 @@ fn a_learner_whose_supervisor_is_killed_stops_cleanly_with_a_final_checkpoint() 
 
     // `learner train --resume` continues the run from there.
     let mut run = run;
-    let resumed = run.spawn(
-        "supervisor-resumed",
-        &binaries().learner,
-        &["train", "--resume", &run_dir, "--skip-eval"],
-    );
+    let resumed = run.spawn_supervisor("supervisor-resumed");
     run.wait_for_line(resumed, &format!("at update {newest}"), STARTUP)
         .unwrap_or_else(|| panic!("not resumed at update {newest}:\n{}", run.all_logs()));
     run.wait_for_metrics(STARTUP, |row| row.updates() >= newest + 5)
