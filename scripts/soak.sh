@@ -74,7 +74,10 @@ start_storm() {
     supervisor=$!
 }
 
-shm_before=$(ls /dev/shm 2>/dev/null | grep '^iox2' | sort || true)
+# iceoryx2's machine-wide management segment (`iox2_..._node..._global_mgmt`, 16 bytes)
+# is created by the first iceoryx2 process on a machine and kept by design: not a run's.
+iox2_entries() { ls /dev/shm 2>/dev/null | grep '^iox2' | grep -v 'global_mgmt$' | sort || true; }
+shm_before=$(iox2_entries)
 common=(--room "$ROOM" --model "$MODEL" --seed "$SEED" --skip-eval --log-every 0.5)
 
 # --- 1. The storm. -----------------------------------------------------------------------
@@ -155,7 +158,7 @@ calm_s=$(echo "$(now) - $t0" | bc)
 calm_rolling=$(rolling_of "$calm")
 sleep 2
 left_calm=$( (pgrep -f "$calm" || true) | wc -l)
-shm_after=$(ls /dev/shm 2>/dev/null | grep '^iox2' | sort || true)
+shm_after=$(iox2_entries)
 shm_new=$(comm -13 <(echo "$shm_before") <(echo "$shm_after") | grep -c . || true)
 
 # --- 3. Report. -----------------------------------------------------------------------------
