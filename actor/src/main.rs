@@ -2,6 +2,11 @@
 //! Reads `DIR/config.json`, joins the run's services and streams trajectories until
 //! SIGINT/SIGTERM (exit 0) or until no learner took one for `--max-idle-s` (exit 3);
 //! any error exits 1 with the message on stderr.
+//!
+//! `actor --connect tcp/HOST:PORT --run-id ID --credentials FILE --id K [--run-dir DIR]`:
+//! the same, as a remote actor of a learner on another host (started with
+//! `learner train --listen`); the configuration comes from that learner, DIR (optional)
+//! only receives this actor's time breakdown.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -10,7 +15,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 
-use actor::{ActorOptions, DEFAULT_MAX_IDLE, run_actor};
+use actor::{ActorOptions, DEFAULT_MAX_IDLE, RemoteTarget, run_actor, run_remote_actor};
 use runtime::transport::ShutdownFlag;
 
 /// One actor process of a priornav training run (started by `learner train`, or by
@@ -18,9 +23,21 @@ use runtime::transport::ShutdownFlag;
 #[derive(Debug, Parser)]
 #[command(name = "actor", version)]
 struct Args {
-    /// Run directory holding the run's `config.json`.
-    #[arg(long)]
-    run_dir: PathBuf,
+    /// Run directory holding the run's `config.json` (a local actor). With --connect:
+    /// an optional local directory for this actor's time breakdown.
+    #[arg(long, required_unless_present = "connect")]
+    run_dir: Option<PathBuf>,
+    /// Join a learner on another host over the network instead (its `learner train
+    /// --listen` address, e.g. tcp/10.0.0.5:7447).
+    #[arg(long, value_name = "tcp/HOST:PORT", requires_all = ["run_id", "credentials"])]
+    connect: Option<String>,
+    /// With --connect: the run the learner must be training (printed by `learner train
+    /// --listen`).
+    #[arg(long, requires = "connect")]
+    run_id: Option<String>,
+    /// With --connect: a copy of the run's `remote-credentials` file.
+    #[arg(long, requires = "connect")]
+    credentials: Option<PathBuf>,
     /// This actor's id (labels its trajectories and seeds its environments).
     #[arg(long)]
     id: u32,
@@ -38,13 +55,36 @@ fn run(args: &Args) -> Result<u8> {
             args.max_idle_s
         );
     }
-    let cfg = runtime::run_dir::RunDir::new(&args.run_dir).read_config()?;
     let options = ActorOptions {
         max_idle: Duration::from_secs_f64(args.max_idle_s),
         ..ActorOptions::default()
     };
-    let report = run_actor(&cfg, args.id, &options, &shutdown)
-        .with_context(|| format!("actor {} of {}", args.id, args.run_dir.display()))?;
+    let report = match (
+        &args.connect,
+        &args.run_id,
+        &args.credentials,
+        &args.run_dir,
+    ) {
+        (Some(endpoint), Some(run_id), Some(credentials), local_dir) => {
+            runtime::transport::ServiceNames::for_run(run_id)?;
+            remote::session::check_endpoint(endpoint)?;
+            let target = RemoteTarget {
+                endpoint: endpoint.clone(),
+                run_id: run_id.clone(),
+                credentials: remote::Credentials::read(credentials)?,
+                local_dir: local_dir.clone(),
+            };
+            run_remote_actor(&target, args.id, &options, &shutdown)
+                .with_context(|| format!("remote actor {} of {endpoint}", args.id))?
+        }
+        (None, _, _, Some(run_dir)) => {
+            let cfg = runtime::run_dir::RunDir::new(run_dir).read_config()?;
+            run_actor(&cfg, args.id, &options, &shutdown)
+                .with_context(|| format!("actor {} of {}", args.id, run_dir.display()))?
+        }
+        // clap's requires / required_unless_present rule the rest out.
+        _ => bail!("give --run-dir DIR, or --connect with --run-id and --credentials"),
+    };
     Ok(report.exit.exit_code())
 }
 

@@ -27,12 +27,14 @@
 
 use std::time::{Duration, Instant};
 
+use remote::{RemoteError, RemoteLink, RemoteLoan};
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
 use runtime::timing::Stopwatch;
 use runtime::transport::{
-    ServiceNames, ShutdownFlag, TrajectoryPublisher, TransportError, TransportNode,
-    WeightsSubscriber, open_services,
+    EpisodeSummary, MessageError, ServiceNames, ShutdownFlag, TrajectoryLoan, TrajectoryPublisher,
+    TrajectoryRegionsMut, TransportError, TransportNode, WeightsSubscriber, WeightsView,
+    open_services,
 };
 
 use crate::stepping::{Actor, ActorError, episode_summary};
@@ -137,6 +139,9 @@ pub enum ProcessError {
     /// The iceoryx2 transport failed (names, services, ports, loan, send).
     #[error(transparent)]
     Transport(#[from] TransportError),
+    /// The remote transport failed (Zenoh session, declarations, send).
+    #[error(transparent)]
+    Remote(#[from] RemoteError),
 }
 
 /// The ports of one actor, opened by [`open_ports`] (all wiring in one place).
@@ -167,10 +172,133 @@ fn open_ports(cfg: &RunConfig, actor: &Actor) -> Result<Ports, TransportError> {
     })
 }
 
-/// The process loop's state: the actor, its ports, counters and clocks.
+/// How an actor reaches its learner: iceoryx2 shared memory on the same host, or a
+/// Zenoh session with a learner on another one. Both carry the same messages and
+/// offer the same loan → write in place → send shape, so the loop below is one.
+enum Link {
+    /// Shared memory (`actor --run-dir`).
+    Local(Box<Ports>),
+    /// The network (`actor --connect`).
+    Remote(Box<RemoteLink>),
+}
+
+/// A message being written, on either link.
+enum Loan<'a> {
+    Local(TrajectoryLoan<'a>),
+    Remote(RemoteLoan<'a>),
+}
+
+impl Loan<'_> {
+    fn regions(&mut self) -> TrajectoryRegionsMut<'_> {
+        match self {
+            Loan::Local(loan) => loan.regions(),
+            Loan::Remote(loan) => loan.regions(),
+        }
+    }
+
+    fn push_episode(&mut self, summary: EpisodeSummary) -> Result<(), MessageError> {
+        match self {
+            Loan::Local(loan) => loan.push_episode(summary),
+            Loan::Remote(loan) => loan.push_episode(summary),
+        }
+    }
+
+    /// Learners that got it (0: nobody).
+    fn send(self) -> Result<usize, ProcessError> {
+        Ok(match self {
+            Loan::Local(loan) => loan.send()?,
+            Loan::Remote(loan) => loan.send()?,
+        })
+    }
+}
+
+/// Poll interval of the remote link's waits (Zenoh has no wait on a node).
+const REMOTE_POLL: Duration = Duration::from_millis(10);
+
+impl Link {
+    fn latest_weights(&mut self) -> Result<Option<WeightsView<'_>>, ProcessError> {
+        Ok(match self {
+            Link::Local(ports) => ports.weights.latest()?,
+            Link::Remote(link) => link.weights.latest()?,
+        })
+    }
+
+    fn weights_rejected(&self) -> u64 {
+        match self {
+            Link::Local(ports) => ports.weights.rejected(),
+            Link::Remote(link) => link.weights.rejected(),
+        }
+    }
+
+    fn last_weights_rejection(&self) -> Option<String> {
+        match self {
+            Link::Local(ports) => ports.weights.last_rejection().map(ToString::to_string),
+            Link::Remote(link) => link.weights.last_rejection().map(ToString::to_string),
+        }
+    }
+
+    fn loan(&mut self, policy_version: u64) -> Result<Loan<'_>, ProcessError> {
+        Ok(match self {
+            Link::Local(ports) => Loan::Local(ports.trajectories.loan(policy_version)?),
+            Link::Remote(link) => Loan::Remote(link.trajectories.loan(policy_version)),
+        })
+    }
+
+    /// Whether a learner takes trajectories now.
+    fn learner_present(&self) -> bool {
+        match self {
+            Link::Local(ports) => ports.trajectories.subscriber_count() > 0,
+            Link::Remote(link) => link.trajectories.learner_present(),
+        }
+    }
+
+    /// Waits at most `timeout` for a learner to take trajectories.
+    fn wait_for_learner(
+        &self,
+        timeout: Duration,
+        shutdown: &ShutdownFlag,
+    ) -> Result<bool, ProcessError> {
+        match self {
+            Link::Local(ports) => {
+                Ok(ports
+                    .trajectories
+                    .wait_for_subscriber(&ports.node, timeout, Some(shutdown))?)
+            }
+            Link::Remote(link) => {
+                let start = Instant::now();
+                loop {
+                    if link.trajectories.learner_present() {
+                        return Ok(true);
+                    }
+                    if shutdown.requested() || start.elapsed() >= timeout {
+                        return Ok(false);
+                    }
+                    std::thread::sleep(REMOTE_POLL);
+                }
+            }
+        }
+    }
+
+    /// Frees a killed local learner's ports (the remote session needs no cleaning).
+    fn cleanup_dead_nodes(&self) {
+        if let Link::Local(ports) = self {
+            ports.node.cleanup_dead_nodes(CLEANUP_TIMEOUT);
+        }
+    }
+
+    /// Sleeps at most `cycle` (a signal ends a local wait early).
+    fn wait(&self, cycle: Duration) {
+        match self {
+            Link::Local(ports) => ports.node.wait(cycle),
+            Link::Remote(_) => std::thread::sleep(cycle.min(REMOTE_POLL * 10)),
+        }
+    }
+}
+
+/// The process loop's state: the actor, its link, counters and clocks.
 struct ActorProcess<'a> {
     actor: Actor,
-    ports: Ports,
+    link: Link,
     options: &'a ActorOptions,
     shutdown: &'a ShutdownFlag,
     counters: ActorCounters,
@@ -185,8 +313,9 @@ struct ActorProcess<'a> {
     /// Where the time goes: waiting for weights or a learner, taking weights, loaning
     /// a sample, inference, stepping, sending (a full queue's backpressure included).
     watch: Stopwatch,
-    /// Where the breakdown is written (`timing/actor-K.json`).
-    timing_path: std::path::PathBuf,
+    /// Where the breakdown is written (`timing/actor-K.json`); none for a remote actor
+    /// started without a local directory.
+    timing_path: Option<std::path::PathBuf>,
 }
 
 impl ActorProcess<'_> {
@@ -206,7 +335,7 @@ impl ActorProcess<'_> {
         let previous = self.actor.policy_version();
         let mut loaded = None;
         let mut refused_here = 0;
-        if let Some(view) = self.ports.weights.latest()? {
+        if let Some(view) = self.link.latest_weights()? {
             // The subscriber already validated them against the same expectation, so
             // the actor's own check cannot fail; if it ever did, the weights are
             // treated like any other invalid message rather than ending the process.
@@ -222,14 +351,13 @@ impl ActorProcess<'_> {
                 }
             }
         }
-        let rejected = self.ports.weights.rejected() + self.refused_by_actor + refused_here;
+        let rejected = self.link.weights_rejected() + self.refused_by_actor + refused_here;
         self.refused_by_actor += refused_here;
         if rejected > self.counters.weights_rejected {
             if !self.rejection_logged {
                 let why = self
-                    .ports
-                    .weights
-                    .last_rejection()
+                    .link
+                    .last_weights_rejection()
                     .map_or_else(String::new, |error| format!(": {error}"));
                 self.log(&format!(
                     "ignored an invalid weights message{why} (further ones are only counted)"
@@ -264,7 +392,7 @@ impl ActorProcess<'_> {
             if let Some(exit) = self.idle_exit() {
                 return Ok(Some(exit));
             }
-            self.ports.node.wait(CYCLE);
+            self.link.wait(CYCLE);
         }
     }
 
@@ -279,11 +407,7 @@ impl ActorProcess<'_> {
             if let Some(exit) = self.idle_exit() {
                 return Ok(Some(exit));
             }
-            if self.ports.trajectories.wait_for_subscriber(
-                &self.ports.node,
-                CYCLE,
-                Some(self.shutdown),
-            )? {
+            if self.link.wait_for_learner(CYCLE, self.shutdown)? {
                 return Ok(None);
             }
             self.take_weights()?;
@@ -298,10 +422,10 @@ impl ActorProcess<'_> {
             .last_cleanup
             .is_none_or(|at| at.elapsed() >= CLEANUP_EVERY);
         if due {
-            self.ports.node.cleanup_dead_nodes(CLEANUP_TIMEOUT);
+            self.link.cleanup_dead_nodes();
             self.last_cleanup = Some(Instant::now());
         }
-        if self.ports.trajectories.subscriber_count() == 0 {
+        if !self.link.learner_present() {
             self.counters.learner_losses += 1;
             self.log("no learner subscribed: waiting for one");
             let exit = self.wait_for_learner()?;
@@ -323,7 +447,7 @@ impl ActorProcess<'_> {
     fn send_rollout(&mut self) -> Result<usize, ProcessError> {
         let version = self.actor.policy_version().ok_or(ActorError::NoWeights)?;
         self.watch.switch("loan");
-        let mut loan = self.ports.trajectories.loan(version)?;
+        let mut loan = self.link.loan(version)?;
         let finished = {
             let mut regions = loan.regions();
             self.actor.rollout(&mut regions, &mut self.watch)?
@@ -374,12 +498,12 @@ impl ActorProcess<'_> {
     /// Writes the time breakdown so far into the run directory (best effort: a full
     /// disk must not stop the actor).
     fn save_timing(&self) {
+        let Some(path) = &self.timing_path else {
+            return;
+        };
         let breakdown = self.watch.breakdown(self.counters.frames);
-        if let Err(error) = breakdown.save(&self.timing_path) {
-            self.log(&format!(
-                "cannot write {}: {error}",
-                self.timing_path.display()
-            ));
+        if let Err(error) = breakdown.save(path) {
+            self.log(&format!("cannot write {}: {error}", path.display()));
         }
     }
 
@@ -431,7 +555,134 @@ pub fn run_actor(
     // Start-up (scene compilation, model) counts as "starting".
     let watch = Stopwatch::start(&format!("actor-{id}"), "starting");
     let actor = Actor::new(cfg, id)?;
-    let ports = open_ports(cfg, &actor)?;
+    let link = Link::Local(Box::new(open_ports(cfg, &actor)?));
+    let timing_path = RunDir::new(&cfg.run_dir).timing_path(&format!("actor-{id}"));
+    run_on_link(
+        cfg,
+        actor,
+        link,
+        (watch, Some(timing_path), start),
+        options,
+        shutdown,
+    )
+}
+
+/// Where a remote actor finds its learner.
+#[derive(Clone, Debug)]
+pub struct RemoteTarget {
+    /// The learner's `tcp/HOST:PORT`.
+    pub endpoint: String,
+    /// The run it must be training.
+    pub run_id: String,
+    /// The run's credentials (a copy of its `remote-credentials`).
+    pub credentials: remote::Credentials,
+    /// Where to write this actor's time breakdown (`timing/actor-K.json`), if anywhere.
+    pub local_dir: Option<std::path::PathBuf>,
+}
+
+/// How long one configuration query waits for the learner's answer.
+const CONFIG_QUERY_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// Runs remote actor `id` against the learner at `target`: connects (retrying while
+/// the learner is not there yet, up to `options.max_idle`), takes the run's
+/// configuration from the learner, then runs the same protocol as a local actor over
+/// the network. Credentials refused or a learner of another run end it with an error.
+pub fn run_remote_actor(
+    target: &RemoteTarget,
+    id: u32,
+    options: &ActorOptions,
+    shutdown: &ShutdownFlag,
+) -> Result<ActorReport, ProcessError> {
+    let start = Instant::now();
+    let watch = Stopwatch::start(&format!("actor-{id}"), "starting");
+    let idle = || ActorReport {
+        exit: ActorExit::LearnerAbsent {
+            waited: start.elapsed(),
+        },
+        counters: ActorCounters::default(),
+        policy_version: None,
+    };
+    let stopped = || ActorReport {
+        exit: ActorExit::Shutdown,
+        counters: ActorCounters::default(),
+        policy_version: None,
+    };
+    // 1. An authenticated session (Zenoh reports a refused password like an absent
+    //    learner, so both are retried and the last error is shown when giving up).
+    let mut said = false;
+    let session = loop {
+        match remote::RemoteSession::connect(&target.endpoint, &target.credentials) {
+            Ok(session) => break session,
+            Err(error) => {
+                if !said {
+                    eprintln!("actor {id}: {error}; retrying until a learner answers");
+                    said = true;
+                }
+                if shutdown.requested() {
+                    return Ok(stopped());
+                }
+                if start.elapsed() >= options.max_idle {
+                    eprintln!("actor {id}: giving up: {error}");
+                    return Ok(idle());
+                }
+                std::thread::sleep(CYCLE * 5);
+            }
+        }
+    };
+    // 2. The run's configuration, from the learner itself.
+    let config_json = loop {
+        if let Some(json) = session.fetch_config(&target.run_id, CONFIG_QUERY_TIMEOUT)? {
+            break json;
+        }
+        if shutdown.requested() {
+            return Ok(stopped());
+        }
+        if start.elapsed() >= options.max_idle {
+            return Ok(idle());
+        }
+    };
+    let mut cfg: RunConfig = serde_json::from_str(&config_json).map_err(|error| {
+        RemoteError::Protocol(format!("the learner's config.json does not parse: {error}"))
+    })?;
+    cfg.check()
+        .map_err(|error| RemoteError::Protocol(format!("the learner's config.json: {error}")))?;
+    if let Some(dir) = &target.local_dir {
+        cfg.run_dir = dir.clone();
+    }
+    let actor = Actor::new(&cfg, id)?;
+    let link = session.into_link(
+        &target.run_id,
+        id,
+        actor.trajectory_layout(),
+        actor.layout_hash(),
+        actor.num_actions(),
+        actor.weights_expectation(),
+    )?;
+    let timing_path = target
+        .local_dir
+        .as_ref()
+        .map(|dir| RunDir::new(dir).timing_path(&format!("actor-{id}")));
+    eprintln!("actor {id}: remote, learner at {}", target.endpoint);
+    run_on_link(
+        &cfg,
+        actor,
+        Link::Remote(Box::new(link)),
+        (watch, timing_path, start),
+        options,
+        shutdown,
+    )
+}
+
+/// The protocol on either link, from waiting for weights to the exit line.
+fn run_on_link(
+    cfg: &RunConfig,
+    actor: Actor,
+    link: Link,
+    (watch, timing_path, start): (Stopwatch, Option<std::path::PathBuf>, Instant),
+    options: &ActorOptions,
+    shutdown: &ShutdownFlag,
+) -> Result<ActorReport, ProcessError> {
+    let id = actor.id();
     let layout = actor.trajectory_layout();
     eprintln!(
         "actor {id}: run {} | {} {} {:?}, {} parameters | {} envs x T={} | ready in {:.2} s, \
@@ -448,7 +699,7 @@ pub fn run_actor(
     );
     let mut process = ActorProcess {
         actor,
-        ports,
+        link,
         options,
         shutdown,
         counters: ActorCounters::default(),
@@ -459,7 +710,7 @@ pub fn run_actor(
         rejection_logged: false,
         refused_by_actor: 0,
         watch,
-        timing_path: RunDir::new(&cfg.run_dir).timing_path(&format!("actor-{id}")),
+        timing_path,
     };
     let exit = process.run()?;
     let report = ActorReport {

@@ -30,6 +30,12 @@ struct TrainCommand {
     /// are then ignored); the learner resumes from its newest valid checkpoint.
     #[arg(long, conflicts_with = "config")]
     resume: Option<std::path::PathBuf>,
+    /// Also let remote actors join over the network, on this Zenoh TCP address (for
+    /// example tcp/0.0.0.0:7447); they authenticate with the run's
+    /// `remote-credentials` file. With --resume: changes the run's address (none keeps
+    /// the run's own).
+    #[arg(long, conflicts_with = "serial", value_name = "tcp/HOST:PORT")]
+    listen: Option<String>,
     /// Skip the evaluation on the paper's protocol at the end of a finished run.
     #[arg(long, conflicts_with = "serial")]
     skip_eval: bool,
@@ -115,6 +121,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Train(train) => {
             let options = learner::train::supervisor::SupervisorOptions {
                 actors: train.actors,
+                listen: train.listen,
                 resume: train.resume,
                 skip_eval: train.skip_eval,
             };

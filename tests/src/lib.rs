@@ -402,6 +402,15 @@ pub fn parse_metrics(text: &str) -> Vec<MetricsRow> {
         .collect()
 }
 
+/// A TCP port of 127.0.0.1 that was free a moment ago (the OS picks it): each test
+/// that listens gets its own.
+pub fn free_local_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|listener| listener.local_addr())
+        .map(|address| address.port())
+        .unwrap_or_else(|error| panic!("no free port on 127.0.0.1: {error}"))
+}
+
 /// A process this test started.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Proc(usize);
@@ -448,6 +457,7 @@ pub fn tiny_config(run_dir: &Path, run_id: &str) -> RunConfig {
             checkpoint_every_s: 1.0,
             keep_checkpoints: 5,
             max_actors: 4,
+            listen: None,
         },
     }
 }

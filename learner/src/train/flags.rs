@@ -829,6 +829,21 @@ mod tests {
     }
 
     #[test]
+    fn a_run_without_local_actors_needs_a_listening_address() {
+        let dir = TempDir::new("config-listen");
+        let alone = dir.write("alone.json", r#"{"runtime": {"actors": 0}}"#);
+        let err = resolve_given(&["--config", &alone]).unwrap_err();
+        assert!(err.contains("0 only with --listen"), "{err}");
+        let remote_only = dir.write(
+            "remote.json",
+            r#"{"runtime": {"actors": 0, "listen": "tcp/127.0.0.1:7447"}}"#,
+        );
+        let cfg = resolve_given(&["--config", &remote_only]).unwrap();
+        assert_eq!(cfg.runtime.actors, 0);
+        assert_eq!(cfg.runtime.listen.as_deref(), Some("tcp/127.0.0.1:7447"));
+    }
+
+    #[test]
     fn bad_config_files_are_refused_naming_the_key() {
         let dir = TempDir::new("config-bad");
         for (name, text, expected) in [
@@ -851,7 +866,7 @@ mod tests {
             (
                 "e.json",
                 r#"{"runtime": {"actors": 9}}"#,
-                "runtime.actors (--actors) must be in 1..=8, got 9",
+                "runtime.actors (--actors; 0 only with --listen) must be in 1..=8, got 9",
             ),
             ("f.json", r#"{"frames": 10"#, "is not valid JSON"),
             ("g.toml", "frames = ", "is not valid TOML"),

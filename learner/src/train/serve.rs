@@ -16,6 +16,12 @@
 //!   every checkpoint_every_s: atomic checkpoint, prune to keep_checkpoints
 //! ```
 //!
+//! Remote actors (`runtime.listen`, `learner train --listen tcp/HOST:PORT`): a
+//! [`LearnerGateway`] takes their trajectories from Zenoh into the same round, where
+//! they are validated and copied exactly like shared-memory ones (a message that does
+//! not decode, or belongs to another run, is counted as `malformed` / `wrong-run`),
+//! and it broadcasts the weights to them (at most ten times a second).
+//!
 //! Shutdown protocol: the loop ends when the frame budget is reached or SIGINT/SIGTERM
 //! sets the [`ShutdownFlag`] (checked every cycle; an idle cycle sleeps at most
 //! [`RECEIVE_CYCLE`] in `node.wait`, which a signal interrupts). A partly filled batch
@@ -37,6 +43,8 @@ use learning::checkpoint::TrainingCounters;
 use learning::model::ModelDims;
 use learning::trajectory::TrajectoryBatch;
 use learning::update::{Learner, UpdateStats};
+use remote::gateway::QUEUED_TRAJECTORIES;
+use remote::{LearnerGateway, RemoteTrajectory, WireError};
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
 use runtime::setup;
@@ -90,11 +98,15 @@ pub enum DropReason {
     OutOfRange,
     /// The update refused the batch the message was part of (counted per message).
     UpdateRejected,
+    /// A remote message that does not decode (not priornav's, cut, padded).
+    Malformed,
+    /// A remote message of another run.
+    WrongRun,
 }
 
 impl DropReason {
     /// Every reason, in display order.
-    pub const ALL: [DropReason; 9] = [
+    pub const ALL: [DropReason; 11] = [
         DropReason::Magic,
         DropReason::Version,
         DropReason::Layout,
@@ -104,6 +116,8 @@ impl DropReason {
         DropReason::NonFinite,
         DropReason::OutOfRange,
         DropReason::UpdateRejected,
+        DropReason::Malformed,
+        DropReason::WrongRun,
     ];
 
     /// The class of a validation failure.
@@ -127,6 +141,15 @@ impl DropReason {
         }
     }
 
+    /// The class of a remote message that did not decode.
+    pub fn of_wire(error: &WireError) -> DropReason {
+        if error.is_wrong_run() {
+            DropReason::WrongRun
+        } else {
+            DropReason::Malformed
+        }
+    }
+
     /// Short name for the progress line.
     pub fn name(self) -> &'static str {
         match self {
@@ -139,6 +162,8 @@ impl DropReason {
             DropReason::NonFinite => "non-finite",
             DropReason::OutOfRange => "out-of-range",
             DropReason::UpdateRejected => "update-rejected",
+            DropReason::Malformed => "malformed",
+            DropReason::WrongRun => "wrong-run",
         }
     }
 }
@@ -244,13 +269,39 @@ pub struct ServeSummary {
     pub checkpoint: PathBuf,
 }
 
+/// Actors feeding the learner: local ones (iceoryx2 publishers) and, when it
+/// listens, remote ones (ids heard from within the last 10 s) with the remote
+/// messages this learner process decoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ActorCount {
+    /// Connected local actors.
+    pub local: usize,
+    /// (recently heard remote actors, remote messages decoded); `None` when the
+    /// learner does not listen.
+    pub remote: Option<(usize, u64)>,
+}
+
+impl std::fmt::Display for ActorCount {
+    /// `2`, or `2 local + 1 remote (57 messages)`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.remote {
+            None => write!(f, "{}", self.local),
+            Some((actors, messages)) => write!(
+                f,
+                "{} local + {actors} remote ({messages} messages)",
+                self.local
+            ),
+        }
+    }
+}
+
 /// The serial trainer's progress line plus the multi-process counters.
 fn serve_progress_line(
     row: &MetricsRow,
     budget: u64,
     dropped: &DropCounts,
     gaps: &SequenceGaps,
-    actors: usize,
+    actors: ActorCount,
 ) -> String {
     let breakdown = dropped.breakdown();
     format!(
@@ -274,6 +325,14 @@ fn save_timing(watch: &Stopwatch, frames: u64, run_dir: &RunDir) {
     if let Err(error) = watch.breakdown(frames).save(&path) {
         eprintln!("cannot write {}: {error}", path.display());
     }
+}
+
+/// A trajectory waiting in the learner's round: from shared memory or from the network.
+enum Incoming {
+    /// A local actor's sample, read in place.
+    Local(ReceivedTrajectory),
+    /// A remote actor's message, decoded.
+    Remote(RemoteTrajectory),
 }
 
 /// The learner's intake: validated messages copied into the next update's batch,
@@ -304,11 +363,16 @@ impl Intake {
         }
     }
 
-    /// Validates one received message and copies it into the next free slot (or counts
-    /// why it was dropped); the sample is released at once. True when the batch is
-    /// full (and the next message starts a new one).
-    fn take(&mut self, received: ReceivedTrajectory) -> bool {
-        let copied = match received.view() {
+    /// Validates one received message (local or remote: the same validation) and
+    /// copies it into the next free slot (or counts why it was dropped); a local sample
+    /// is released at once. True when the batch is full (and the next message starts a
+    /// new one).
+    fn take(&mut self, received: Incoming, expectation: &Expectation) -> bool {
+        let view = match &received {
+            Incoming::Local(sample) => sample.view(),
+            Incoming::Remote(message) => message.view(expectation),
+        };
+        let copied = match view {
             Ok(view) => {
                 self.gaps.observe(view.actor_id(), view.sequence());
                 for summary in view.episodes() {
@@ -366,7 +430,7 @@ impl Progress {
         cfg: &RunConfig,
         stats: &UpdateStats,
         intake: &Intake,
-        actors: usize,
+        actors: ActorCount,
     ) -> Result<bool> {
         let counters = stats.counters;
         let done = counters.frames >= cfg.frames;
@@ -441,6 +505,33 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         len: learner.params().len(),
     })?;
     weights.publish(learner.counters().policy_version, learner.params())?;
+    let mut gateway = match &cfg.runtime.listen {
+        Some(endpoint) => Some(
+            LearnerGateway::listen(
+                endpoint,
+                &cfg.runtime.run_id,
+                &run_dir.remote_credentials_path(),
+                &config_json,
+            )
+            .with_context(|| format!("cannot listen for remote actors on {endpoint}"))?,
+        ),
+        None => None,
+    };
+    if let Some(gateway) = &gateway {
+        say!(
+            "listening for remote actors on {}: actor --connect {} --run-id {} --credentials {} --id K",
+            gateway.endpoint(),
+            gateway.endpoint(),
+            cfg.runtime.run_id,
+            run_dir.remote_credentials_path().display()
+        );
+    }
+    let actor_count = |local: usize, gateway: &Option<LearnerGateway>| ActorCount {
+        local,
+        remote: gateway
+            .as_ref()
+            .map(|gateway| (gateway.actors_connected(), gateway.counters().decoded)),
+    };
 
     // Buffers, reused for the whole run.
     let messages_per_update = cfg.runtime.messages_per_update.max(1);
@@ -469,6 +560,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let mut last_checkpoint_updates = learner.counters().updates;
     let mut last: Option<UpdateStats> = None;
     let mut pending = VecDeque::new();
+    let mut local_round = VecDeque::new();
 
     let stop = loop {
         if shutdown.requested() {
@@ -477,26 +569,50 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         if learner.counters().frames >= cfg.frames {
             break StopReason::BudgetReached;
         }
-        // A (re)started actor gets the latest weights from history at once.
+        // A (re)started actor gets the latest weights from history at once; a remote
+        // one from the next broadcast (repeated every second while nothing changes).
         weights.update_connections()?;
+        if let Some(gateway) = &mut gateway {
+            gateway.publish_weights(
+                layout_hash,
+                learner.counters().policy_version,
+                learner.params(),
+            )?;
+        }
 
         // Drain the queue until a batch is complete.
         // A round takes turns between the actors (see receive_round); its samples stay
         // borrowed until worked off, also across an update.
         if pending.is_empty() {
             watch.switch("receiving");
-            trajectories.receive_round(&mut pending)?;
+            trajectories.receive_round(&mut local_round)?;
+            pending.extend(local_round.drain(..).map(Incoming::Local));
+            if let Some(gateway) = &mut gateway {
+                let dropped = &mut intake.dropped;
+                gateway.receive(
+                    messages_per_update.max(QUEUED_TRAJECTORIES),
+                    |message| pending.push_back(Incoming::Remote(message)),
+                    |error| dropped.count(DropReason::of_wire(error)),
+                )?;
+            }
         }
         let received_any = !pending.is_empty();
         while let Some(received) = pending.pop_front() {
             watch.switch("validating and copying");
-            let batch_full = intake.take(received);
+            let batch_full = intake.take(received, &expectation);
             if batch_full {
                 match learner.update_marked(&intake.batch, &mut watch) {
                     Ok(stats) => {
                         last = Some(stats);
                         watch.switch("publishing weights");
                         weights.publish(stats.counters.policy_version, learner.params())?;
+                        if let Some(gateway) = &mut gateway {
+                            gateway.publish_weights(
+                                layout_hash,
+                                stats.counters.policy_version,
+                                learner.params(),
+                            )?;
+                        }
                         if snapshots.due(stats.counters.frames) {
                             watch.switch("checkpointing");
                             writer.snapshot(&learner)?;
@@ -516,14 +632,15 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         let counters = learner.counters();
         if let Some(stats) = &last {
             watch.switch("logging");
-            if progress.log_if_due(&cfg, stats, &intake, trajectories.publisher_count())? {
+            let actors = actor_count(trajectories.publisher_count(), &gateway);
+            if progress.log_if_due(&cfg, stats, &intake, actors)? {
                 save_timing(&watch, counters.frames - start_frames, run_dir);
             }
         }
         if intake.last_message.elapsed().as_secs_f64() >= WAITING_NOTICE_S {
             say!(
                 "waiting for trajectories: {} actor(s) connected, dropped {}",
-                trajectories.publisher_count(),
+                actor_count(trajectories.publisher_count(), &gateway),
                 intake.dropped.total()
             );
             intake.last_message = Instant::now();
@@ -571,6 +688,18 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         counters.updates,
         counters.frames
     );
+    if let Some(gateway) = gateway {
+        let c = gateway.counters();
+        say!(
+            "remote: {} messages decoded from {} actor(s), {} malformed, {} of another run, {} weights broadcasts",
+            c.decoded,
+            gateway.actors_seen(),
+            c.malformed,
+            c.wrong_run,
+            c.weights_sent
+        );
+        gateway.close();
+    }
     Ok(ServeSummary {
         stop,
         updates: counters.updates,

@@ -124,6 +124,9 @@ pub fn make_run_id(run_dir: &Path, pid: u32, unix_millis: u128) -> String {
 pub struct SupervisorOptions {
     /// Actor processes; `None`: the run's config (2 for a new run).
     pub actors: Option<usize>,
+    /// Listen for remote actors on this address; `None`: the run's config (none for a
+    /// new run).
+    pub listen: Option<String>,
     /// Continue this run directory with its own config.json.
     pub resume: Option<PathBuf>,
     /// Do not evaluate at the end.
@@ -320,9 +323,18 @@ fn prepare_run(args: &TrainArgs, options: &SupervisorOptions) -> Result<RunConfi
     if let Some(actors) = options.actors {
         cfg.runtime.actors = actors;
         if options.resume.is_none() {
-            // One message from each actor per update.
-            cfg.runtime.messages_per_update = actors;
+            // One message from each actor per update (one at least: with --actors 0
+            // every message comes from remote actors).
+            cfg.runtime.messages_per_update = actors.max(1);
         }
+    }
+    if let Some(endpoint) = &options.listen {
+        cfg.runtime.listen = Some(endpoint.clone());
+    }
+    if let Some(endpoint) = &cfg.runtime.listen {
+        // Here rather than in the learner: a bad address must stop the run once, not
+        // crash every learner start.
+        remote::session::check_endpoint(endpoint)?;
     }
     cfg.check().map_err(anyhow::Error::msg)?;
     ServiceNames::for_run(&cfg.runtime.run_id)?;
@@ -505,6 +517,19 @@ pub fn train_supervised(
         cfg.envs,
         logs.display()
     ));
+    if let Some(endpoint) = &cfg.runtime.listen {
+        let credentials = RunDir::new(&run_dir).remote_credentials_path();
+        remote::Credentials::read_or_create(&credentials)?;
+        // A wildcard listening address is not one to connect to.
+        let endpoint = endpoint.replace("0.0.0.0", "<this host>");
+        note(&format!(
+            "remote actors join with: actor --connect {endpoint} --run-id {} --credentials {} --id K \
+             (a copy of that file on their host; K unique, at least {})",
+            cfg.runtime.run_id,
+            credentials.display(),
+            cfg.runtime.actors
+        ));
+    }
     let start = Instant::now();
     learner.spawn()?;
     for actor in &mut actors {

@@ -213,6 +213,40 @@ fn drop_reasons_are_counted_by_class() {
 }
 
 #[test]
+fn undecodable_remote_messages_are_counted_apart_from_other_runs_messages() {
+    use remote::wire::{decode_trajectory, encode_trajectory};
+    use runtime::transport::{TrajectoryHeader, TrajectoryLayout};
+    let layout = TrajectoryLayout::new(2, 1, 3, 2).unwrap();
+    let header = TrajectoryHeader::new(&layout, 5, 0, 4);
+    let mut bytes = Vec::new();
+    encode_trajectory(&mut bytes, "run-b", &header, &vec![0.0; layout.total_len()]);
+    let mut counts = DropCounts::default();
+    for error in [
+        decode_trajectory(&bytes, "run-a").unwrap_err(),
+        decode_trajectory(&bytes[..bytes.len() - 1], "run-b").unwrap_err(),
+        decode_trajectory(b"garbage", "run-b").unwrap_err(),
+    ] {
+        counts.count(DropReason::of_wire(&error));
+    }
+    assert_eq!(counts.breakdown(), "malformed 2, wrong-run 1");
+}
+
+#[test]
+fn the_actor_count_shows_remote_actors_only_when_the_learner_listens() {
+    use learner::train::serve::ActorCount;
+    let local = ActorCount {
+        local: 2,
+        remote: None,
+    };
+    assert_eq!(local.to_string(), "2");
+    let both = ActorCount {
+        local: 1,
+        remote: Some((2, 57)),
+    };
+    assert_eq!(both.to_string(), "1 local + 2 remote (57 messages)");
+}
+
+#[test]
 fn sequence_gaps_count_lost_messages_not_restarts() {
     let mut gaps = SequenceGaps::default();
     assert_eq!(gaps.observe(0, 0), 0);

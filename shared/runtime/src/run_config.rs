@@ -340,6 +340,10 @@ pub struct RuntimeConfig {
     pub keep_checkpoints: usize,
     /// Most actors that may ever be attached at once (sizes the shared memory).
     pub max_actors: usize,
+    /// Where the learner listens for remote actors (`tcp/HOST:PORT`, over Zenoh);
+    /// `None`: local actors only. Absent in older config files.
+    #[serde(default)]
+    pub listen: Option<String>,
 }
 
 impl Default for RuntimeConfig {
@@ -355,6 +359,7 @@ impl Default for RuntimeConfig {
             checkpoint_every_s: 2.0,
             keep_checkpoints: 3,
             max_actors: 8,
+            listen: None,
         }
     }
 }
@@ -446,11 +451,17 @@ impl RunConfig {
         self.world.check().map_err(|e| format!("world: {e}"))?;
         let runtime = &self.runtime;
         count("runtime.max_actors", "", runtime.max_actors, 1..=64)?;
+        // Without local actors the learner only makes sense when remote ones can join.
+        let fewest_actors = usize::from(runtime.listen.is_none());
         count(
             "runtime.actors",
-            " (--actors)",
+            if runtime.listen.is_none() {
+                " (--actors; 0 only with --listen)"
+            } else {
+                " (--actors)"
+            },
             runtime.actors,
-            1..=runtime.max_actors,
+            fewest_actors..=runtime.max_actors,
         )?;
         count(
             "runtime.messages_per_update",

@@ -10,6 +10,7 @@
 //!   logs/                           the supervised processes' output (learner train)
 //!   timing/<process>.json           where each training process's time went
 //!   eval.json                       learner eval's report
+//!   remote-credentials              user:password of remote actors (with --listen)
 //! ```
 //!
 //! `checkpoints/` holds the last few periodic checkpoints (resume reads the newest);
@@ -83,6 +84,12 @@ impl RunDir {
     /// its time breakdown.
     pub fn timing_path(&self, process: &str) -> PathBuf {
         self.timing_dir().join(format!("{process}.json"))
+    }
+
+    /// `remote-credentials`: the user and password remote actors of this run
+    /// authenticate with (written by the learner the first time it listens).
+    pub fn remote_credentials_path(&self) -> PathBuf {
+        self.path.join("remote-credentials")
     }
 
     /// `checkpoints/`: the last few periodic checkpoints.

@@ -2,7 +2,7 @@
 //! depends only on the layers below it.
 //!
 //! ```text
-//!   sim  <-  runtime  <-  actor, learner
+//!   sim  <-  runtime  <-  remote  <-  actor, learner
 //!   learning  <-  runtime
 //! ```
 //!
@@ -50,6 +50,8 @@ fn the_math_crate_knows_no_simulator_ipc_or_command_line() {
             "clap",
             "anyhow",
             "signal-hook",
+            "zenoh",
+            "remote",
         ],
     );
 }
@@ -58,7 +60,9 @@ fn the_math_crate_knows_no_simulator_ipc_or_command_line() {
 fn the_simulator_depends_on_no_other_workspace_crate() {
     assert_none_of(
         "sim",
-        &["learning", "runtime", "actor", "learner", "iceoryx2"],
+        &[
+            "learning", "runtime", "remote", "actor", "learner", "iceoryx2", "zenoh",
+        ],
     );
 }
 
@@ -66,4 +70,13 @@ fn the_simulator_depends_on_no_other_workspace_crate() {
 fn the_runtime_and_the_actor_never_depend_on_the_learner() {
     assert_none_of("shared/runtime", &["actor", "learner"]);
     assert_none_of("actor", &["learner"]);
+}
+
+#[test]
+fn zenoh_stays_behind_the_remote_crate_and_the_remote_crate_below_the_processes() {
+    // The shared-memory runtime builds without the network engine.
+    assert_none_of("shared/runtime", &["zenoh", "remote"]);
+    assert_none_of("shared/remote", &["actor", "learner", "iceoryx2"]);
+    assert_none_of("actor", &["zenoh"]);
+    assert_none_of("learner", &["zenoh"]);
 }

@@ -1,5 +1,5 @@
-//! System tests: multi-process runs with the real binaries (runtime, supervisor, the
-//! reproduce script, own data) and the workspace's layering.
+//! System tests: multi-process runs with the real binaries (runtime, supervisor, remote
+//! actors, the reproduce script, own data) and the workspace's layering.
 //!
 //! One test binary for the crate's integration tests (each file below is a module):
 //! the suite builds and links one release binary instead of one per file, and the
@@ -10,6 +10,7 @@ mod harness;
 mod kill_storm;
 mod layering;
 mod own_data;
+mod remote_actors;
 mod reproduce;
 mod runtime;
 mod supervisor;

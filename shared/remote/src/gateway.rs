@@ -1,0 +1,252 @@
+//! The learner's end: remote actors' trajectories in, weights and the run's
+//! configuration out.
+//!
+//! ```text
+//!   remote actor ── priornav/trajectories ──> FIFO (bounded) ──> receive(): decode ──> caller validates
+//!   remote actor <── priornav/weights ─────── publish_weights() (at most every WEIGHTS_EVERY,
+//!                                              re-sent every WEIGHTS_REPEAT for late joiners)
+//!   remote actor ── get priornav/config ────> run id + config.json
+//! ```
+//!
+//! Backpressure: the FIFO holds [`QUEUED_TRAJECTORIES`] messages; when the learner falls
+//! behind, Zenoh's receive side waits, TCP fills, and the actors' blocking puts wait,
+//! just as a full shared-memory queue makes a local actor wait.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use runtime::transport::WeightsHeader;
+use zenoh::Wait;
+use zenoh::handlers::{FifoChannel, FifoChannelHandler};
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::CongestionControl;
+use zenoh::query::Queryable;
+use zenoh::sample::Sample;
+
+use crate::RemoteError;
+use crate::credentials::Credentials;
+use crate::session::{CONFIG_KEY, TRAJECTORIES_KEY, WEIGHTS_KEY, open_listening};
+use crate::wire::{RemoteTrajectory, WireError, decode_trajectory, encode_weights};
+
+/// Trajectories queued at the learner before remote senders wait.
+pub const QUEUED_TRAJECTORIES: usize = 16;
+
+/// Shortest interval between two weights broadcasts to remote actors: every update's
+/// weights would cost a network link P × 4 bytes per update (1.05 MB for the compact
+/// GCN, 14.2 MB for the paper preset); ten a second keeps remote actors' policy lag
+/// within a few updates of the local ones' (V-trace corrects what is left).
+pub const WEIGHTS_EVERY: Duration = Duration::from_millis(100);
+
+/// The newest weights are sent again after this long without a newer version, so an
+/// actor that joins while the learner waits for trajectories still gets them.
+pub const WEIGHTS_REPEAT: Duration = Duration::from_secs(1);
+
+/// A remote actor counts as connected while its last message is at most this old.
+pub const ACTOR_SEEN_WITHIN: Duration = Duration::from_secs(10);
+
+/// What the learner's gateway has seen (the progress line and the final summary).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct GatewayCounters {
+    /// Messages that decoded (validation follows at the caller).
+    pub decoded: u64,
+    /// Messages of another run (wrong run id).
+    pub wrong_run: u64,
+    /// Messages that are not priornav messages or are cut or padded.
+    pub malformed: u64,
+    /// Weights broadcasts sent.
+    pub weights_sent: u64,
+}
+
+/// The learner's Zenoh session and its three declarations.
+pub struct LearnerGateway {
+    endpoint: String,
+    run_id: String,
+    trajectories: Subscriber<FifoChannelHandler<Sample>>,
+    weights: Publisher<'static>,
+    /// Answers CONFIG_KEY; undeclared on drop.
+    _config: Queryable<()>,
+    /// Declared last, dropped last.
+    session: zenoh::Session,
+    last_weights: Option<(u64, Instant)>,
+    /// Remote actor id → when its last decoded message arrived.
+    actors: BTreeMap<u32, Instant>,
+    counters: GatewayCounters,
+    last_rejection: Option<WireError>,
+}
+
+impl std::fmt::Debug for LearnerGateway {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LearnerGateway")
+            .field("endpoint", &self.endpoint)
+            .field("run_id", &self.run_id)
+            .field("counters", &self.counters)
+            .finish_non_exhaustive()
+    }
+}
+
+impl LearnerGateway {
+    /// Listens on `endpoint` for the actors of `run_id` that authenticate with the
+    /// credentials in `credentials_file` (created when missing), and answers their
+    /// configuration query with `config_json`.
+    pub fn listen(
+        endpoint: &str,
+        run_id: &str,
+        credentials_file: &Path,
+        config_json: &str,
+    ) -> Result<LearnerGateway, RemoteError> {
+        Credentials::read_or_create(credentials_file)?;
+        let session = open_listening(endpoint, credentials_file)?;
+        let declare = |what: &'static str| {
+            move |error: zenoh::Error| RemoteError::Declare {
+                what,
+                message: error.to_string(),
+            }
+        };
+        let trajectories = session
+            .declare_subscriber(TRAJECTORIES_KEY)
+            .with(FifoChannel::new(QUEUED_TRAJECTORIES))
+            .wait()
+            .map_err(declare("the trajectory subscriber"))?;
+        let weights = session
+            .declare_publisher(WEIGHTS_KEY)
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+            .map_err(declare("the weights publisher"))?;
+        let answer = format!("{run_id}\n{config_json}");
+        let config = session
+            .declare_queryable(CONFIG_KEY)
+            .callback(move |query| {
+                // A failed reply only means the asking actor went away; it asks again.
+                let _ = query.reply(CONFIG_KEY, answer.clone()).wait();
+            })
+            .wait()
+            .map_err(declare("the configuration queryable"))?;
+        Ok(LearnerGateway {
+            endpoint: endpoint.to_string(),
+            run_id: run_id.to_string(),
+            trajectories,
+            weights,
+            _config: config,
+            session,
+            last_weights: None,
+            actors: BTreeMap::new(),
+            counters: GatewayCounters::default(),
+            last_rejection: None,
+        })
+    }
+
+    /// The address it listens on.
+    pub fn endpoint(&self) -> &str {
+        &self.endpoint
+    }
+
+    /// Takes up to `max` queued messages without waiting: each one that decodes is
+    /// handed to `accept` (to be validated and used); the rest are counted and
+    /// `reject` is told why.
+    pub fn receive(
+        &mut self,
+        max: usize,
+        mut accept: impl FnMut(RemoteTrajectory),
+        mut reject: impl FnMut(&WireError),
+    ) -> Result<usize, RemoteError> {
+        let mut taken = 0;
+        while taken < max {
+            let sample = self
+                .trajectories
+                .try_recv()
+                .map_err(|error| RemoteError::Receive(error.to_string()))?;
+            let Some(sample) = sample else { break };
+            taken += 1;
+            let bytes = sample.payload().to_bytes();
+            match decode_trajectory(&bytes, &self.run_id) {
+                Ok(trajectory) => {
+                    self.counters.decoded += 1;
+                    self.actors
+                        .insert(trajectory.raw_header().actor_id, Instant::now());
+                    accept(trajectory);
+                }
+                Err(error) => {
+                    if error.is_wrong_run() {
+                        self.counters.wrong_run += 1;
+                    } else {
+                        self.counters.malformed += 1;
+                    }
+                    reject(&error);
+                    self.last_rejection = Some(error);
+                }
+            }
+        }
+        Ok(taken)
+    }
+
+    /// Sends weights `policy_version` to the remote actors when due: a newer version at
+    /// most every [`WEIGHTS_EVERY`], the same one again after [`WEIGHTS_REPEAT`].
+    /// Returns whether it sent.
+    pub fn publish_weights(
+        &mut self,
+        layout_hash: u64,
+        policy_version: u64,
+        params: &[f32],
+    ) -> Result<bool, RemoteError> {
+        let due = match self.last_weights {
+            None => true,
+            Some((version, at)) if version != policy_version => at.elapsed() >= WEIGHTS_EVERY,
+            Some((_, at)) => at.elapsed() >= WEIGHTS_REPEAT,
+        };
+        if !due {
+            return Ok(false);
+        }
+        self.broadcast_weights(layout_hash, policy_version, params)?;
+        Ok(true)
+    }
+
+    /// Sends weights `policy_version` to the remote actors now (no rate limit; Zenoh
+    /// drops it for a link that is congested).
+    pub fn broadcast_weights(
+        &mut self,
+        layout_hash: u64,
+        policy_version: u64,
+        params: &[f32],
+    ) -> Result<(), RemoteError> {
+        let header = WeightsHeader::new(layout_hash, policy_version, params.len());
+        // A fresh buffer each time: Zenoh keeps the bytes until they are on the wire.
+        let mut bytes = Vec::new();
+        encode_weights(&mut bytes, &self.run_id, &header, params);
+        self.weights
+            .put(bytes)
+            .wait()
+            .map_err(|error| RemoteError::Send(error.to_string()))?;
+        self.last_weights = Some((policy_version, Instant::now()));
+        self.counters.weights_sent += 1;
+        Ok(())
+    }
+
+    /// Remote actors whose last message is at most [`ACTOR_SEEN_WITHIN`] old.
+    pub fn actors_connected(&self) -> usize {
+        self.actors
+            .values()
+            .filter(|at| at.elapsed() <= ACTOR_SEEN_WITHIN)
+            .count()
+    }
+
+    /// Distinct remote actor ids seen since the start.
+    pub fn actors_seen(&self) -> usize {
+        self.actors.len()
+    }
+
+    /// The counters so far.
+    pub fn counters(&self) -> &GatewayCounters {
+        &self.counters
+    }
+
+    /// Why the last refused message was refused.
+    pub fn last_rejection(&self) -> Option<&WireError> {
+        self.last_rejection.as_ref()
+    }
+
+    /// Closes the session (remote actors see the learner go and wait for the next).
+    pub fn close(self) {
+        let _ = self.session.close().wait();
+    }
+}

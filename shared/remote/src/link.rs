@@ -1,0 +1,338 @@
+//! The remote actor's end: the run's configuration from the learner, then weights in
+//! and trajectories out, with the same loan → write in place → send shape as the
+//! shared-memory [`TrajectoryPublisher`](runtime::transport::TrajectoryPublisher), so
+//! the actor's loop does not care which one it holds.
+//!
+//! ```text
+//!   RemoteSession::connect(endpoint, credentials)     authenticated Zenoh client
+//!     .fetch_config(run_id, timeout) -> config.json   from the learner's queryable
+//!     .into_link(run_id, actor_id, layout, ...)      trajectory publisher + weights subscriber
+//! ```
+//!
+//! Once open, the session survives the learner: Zenoh reconnects to the address by
+//! itself, the declarations are restored, and the new learner's weights arrive.
+
+use std::time::{Duration, Instant};
+
+use runtime::transport::{
+    EpisodeSummary, MessageError, TrajectoryHeader, TrajectoryLayout, TrajectoryRegionsMut,
+    WeightsExpectation, WeightsView,
+};
+use zenoh::Wait;
+use zenoh::handlers::{RingChannel, RingChannelHandler};
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::CongestionControl;
+use zenoh::sample::Sample;
+
+use crate::RemoteError;
+use crate::credentials::Credentials;
+use crate::session::{CONFIG_KEY, TRAJECTORIES_KEY, WEIGHTS_KEY, open_client};
+use crate::wire::{WireError, decode_weights, encode_trajectory};
+
+/// An authenticated session with a learner, before the actor knows its model.
+pub struct RemoteSession {
+    endpoint: String,
+    session: zenoh::Session,
+}
+
+impl std::fmt::Debug for RemoteSession {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RemoteSession")
+            .field("endpoint", &self.endpoint)
+            .finish_non_exhaustive()
+    }
+}
+
+impl RemoteSession {
+    /// Opens a session with the learner at `endpoint`. Fails when the learner is not
+    /// reachable or refuses the credentials (Zenoh reports both as a failed open).
+    pub fn connect(
+        endpoint: &str,
+        credentials: &Credentials,
+    ) -> Result<RemoteSession, RemoteError> {
+        Ok(RemoteSession {
+            endpoint: endpoint.to_string(),
+            session: open_client(endpoint, credentials)?,
+        })
+    }
+
+    /// Asks the learner for its run's `config.json`; `Ok(None)` when no answer came
+    /// within `timeout` (the learner is starting or restarting: ask again).
+    pub fn fetch_config(
+        &self,
+        run_id: &str,
+        timeout: Duration,
+    ) -> Result<Option<String>, RemoteError> {
+        let replies = self
+            .session
+            .get(CONFIG_KEY)
+            .timeout(timeout)
+            .wait()
+            .map_err(|error| RemoteError::Receive(error.to_string()))?;
+        let deadline = Instant::now() + timeout;
+        while let Ok(Some(reply)) =
+            replies.recv_timeout(deadline.saturating_duration_since(Instant::now()))
+        {
+            let Ok(sample) = reply.result() else { continue };
+            let text = String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned();
+            let Some((served, config)) = text.split_once('\n') else {
+                return Err(RemoteError::Protocol(
+                    "the learner's configuration answer has no run id line".to_string(),
+                ));
+            };
+            if served != run_id {
+                return Err(RemoteError::WrongRun {
+                    endpoint: self.endpoint.clone(),
+                    expected: run_id.to_string(),
+                    served: served.to_string(),
+                });
+            }
+            return Ok(Some(config.to_string()));
+        }
+        Ok(None)
+    }
+
+    /// Declares this actor's trajectory publisher and weights subscriber.
+    pub fn into_link(
+        self,
+        run_id: &str,
+        actor_id: u32,
+        layout: TrajectoryLayout,
+        layout_hash: u64,
+        num_actions: u32,
+        weights: WeightsExpectation,
+    ) -> Result<RemoteLink, RemoteError> {
+        let declare = |what: &'static str| {
+            move |error: zenoh::Error| RemoteError::Declare {
+                what,
+                message: error.to_string(),
+            }
+        };
+        let publisher = self
+            .session
+            .declare_publisher(TRAJECTORIES_KEY)
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(declare("the trajectory publisher"))?;
+        let subscriber = self
+            .session
+            .declare_subscriber(WEIGHTS_KEY)
+            .with(RingChannel::new(1))
+            .wait()
+            .map_err(declare("the weights subscriber"))?;
+        Ok(RemoteLink {
+            trajectories: RemoteTrajectoryPublisher {
+                publisher,
+                run_id: run_id.to_string(),
+                header: Box::new(TrajectoryHeader::new(
+                    &layout,
+                    layout_hash,
+                    actor_id,
+                    num_actions,
+                )),
+                payload: vec![f32::NAN; layout.total_len()],
+                layout,
+                next_sequence: 0,
+            },
+            weights: RemoteWeightsSubscriber {
+                subscriber,
+                run_id: run_id.to_string(),
+                expectation: weights,
+                params: vec![0.0; weights.len],
+                policy_version: None,
+                rejected: 0,
+                last_rejection: None,
+            },
+            endpoint: self.endpoint,
+            session: self.session,
+        })
+    }
+}
+
+/// A remote actor's two ports and the session they live on.
+pub struct RemoteLink {
+    /// Trajectories out.
+    pub trajectories: RemoteTrajectoryPublisher,
+    /// Weights in.
+    pub weights: RemoteWeightsSubscriber,
+    endpoint: String,
+    /// Dropped last.
+    session: zenoh::Session,
+}
+
+impl std::fmt::Debug for RemoteLink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RemoteLink")
+            .field("endpoint", &self.endpoint)
+            .finish_non_exhaustive()
+    }
+}
+
+impl RemoteLink {
+    /// The learner's address.
+    pub fn endpoint(&self) -> &str {
+        &self.endpoint
+    }
+
+    /// Closes the session.
+    pub fn close(self) {
+        let RemoteLink {
+            trajectories,
+            weights,
+            session,
+            ..
+        } = self;
+        drop(trajectories);
+        drop(weights);
+        let _ = session.close().wait();
+    }
+}
+
+/// Trajectories to the learner.
+pub struct RemoteTrajectoryPublisher {
+    publisher: Publisher<'static>,
+    run_id: String,
+    header: Box<TrajectoryHeader>,
+    payload: Vec<f32>,
+    layout: TrajectoryLayout,
+    next_sequence: u64,
+}
+
+impl RemoteTrajectoryPublisher {
+    /// Whether a learner's trajectory subscriber is there (Zenoh's matching status).
+    pub fn learner_present(&self) -> bool {
+        self.publisher
+            .matching_status()
+            .wait()
+            .map(|status| status.matching())
+            .unwrap_or(false)
+    }
+
+    /// The next message, to be written in place. Every payload float starts as NaN, as
+    /// a shared-memory loan's does.
+    pub fn loan(&mut self, policy_version: u64) -> RemoteLoan<'_> {
+        self.payload.fill(f32::NAN);
+        self.header.sequence = self.next_sequence;
+        self.header.policy_version = policy_version;
+        self.header.clear_episodes();
+        RemoteLoan { publisher: self }
+    }
+
+    /// The message shape.
+    pub fn layout(&self) -> TrajectoryLayout {
+        self.layout
+    }
+}
+
+/// A trajectory being written: regions in place, episode summaries, send.
+pub struct RemoteLoan<'p> {
+    publisher: &'p mut RemoteTrajectoryPublisher,
+}
+
+impl RemoteLoan<'_> {
+    /// Mutable views of every payload region.
+    pub fn regions(&mut self) -> TrajectoryRegionsMut<'_> {
+        let layout = self.publisher.layout;
+        match layout.split_mut(&mut self.publisher.payload) {
+            Ok(regions) => regions,
+            // The buffer was allocated with exactly layout.total_len() floats.
+            Err(_) => unreachable!("remote trajectory buffer length differs from its layout"),
+        }
+    }
+
+    /// Records an episode that ended in this trajectory.
+    pub fn push_episode(&mut self, summary: EpisodeSummary) -> Result<(), MessageError> {
+        self.publisher.header.push_episode(summary)
+    }
+
+    /// Encodes and sends the message; returns 1 when a learner was subscribed, else 0
+    /// (the message went nowhere). Waits while the learner's queue and the network are
+    /// full (backpressure). The sequence number advances either way.
+    pub fn send(self) -> Result<usize, RemoteError> {
+        let p = self.publisher;
+        p.next_sequence += 1;
+        if !p.learner_present() {
+            return Ok(0);
+        }
+        // A fresh buffer each time: Zenoh keeps the bytes until they are on the wire.
+        let mut bytes = Vec::new();
+        encode_trajectory(&mut bytes, &p.run_id, &p.header, &p.payload);
+        p.publisher
+            .put(bytes)
+            .wait()
+            .map_err(|error| RemoteError::Send(error.to_string()))?;
+        Ok(1)
+    }
+}
+
+/// Why a weights message from the network was refused.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum WeightsRejection {
+    /// Not decodable, or another run's.
+    #[error(transparent)]
+    Wire(#[from] WireError),
+    /// Decoded, but failed the shared validation.
+    #[error(transparent)]
+    Invalid(#[from] MessageError),
+}
+
+/// Weights from the learner (the newest wins).
+pub struct RemoteWeightsSubscriber {
+    subscriber: Subscriber<RingChannelHandler<Sample>>,
+    run_id: String,
+    expectation: WeightsExpectation,
+    params: Vec<f32>,
+    policy_version: Option<u64>,
+    rejected: u64,
+    last_rejection: Option<WeightsRejection>,
+}
+
+impl RemoteWeightsSubscriber {
+    /// The newest valid weights if any arrived since the last call; invalid ones are
+    /// counted ([`Self::rejected`]).
+    pub fn latest(&mut self) -> Result<Option<WeightsView<'_>>, RemoteError> {
+        let mut updated = false;
+        loop {
+            let sample = self
+                .subscriber
+                .try_recv()
+                .map_err(|error| RemoteError::Receive(error.to_string()))?;
+            let Some(sample) = sample else { break };
+            let bytes = sample.payload().to_bytes();
+            let checked = decode_weights(&bytes, &self.run_id)
+                .map_err(WeightsRejection::from)
+                .and_then(|weights| {
+                    let view = weights.view(&self.expectation)?;
+                    self.params.copy_from_slice(view.params);
+                    Ok(view.policy_version)
+                });
+            match checked {
+                Ok(version) => {
+                    self.policy_version = Some(version);
+                    updated = true;
+                }
+                Err(rejection) => {
+                    self.rejected += 1;
+                    self.last_rejection = Some(rejection);
+                }
+            }
+        }
+        Ok(match (updated, self.policy_version) {
+            (true, Some(policy_version)) => Some(WeightsView {
+                policy_version,
+                params: &self.params,
+            }),
+            _ => None,
+        })
+    }
+
+    /// Invalid weights messages dropped so far.
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
+    /// Why the last invalid message was dropped.
+    pub fn last_rejection(&self) -> Option<&WeightsRejection> {
+        self.last_rejection.as_ref()
+    }
+}
