@@ -76,4 +76,6 @@ printf '%-44s %8.1f s %8.0f frames/s\n' "local actor (iceoryx2)" "$local_s" "$(e
 printf '%-44s %8.1f s %8.0f frames/s\n' "remote actor (Zenoh, $endpoint)" "$remote_s" "$(echo "$FRAMES / $remote_s" | bc -l)"
 printf 'remote / local frames/s: %.2fx\n' "$(echo "$local_s / $remote_s" | bc -l)"
 grep -h "^remote: " "$work/remote/logs/learner.log" | tail -1 || true
-grep -h "| lag " "$work/remote/logs/learner.log" | tail -1 | sed 's/^/remote run, last progress line: /' || true
+lag_of() { grep -h "| lag " "$1" | tail -1 | sed 's/.*| lag \([0-9./]*\).*/\1/' || true; }
+echo "policy lag min/avg/max at the end: local $(lag_of "$work/local/logs/learner.log"), remote $(lag_of "$work/remote/logs/learner.log")"
+

@@ -43,7 +43,6 @@ use learning::checkpoint::TrainingCounters;
 use learning::model::ModelDims;
 use learning::trajectory::TrajectoryBatch;
 use learning::update::{Learner, UpdateStats};
-use remote::gateway::QUEUED_TRAJECTORIES;
 use remote::{LearnerGateway, RemoteTrajectory, WireError};
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
@@ -589,8 +588,10 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             pending.extend(local_round.drain(..).map(Incoming::Local));
             if let Some(gateway) = &mut gateway {
                 let dropped = &mut intake.dropped;
+                // What one update needs: the rest waits unacknowledged, so remote
+                // actors keep few messages in flight (their policy lag stays low).
                 gateway.receive(
-                    messages_per_update.max(QUEUED_TRAJECTORIES),
+                    messages_per_update,
                     |message| pending.push_back(Incoming::Remote(message)),
                     |error| dropped.count(DropReason::of_wire(error)),
                 )?;

@@ -8,9 +8,14 @@
 //!   remote actor ── get priornav/config ────> run id + config.json
 //! ```
 //!
-//! Backpressure: the FIFO holds [`QUEUED_TRAJECTORIES`] messages; when the learner falls
-//! behind, Zenoh's receive side waits, TCP fills, and the actors' blocking puts wait,
-//! just as a full shared-memory queue makes a local actor wait.
+//! Flow control: the learner acknowledges the newest sequence number it took from each
+//! remote actor (`priornav/acks`, after every round that took one and every
+//! [`ACKS_REPEAT`]); an actor keeps at most
+//! [`MAX_IN_FLIGHT`](crate::link::MAX_IN_FLIGHT) messages unacknowledged, as a local
+//! actor has at most 2 queued in shared memory. Without it the network's buffers hold
+//! dozens of messages and the remote actor's policy lag grows to match (measured: 47
+//! updates). Behind that, the FIFO holds [`QUEUED_TRAJECTORIES`] messages and TCP's
+//! own backpressure makes the actors' blocking puts wait.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -26,8 +31,8 @@ use zenoh::sample::Sample;
 
 use crate::RemoteError;
 use crate::credentials::Credentials;
-use crate::session::{CONFIG_KEY, TRAJECTORIES_KEY, WEIGHTS_KEY, open_listening};
-use crate::wire::{RemoteTrajectory, WireError, decode_trajectory, encode_weights};
+use crate::session::{ACKS_KEY, CONFIG_KEY, TRAJECTORIES_KEY, WEIGHTS_KEY, open_listening};
+use crate::wire::{RemoteTrajectory, WireError, decode_trajectory, encode_acks, encode_weights};
 
 /// Trajectories queued at the learner before remote senders wait.
 pub const QUEUED_TRAJECTORIES: usize = 16;
@@ -41,6 +46,10 @@ pub const WEIGHTS_EVERY: Duration = Duration::from_millis(100);
 /// The newest weights are sent again after this long without a newer version, so an
 /// actor that joins while the learner waits for trajectories still gets them.
 pub const WEIGHTS_REPEAT: Duration = Duration::from_secs(1);
+
+/// Acknowledgements are sent again after this long without news (a lost one delays
+/// an actor at most this much).
+pub const ACKS_REPEAT: Duration = Duration::from_millis(100);
 
 /// A remote actor counts as connected while its last message is at most this old.
 pub const ACTOR_SEEN_WITHIN: Duration = Duration::from_secs(10);
@@ -64,13 +73,15 @@ pub struct LearnerGateway {
     run_id: String,
     trajectories: Subscriber<FifoChannelHandler<Sample>>,
     weights: Publisher<'static>,
+    acks: Publisher<'static>,
+    last_acks: Option<Instant>,
     /// Answers CONFIG_KEY; undeclared on drop.
     _config: Queryable<()>,
     /// Declared last, dropped last.
     session: zenoh::Session,
     last_weights: Option<(u64, Instant)>,
-    /// Remote actor id → when its last decoded message arrived.
-    actors: BTreeMap<u32, Instant>,
+    /// Remote actor id → when its last decoded message arrived and its sequence.
+    actors: BTreeMap<u32, (Instant, u64)>,
     counters: GatewayCounters,
     last_rejection: Option<WireError>,
 }
@@ -113,6 +124,11 @@ impl LearnerGateway {
             .congestion_control(CongestionControl::Drop)
             .wait()
             .map_err(declare("the weights publisher"))?;
+        let acks = session
+            .declare_publisher(ACKS_KEY)
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+            .map_err(declare("the acknowledgements publisher"))?;
         let answer = format!("{run_id}\n{config_json}");
         let config = session
             .declare_queryable(CONFIG_KEY)
@@ -127,6 +143,8 @@ impl LearnerGateway {
             run_id: run_id.to_string(),
             trajectories,
             weights,
+            acks,
+            last_acks: None,
             _config: config,
             session,
             last_weights: None,
@@ -162,8 +180,10 @@ impl LearnerGateway {
             match decode_trajectory(&bytes, &self.run_id) {
                 Ok(trajectory) => {
                     self.counters.decoded += 1;
+                    let header = trajectory.raw_header();
+                    // Overwritten, not maxed: a restarted actor counts from 0 again.
                     self.actors
-                        .insert(trajectory.raw_header().actor_id, Instant::now());
+                        .insert(header.actor_id, (Instant::now(), header.sequence));
                     accept(trajectory);
                 }
                 Err(error) => {
@@ -177,7 +197,28 @@ impl LearnerGateway {
                 }
             }
         }
+        let repeat_due = self.last_acks.is_none_or(|at| at.elapsed() >= ACKS_REPEAT);
+        if !self.actors.is_empty() && (taken > 0 || repeat_due) {
+            self.send_acks()?;
+        }
         Ok(taken)
+    }
+
+    /// Tells every remote actor how far its messages have been taken.
+    fn send_acks(&mut self) -> Result<(), RemoteError> {
+        let acks: Vec<(u32, u64)> = self
+            .actors
+            .iter()
+            .map(|(&id, &(_, sequence))| (id, sequence))
+            .collect();
+        let mut bytes = Vec::new();
+        encode_acks(&mut bytes, &self.run_id, &acks);
+        self.acks
+            .put(bytes)
+            .wait()
+            .map_err(|error| RemoteError::Send(error.to_string()))?;
+        self.last_acks = Some(Instant::now());
+        Ok(())
     }
 
     /// Sends weights `policy_version` to the remote actors when due: a newer version at
@@ -226,7 +267,7 @@ impl LearnerGateway {
     pub fn actors_connected(&self) -> usize {
         self.actors
             .values()
-            .filter(|at| at.elapsed() <= ACTOR_SEEN_WITHIN)
+            .filter(|(at, _)| at.elapsed() <= ACTOR_SEEN_WITHIN)
             .count()
     }
 

@@ -26,8 +26,21 @@ use zenoh::sample::Sample;
 
 use crate::RemoteError;
 use crate::credentials::Credentials;
-use crate::session::{CONFIG_KEY, TRAJECTORIES_KEY, WEIGHTS_KEY, open_client};
-use crate::wire::{WireError, decode_weights, encode_trajectory};
+use crate::session::{ACKS_KEY, CONFIG_KEY, TRAJECTORIES_KEY, WEIGHTS_KEY, open_client};
+use crate::wire::{WireError, decode_acks, decode_weights, encode_trajectory};
+
+/// Most messages a remote actor keeps sent but not yet acknowledged by the learner
+/// (see `gateway`'s flow control): 4 lets a real network pipeline messages while the
+/// remote actor's policy lag stays within a few updates of a local one's (whose queue
+/// holds 2).
+pub const MAX_IN_FLIGHT: u64 = 4;
+
+/// How long a send waits for acknowledgements before it goes out anyway (a learner
+/// that restarted knows nothing of the old ones), like a local send's bounded wait.
+pub const ACK_WAIT: Duration = Duration::from_secs(2);
+
+/// Poll interval while waiting for acknowledgements.
+const ACK_POLL: Duration = Duration::from_millis(1);
 
 /// An authenticated session with a learner, before the actor knows its model.
 pub struct RemoteSession {
@@ -120,6 +133,12 @@ impl RemoteSession {
             .with(RingChannel::new(1))
             .wait()
             .map_err(declare("the weights subscriber"))?;
+        let acks = self
+            .session
+            .declare_subscriber(ACKS_KEY)
+            .with(RingChannel::new(1))
+            .wait()
+            .map_err(declare("the acknowledgements subscriber"))?;
         Ok(RemoteLink {
             trajectories: RemoteTrajectoryPublisher {
                 publisher,
@@ -133,6 +152,9 @@ impl RemoteSession {
                 payload: vec![f32::NAN; layout.total_len()],
                 layout,
                 next_sequence: 0,
+                acks,
+                acked: 0,
+                actor_id,
             },
             weights: RemoteWeightsSubscriber {
                 subscriber,
@@ -196,9 +218,40 @@ pub struct RemoteTrajectoryPublisher {
     payload: Vec<f32>,
     layout: TrajectoryLayout,
     next_sequence: u64,
+    acks: Subscriber<RingChannelHandler<Sample>>,
+    /// Every message below this sequence number is taken (or given up on).
+    acked: u64,
+    actor_id: u32,
 }
 
 impl RemoteTrajectoryPublisher {
+    /// Takes the newest acknowledgement for this actor, if one arrived.
+    fn refresh_acks(&mut self) {
+        while let Ok(Some(sample)) = self.acks.try_recv() {
+            let bytes = sample.payload().to_bytes();
+            // Another run's or a malformed acknowledgement is ignored: it can only
+            // delay this actor by ACK_WAIT, never change what it sends.
+            if let Ok(acks) = decode_acks(&bytes, &self.run_id)
+                && let Some(&(_, sequence)) = acks.iter().find(|(id, _)| *id == self.actor_id)
+            {
+                self.acked = sequence + 1;
+            }
+        }
+    }
+
+    /// Waits (at most [`ACK_WAIT`]) until fewer than [`MAX_IN_FLIGHT`] messages before
+    /// `sequence` are unacknowledged.
+    fn wait_for_window(&mut self, sequence: u64) {
+        let start = Instant::now();
+        loop {
+            self.refresh_acks();
+            if sequence.saturating_sub(self.acked) < MAX_IN_FLIGHT || start.elapsed() >= ACK_WAIT {
+                return;
+            }
+            std::thread::sleep(ACK_POLL);
+        }
+    }
+
     /// Whether a learner's trajectory subscriber is there (Zenoh's matching status).
     pub fn learner_present(&self) -> bool {
         self.publisher
@@ -246,14 +299,19 @@ impl RemoteLoan<'_> {
     }
 
     /// Encodes and sends the message; returns 1 when a learner was subscribed, else 0
-    /// (the message went nowhere). Waits while the learner's queue and the network are
-    /// full (backpressure). The sequence number advances either way.
+    /// (the message went nowhere). Waits first while [`MAX_IN_FLIGHT`] earlier messages
+    /// are unacknowledged (at most [`ACK_WAIT`]), then while the network is full
+    /// (backpressure). The sequence number advances either way.
     pub fn send(self) -> Result<usize, RemoteError> {
         let p = self.publisher;
+        let sequence = p.next_sequence;
         p.next_sequence += 1;
         if !p.learner_present() {
+            // Nothing before this one will be acknowledged by a learner that is gone.
+            p.acked = sequence + 1;
             return Ok(0);
         }
+        p.wait_for_window(sequence);
         // A fresh buffer each time: Zenoh keeps the bytes until they are on the wire.
         let mut bytes = Vec::new();
         encode_trajectory(&mut bytes, &p.run_id, &p.header, &p.payload);

@@ -9,6 +9,7 @@
 //! |---|---|---|
 //! | [`TRAJECTORIES_KEY`] | actors → learner | trajectory messages (`wire`) |
 //! | [`WEIGHTS_KEY`] | learner → actors | weights messages (`wire`) |
+//! | [`ACKS_KEY`] | learner → actors | newest sequence taken per actor (flow control) |
 //! | [`CONFIG_KEY`] | learner, queried by an actor | `run_id` line + `config.json` |
 
 use std::path::Path;
@@ -22,6 +23,9 @@ use crate::credentials::Credentials;
 pub const TRAJECTORIES_KEY: &str = "priornav/trajectories";
 /// Weights, learner → remote actors.
 pub const WEIGHTS_KEY: &str = "priornav/weights";
+/// Acknowledgements, learner → remote actors: how far the learner has taken each
+/// actor's messages, so an actor keeps at most a few in flight.
+pub const ACKS_KEY: &str = "priornav/acks";
 /// The run's id and configuration, answered by the learner.
 pub const CONFIG_KEY: &str = "priornav/config";
 

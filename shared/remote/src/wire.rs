@@ -27,6 +27,10 @@
 //! # Weights body
 //! The [`WeightsHeader`] fields (`magic` u64, `version` u32, `layout_hash` u64,
 //! `policy_version` u64, `len` u64), then `payload_len` u64 and the floats.
+//!
+//! # Acknowledgements body (learner → remote actors, for flow control)
+//! `count` u32, then `count` × (`actor_id` u32, `sequence` u64): the newest sequence
+//! number the learner took from each remote actor.
 
 use runtime::transport::services::MAX_RUN_ID_LEN;
 use runtime::transport::{
@@ -41,6 +45,10 @@ pub const WIRE_VERSION: u16 = 1;
 
 const KIND_TRAJECTORY: u8 = 1;
 const KIND_WEIGHTS: u8 = 2;
+const KIND_ACKS: u8 = 3;
+
+/// Most acknowledgement entries one message may claim (remote actors of one run).
+pub const MAX_ACK_ENTRIES: usize = 4096;
 
 /// Why bytes from the network are not a message of this run. Every variant is a
 /// rejected message, counted by the receiver; none reaches the weights.
@@ -200,6 +208,38 @@ pub fn encode_weights(out: &mut Vec<u8>, run_id: &str, header: &WeightsHeader, p
     out.extend_from_slice(&header.policy_version.to_le_bytes());
     out.extend_from_slice(&header.len.to_le_bytes());
     write_floats(out, payload);
+}
+
+/// The bytes of an acknowledgements message of `run_id`: (actor id, newest sequence
+/// taken) for each remote actor.
+pub fn encode_acks(out: &mut Vec<u8>, run_id: &str, acks: &[(u32, u64)]) {
+    out.clear();
+    write_preamble(out, KIND_ACKS, run_id);
+    let count = acks.len().min(MAX_ACK_ENTRIES);
+    out.extend_from_slice(&(count as u32).to_le_bytes());
+    for &(actor_id, sequence) in &acks[..count] {
+        out.extend_from_slice(&actor_id.to_le_bytes());
+        out.extend_from_slice(&sequence.to_le_bytes());
+    }
+}
+
+/// Restores an acknowledgements message of `run_id`.
+pub fn decode_acks(bytes: &[u8], run_id: &str) -> Result<Vec<(u32, u64)>, WireError> {
+    let mut r = Reader { bytes };
+    read_preamble(&mut r, KIND_ACKS, run_id)?;
+    let count = r.u32("ack_count")? as usize;
+    if count > MAX_ACK_ENTRIES {
+        return Err(WireError::TooManyEpisodes {
+            count,
+            max: MAX_ACK_ENTRIES,
+        });
+    }
+    let mut acks = Vec::with_capacity(count);
+    for _ in 0..count {
+        acks.push((r.u32("ack.actor_id")?, r.u64("ack.sequence")?));
+    }
+    r.finish()?;
+    Ok(acks)
 }
 
 /// A bounds-checked little-endian reader.
@@ -435,6 +475,16 @@ mod tests {
             .unwrap();
         assert_eq!(view.policy_version, 17);
         assert_eq!(view.params, &params[..]);
+    }
+
+    #[test]
+    fn acknowledgements_survive_the_round_trip_and_are_checked() {
+        let acks = [(7u32, 41u64), (9, 0)];
+        let mut bytes = Vec::new();
+        encode_acks(&mut bytes, RUN, &acks);
+        assert_eq!(decode_acks(&bytes, RUN).unwrap(), acks);
+        assert!(decode_acks(&bytes, "other").unwrap_err().is_wrong_run());
+        assert!(decode_acks(&bytes[..bytes.len() - 1], RUN).is_err());
     }
 
     #[test]
