@@ -7,7 +7,7 @@
 //!   learner train ──spawn──> learner serve --run-dir DIR   stdout teed to terminal + logs/learner.log
 //!        │        ──spawn──> actor --run-dir DIR --id K    stdout+stderr to logs/actor-K.log
 //!        │   every 100 ms: try_wait each child
-//!        │     non-zero exit or signal ─> cleanup_dead_nodes, restart after backoff (0.5 s .. 8 s)
+//!        │     non-zero exit or signal ─> cleanup_dead_nodes, restart after backoff (0.25 s .. 8 s)
 //!        │     learner exit 0 (budget reached) ─> SIGTERM actors (5 s, then SIGKILL), evaluate
 //!        └── SIGINT/SIGTERM ─> SIGTERM all, wait for the learner's final checkpoint (30 s),
 //!                              SIGKILL stragglers, cleanup_dead_nodes, check shared memory
@@ -38,9 +38,11 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 /// How often the supervisor looks at its children and its shutdown flag.
 const POLL: Duration = Duration::from_millis(100);
-/// First restart delay: long enough that a crash loop costs little CPU, short enough
-/// that a single crash is barely noticed.
-pub const BACKOFF_INITIAL: Duration = Duration::from_millis(500);
+/// First restart delay: long enough that a crash loop costs little CPU (it doubles per
+/// crash), short enough that a single crash is barely noticed (a learner kill's
+/// recovery is this delay, the learner's start and the updates since its last
+/// checkpoint: docs/PERFORMANCE.md, kill storms).
+pub const BACKOFF_INITIAL: Duration = Duration::from_millis(250);
 /// Longest restart delay (the delay doubles per consecutive crash up to this).
 pub const BACKOFF_MAX: Duration = Duration::from_secs(8);
 /// A child that lived this long before dying starts again from [`BACKOFF_INITIAL`]:
@@ -59,8 +61,8 @@ const ACTOR_STOP_TIMEOUT: Duration = Duration::from_secs(5);
 /// Per-node wait when cleaning the shared memory of dead processes.
 const CLEANUP_TIMEOUT: Duration = Duration::from_secs(1);
 
-/// The restart delay schedule of one child: 0.5 s, doubling per consecutive crash up
-/// to 8 s; a crash after 30 s of life starts again at 0.5 s.
+/// The restart delay schedule of one child: 0.25 s, doubling per consecutive crash up
+/// to 8 s; a crash after 5 s of life starts again at 0.25 s.
 #[derive(Clone, Debug)]
 pub struct RestartBackoff {
     next: Duration,

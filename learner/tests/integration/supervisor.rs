@@ -14,23 +14,23 @@ fn ms(millis: u64) -> Duration {
 }
 
 #[test]
-fn backoff_doubles_from_half_a_second_to_eight() {
+fn backoff_doubles_from_a_quarter_second_to_eight() {
     let mut backoff = RestartBackoff::default();
     let delays: Vec<Duration> = (0..7).map(|_| backoff.delay_after(ms(100))).collect();
     assert_eq!(
         delays,
         [
+            ms(250),
             ms(500),
             ms(1000),
             ms(2000),
             ms(4000),
             ms(8000),
-            ms(8000),
             ms(8000)
         ]
     );
     assert_eq!(backoff.quick_crashes(), 7);
-    assert_eq!((BACKOFF_INITIAL, BACKOFF_MAX), (ms(500), ms(8000)));
+    assert_eq!((BACKOFF_INITIAL, BACKOFF_MAX), (ms(250), ms(8000)));
     assert_eq!(BACKOFF_RESET_AFTER, ms(5000));
 }
 
@@ -40,14 +40,14 @@ fn backoff_resets_after_five_seconds_of_life() {
     for _ in 0..4 {
         backoff.delay_after(ms(10));
     }
-    assert_eq!(backoff.delay_after(BACKOFF_RESET_AFTER - ms(1)), ms(8000));
+    assert_eq!(backoff.delay_after(BACKOFF_RESET_AFTER - ms(1)), ms(4000));
     assert_eq!(
         backoff.delay_after(BACKOFF_RESET_AFTER),
-        ms(500),
+        ms(250),
         "a long life resets it"
     );
     assert_eq!(backoff.quick_crashes(), 1);
-    assert_eq!(backoff.delay_after(ms(10)), ms(1000));
+    assert_eq!(backoff.delay_after(ms(10)), ms(500));
 }
 
 #[test]

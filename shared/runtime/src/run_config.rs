@@ -349,14 +349,14 @@ pub struct RuntimeConfig {
 impl Default for RuntimeConfig {
     /// Two actors (measured best on 2 cores: one core each for the learner and for
     /// the actors' inference), one message from each per update, a checkpoint every
-    /// 2 s (written on a thread of its own, so a killed learner loses at most ~2 s of
-    /// updates), the last 3 kept.
+    /// second (written on a thread of its own, so a killed learner loses at most ~1 s
+    /// of updates), the last 3 kept.
     fn default() -> Self {
         RuntimeConfig {
             run_id: String::new(),
             actors: 2,
             messages_per_update: 2,
-            checkpoint_every_s: 2.0,
+            checkpoint_every_s: 1.0,
             keep_checkpoints: 3,
             max_actors: 8,
             listen: None,
