@@ -586,7 +586,9 @@ const CONFIG_QUERY_TIMEOUT: Duration = Duration::from_secs(2);
 /// Runs remote actor `id` against the learner at `target`: connects (retrying while
 /// the learner is not there yet, up to `options.max_idle`), takes the run's
 /// configuration from the learner, then runs the same protocol as a local actor over
-/// the network. Credentials refused or a learner of another run end it with an error.
+/// the network. Refused credentials look like an absent learner (Zenoh fails the open
+/// either way): both are retried until `options.max_idle`, then it gives up (exit 3)
+/// naming the last error; a learner of another run ends it with an error at once.
 pub fn run_remote_actor(
     target: &RemoteTarget,
     id: u32,
