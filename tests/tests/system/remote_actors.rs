@@ -74,11 +74,13 @@ fn learner_log(run: &TestRun) -> String {
 /// "... | actors 1 local + 1 remote (57 messages)".
 fn remote_messages(log: &str) -> Vec<u64> {
     log.lines()
-        .filter_map(|line| {
-            let tail = line.split(" remote (").nth(1)?;
-            tail.split(' ').next()?.parse().ok()
-        })
+        .filter_map(|line| number_after(line, " remote ("))
         .collect()
+}
+
+/// The whole number right after `marker` in `line` ("sent 12 ..." -> 12).
+fn number_after(line: &str, marker: &str) -> Option<u64> {
+    line.split(marker).nth(1)?.split(' ').next()?.parse().ok()
 }
 
 /// Waits until a progress line written after byte `from` of the learner's log counts
@@ -165,11 +167,7 @@ fn a_remote_actor_trains_beside_a_local_one_and_comes_back_after_its_kill_and_th
         .find(|line| line.contains("sent "))
         .unwrap_or_default()
         .to_string();
-    let sent: u64 = last
-        .split("sent ")
-        .nth(1)
-        .and_then(|tail| tail.split(' ').next()?.parse().ok())
-        .unwrap_or(0);
+    let sent = number_after(&last, "sent ").unwrap_or(0);
     assert!(
         sent > 0,
         "the second remote actor delivered nothing: {last}"
@@ -249,11 +247,7 @@ fn wrong_credentials_never_get_in_and_a_rogue_publishers_messages_are_counted_an
             .to_string();
         // The third one fails validation (layout hash or shape, whichever is checked
         // first), so at least 3 are dropped in all.
-        let total: u64 = line
-            .split("dropped ")
-            .nth(1)
-            .and_then(|tail| tail.split(' ').next()?.parse().ok())
-            .unwrap_or(0);
+        let total = number_after(&line, "dropped ").unwrap_or(0);
         line.contains("malformed 1") && line.contains("wrong-run 1") && total >= 3
     });
     assert!(
