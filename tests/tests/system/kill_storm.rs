@@ -6,6 +6,11 @@
 //! weights are finite and are the newest checkpoint, at the final update count the
 //! learner printed; and that no process or shared memory of the run is left.
 //!
+//! A killed actor must be restarted unless the budget is reached during its restart
+//! back-off (the other actor trains on; a fast machine gets there), and the storm ends
+//! when the budget is reached; a killed learner must always be restarted, since the
+//! budget cannot be reached without it.
+//!
 //! Each kill waits on state (the run's frame count passing the kill's mark, the victim
 //! process existing), never on time, so a slow machine only makes it take longer.
 
@@ -33,6 +38,13 @@ fn resumes(run: &TestRun) -> Vec<u64> {
         .filter(|line| line.starts_with("resumed from"))
         .filter_map(|line| line.rsplit(' ').next()?.parse().ok())
         .collect()
+}
+
+/// Whether the learner has written its final line: the budget is reached.
+fn budget_reached(run: &TestRun) -> bool {
+    learner_log(run)
+        .lines()
+        .any(|line| line.starts_with("final: updates"))
 }
 
 /// The newest checkpoint whose file was complete (renamed into place) by `moment`.
@@ -78,7 +90,16 @@ fn a_kill_storm_loses_at_most_one_checkpoint_interval_per_learner_kill_and_the_b
             (_, 0) => &["--id", "0"],
             _ => &["--id", "1"],
         };
-        let victim = run.wait_for_child(victim_args, STEP);
+        let mut victim = None;
+        assert!(
+            wait_until(STEP, || {
+                victim = run.child_pid(victim_args);
+                victim.is_some() || budget_reached(&run)
+            }),
+            "kill {kill}: no {victim_args:?} process of the run:\n{}",
+            run.all_logs()
+        );
+        let Some(victim) = victim else { break };
         let resumes_before = resumes(&run).len();
         let killed_at = SystemTime::now();
         system_tests::signal(victim, "KILL");
@@ -100,16 +121,24 @@ fn a_kill_storm_loses_at_most_one_checkpoint_interval_per_learner_kill_and_the_b
                 "kill {kill}: resumed at update {resumed_at}, but checkpoint {newest} was written before the kill"
             );
         } else {
+            // The surviving actor keeps training, so on a fast machine the budget can be
+            // reached during the restart back-off; then the supervisor rightly stops
+            // instead of restarting, and the storm is over.
+            let restarted = || run.child_pid(victim_args).is_some_and(|pid| pid != victim);
             assert!(
-                wait_until(STEP, || run
-                    .child_pid(victim_args)
-                    .is_some_and(|pid| pid != victim)),
+                wait_until(STEP, || restarted() || budget_reached(&run)),
                 "kill {kill}: {victim_args:?} was not restarted:\n{}",
                 run.all_logs()
             );
+            if !restarted() {
+                break;
+            }
         }
     }
 
+    // Kills 0 and 2 are of the learner, and the budget cannot be reached while it is
+    // down, so at least these two happen on any machine.
+    assert!(learner_kills >= 2, "only {learner_kills} learner kill(s)");
     let status = run
         .wait_exit(supervisor, STEP * 2)
         .unwrap_or_else(|| panic!("the budget was not reached:\n{}", run.all_logs()));
