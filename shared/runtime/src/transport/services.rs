@@ -56,6 +56,10 @@ pub struct TransportConfig {
     pub send_timeout: Duration,
 }
 
+/// How long an actor's send sleeps between looks at a full learner queue: a freed slot
+/// is taken at most this late, against a compact learner update of tens of ms.
+pub const BACKPRESSURE_POLL: Duration = Duration::from_micros(200);
+
 impl Default for TransportConfig {
     /// 8 actors; the learner queues 2 trajectories per actor and holds 2 (enough to
     /// overlap receiving with an update); 2 s of backpressure, longer than a learner
@@ -340,9 +344,13 @@ impl Services {
         let send_timeout = self.config.send_timeout;
         // Bounded backpressure: retry while the learner's queue is full, for at most
         // `send_timeout`, then drop the sample for that learner only (send() reports
-        // the recipients that did get it).
+        // the recipients that did get it). iceoryx2 calls this handler from its
+        // adaptive wait, which would otherwise spin through 10,000 `sched_yield`s
+        // before it sleeps: an actor waiting for the learner would take CPU from the
+        // learner it waits for. Sleeping here keeps it off the cores.
         let handler = move |info: &BackpressureInfo| {
             if info.elapsed_time < send_timeout {
+                std::thread::sleep(BACKPRESSURE_POLL);
                 BackpressureAction::Retry
             } else {
                 BackpressureAction::DiscardData
