@@ -99,11 +99,14 @@ impl<'a> PolicyActor<'a> {
         batch: usize,
     ) -> PolicyActor<'a> {
         let layout = ObservationLayout::new(env_config);
+        // `params` is borrowed for the actor's life: one weights generation throughout.
+        let mut workspace = Workspace::new();
+        workspace.set_weights_generation(Some(0));
         let mut actor = PolicyActor {
             policy,
             params,
             layout,
-            workspace: Workspace::new(),
+            workspace,
             visual: Vec::new(),
             scores: Vec::new(),
             targets: Vec::new(),

@@ -606,27 +606,32 @@ impl GraphInputConv {
         scratch: GraphInputScratch<'_, T>,
         output: &mut [T],
     ) {
-        let (batch, nodes, width) = (inputs.batch, graph.nodes, self.out_dim);
-        let (w_top, w_bottom) = self.halves(params);
         let GraphInputScratch {
             score_proj,
             node_proj,
             node_term,
         } = scratch;
-        // P [B, G] = s [B, E] W_top
-        matmul(
-            MatMut::from_row_major_slice_mut(score_proj, batch, width),
-            Accum::Replace,
-            MatRef::from_row_major_slice(inputs.score_embed, batch, self.embed),
-            w_top,
-            one::<T>(),
-            par,
-        );
-        // R [N, G] = Xw [N, E] W_bottom; Q [N, G] = Â R
+        self.forward_node_term(par, params, graph, inputs.node_embed, node_proj, node_term);
+        self.forward_with_node_term(par, params, graph, inputs, score_proj, node_term, output);
+    }
+
+    /// The part of [`Self::forward`] that depends on the weights only, not on the batch:
+    /// `node_proj = R [N, G] = Xw W_bottom` and `node_term = Q [N, G] = Â R`.
+    pub fn forward_node_term<T: Real>(
+        &self,
+        par: Par,
+        params: &[T],
+        graph: Graph<'_, T>,
+        node_embed: &[T],
+        node_proj: &mut [T],
+        node_term: &mut [T],
+    ) {
+        let (nodes, width) = (graph.nodes, self.out_dim);
+        let (_, w_bottom) = self.halves(params);
         matmul(
             MatMut::from_row_major_slice_mut(node_proj, nodes, width),
             Accum::Replace,
-            MatRef::from_row_major_slice(inputs.node_embed, nodes, self.embed),
+            MatRef::from_row_major_slice(node_embed, nodes, self.embed),
             w_bottom,
             one::<T>(),
             par,
@@ -636,6 +641,32 @@ impl GraphInputConv {
             Accum::Replace,
             graph.adj(),
             MatRef::from_row_major_slice(node_proj, nodes, width),
+            one::<T>(),
+            par,
+        );
+    }
+
+    /// The rest of [`Self::forward`], given `node_term` from
+    /// [`Self::forward_node_term`] with the same weights.
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward_with_node_term<T: Real>(
+        &self,
+        par: Par,
+        params: &[T],
+        graph: Graph<'_, T>,
+        inputs: GraphInputs<'_, T>,
+        score_proj: &mut [T],
+        node_term: &[T],
+        output: &mut [T],
+    ) {
+        let (batch, nodes, width) = (inputs.batch, graph.nodes, self.out_dim);
+        let (w_top, _) = self.halves(params);
+        // P [B, G] = s [B, E] W_top
+        matmul(
+            MatMut::from_row_major_slice_mut(score_proj, batch, width),
+            Accum::Replace,
+            MatRef::from_row_major_slice(inputs.score_embed, batch, self.embed),
+            w_top,
             one::<T>(),
             par,
         );

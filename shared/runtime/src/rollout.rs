@@ -109,6 +109,9 @@ pub struct RolloutCollector {
     actions: &'static [Action],
     rng: ChaCha8Rng,
     workspace: Workspace<f32>,
+    /// Rollouts collected so far: the weights generation of the next one (its weights
+    /// are borrowed for the whole rollout, so its steps share the GCN's node terms).
+    rollouts: u64,
     /// `[E][|A|]`
     logits: Vec<f32>,
     /// `[E]`
@@ -146,6 +149,7 @@ impl RolloutCollector {
             actions,
             rng,
             workspace: Workspace::new(),
+            rollouts: 0,
             logits: vec![0.0; envs * actions.len()],
             values: vec![0.0; envs],
             targets: vec![0; envs],
@@ -217,6 +221,9 @@ impl RolloutCollector {
                 out.steps()
             )));
         }
+        // `params` cannot change while borrowed here: one generation per rollout.
+        self.workspace.set_weights_generation(Some(self.rollouts));
+        self.rollouts += 1;
         for t in 0..out.steps() {
             watch.switch("stepping");
             self.write_observations(out, t);

@@ -27,6 +27,8 @@ impl<T: Real> Model<T> {
         check_len("d_values", batch, d_values.len())?;
         check_len("grads", self.layout.len(), grads.len())?;
         let ws = workspace;
+        // The graph branch's backward overwrites the node buffers with gradients.
+        ws.weights_work_of = None;
         let (embed, hidden) = (self.sizes.embed, self.sizes.joint_hidden);
         let width = joint_width(self.kind, &self.sizes);
 

@@ -165,14 +165,28 @@ impl<T: Real> Model<T> {
             RowMajor::new(inputs.scores, batch, self.dims.scores_len),
             RowMajorMut::new(&mut ws.score_embed, batch, embed),
         );
-        branch.node_word.forward(
-            self.par(nodes * self.dims.word_dim * embed),
-            params,
-            RowMajor::new(&self.node_words, nodes, self.dims.word_dim),
-            RowMajorMut::new(&mut ws.node_embed, nodes, embed),
-        );
+        // The batch-independent work: once per weights generation when the caller
+        // vouches for one, else in every call.
+        let key = ws.weights_key(params);
+        if key.is_none() || ws.weights_work_of != key {
+            branch.node_word.forward(
+                self.par(nodes * self.dims.word_dim * embed),
+                params,
+                RowMajor::new(&self.node_words, nodes, self.dims.word_dim),
+                RowMajorMut::new(&mut ws.node_embed, nodes, embed),
+            );
+            branch.gcn1.forward_node_term(
+                self.par(nodes * embed * hidden),
+                params,
+                graph,
+                &ws.node_embed,
+                &mut ws.node_proj,
+                &mut ws.node_term,
+            );
+            ws.weights_work_of = key;
+        }
         // h1 [N, B, G]
-        branch.gcn1.forward(
+        branch.gcn1.forward_with_node_term(
             self.par(nodes * embed * hidden),
             params,
             graph,
@@ -181,11 +195,8 @@ impl<T: Real> Model<T> {
                 score_embed: &ws.score_embed,
                 node_embed: &ws.node_embed,
             },
-            GraphInputScratch {
-                score_proj: &mut ws.score_proj,
-                node_proj: &mut ws.node_proj,
-                node_term: &mut ws.node_term,
-            },
+            &mut ws.score_proj,
+            &ws.node_term,
             &mut ws.h1,
         );
         // h2 [N, B, G]

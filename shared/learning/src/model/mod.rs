@@ -539,6 +539,11 @@ fn joint_width(kind: ModelKind, sizes: &ModelSizes) -> usize {
 pub struct Workspace<T> {
     /// Batch of the last successful forward.
     forward_batch: Option<usize>,
+    /// The weights generation the caller vouches for ([`Workspace::set_weights_generation`]).
+    weights_generation: Option<u64>,
+    /// Which weights `node_embed`, `node_proj` and `node_term` hold the GCN's
+    /// batch-independent work for; `None`: nothing reusable.
+    weights_work_of: Option<WeightsKey>,
     /// [B, D]
     target_words: Vec<T>,
     /// [B, 2E or 3E]: visual | semantic | graph embeddings.
@@ -592,10 +597,39 @@ pub struct Workspace<T> {
     d_node_embed: Vec<T>,
 }
 
+/// Names one set of parameter values: the caller's generation plus the slice it was
+/// given, so that another buffer or another model never matches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct WeightsKey {
+    generation: u64,
+    address: usize,
+    len: usize,
+}
+
 impl<T: Real> Workspace<T> {
     /// An empty workspace; buffers are sized by the first forward.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// The caller's promise that every forward pass through this workspace given the
+    /// same parameter slice and the same `Some(generation)` reads the same values: the
+    /// GCN then computes its batch-independent work (the node word embedding and
+    /// `Â Xw W_bottom`, [`flops_per_call`]) once per generation instead of once per
+    /// call. An actor's rollout (weights borrowed for the whole rollout) and an
+    /// evaluation (weights fixed) can promise it; `None` (the default) recomputes it in
+    /// every call, as an update loop whose weights change in place must.
+    pub fn set_weights_generation(&mut self, generation: Option<u64>) {
+        self.weights_generation = generation;
+    }
+
+    /// The key of `params` under the caller's promise, if it made one.
+    fn weights_key<P>(&self, params: &[P]) -> Option<WeightsKey> {
+        self.weights_generation.map(|generation| WeightsKey {
+            generation,
+            address: params.as_ptr() as usize,
+            len: params.len(),
+        })
     }
 
     /// Sizes every buffer for `batch` samples of `model`.
@@ -606,6 +640,9 @@ impl<T: Real> Workspace<T> {
         let width = joint_width(model.kind, sizes);
         let (nodes, embed, hidden) = (dims.num_nodes, sizes.embed, sizes.gcn_hidden);
         self.forward_batch = None;
+        if self.node_embed.len() != nodes * embed || self.node_term.len() != nodes * hidden {
+            self.weights_work_of = None;
+        }
         let resize = |buffer: &mut Vec<T>, len: usize| buffer.resize(len, zero);
         resize(&mut self.target_words, batch * dims.word_dim);
         resize(&mut self.joint_in, batch * width);

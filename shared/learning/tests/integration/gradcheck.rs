@@ -601,3 +601,116 @@ fn model_kinds_are_named_by_their_slugs_in_config_files() {
         assert_eq!(ModelKind::parse(kind.slug()), Some(kind));
     }
 }
+
+/// Logits and values of one forward pass of `problem` through `workspace`.
+fn outputs_of(
+    problem: &TinyProblem,
+    params: &[f64],
+    workspace: &mut Workspace<f64>,
+    inputs: ModelInputs<'_, f64>,
+) -> (Vec<f64>, Vec<f64>) {
+    let mut logits = vec![0.0; problem.logit_coeffs.len()];
+    let mut values = vec![0.0; problem.batch];
+    problem
+        .model
+        .forward(
+            params,
+            workspace,
+            inputs,
+            ModelOutputs {
+                logits: &mut logits,
+                values: &mut values,
+            },
+        )
+        .unwrap();
+    (logits, values)
+}
+
+#[test]
+fn a_weights_generation_reuses_the_gcn_node_terms_and_gives_the_same_outputs_and_gradients() {
+    let problem = tiny_problem(ModelKind::Gcn, 41);
+    let mut params = problem.model.initial_params(9);
+    let fresh =
+        |params: &[f64], inputs| outputs_of(&problem, params, &mut Workspace::new(), inputs);
+    let other_scores: Vec<f64> = problem.scores.iter().map(|s| 1.0 - s).collect();
+    let other_inputs = ModelInputs {
+        scores: &other_scores,
+        ..problem.inputs()
+    };
+
+    let mut reused = Workspace::new();
+    reused.set_weights_generation(Some(1));
+    // Two calls of one generation with different observations: exactly a fresh pass.
+    assert_eq!(
+        outputs_of(&problem, &params, &mut reused, problem.inputs()),
+        fresh(&params, problem.inputs())
+    );
+    assert_eq!(
+        outputs_of(&problem, &params, &mut reused, other_inputs),
+        fresh(&params, other_inputs)
+    );
+    // And its backward equals the fresh one's.
+    let mut grads = vec![0.0; params.len()];
+    outputs_of(&problem, &params, &mut reused, problem.inputs());
+    problem
+        .model
+        .backward(
+            &params,
+            &mut reused,
+            problem.inputs(),
+            (&problem.logit_coeffs, &problem.value_coeffs),
+            &mut grads,
+        )
+        .unwrap();
+    assert_eq!(grads, problem.analytic(&params));
+
+    // The node terms really are reused: weights changed in place under the same
+    // generation (a broken promise) still act with the old node terms...
+    outputs_of(&problem, &params, &mut reused, problem.inputs());
+    for value in params.iter_mut() {
+        *value *= 1.5;
+    }
+    let stale = outputs_of(&problem, &params, &mut reused, problem.inputs());
+    assert_ne!(stale, fresh(&params, problem.inputs()));
+    // ...and a new generation recomputes them.
+    reused.set_weights_generation(Some(2));
+    assert_eq!(
+        outputs_of(&problem, &params, &mut reused, problem.inputs()),
+        fresh(&params, problem.inputs())
+    );
+    // No promise: every call recomputes, as an update loop needs.
+    reused.set_weights_generation(None);
+    for value in params.iter_mut() {
+        *value *= 0.5;
+    }
+    assert_eq!(
+        outputs_of(&problem, &params, &mut reused, problem.inputs()),
+        fresh(&params, problem.inputs())
+    );
+}
+
+#[test]
+fn a_backward_pass_invalidates_the_reused_node_terms() {
+    let problem = tiny_problem(ModelKind::Gcn, 43);
+    let params = problem.model.initial_params(11);
+    let mut workspace = Workspace::new();
+    workspace.set_weights_generation(Some(5));
+    let before = outputs_of(&problem, &params, &mut workspace, problem.inputs());
+    let mut grads = vec![0.0; params.len()];
+    problem
+        .model
+        .backward(
+            &params,
+            &mut workspace,
+            problem.inputs(),
+            (&problem.logit_coeffs, &problem.value_coeffs),
+            &mut grads,
+        )
+        .unwrap();
+    // The backward wrote gradients into the node buffers; the same generation must
+    // not act with them.
+    assert_eq!(
+        outputs_of(&problem, &params, &mut workspace, problem.inputs()),
+        before
+    );
+}
