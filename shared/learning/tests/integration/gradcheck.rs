@@ -439,20 +439,31 @@ impl TinyProblem {
         }
     }
 
-    fn loss(&self, params: &[f64], workspace: &mut Workspace<f64>) -> f64 {
-        let mut logits = vec![0.0; self.logit_coeffs.len()];
-        let mut values = vec![0.0; self.batch];
+    /// Logits and values of one forward pass of `inputs` through `workspace`.
+    fn outputs(
+        &self,
+        params: &[f64],
+        workspace: &mut Workspace<f64>,
+        inputs: ModelInputs<'_, f64>,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let mut logits = vec![0.0; inputs.batch * self.model.dims().num_actions];
+        let mut values = vec![0.0; inputs.batch];
         self.model
             .forward(
                 params,
                 workspace,
-                self.inputs(),
+                inputs,
                 ModelOutputs {
                     logits: &mut logits,
                     values: &mut values,
                 },
             )
             .unwrap();
+        (logits, values)
+    }
+
+    fn loss(&self, params: &[f64], workspace: &mut Workspace<f64>) -> f64 {
+        let (logits, values) = self.outputs(params, workspace, self.inputs());
         dot(&self.logit_coeffs, &logits) + dot(&self.value_coeffs, &values)
     }
 
@@ -535,25 +546,11 @@ fn a3c_blind_matches_finite_differences_and_ignores_the_target() {
     let problem = tiny_problem(ModelKind::A3cBlind, 41);
     let params = problem.model.initial_params(3);
     let outputs = |targets: &[u32]| {
-        let mut logits = vec![0.0; problem.logit_coeffs.len()];
-        let mut values = vec![0.0; problem.batch];
         let inputs = ModelInputs {
             targets,
             ..problem.inputs()
         };
-        problem
-            .model
-            .forward(
-                &params,
-                &mut Workspace::new(),
-                inputs,
-                ModelOutputs {
-                    logits: &mut logits,
-                    values: &mut values,
-                },
-            )
-            .unwrap();
-        (logits, values)
+        problem.outputs(&params, &mut Workspace::new(), inputs)
     };
     assert_eq!(outputs(&[4, 1, 1]), outputs(&[0, 2, 3]));
     // The A3C baseline does depend on the target.
@@ -602,36 +599,11 @@ fn model_kinds_are_named_by_their_slugs_in_config_files() {
     }
 }
 
-/// Logits and values of one forward pass of `problem` through `workspace`.
-fn outputs_of(
-    problem: &TinyProblem,
-    params: &[f64],
-    workspace: &mut Workspace<f64>,
-    inputs: ModelInputs<'_, f64>,
-) -> (Vec<f64>, Vec<f64>) {
-    let mut logits = vec![0.0; problem.logit_coeffs.len()];
-    let mut values = vec![0.0; problem.batch];
-    problem
-        .model
-        .forward(
-            params,
-            workspace,
-            inputs,
-            ModelOutputs {
-                logits: &mut logits,
-                values: &mut values,
-            },
-        )
-        .unwrap();
-    (logits, values)
-}
-
 #[test]
 fn a_weights_generation_reuses_the_gcn_node_terms_and_gives_the_same_outputs_and_gradients() {
     let problem = tiny_problem(ModelKind::Gcn, 41);
     let mut params = problem.model.initial_params(9);
-    let fresh =
-        |params: &[f64], inputs| outputs_of(&problem, params, &mut Workspace::new(), inputs);
+    let fresh = |params: &[f64], inputs| problem.outputs(params, &mut Workspace::new(), inputs);
     let other_scores: Vec<f64> = problem.scores.iter().map(|s| 1.0 - s).collect();
     let other_inputs = ModelInputs {
         scores: &other_scores,
@@ -642,16 +614,16 @@ fn a_weights_generation_reuses_the_gcn_node_terms_and_gives_the_same_outputs_and
     reused.set_weights_generation(Some(1));
     // Two calls of one generation with different observations: exactly a fresh pass.
     assert_eq!(
-        outputs_of(&problem, &params, &mut reused, problem.inputs()),
+        problem.outputs(&params, &mut reused, problem.inputs()),
         fresh(&params, problem.inputs())
     );
     assert_eq!(
-        outputs_of(&problem, &params, &mut reused, other_inputs),
+        problem.outputs(&params, &mut reused, other_inputs),
         fresh(&params, other_inputs)
     );
     // And its backward equals the fresh one's.
     let mut grads = vec![0.0; params.len()];
-    outputs_of(&problem, &params, &mut reused, problem.inputs());
+    problem.outputs(&params, &mut reused, problem.inputs());
     problem
         .model
         .backward(
@@ -666,16 +638,16 @@ fn a_weights_generation_reuses_the_gcn_node_terms_and_gives_the_same_outputs_and
 
     // The node terms really are reused: weights changed in place under the same
     // generation (a broken promise) still act with the old node terms...
-    outputs_of(&problem, &params, &mut reused, problem.inputs());
+    problem.outputs(&params, &mut reused, problem.inputs());
     for value in params.iter_mut() {
         *value *= 1.5;
     }
-    let stale = outputs_of(&problem, &params, &mut reused, problem.inputs());
+    let stale = problem.outputs(&params, &mut reused, problem.inputs());
     assert_ne!(stale, fresh(&params, problem.inputs()));
     // ...and a new generation recomputes them.
     reused.set_weights_generation(Some(2));
     assert_eq!(
-        outputs_of(&problem, &params, &mut reused, problem.inputs()),
+        problem.outputs(&params, &mut reused, problem.inputs()),
         fresh(&params, problem.inputs())
     );
     // No promise: every call recomputes, as an update loop needs.
@@ -684,7 +656,7 @@ fn a_weights_generation_reuses_the_gcn_node_terms_and_gives_the_same_outputs_and
         *value *= 0.5;
     }
     assert_eq!(
-        outputs_of(&problem, &params, &mut reused, problem.inputs()),
+        problem.outputs(&params, &mut reused, problem.inputs()),
         fresh(&params, problem.inputs())
     );
 }
@@ -695,7 +667,7 @@ fn a_backward_pass_invalidates_the_reused_node_terms() {
     let params = problem.model.initial_params(11);
     let mut workspace = Workspace::new();
     workspace.set_weights_generation(Some(5));
-    let before = outputs_of(&problem, &params, &mut workspace, problem.inputs());
+    let before = problem.outputs(&params, &mut workspace, problem.inputs());
     let mut grads = vec![0.0; params.len()];
     problem
         .model
@@ -710,7 +682,7 @@ fn a_backward_pass_invalidates_the_reused_node_terms() {
     // The backward wrote gradients into the node buffers; the same generation must
     // not act with them.
     assert_eq!(
-        outputs_of(&problem, &params, &mut workspace, problem.inputs()),
+        problem.outputs(&params, &mut workspace, problem.inputs()),
         before
     );
 }
