@@ -467,19 +467,24 @@ impl TinyProblem {
         dot(&self.logit_coeffs, &logits) + dot(&self.value_coeffs, &values)
     }
 
+    /// Adds dL/dθ of the forward pass held in `workspace` into `grads`.
+    fn backward_into(&self, params: &[f64], workspace: &mut Workspace<f64>, grads: &mut [f64]) {
+        self.model
+            .backward(
+                params,
+                workspace,
+                self.inputs(),
+                (&self.logit_coeffs, &self.value_coeffs),
+                grads,
+            )
+            .unwrap();
+    }
+
     fn analytic(&self, params: &[f64]) -> Vec<f64> {
         let mut workspace = Workspace::new();
         self.loss(params, &mut workspace);
         let mut grads = vec![0.0; params.len()];
-        self.model
-            .backward(
-                params,
-                &mut workspace,
-                self.inputs(),
-                (&self.logit_coeffs, &self.value_coeffs),
-                &mut grads,
-            )
-            .unwrap();
+        self.backward_into(params, &mut workspace, &mut grads);
         grads
     }
 }
@@ -574,16 +579,7 @@ fn backward_accumulates_into_the_gradient_buffer() {
     let mut workspace = Workspace::new();
     problem.loss(&params, &mut workspace);
     let mut twice = once.clone();
-    problem
-        .model
-        .backward(
-            &params,
-            &mut workspace,
-            problem.inputs(),
-            (&problem.logit_coeffs, &problem.value_coeffs),
-            &mut twice,
-        )
-        .unwrap();
+    problem.backward_into(&params, &mut workspace, &mut twice);
     for (a, b) in once.iter().zip(&twice) {
         assert!((2.0 * a - b).abs() <= 1e-12 * a.abs().max(1.0));
     }
@@ -624,16 +620,7 @@ fn a_weights_generation_reuses_the_gcn_node_terms_and_gives_the_same_outputs_and
     // And its backward equals the fresh one's.
     let mut grads = vec![0.0; params.len()];
     problem.outputs(&params, &mut reused, problem.inputs());
-    problem
-        .model
-        .backward(
-            &params,
-            &mut reused,
-            problem.inputs(),
-            (&problem.logit_coeffs, &problem.value_coeffs),
-            &mut grads,
-        )
-        .unwrap();
+    problem.backward_into(&params, &mut reused, &mut grads);
     assert_eq!(grads, problem.analytic(&params));
 
     // The node terms really are reused: weights changed in place under the same
@@ -669,16 +656,7 @@ fn a_backward_pass_invalidates_the_reused_node_terms() {
     workspace.set_weights_generation(Some(5));
     let before = problem.outputs(&params, &mut workspace, problem.inputs());
     let mut grads = vec![0.0; params.len()];
-    problem
-        .model
-        .backward(
-            &params,
-            &mut workspace,
-            problem.inputs(),
-            (&problem.logit_coeffs, &problem.value_coeffs),
-            &mut grads,
-        )
-        .unwrap();
+    problem.backward_into(&params, &mut workspace, &mut grads);
     // The backward wrote gradients into the node buffers; the same generation must
     // not act with them.
     assert_eq!(
