@@ -598,7 +598,8 @@ pub struct Workspace<T> {
 }
 
 /// Names one set of parameter values: the caller's generation plus the slice it was
-/// given, so that another buffer or another model never matches.
+/// given, so that another parameter buffer never matches (a model of other sizes is
+/// caught by [`Workspace::prepare`]; one workspace serves one model).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct WeightsKey {
     generation: u64,
