@@ -360,7 +360,7 @@ pub fn ablation_table(runs: &[RunRecord]) -> String {
 pub fn runs_table(runs: &[RunRecord]) -> String {
     let mut out = String::from(
         "| Run | Room | Method | Stop | Seed | Budget (frames) | Selected checkpoint (frames) | \
-         Validation SR | Training wall time | Frames/s |\n|---|---|---|---|---|---|---|---|---|---|\n",
+         Validation SPL / SR | Training wall time | Frames/s |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for run in runs {
         let selected = run
@@ -371,7 +371,9 @@ pub fn runs_table(runs: &[RunRecord]) -> String {
             Some(report) => report.frames_trained.map_or("?".into(), format_frames),
             None => "unfinished".into(),
         };
-        let validation = selected.map_or("-".into(), |c| format!("{:.1}%", 100.0 * c.success_rate));
+        let validation = selected.map_or("-".into(), |c| {
+            format!("{:.1}% / {:.1}%", 100.0 * c.spl, 100.0 * c.success_rate)
+        });
         let wall = run.wall_s.map_or("-".into(), format_duration);
         let rate = match (run.wall_s, run.frames_logged) {
             (Some(wall), Some(frames)) if wall > 0.0 => format!("{:.0}", frames as f64 / wall),
@@ -836,6 +838,46 @@ mod tests {
         assert!(
             text.contains("| kitchen-a3c-s1 | kitchen | A3C | no | 1 | 1k | unfinished |"),
             "{text}"
+        );
+    }
+
+    #[test]
+    fn the_runs_table_shows_the_chosen_checkpoints_validation_spl_and_sr() {
+        let tmp =
+            TempDir(std::env::temp_dir().join(format!("results-runs-{}", std::process::id())));
+        let results = tmp.0.as_path();
+        write_run(
+            results,
+            "kitchen-gcn-s1",
+            &["--model", "gcn"],
+            Some(&report("GCN", Some(1), 4)),
+        );
+        let candidate = |frames, success_rate, spl| crate::eval::command::SelectionCandidate {
+            checkpoint: PathBuf::from(format!("snapshot-{frames}.ckpt")),
+            frames,
+            updates: frames / 40,
+            success_rate,
+            spl,
+        };
+        // The chosen candidate has the best SPL but not the best SR.
+        let selection = Selection {
+            setting: "validation".into(),
+            episodes: 4,
+            eval_seed: 1,
+            candidates: vec![candidate(500, 0.75, 0.125), candidate(1000, 0.5, 0.25)],
+            chosen: 1,
+        };
+        let dir = results.join("runs/kitchen-gcn-s1");
+        std::fs::write(
+            RunDir::new(&dir).selection_path(),
+            serde_json::to_string(&selection).unwrap(),
+        )
+        .unwrap();
+        let table = runs_table(&read_runs(results).unwrap());
+        assert!(table.contains("Validation SPL / SR"), "{table}");
+        assert!(
+            table.contains("| kitchen-gcn-s1 | kitchen | GCN | no | 1 | 1k | 1k | 25.0% / 50.0% |"),
+            "{table}"
         );
     }
 
