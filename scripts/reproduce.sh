@@ -30,7 +30,8 @@ usage: scripts/reproduce.sh [options]
 
   --no-stop-rooms LIST   rooms trained without Stop (default kitchen,living_room,bedroom,bathroom; "" for none)
   --stop-rooms LIST      rooms trained with Stop (default kitchen,bathroom; "" for none)
-  --methods LIST         from a3c,a3c-blind,a3c-scores,gcn (default a3c,a3c-scores,gcn)
+  --methods LIST         models by their slugs, any of `learner train --help`'s --model
+                         values (a3c,a3c-blind,a3c-scores,gcn,tc-gcn; default a3c,a3c-scores,gcn)
   --world v1|v2          world definition of every run and baseline (default v2; docs/WORLD.md)
   --world-file FILE      a world definition as JSON instead of --world's preset (docs/WORLD.md)
   --seeds LIST           training seeds (default 1,2,3)
@@ -120,9 +121,6 @@ split() { tr ',' ' ' <<<"$1"; }
 for room in $(split "$NO_STOP_ROOMS") $(split "$STOP_ROOMS"); do
     case "$room" in kitchen|living_room|bedroom|bathroom) ;; *) die "unknown room '$room'" ;; esac
 done
-for method in $(split "$METHODS"); do
-    case "$method" in a3c|a3c-blind|a3c-scores|gcn) ;; *) die "unknown method '$method' (a3c, a3c-blind, a3c-scores, gcn)" ;; esac
-done
 for seed in $(split "$SEEDS"); do
     [[ "$seed" =~ ^[0-9]+$ ]] || die "seeds must be integers, got '$seed'"
 done
@@ -132,6 +130,11 @@ if [[ -z "${LEARNER:-}" ]]; then
     cargo build --release -p learner
     LEARNER=target/release/learner
 fi
+# Methods are the model registry's slugs; the learner knows them (model-info refuses
+# any other name with the list of valid ones).
+for method in $(split "$METHODS"); do
+    "$LEARNER" model-info --model "$method" >/dev/null || die "unknown method '$method'"
+done
 mkdir -p "$RESULTS/runs" "$RESULTS/reports" "$RESULTS/figures"
 RUNS="$RESULTS/runs"
 

@@ -391,6 +391,15 @@ pub fn detector_classes() -> impl Iterator<Item = (Class, &'static str)> {
     Class::all().filter_map(|c| c.info().detector.map(|d| (c, d)))
 }
 
+/// Per target category (graph node order, [`Class::categories`]), the index of its
+/// own detector in [`detector_classes`] order, if it has one.
+pub fn category_detectors() -> Vec<Option<usize>> {
+    let detectors: Vec<Class> = detector_classes().map(|(class, _)| class).collect();
+    Class::categories()
+        .map(|category| detectors.iter().position(|d| *d == category))
+        .collect()
+}
+
 /// Number of detector classes (length of the score vector).
 pub fn num_detector_classes() -> usize {
     detector_classes().count()

@@ -28,7 +28,7 @@ use crate::generator::{Split, split_scenes};
 use crate::metrics::EpisodeRecord;
 use crate::scene::{Cell, Scene};
 use crate::validate::SceneError;
-use crate::world::{Pose, World, WorldConfig};
+use crate::world::{DETECTOR_GEOMETRY_FIELDS, Pose, World, WorldConfig};
 use rand::rngs::SmallRng;
 use rand::{Rng, RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
@@ -107,7 +107,11 @@ pub struct ObservationLayout {
     pub history: usize,
     /// `history * frame_len`.
     pub visual_len: usize,
-    /// Number C of detector scores.
+    /// Number C of detectors.
+    pub num_detectors: usize,
+    /// Floats of detector readings per observation: the C noisy scores, then
+    /// [`World::detector_geometry`] (the bearing sines, bearing cosines and distances of
+    /// the rays that gave them), `4C` in all.
     pub scores_len: usize,
 }
 
@@ -118,7 +122,8 @@ impl ObservationLayout {
             frame_len,
             history: cfg.history,
             visual_len: cfg.history * frame_len,
-            scores_len: num_detector_classes(),
+            num_detectors: num_detector_classes(),
+            scores_len: (1 + DETECTOR_GEOMETRY_FIELDS) * num_detector_classes(),
         }
     }
 }
@@ -228,7 +233,7 @@ impl Env {
             done: true,
             history: vec![0; cfg.history],
             history_head: 0,
-            scores: vec![0.0; layout.scores_len],
+            scores: vec![0.0; layout.num_detectors],
             noise_rng: SmallRng::seed_from_u64(seed),
         }
     }
@@ -387,7 +392,8 @@ impl Env {
     }
 
     /// Writes the observation: `visual` is `[history][frame_len]`, oldest first;
-    /// `scores` is `[C]`. With no episode started, both are zero-filled.
+    /// `scores` is the detector readings, `[4C]` ([`ObservationLayout::scores_len`]).
+    /// With no episode started, both are zero-filled.
     ///
     /// # Panics
     /// If the buffers do not have the lengths of [`Env::layout`] (a caller bug).
@@ -404,7 +410,9 @@ impl Env {
             let state = self.history[(self.history_head + i) % len];
             slot.copy_from_slice(world.frame(state as usize));
         }
-        scores.copy_from_slice(&self.scores);
+        let (noisy, geometry) = scores.split_at_mut(self.scores.len());
+        noisy.copy_from_slice(&self.scores);
+        geometry.copy_from_slice(world.detector_geometry(self.state));
     }
 
     pub fn layout(&self) -> ObservationLayout {

@@ -367,11 +367,59 @@ fn observations_hold_the_last_frames_oldest_first() {
         for (slot, state) in visual.chunks_exact(layout.frame_len).zip(&expected) {
             assert_eq!(slot, world.frame(*state));
         }
-        for (score, base) in scores.iter().zip(world.detector_base(env.state())) {
+        let (noisy, geometry) = scores.split_at(layout.num_detectors);
+        for (score, base) in noisy.iter().zip(world.detector_base(env.state())) {
             assert!((score - base).abs() <= cfg.detector_noise + 1e-6);
             assert!((0.0..=1.0).contains(score));
         }
+        assert_eq!(
+            geometry,
+            world.detector_geometry(env.state()),
+            "exact, no noise"
+        );
     }
+}
+
+#[test]
+fn each_detector_reading_carries_the_bearing_and_distance_of_the_ray_behind_its_score() {
+    let cfg = EnvConfig::default();
+    let world = kitchen();
+    let c = world.num_detectors();
+    let rays = cfg.world.num_rays;
+    let half_fov = cfg.world.fov_deg.to_radians() / 2.0;
+    let bearings: Vec<f32> = (0..rays)
+        .map(|ray| half_fov * (2 * ray + 1) as f32 / rays as f32 - half_fov)
+        .collect();
+    let (mut seen, mut unseen) = (0, 0);
+    for state in 0..world.num_states() {
+        let base = world.detector_base(state);
+        let geometry = world.detector_geometry(state);
+        assert_eq!(geometry.len(), 3 * c);
+        for detector in 0..c {
+            let (sin, cos, distance) = (
+                geometry[detector],
+                geometry[c + detector],
+                geometry[2 * c + detector],
+            );
+            if base[detector] > 0.0 {
+                seen += 1;
+                // The bearing of one of the rays, and a distance within the ray range.
+                assert!(
+                    bearings
+                        .iter()
+                        .any(|b| (b.sin() - sin).abs() < 1e-6 && (b.cos() - cos).abs() < 1e-6),
+                    "state {state} detector {detector}: ({sin}, {cos}) is no ray's bearing"
+                );
+                assert!(distance > 0.0 && distance <= 1.0, "{distance}");
+            } else {
+                unseen += 1;
+                assert_eq!((sin, cos, distance), (0.0, 0.0, 1.0), "nothing recognised");
+            }
+        }
+    }
+    // Every detector sees some similarity in almost every view of this small kitchen
+    // (the bare wall is recognised at any range); the unseen branch guards the rest.
+    assert!(seen > unseen, "{seen} seen, {unseen} unseen");
 }
 
 /// The observations of a fixed random episode stream, flattened.

@@ -185,12 +185,10 @@ pub fn selected_checkpoint(run_dir: &Path) -> Option<PathBuf> {
 /// The table name of a trained run: `A3C`, `GCN`, or for a graph ablation
 /// `GCN <variant>` (e.g. `GCN drop-edges:0.2`).
 pub fn run_method_name(kind: ModelKind, graph: &GraphVariant) -> String {
-    match (kind, graph) {
-        (ModelKind::Gcn, GraphVariant::Mined)
-        | (ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores, _) => {
-            eval::method_name(kind).to_string()
-        }
-        (ModelKind::Gcn, variant) => format!("{} {variant}", eval::method_name(kind)),
+    match graph {
+        GraphVariant::Mined => kind.label().to_string(),
+        _ if !kind.uses_graph() => kind.label().to_string(),
+        variant => format!("{} {variant}", kind.label()),
     }
 }
 
@@ -199,8 +197,8 @@ pub fn run_method_name(kind: ModelKind, graph: &GraphVariant) -> String {
 /// (`GCN (vg.json)`, `GCN drop-edges:0.4 (vg.json)`), so it gets rows of its own.
 pub fn config_method_name(cfg: &crate::train::flags::RunConfig) -> String {
     let name = run_method_name(cfg.model, &cfg.graph);
-    match (&cfg.graph_file, cfg.model) {
-        (Some(file), ModelKind::Gcn) => {
+    match &cfg.graph_file {
+        Some(file) if cfg.model.uses_graph() => {
             let file_name = file.path.file_name().unwrap_or(file.path.as_os_str());
             format!("{name} ({})", file_name.to_string_lossy())
         }

@@ -32,8 +32,8 @@ pub use runner::{
     DEFAULT_BATCH, EpisodeActor, EvalOptions, PolicyActor, SettingResult, evaluate, evaluate_with,
 };
 pub use tables::{
-    AverageCell, EvalReport, MeanStd, TABLE_METHODS, Table, TableCell, TableEntry, aggregate,
-    canonical_method, markdown_table, plain_table, report_tables,
+    AverageCell, EvalReport, MeanStd, RANDOM_METHOD, Table, TableCell, TableEntry, aggregate,
+    canonical_method, is_table_method, markdown_table, plain_table, report_tables,
 };
 
 use crate::train::flags::parse_room;
@@ -194,7 +194,7 @@ impl ReportIdentity {
     /// The random baseline.
     pub fn random() -> ReportIdentity {
         ReportIdentity {
-            method: TABLE_METHODS[0].to_string(),
+            method: RANDOM_METHOD.to_string(),
             seed: None,
             frames_trained: None,
         }
@@ -203,20 +203,10 @@ impl ReportIdentity {
     /// A trained network of `kind`.
     pub fn trained(kind: ModelKind, seed: u64, frames_trained: u64) -> ReportIdentity {
         ReportIdentity {
-            method: method_name(kind).to_string(),
+            method: kind.label().to_string(),
             seed: Some(seed),
             frames_trained: Some(frames_trained),
         }
-    }
-}
-
-/// The table name of a network kind: `A3C`, `A3C-blind`, `A3C-scores` or `GCN`.
-pub fn method_name(kind: ModelKind) -> &'static str {
-    match kind {
-        ModelKind::A3c => TABLE_METHODS[1],
-        ModelKind::A3cBlind => TABLE_METHODS[2],
-        ModelKind::A3cScores => TABLE_METHODS[3],
-        ModelKind::Gcn => TABLE_METHODS[4],
     }
 }
 

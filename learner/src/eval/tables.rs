@@ -17,16 +17,28 @@
 use super::EvalError;
 use super::episodes::{EvalSetting, StartRule};
 use super::runner::SettingResult;
+use learning::model::ModelKind;
 use serde::{Deserialize, Serialize};
 use sim::RoomType;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The method names of the tables, in row order: the paper's (Random, A3C, GCN) with
-/// the two controls between A3C and GCN. Reports name their method with one of these
-/// (matched case-insensitively); any other name (an ablation such as
-/// `GCN drop-edges:0.2`) gets rows after them.
-pub const TABLE_METHODS: [&str; 5] = ["Random", "A3C", "A3C-blind", "A3C-scores", "GCN"];
+/// The random baseline's method name, the first row of every table.
+pub const RANDOM_METHOD: &str = "Random";
+
+/// The method names of the tables, in row order: [`RANDOM_METHOD`], then every
+/// network's [`ModelKind::label`] in registry order (the paper's A3C and GCN with the
+/// controls between them). Reports name their method with one of these (matched
+/// case-insensitively); any other name (an ablation such as `GCN drop-edges:0.2`)
+/// gets rows after them.
+pub fn table_methods() -> impl Iterator<Item = &'static str> {
+    std::iter::once(RANDOM_METHOD).chain(ModelKind::ALL.into_iter().map(ModelKind::label))
+}
+
+/// Whether `name` is one of [`table_methods`] (in its canonical spelling).
+pub fn is_table_method(name: &str) -> bool {
+    table_methods().any(|method| method == name)
+}
 
 /// Seeds per method in the paper (and this project's protocol); cells with another
 /// count are marked `(n=k)`.
@@ -98,11 +110,10 @@ impl EvalReport {
     }
 }
 
-/// The canonical spelling of a method name: one of [`TABLE_METHODS`] when it
+/// The canonical spelling of a method name: one of [`table_methods`] when it
 /// matches one case-insensitively, otherwise the name itself.
 pub fn canonical_method(name: &str) -> String {
-    TABLE_METHODS
-        .iter()
+    table_methods()
         .find(|m| m.eq_ignore_ascii_case(name.trim()))
         .map_or_else(|| name.trim().to_string(), |m| m.to_string())
 }
@@ -224,7 +235,7 @@ impl Table {
             .iter()
             .map(|s| EvalSetting { starts, ..*s })
             .collect();
-        let mut methods: Vec<String> = TABLE_METHODS.iter().map(|m| m.to_string()).collect();
+        let mut methods: Vec<String> = table_methods().map(str::to_string).collect();
         let mut extra_methods: Vec<String> = Vec::new();
         for entry in self
             .entries

@@ -2,7 +2,7 @@
 //! paper's own figure (its graph branch adds 0.12 GFLOPs to a ~4 GFLOP A3C, most of
 //! which is the frozen ResNet-50 we replace with simulator features).
 
-use crate::train::flags::{ModelArg, Preset};
+use crate::train::flags::{Preset, model_parser};
 use anyhow::Result;
 use clap::Args;
 use learning::model::{ModelKind, flops_per_call, flops_per_frame};
@@ -14,15 +14,15 @@ pub struct ModelInfoArgs {
     #[arg(long, value_enum, default_value_t = Preset::Compact)]
     pub preset: Preset,
     /// Network.
-    #[arg(long, value_enum, default_value_t = ModelArg::Gcn)]
-    pub model: ModelArg,
+    #[arg(long, default_value_t = ModelKind::Gcn, value_parser = model_parser())]
+    pub model: ModelKind,
     /// Size the policy head for the Stop action (5 actions instead of 4).
     #[arg(long)]
     pub stop: bool,
 }
 
 pub fn model_info(args: &ModelInfoArgs) -> Result<()> {
-    let kind: ModelKind = args.model.into();
+    let kind = args.model;
     let sizes = args.preset.sizes();
     let model = setup::build_model(
         kind,
@@ -34,8 +34,13 @@ pub fn model_info(args: &ModelInfoArgs) -> Result<()> {
     let dims = model.dims();
     let (fwd, bwd) = flops_per_frame(kind, dims, &sizes);
     let (fwd_call, bwd_call) = flops_per_call(kind, dims, &sizes);
+    let node_width = if kind == ModelKind::TcGcn {
+        format!(", G_t={}", sizes.node_hidden)
+    } else {
+        String::new()
+    };
     println!(
-        "model        {} ({:?} preset: E={}, G={}, H={})",
+        "model        {} ({:?} preset: E={}, G={}, H={}{node_width})",
         kind.slug(),
         args.preset,
         sizes.embed,
@@ -43,8 +48,13 @@ pub fn model_info(args: &ModelInfoArgs) -> Result<()> {
         sizes.joint_hidden
     );
     println!(
-        "inputs       visual {} (4 frames), scores {}, word vectors {}-d, {} nodes, {} actions",
-        dims.visual_len, dims.scores_len, dims.word_dim, dims.num_nodes, dims.num_actions
+        "inputs       visual {} (4 frames), detector readings {} ({} detectors x score, bearing sin/cos, distance), word vectors {}-d, {} nodes, {} actions",
+        dims.visual_len,
+        dims.detections_len(),
+        dims.scores_len,
+        dims.word_dim,
+        dims.num_nodes,
+        dims.num_actions
     );
     println!("parameters   {}", model.layout().len());
     println!(
@@ -52,7 +62,7 @@ pub fn model_info(args: &ModelInfoArgs) -> Result<()> {
         fwd as f64 / 1e6,
         bwd as f64 / 1e6
     );
-    if kind == ModelKind::Gcn {
+    if kind.uses_graph() {
         let (a3c_fwd, _) = flops_per_frame(ModelKind::A3c, dims, &sizes);
         println!(
             "graph branch adds {:.4} GFLOPs per frame forward (paper: 0.12 over ~4 GFLOPs incl. ResNet-50)",

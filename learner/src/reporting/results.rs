@@ -19,7 +19,7 @@
 use crate::eval::command::{Selection, config_method_name, run_method_name};
 use crate::eval::tables::PAPER_SEEDS;
 use crate::eval::{
-    EvalReport, EvalSetting, MeanStd, SceneSplit, TABLE_METHODS, aggregate, canonical_method,
+    EvalReport, EvalSetting, MeanStd, SceneSplit, aggregate, canonical_method, is_table_method,
     markdown_table,
 };
 use anyhow::{Context, Result};
@@ -528,7 +528,7 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
     let mut reports: Vec<EvalReport> = baselines;
     reports.extend(
         runs.iter()
-            .filter(|r| TABLE_METHODS.contains(&canonical_method(&r.method()).as_str()))
+            .filter(|r| is_table_method(&canonical_method(&r.method())))
             .filter_map(|r| r.report.clone()),
     );
     let table = aggregate(&reports);

@@ -12,28 +12,14 @@ use std::path::{Path, PathBuf};
 
 pub use runtime::run_config::{Preset, RunConfig};
 
-/// Command-line spelling of [`ModelKind`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum ModelArg {
-    /// The A3C baseline (no graph).
-    A3c,
-    /// Control: A3C with the target's word vector zeroed.
-    A3cBlind,
-    /// Control: A3C plus the detector scores into the joint layer, no graph.
-    A3cScores,
-    /// A3C plus the GCN over the knowledge graph (the paper's model).
-    Gcn,
-}
-
-impl From<ModelArg> for ModelKind {
-    fn from(m: ModelArg) -> ModelKind {
-        match m {
-            ModelArg::A3c => ModelKind::A3c,
-            ModelArg::A3cBlind => ModelKind::A3cBlind,
-            ModelArg::A3cScores => ModelKind::A3cScores,
-            ModelArg::Gcn => ModelKind::Gcn,
-        }
-    }
+/// Parses `--model`: one of [`ModelKind::slug`], with each kind's description in
+/// `--help` (the registry of `learning::model` is the one list of models).
+pub fn model_parser() -> impl clap::builder::TypedValueParser<Value = ModelKind> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(
+        ModelKind::ALL.map(|kind| PossibleValue::new(kind.slug()).help(kind.description())),
+    )
+    .try_map(|text| text.parse::<ModelKind>())
 }
 
 /// Command-line spelling of [`ReturnMode`].
@@ -146,9 +132,9 @@ pub struct TrainArgs {
     /// Room type to train on (one model per room type, as in the paper).
     #[arg(long, default_value = "kitchen", value_parser = parse_room)]
     pub room: RoomType,
-    /// Network: the A3C baseline or the GCN scene-priors model.
-    #[arg(long, value_enum, default_value_t = ModelArg::Gcn)]
-    pub model: ModelArg,
+    /// Network (docs/MODEL.md, Networks).
+    #[arg(long, default_value_t = ModelKind::Gcn, value_parser = model_parser())]
+    pub model: ModelKind,
     /// Hidden widths.
     #[arg(long, value_enum, default_value_t = Preset::Compact)]
     pub preset: Preset,
@@ -196,8 +182,9 @@ pub struct TrainArgs {
     pub returns: ReturnArg,
     #[command(flatten)]
     pub hyperparameters: HyperparameterArgs,
-    /// Knowledge graph: mined, drop-nodes:F, drop-edges:F, full, random[:SEED]; the
-    /// ablations apply to --graph-file's graph when one is given.
+    /// Knowledge graph: mined, drop-nodes:F, drop-edges:F, full, random[:SEED], or
+    /// identity (no edges: each node sees only itself); the ablations apply to
+    /// --graph-file's graph when one is given.
     #[arg(long, default_value = "mined", value_parser = parse_graph)]
     pub graph: GraphVariant,
     /// A knowledge graph as JSON (`sim graph --json` writes the mined one; nodes and
@@ -459,7 +446,7 @@ impl TrainArgs {
     /// here, once).
     fn resolve_flags(&self) -> Result<RunConfig, String> {
         let args = self;
-        let model: ModelKind = args.model.into();
+        let model = args.model;
         let run_dir = args
             .run_dir
             .clone()

@@ -492,7 +492,12 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
     let node = TransportNode::create("learner")?;
     let services = open_services(&node, &names, &cfg.runtime.transport_config())?;
-    let layout = TrajectoryLayout::new(cfg.rollout, cfg.envs, dims.visual_len, dims.scores_len)?;
+    let layout = TrajectoryLayout::new(
+        cfg.rollout,
+        cfg.envs,
+        dims.visual_len,
+        dims.detections_len(),
+    )?;
     let expectation = Expectation {
         layout_hash,
         layout,

@@ -382,7 +382,7 @@ pub fn shared_memory_bytes(cfg: &RunConfig) -> Result<SharedMemoryNeed> {
         cfg.rollout,
         cfg.envs,
         dims.visual_len,
-        dims.scores_len,
+        dims.detections_len(),
     )?;
     let transport = cfg.runtime.transport_config();
     Ok(SharedMemoryNeed {

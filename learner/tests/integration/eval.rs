@@ -237,9 +237,10 @@ fn aggregation_gives_mean_and_sample_std_over_three_seeds() {
         markdown.contains("|  | A3C-scores | not run | not run | not run | not run | not run |"),
         "every table has the A3C-scores control:\n{markdown}"
     );
-    // Header, separator, 4 settings x 5 methods (Random, A3C, A3C-blind, A3C-scores, GCN).
+    // Header, separator, 4 settings x 6 methods (Random, A3C, A3C-blind, A3C-scores,
+    // GCN, TC-GCN).
     let table_lines = markdown.lines().filter(|l| l.starts_with('|')).count();
-    assert_eq!(table_lines, 2 + 20, "{markdown}");
+    assert_eq!(table_lines, 2 + 24, "{markdown}");
     let order: Vec<usize> = [
         "Seen scenes, known objects",
         "Seen scenes, novel objects",

@@ -18,8 +18,9 @@
 
 use learner::eval::command::load_run;
 use learner::eval::{self, EvalOptions, EvalProtocol, EvalSetting, ReportIdentity};
-use learner::train::flags::{ModelArg, Preset, ReturnArg, TrainArgs};
+use learner::train::flags::{Preset, ReturnArg, TrainArgs};
 use learner::train::serial::train_serial;
+use learning::model::ModelKind;
 use learning::model::Policy;
 use runtime::setup;
 use sim::RoomType;
@@ -29,7 +30,7 @@ use sim::world::{WorldConfig, WorldVersion};
 const FRAMES: u64 = 100_000;
 const EPISODES: usize = 400;
 
-fn train_args(model: ModelArg, run_dir: &std::path::Path) -> TrainArgs {
+fn train_args(model: ModelKind, run_dir: &std::path::Path) -> TrainArgs {
     TrainArgs {
         room: RoomType::Kitchen,
         model,
@@ -88,7 +89,7 @@ fn seen_known(policy: &Policy<f32>, params: &[f32]) -> (f64, f64) {
     (result.success_rate, result.spl)
 }
 
-fn check_learns(model: ModelArg, name: &str) {
+fn check_learns(model: ModelKind, name: &str) {
     let dir = RunDir(
         std::env::temp_dir().join(format!("priornav-learning-{name}-{}", std::process::id())),
     );
@@ -112,10 +113,10 @@ fn check_learns(model: ModelArg, name: &str) {
 
 #[test]
 fn gcn_learns_to_navigate_kitchens_without_stop() {
-    check_learns(ModelArg::Gcn, "gcn");
+    check_learns(ModelKind::Gcn, "gcn");
 }
 
 #[test]
 fn a3c_learns_to_navigate_kitchens_without_stop() {
-    check_learns(ModelArg::A3c, "a3c");
+    check_learns(ModelKind::A3c, "a3c");
 }

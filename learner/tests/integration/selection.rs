@@ -5,8 +5,9 @@
 
 use learner::eval::command::{Selection, eval_command};
 use learner::eval::{EvalArgs, ProtocolArgs};
-use learner::train::flags::{ModelArg, Preset, ReturnArg, TrainArgs};
+use learner::train::flags::{Preset, ReturnArg, TrainArgs};
 use learner::train::serial::train_serial;
+use learning::model::ModelKind;
 use runtime::transport::ShutdownFlag;
 use sim::RoomType;
 use sim::graph::GraphVariant;
@@ -38,7 +39,7 @@ impl Drop for TempDir {
 fn train_args(run_dir: &Path) -> TrainArgs {
     TrainArgs {
         room: RoomType::Bathroom,
-        model: ModelArg::A3c,
+        model: ModelKind::A3c,
         preset: Preset::Compact,
         frames: FRAMES,
         envs: 4,

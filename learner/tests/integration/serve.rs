@@ -3,7 +3,7 @@
 //! gaps, episode records.
 
 use learner::train::serve::{DropCounts, DropReason, SequenceGaps, episode_record};
-use learning::model::ModelDims;
+use learning::model::{DETECTION_FIELDS, ModelDims};
 use learning::trajectory::TrajectoryBatch;
 use runtime::transport::{
     BatchCopyError, EpisodeSummary, Expectation, MessageError, TrajectoryHeader, TrajectoryLayout,
@@ -15,7 +15,8 @@ const NUM_ACTIONS: u32 = 5;
 const T: usize = 3;
 const E: usize = 2;
 const V: usize = 4;
-const C: usize = 2;
+/// Floats of detector readings per observation: 2 detectors x 4 fields.
+const C: usize = 2 * DETECTION_FIELDS;
 
 /// Encodes (message, t, e, k) into one float, so every copied value says where it came
 /// from: 1000·message + 100·t + 10·e + k.
@@ -66,7 +67,7 @@ fn message(message: usize, policy_version: u64) -> (TrajectoryHeader, Vec<f32>, 
 fn dims() -> ModelDims {
     ModelDims {
         visual_len: V,
-        scores_len: C,
+        scores_len: C / DETECTION_FIELDS,
         word_dim: 3,
         num_nodes: 53,
         num_actions: NUM_ACTIONS as usize,

@@ -86,17 +86,18 @@ fn a_run_that_does_not_fit_in_shared_memory_is_refused_with_the_size_it_needs() 
     let need = shared_memory_bytes(&cfg).unwrap();
     // The default run: 2 actors, GCN compact, 16 envs x T = 20 in the kitchen; measured
     // in /dev/shm while such a run trained: 2 x 19.9 MB of trajectory segments and
-    // 23.1 MB of weights (62.9 MB).
+    // 23.1 MB of weights (62.9 MB), before the detector readings grew from 30 to 120
+    // floats per observation (+1.5 MB per actor).
     assert_eq!(need.actors, 2);
     assert!(
-        (19_000_000..21_000_000).contains(&need.per_actor),
+        (20_500_000..22_500_000).contains(&need.per_actor),
         "{need:?}"
     );
     assert!((22_000_000..24_000_000).contains(&need.weights), "{need:?}");
     assert!(shared_memory_shortfall(&need, need.total()).is_none());
     let problem = shared_memory_shortfall(&need, 64 * 1024 * 1024 - need.total() / 2)
         .expect("a 64 MiB /dev/shm half full is too small");
-    assert!(problem.contains("needs 60 MiB"), "{problem}");
-    assert!(problem.contains("2 actor(s) x 19.0 MiB"), "{problem}");
+    assert!(problem.contains("needs 63 MiB"), "{problem}");
+    assert!(problem.contains("2 actor(s) x 20.5 MiB"), "{problem}");
     assert!(problem.contains("--shm-size"), "{problem}");
 }

@@ -81,6 +81,10 @@ fn constants(rng: &mut ChaCha8Rng) -> ModelConstants<f32> {
             .map(|_| rng.random::<f32>() - 0.5)
             .collect(),
         adj_norm: adj,
+        // Every other category has a detector, as about half do in the project.
+        node_detectors: (0..nodes)
+            .map(|n| (n % 2 == 0).then_some((n / 2) % DIMS.scores_len))
+            .collect(),
     }
 }
 
@@ -99,13 +103,15 @@ fn model_id(kind: ModelKind, sizes: &ModelSizes, mode: &str, batch: usize) -> St
 fn bench_models(c: &mut Criterion) {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     for sizes in [ModelSizes::COMPACT, ModelSizes::PAPER] {
-        for kind in [ModelKind::A3c, ModelKind::Gcn] {
+        for kind in [ModelKind::A3c, ModelKind::Gcn, ModelKind::TcGcn] {
             let model = Model::new(kind, DIMS, sizes, constants(&mut rng)).unwrap();
             let params = model.initial_params(1);
             let mut group = c.benchmark_group(format!("{}-{}", kind.slug(), preset_name(&sizes)));
             for batch in BATCHES {
                 let visual: Vec<f32> = (0..batch * DIMS.visual_len).map(|_| rng.random()).collect();
-                let scores: Vec<f32> = (0..batch * DIMS.scores_len).map(|_| rng.random()).collect();
+                let scores: Vec<f32> = (0..batch * DIMS.detections_len())
+                    .map(|_| rng.random())
+                    .collect();
                 let targets: Vec<u32> = (0..batch).map(|i| (i % DIMS.num_nodes) as u32).collect();
                 let inputs = ModelInputs {
                     batch,
@@ -175,7 +181,9 @@ fn bench_models(c: &mut Criterion) {
             parallel.set_threads(2);
             for batch in [64, 160] {
                 let visual: Vec<f32> = (0..batch * DIMS.visual_len).map(|_| rng.random()).collect();
-                let scores: Vec<f32> = (0..batch * DIMS.scores_len).map(|_| rng.random()).collect();
+                let scores: Vec<f32> = (0..batch * DIMS.detections_len())
+                    .map(|_| rng.random())
+                    .collect();
                 let targets: Vec<u32> = (0..batch).map(|i| (i % DIMS.num_nodes) as u32).collect();
                 let inputs = ModelInputs {
                     batch,
@@ -227,6 +235,12 @@ fn bench_models(c: &mut Criterion) {
 fn reference_shape(kind: ModelKind, sizes: &ModelSizes, batch: usize) -> (usize, usize, usize) {
     match kind {
         ModelKind::Gcn => (batch * DIMS.num_nodes, sizes.gcn_hidden, sizes.gcn_hidden),
+        // The residual layers' feature transform, `[N B, G_t + 2] x [G_t + 2, G_t]`.
+        ModelKind::TcGcn => (
+            batch * DIMS.num_nodes,
+            sizes.node_hidden + 2,
+            sizes.node_hidden,
+        ),
         ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores => {
             (batch, DIMS.visual_len, sizes.embed)
         }
@@ -240,7 +254,7 @@ fn gemm_id(shape: (usize, usize, usize)) -> String {
 fn bench_gemms(c: &mut Criterion) {
     let mut shapes = Vec::new();
     for sizes in [ModelSizes::COMPACT, ModelSizes::PAPER] {
-        for kind in [ModelKind::A3c, ModelKind::Gcn] {
+        for kind in [ModelKind::A3c, ModelKind::Gcn, ModelKind::TcGcn] {
             for batch in BATCHES {
                 let shape = reference_shape(kind, &sizes, batch);
                 if !shapes.contains(&shape) {
@@ -285,7 +299,7 @@ fn print_table() {
         "\nFLOPs per frame (2 per multiply-add), observation dims V=1088 C=29 D=50 N=53 |A|=5:"
     );
     for sizes in [ModelSizes::COMPACT, ModelSizes::PAPER] {
-        for kind in [ModelKind::A3c, ModelKind::Gcn] {
+        for kind in [ModelKind::A3c, ModelKind::Gcn, ModelKind::TcGcn] {
             let (forward, backward) = flops_per_frame(kind, &DIMS, &sizes);
             let (call_forward, call_backward) = flops_per_call(kind, &DIMS, &sizes);
             println!(
@@ -304,7 +318,7 @@ fn print_table() {
         "model", "preset", "batch", "pass", "samples/s", "bound", "ratio", "GEMM GF/s"
     );
     for sizes in [ModelSizes::COMPACT, ModelSizes::PAPER] {
-        for kind in [ModelKind::A3c, ModelKind::Gcn] {
+        for kind in [ModelKind::A3c, ModelKind::Gcn, ModelKind::TcGcn] {
             let (forward, backward) = flops_per_frame(kind, &DIMS, &sizes);
             let (call_forward, call_backward) = flops_per_call(kind, &DIMS, &sizes);
             for batch in BATCHES {

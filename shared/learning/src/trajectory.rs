@@ -168,7 +168,7 @@ impl TrajectoryBatch {
             steps,
             envs,
             visual: vec![0.0; observed * dims.visual_len],
-            scores: vec![0.0; observed * dims.scores_len],
+            scores: vec![0.0; observed * dims.detections_len()],
             targets: vec![0; observed],
             actions: vec![0; rows],
             rewards: vec![0.0; rows],
@@ -192,7 +192,11 @@ impl TrajectoryBatch {
         let (rows, observed) = (steps * envs, (steps + 1) * envs);
         let lengths = [
             ("visual", observed * dims.visual_len, self.visual.len()),
-            ("scores", observed * dims.scores_len, self.scores.len()),
+            (
+                "scores",
+                observed * dims.detections_len(),
+                self.scores.len(),
+            ),
             ("targets", observed, self.targets.len()),
             ("actions", rows, self.actions.len()),
             ("rewards", rows, self.rewards.len()),

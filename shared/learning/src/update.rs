@@ -230,7 +230,7 @@ impl GradientWorker {
         let dims = *model.dims();
         let (steps, envs, actions) = (batch.steps, batch.envs, dims.num_actions);
         let rows = steps * envs;
-        let (visual_len, scores_len) = (dims.visual_len, dims.scores_len);
+        let (visual_len, scores_len) = (dims.visual_len, dims.detections_len());
         self.logits.resize(rows * actions, 0.0);
         self.values.resize(rows, 0.0);
         self.bootstrap_logits.resize(envs * actions, 0.0);

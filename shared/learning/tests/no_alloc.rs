@@ -47,8 +47,9 @@ fn forward_and_backward_do_not_allocate_after_warm_up() {
         embed: 32,
         gcn_hidden: 48,
         joint_hidden: 32,
+        node_hidden: 16,
     };
-    for kind in [ModelKind::A3c, ModelKind::Gcn] {
+    for kind in ModelKind::ALL {
         let nodes = dims.num_nodes;
         let adj_norm = (0..nodes * nodes)
             .map(|i| if i % (nodes + 1) == 0 { 0.5 } else { 0.05 })
@@ -63,6 +64,9 @@ fn forward_and_backward_do_not_allocate_after_warm_up() {
             ModelConstants {
                 node_words,
                 adj_norm,
+                node_detectors: (0..nodes)
+                    .map(|n| (n % 2 == 0).then_some(n % dims.scores_len))
+                    .collect(),
             },
         )
         .unwrap();
@@ -71,7 +75,7 @@ fn forward_and_backward_do_not_allocate_after_warm_up() {
         let visual: Vec<f32> = (0..batch * dims.visual_len)
             .map(|i| (i % 7) as f32 * 0.1)
             .collect();
-        let scores: Vec<f32> = (0..batch * dims.scores_len)
+        let scores: Vec<f32> = (0..batch * dims.detections_len())
             .map(|i| (i % 5) as f32 * 0.2)
             .collect();
         let targets: Vec<u32> = (0..batch as u32).map(|i| i % nodes as u32).collect();
@@ -89,7 +93,7 @@ fn forward_and_backward_do_not_allocate_after_warm_up() {
             let inputs = ModelInputs {
                 batch,
                 visual: &inputs.visual[..batch * dims.visual_len],
-                scores: &inputs.scores[..batch * dims.scores_len],
+                scores: &inputs.scores[..batch * dims.detections_len()],
                 targets: &inputs.targets[..batch],
             };
             let outputs = ModelOutputs {

@@ -32,7 +32,7 @@ pub fn model_dims(env: &EnvConfig, word_dim: usize) -> ModelDims {
     let layout = ObservationLayout::new(env);
     ModelDims {
         visual_len: layout.visual_len,
-        scores_len: layout.scores_len,
+        scores_len: layout.num_detectors,
         word_dim,
         num_nodes: NUM_CATEGORIES,
         num_actions: env.num_actions(),
@@ -95,6 +95,7 @@ pub fn model_constants(knowledge: &Knowledge) -> Result<ModelConstants<f32>> {
     Ok(ModelConstants {
         node_words,
         adj_norm: graph.normalized_adjacency(),
+        node_detectors: sim::catalog::category_detectors(),
     })
 }
 

@@ -57,7 +57,7 @@ pub(super) fn fraction_of(fraction: f32, total: usize) -> Result<usize, GraphErr
 
 /// Which graph a model trains with *(paper, Table 3)*. Text form (also its serde
 /// form, so configs name it): `mined`, `drop-nodes:0.4`, `drop-edges:0.2`, `full`,
-/// `random` or `random:SEED`.
+/// `random`, `random:SEED` or `identity`.
 #[derive(Copy, Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "String", into = "String")]
 pub enum GraphVariant {
@@ -71,6 +71,9 @@ pub enum GraphVariant {
     FullyConnected,
     /// A uniformly random graph with the mined graph's edge count.
     Random { seed: u64 },
+    /// No edges: after normalisation Â = I, so each node sees only its own evidence
+    /// (the control for what a graph model gains without any prior).
+    Identity,
 }
 
 impl GraphVariant {
@@ -82,6 +85,7 @@ impl GraphVariant {
             GraphVariant::DropEdges(fraction) => base.drop_edges(fraction, ABLATION_SEED),
             GraphVariant::FullyConnected => Ok(KnowledgeGraph::fully_connected()),
             GraphVariant::Random { seed } => Ok(base.random_like(seed)),
+            GraphVariant::Identity => Ok(KnowledgeGraph::empty()),
         }
     }
 }
@@ -94,6 +98,7 @@ impl std::fmt::Display for GraphVariant {
             GraphVariant::DropEdges(fraction) => write!(f, "drop-edges:{fraction}"),
             GraphVariant::FullyConnected => f.write_str("full"),
             GraphVariant::Random { seed } => write!(f, "random:{seed}"),
+            GraphVariant::Identity => f.write_str("identity"),
         }
     }
 }
@@ -128,6 +133,7 @@ impl std::str::FromStr for GraphVariant {
         match kind.to_lowercase().as_str() {
             "mined" => no_argument(GraphVariant::Mined),
             "full" | "fully-connected" => no_argument(GraphVariant::FullyConnected),
+            "identity" | "none" => no_argument(GraphVariant::Identity),
             "drop-nodes" => Ok(GraphVariant::DropNodes(fraction(argument)?)),
             "drop-edges" => Ok(GraphVariant::DropEdges(fraction(argument)?)),
             "random" => match argument {
@@ -141,7 +147,7 @@ impl std::str::FromStr for GraphVariant {
                 }),
             },
             _ => Err(bad(
-                "expected mined, drop-nodes:F, drop-edges:F, full or random[:SEED]",
+                "expected mined, drop-nodes:F, drop-edges:F, full, random[:SEED] or identity",
             )),
         }
     }

@@ -358,15 +358,12 @@ impl Grid {
         mut f: impl FnMut(usize, RayHit),
     ) {
         let range_cells = cfg.ray_range_m / CELL_SIZE_M;
-        let half_fov = cfg.fov_deg.to_radians() / 2.0;
-        let rays = cfg.num_rays;
         let heading_rad = (heading as f32 * 45.0).to_radians();
-        for ray in 0..rays {
-            let offset = half_fov * (2 * ray + 1) as f32 / rays as f32 - half_fov;
+        for ray in 0..cfg.num_rays {
             let hit = self.march(
                 cell.x as i32,
                 cell.y as i32,
-                heading_rad + offset,
+                heading_rad + ray_bearing_rad(cfg, ray),
                 range_cells,
                 Perception::BARE_WALL,
             );
@@ -462,6 +459,17 @@ struct Anchor {
     allowed: [usize; 2],
 }
 
+/// Blocks of C floats in [`World::detector_geometry`]: bearing sine, bearing cosine,
+/// distance.
+pub const DETECTOR_GEOMETRY_FIELDS: usize = 3;
+
+/// Angle of ray `ray` from the heading, positive to the right: the rays split the
+/// field of view evenly and each looks through the middle of its share.
+fn ray_bearing_rad(cfg: &WorldConfig, ray: usize) -> f32 {
+    let half_fov = cfg.fov_deg.to_radians() / 2.0;
+    half_fov * (2 * ray + 1) as f32 / cfg.num_rays as f32 - half_fov
+}
+
 /// A scene compiled for stepping. Cheap to share (`Arc<World>`), immutable.
 pub struct World {
     scene: Scene,
@@ -492,6 +500,9 @@ pub struct World {
     frame_len: usize,
     /// `[num_states][C]`: noiseless detector scores.
     detector_base: Vec<f32>,
+    /// `[num_states][3C]`: per detector, where its score came from (see
+    /// [`World::detector_geometry`]).
+    detector_geometry: Vec<f32>,
     num_detectors: usize,
 }
 
@@ -566,15 +577,22 @@ impl World {
         let num_detectors = perception.num_detectors;
         let mut frames = vec![0.0; num_states * frame_len];
         let mut detector_base = vec![0.0; num_states * num_detectors];
+        let geometry_len = DETECTOR_GEOMETRY_FIELDS * num_detectors;
+        let mut detector_geometry = vec![0.0; num_states * geometry_len];
         let slot_len = 2 * cfg.appearance_dim + 1;
         for (rank, cell) in region_cells.iter().enumerate() {
             for heading in 0..NUM_HEADINGS {
                 let state = rank * NUM_HEADINGS + heading;
                 let frame = &mut frames[state * frame_len..(state + 1) * frame_len];
                 let scores = &mut detector_base[state * num_detectors..(state + 1) * num_detectors];
+                let geometry =
+                    &mut detector_geometry[state * geometry_len..(state + 1) * geometry_len];
+                // No evidence: bearing (0, 0), distance 1 (as depth reads nothing in range).
+                geometry[2 * num_detectors..].fill(1.0);
                 grid.march_rays(*cell, heading, cfg, |ray, hit| {
                     let slot = &mut frame[ray * slot_len..(ray + 1) * slot_len];
-                    perception.render_ray(hit, cfg, slot, scores);
+                    let bearing = ray_bearing_rad(cfg, ray);
+                    perception.render_ray((hit, bearing), cfg, slot, (scores, geometry));
                 });
             }
         }
@@ -595,6 +613,7 @@ impl World {
             frames,
             frame_len,
             detector_base,
+            detector_geometry,
             num_detectors,
         })
     }
@@ -737,6 +756,16 @@ impl World {
     /// [`crate::catalog::detector_classes`] order. Panics if `state >= num_states()`.
     pub fn detector_base(&self, state: usize) -> &[f32] {
         &self.detector_base[state * self.num_detectors..(state + 1) * self.num_detectors]
+    }
+
+    /// Where each detector's score came from, `[3C]`: the sines of the bearings, the
+    /// cosines, then the distances (over the ray range) of the ray that gave each score;
+    /// `(0, 0, 1)` for a detector that nothing recognised raised above zero. The bearing
+    /// is the ray's angle from the heading, positive to the right. Exact (the env's
+    /// noise is on the scores only). Panics if `state >= num_states()`.
+    pub fn detector_geometry(&self, state: usize) -> &[f32] {
+        let len = DETECTOR_GEOMETRY_FIELDS * self.num_detectors;
+        &self.detector_geometry[state * len..(state + 1) * len]
     }
 
     /// Length C of the detector score vector.

@@ -91,13 +91,16 @@ impl Perception {
     }
 
     /// Writes one ray's `[2A + 1]` slot and folds its detector evidence into
-    /// `scores` (`[C]`, running max).
+    /// `scores` (`[C]`, running max); where this ray raises a score, the detector's
+    /// `geometry` (`[3C]`: bearing sines, bearing cosines, distances, each a block of
+    /// C) becomes this ray's bearing (`bearing_rad` from the heading, positive to the
+    /// right) and distance over the ray range.
     pub(super) fn render_ray(
         &self,
-        hit: RayHit,
+        (hit, bearing_rad): (RayHit, f32),
         cfg: &WorldConfig,
         slot: &mut [f32],
-        scores: &mut [f32],
+        (scores, geometry): (&mut [f32], &mut [f32]),
     ) {
         let dim = cfg.appearance_dim;
         let range_cells = cfg.ray_range_m / CELL_SIZE_M;
@@ -130,13 +133,23 @@ impl Perception {
                 None
             }
         };
-        slot[2 * dim] = (distance_cells / range_cells).min(1.0);
+        let depth = (distance_cells / range_cells).min(1.0);
+        slot[2 * dim] = depth;
         // Detectors see only what is recognised; beyond that the env's noise is all.
         let attenuation = (-distance_cells * CELL_SIZE_M / DETECTOR_FALLOFF_M).exp();
         let hit_recognised = hit_recognised.then_some(entity);
+        let c = self.num_detectors;
+        let (sines, rest) = geometry.split_at_mut(c);
+        let (cosines, distances) = rest.split_at_mut(c);
         for seen in hit_recognised.into_iter().chain(item_recognised) {
-            for (score, sim) in scores.iter_mut().zip(self.entity_similarity(seen)) {
-                *score = score.max(sim * attenuation);
+            for (detector, sim) in self.entity_similarity(seen).iter().enumerate() {
+                let evidence = sim * attenuation;
+                if evidence > scores[detector] {
+                    scores[detector] = evidence;
+                    sines[detector] = bearing_rad.sin();
+                    cosines[detector] = bearing_rad.cos();
+                    distances[detector] = depth;
+                }
             }
         }
     }

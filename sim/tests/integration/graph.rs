@@ -504,6 +504,7 @@ fn graph_variants_parse_apply_and_round_trip() {
     check("fully-connected", GraphVariant::FullyConnected);
     check("random", GraphVariant::Random { seed: 1 });
     check("random:42", GraphVariant::Random { seed: 42 });
+    check("identity", GraphVariant::Identity);
     assert_eq!(
         serde_json::to_string(&GraphVariant::DropNodes(0.4)).unwrap(),
         "\"drop-nodes:0.4\""
@@ -513,6 +514,7 @@ fn graph_variants_parse_apply_and_round_trip() {
         "drop-nodes:x",
         "drop-edges:1.2",
         "full:1",
+        "identity:1",
         "random:-1",
         "tree",
         "",
@@ -544,6 +546,15 @@ fn graph_variants_parse_apply_and_round_trip() {
         GraphVariant::Random { seed: 3 }.apply(&base).unwrap(),
         base.random_like(3)
     );
+    // The identity graph has no edges, so its normalised adjacency is the identity.
+    let identity = GraphVariant::Identity.apply(&base).unwrap();
+    assert_eq!(identity.num_edges(), 0);
+    let n = NUM_CATEGORIES;
+    let adj = identity.normalized_adjacency();
+    for (index, value) in adj.iter().enumerate() {
+        let expected = if index / n == index % n { 1.0 } else { 0.0 };
+        assert_eq!(*value, expected, "entry {index}");
+    }
 }
 
 #[test]

@@ -364,8 +364,13 @@ fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
     let layout_hash = model.layout().layout_hash();
     let expectation = Expectation {
         layout_hash,
-        layout: TrajectoryLayout::new(cfg.rollout, cfg.envs, dims.visual_len, dims.scores_len)
-            .unwrap(),
+        layout: TrajectoryLayout::new(
+            cfg.rollout,
+            cfg.envs,
+            dims.visual_len,
+            dims.detections_len(),
+        )
+        .unwrap(),
         num_actions: dims.num_actions as u32,
     };
     let layout = expectation.layout;

@@ -50,25 +50,33 @@ pub const SECTION_BAND_PX: u32 = 40;
 /// Panels per row: four rooms make the 2 x 2 grid of the brief.
 const PANEL_COLUMNS: usize = 2;
 
-/// Line and band colour per method, fixed so every figure reads the same way: a
-/// blue/orange pair that stays distinct for red-green colour-blind readers.
+/// Line and band colours, one per network in [`ModelKind::ALL`]'s order: a
+/// blue/orange pair for A3C and GCN that stays distinct for red-green colour-blind
+/// readers, grey for the blind control; a variant added to the registry takes the
+/// next colour.
+const METHOD_PALETTE: [RGBColor; 8] = [
+    RGBColor(230, 97, 1),
+    RGBColor(153, 153, 153),
+    RGBColor(94, 60, 153),
+    RGBColor(33, 102, 172),
+    RGBColor(27, 158, 119),
+    RGBColor(231, 41, 138),
+    RGBColor(166, 118, 29),
+    RGBColor(102, 166, 30),
+];
+
+/// Line and band colour per method, fixed so every figure reads the same way.
 pub fn method_colour(method: ModelKind) -> RGBColor {
-    match method {
-        ModelKind::A3c => RGBColor(230, 97, 1),
-        ModelKind::A3cBlind => RGBColor(153, 153, 153),
-        ModelKind::A3cScores => RGBColor(94, 60, 153),
-        ModelKind::Gcn => RGBColor(33, 102, 172),
-    }
+    let index = ModelKind::ALL
+        .iter()
+        .position(|kind| *kind == method)
+        .unwrap_or(0);
+    METHOD_PALETTE[index % METHOD_PALETTE.len()]
 }
 
-/// The name a method has in the paper's figures and tables.
+/// The name a method has in the figures' legends.
 pub fn method_label(method: ModelKind) -> &'static str {
-    match method {
-        ModelKind::A3c => "A3C",
-        ModelKind::A3cBlind => "A3C-blind (no target word)",
-        ModelKind::A3cScores => "A3C-scores (detector input, no graph)",
-        ModelKind::Gcn => "GCN (scene priors)",
-    }
+    method.description()
 }
 
 /// A room type as a figure names it ("Living room", not `living_room`).

@@ -99,12 +99,15 @@ impl<T: Real> Model<T> {
         if let Some(branch) = &self.graph_branch {
             self.graph_backward(branch, params, ws, &inputs, grads);
         }
+        if let Some(branch) = &self.target_graph {
+            self.target_graph_backward(branch, params, ws, &inputs, grads);
+        }
         if let Some(scores) = &self.scores_branch {
             scores.backward(
                 self.par(batch * self.dims.scores_len * embed),
                 params,
                 (
-                    RowMajor::new(inputs.scores, batch, self.dims.scores_len),
+                    self.score_rows(&inputs),
                     RowMajor::columns(&ws.joint_in, batch, width, 2 * embed, embed),
                 ),
                 RowMajorMut::columns(&mut ws.d_joint, batch, width, 2 * embed, embed),
@@ -217,7 +220,7 @@ impl<T: Real> Model<T> {
             self.par(batch * self.dims.scores_len * embed),
             params,
             (
-                RowMajor::new(inputs.scores, batch, self.dims.scores_len),
+                self.score_rows(inputs),
                 RowMajor::new(&ws.score_embed, batch, embed),
             ),
             RowMajorMut::new(&mut ws.d_score_embed, batch, embed),

@@ -30,7 +30,7 @@ impl<T: Real> Model<T> {
         if self.kind.uses_scores() {
             check_len(
                 "inputs.scores",
-                batch * self.dims.scores_len,
+                batch * self.dims.detections_len(),
                 inputs.scores.len(),
             )?;
         }
@@ -89,7 +89,7 @@ impl<T: Real> Model<T> {
             .chunks_exact_mut(word_dim)
             .zip(inputs.targets)
         {
-            if self.kind == ModelKind::A3cBlind {
+            if !self.kind.knows_target() {
                 row.fill(T::default());
             } else {
                 let start = target as usize * word_dim;
@@ -106,11 +106,14 @@ impl<T: Real> Model<T> {
         if let Some(branch) = &self.graph_branch {
             self.graph_forward(branch, params, ws, &inputs);
         }
+        if let Some(branch) = &self.target_graph {
+            self.target_graph_forward(branch, params, ws, &inputs);
+        }
         if let Some(scores) = &self.scores_branch {
             scores.forward(
                 self.par(batch * self.dims.scores_len * embed),
                 params,
-                RowMajor::new(inputs.scores, batch, self.dims.scores_len),
+                self.score_rows(&inputs),
                 RowMajorMut::columns(&mut ws.joint_in, batch, width, 2 * embed, embed),
             );
         }
@@ -139,6 +142,17 @@ impl<T: Real> Model<T> {
         Ok(())
     }
 
+    /// The C scores of each sample's detector readings (the first block of its row).
+    pub(super) fn score_rows<'a>(&self, inputs: &ModelInputs<'a, T>) -> RowMajor<'a, T> {
+        RowMajor::columns(
+            inputs.scores,
+            inputs.batch,
+            self.dims.detections_len(),
+            0,
+            self.dims.scores_len,
+        )
+    }
+
     pub(super) fn graph(&self) -> Graph<'_, T> {
         Graph {
             adj_norm: &self.adj_norm,
@@ -162,7 +176,7 @@ impl<T: Real> Model<T> {
         branch.scores.forward(
             self.par(batch * self.dims.scores_len * embed),
             params,
-            RowMajor::new(inputs.scores, batch, self.dims.scores_len),
+            self.score_rows(inputs),
             RowMajorMut::new(&mut ws.score_embed, batch, embed),
         );
         // The batch-independent work: once per weights generation when the caller

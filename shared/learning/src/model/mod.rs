@@ -37,7 +37,8 @@
 //! one thread *and* the product has at least [`PARALLEL_MIN_MACS`] multiply-adds;
 //! smaller products run sequentially.
 
-use faer::{Accum, Par};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
 use serde::{Deserialize, Serialize};
 
 use crate::layers::{
@@ -49,6 +50,9 @@ use crate::scalar::Real;
 
 mod backward;
 mod forward;
+pub mod target_graph;
+
+use target_graph::{TargetGraphBranch, TargetGraphWork};
 
 /// Products smaller than this many multiply-adds run single-threaded even when the model
 /// is given several threads ([`Model::set_threads`]): below ~2M MACs (~20 µs on one
@@ -67,7 +71,10 @@ pub const PARALLEL_MIN_MACS: usize = 1 << 21;
 pub struct ModelDims {
     /// V: length of the visual input, 4 frames concatenated.
     pub visual_len: usize,
-    /// C: number of detector classes (length of the score vector).
+    /// C: number of detector classes. A sample's detector readings are
+    /// [`ModelDims::detections_len`] floats: the C scores, then per detector the sine
+    /// and the cosine of the bearing and the distance of the ray that gave its score
+    /// ([`DETECTION_FIELDS`] blocks of C).
     pub scores_len: usize,
     /// D: word-vector dimension (50 for the shipped GloVe vectors).
     pub word_dim: usize,
@@ -75,6 +82,17 @@ pub struct ModelDims {
     pub num_nodes: usize,
     /// |A|: number of actions (5 with Stop, 4 without).
     pub num_actions: usize,
+}
+
+/// Blocks of C floats in a sample's detector readings: scores, bearing sine, bearing
+/// cosine, distance.
+pub const DETECTION_FIELDS: usize = 4;
+
+impl ModelDims {
+    /// Floats of detector readings per sample: [`DETECTION_FIELDS`] x C.
+    pub fn detections_len(&self) -> usize {
+        DETECTION_FIELDS * self.scores_len
+    }
 }
 
 /// Hidden widths of a model.
@@ -86,6 +104,15 @@ pub struct ModelSizes {
     pub gcn_hidden: usize,
     /// H: width of the joint hidden layer.
     pub joint_hidden: usize,
+    /// G_t: features per node of TC-GCN's graph layers (the other models ignore it).
+    /// Configuration files written before TC-GCN existed lack it and get the
+    /// compact preset's value.
+    #[serde(default = "default_node_hidden")]
+    pub node_hidden: usize,
+}
+
+fn default_node_hidden() -> usize {
+    ModelSizes::COMPACT.node_hidden
 }
 
 impl ModelSizes {
@@ -94,6 +121,7 @@ impl ModelSizes {
         embed: 512,
         gcn_hidden: 1024,
         joint_hidden: 512,
+        node_hidden: 256,
     };
 
     /// The default preset for 2-core machines: E = 128, G = 128, H = 128.
@@ -118,6 +146,7 @@ impl ModelSizes {
         embed: 128,
         gcn_hidden: 128,
         joint_hidden: 128,
+        node_hidden: 64,
     };
 
     /// [`ModelSizes::PAPER`].
@@ -138,6 +167,11 @@ impl Default for ModelSizes {
 }
 
 /// Which network.
+///
+/// This enum is the registry of model variants: every property that the trainer,
+/// evaluation, tables, plots and `model-info` need of a variant (its names, which
+/// inputs it reads) is a method here, so a new variant touches its own files and this
+/// one `impl`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ModelKind {
@@ -150,26 +184,100 @@ pub enum ModelKind {
     A3cScores,
     /// A3C plus the GCN over the knowledge graph *(paper §4)*.
     Gcn,
+    /// A3C plus a target-conditioned, permutation-equivariant graph branch: per-node
+    /// detector evidence and the target flag in every node ([`target_graph`]).
+    TcGcn,
+}
+
+/// What a model variant is and reads: one row of the registry ([`ModelKind::info`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ModelInfo {
+    /// Lower-case command-line and file name (`a3c`, `gcn`), also the parameter
+    /// layout's kind tag.
+    pub slug: &'static str,
+    /// The method's name in tables and reports (`A3C`, `GCN`).
+    pub label: &'static str,
+    /// A figure legend's longer name (`GCN (scene priors)`).
+    pub description: &'static str,
+    /// Whether the network reads the detector scores.
+    pub uses_scores: bool,
+    /// Whether the network reads the knowledge graph (so graph ablations and graph
+    /// files apply to it).
+    pub uses_graph: bool,
+    /// Whether the network is told the target (everything but the blind control).
+    pub knows_target: bool,
 }
 
 impl ModelKind {
     /// Every kind, in table order.
-    pub const ALL: [ModelKind; 4] = [
+    pub const ALL: [ModelKind; 5] = [
         ModelKind::A3c,
         ModelKind::A3cBlind,
         ModelKind::A3cScores,
         ModelKind::Gcn,
+        ModelKind::TcGcn,
     ];
+
+    /// The registry row of this kind.
+    pub const fn info(self) -> ModelInfo {
+        match self {
+            ModelKind::A3c => ModelInfo {
+                slug: "a3c",
+                label: "A3C",
+                description: "A3C",
+                uses_scores: false,
+                uses_graph: false,
+                knows_target: true,
+            },
+            ModelKind::A3cBlind => ModelInfo {
+                slug: "a3c-blind",
+                label: "A3C-blind",
+                description: "A3C-blind (no target word)",
+                uses_scores: false,
+                uses_graph: false,
+                knows_target: false,
+            },
+            ModelKind::A3cScores => ModelInfo {
+                slug: "a3c-scores",
+                label: "A3C-scores",
+                description: "A3C-scores (detector input, no graph)",
+                uses_scores: true,
+                uses_graph: false,
+                knows_target: true,
+            },
+            ModelKind::Gcn => ModelInfo {
+                slug: "gcn",
+                label: "GCN",
+                description: "GCN (scene priors)",
+                uses_scores: true,
+                uses_graph: true,
+                knows_target: true,
+            },
+            ModelKind::TcGcn => ModelInfo {
+                slug: "tc-gcn",
+                label: "TC-GCN",
+                description: "TC-GCN (target-conditioned graph)",
+                uses_scores: true,
+                uses_graph: true,
+                knows_target: true,
+            },
+        }
+    }
 
     /// Lower-case name (`a3c`, `a3c-blind`, `a3c-scores`, `gcn`), also the layout's
     /// kind tag.
     pub fn slug(self) -> &'static str {
-        match self {
-            ModelKind::A3c => "a3c",
-            ModelKind::A3cBlind => "a3c-blind",
-            ModelKind::A3cScores => "a3c-scores",
-            ModelKind::Gcn => "gcn",
-        }
+        self.info().slug
+    }
+
+    /// The method's name in tables and reports (`A3C`, `A3C-blind`, `GCN`).
+    pub fn label(self) -> &'static str {
+        self.info().label
+    }
+
+    /// A figure legend's longer name.
+    pub fn description(self) -> &'static str {
+        self.info().description
     }
 
     /// Parses [`ModelKind::slug`].
@@ -177,9 +285,53 @@ impl ModelKind {
         ModelKind::ALL.into_iter().find(|kind| kind.slug() == text)
     }
 
+    /// The kind whose [`ModelKind::label`] is `label`, ignoring ASCII case.
+    pub fn from_label(label: &str) -> Option<Self> {
+        ModelKind::ALL
+            .into_iter()
+            .find(|kind| kind.label().eq_ignore_ascii_case(label.trim()))
+    }
+
     /// Whether the network reads the detector scores.
     pub fn uses_scores(self) -> bool {
-        matches!(self, ModelKind::A3cScores | ModelKind::Gcn)
+        self.info().uses_scores
+    }
+
+    /// Whether the network reads the knowledge graph.
+    pub fn uses_graph(self) -> bool {
+        self.info().uses_graph
+    }
+
+    /// Whether the network is told the target.
+    pub fn knows_target(self) -> bool {
+        self.info().knows_target
+    }
+}
+
+impl std::fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.slug())
+    }
+}
+
+/// A model name that is no [`ModelKind::slug`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown model `{given}` (expected one of: {expected})")]
+pub struct UnknownModel {
+    /// What was given.
+    pub given: String,
+    /// The slugs, comma-separated.
+    pub expected: String,
+}
+
+impl std::str::FromStr for ModelKind {
+    type Err = UnknownModel;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        ModelKind::parse(text).ok_or_else(|| UnknownModel {
+            given: text.to_string(),
+            expected: ModelKind::ALL.map(ModelKind::slug).join(", "),
+        })
     }
 }
 
@@ -209,6 +361,14 @@ pub enum ModelError {
         what: &'static str,
         /// First offending index.
         index: usize,
+    },
+    /// A node's detector index is not below the number of detector classes.
+    #[error("node {node}'s detector is not below scores_len = {scores_len}")]
+    DetectorOutOfRange {
+        /// The node.
+        node: usize,
+        /// C.
+        scores_len: usize,
     },
     /// A target category index is not a graph node.
     #[error("target {target} of sample {sample} is not below num_nodes = {num_nodes}")]
@@ -243,9 +403,12 @@ pub enum ModelError {
 pub struct ModelConstants<T> {
     /// Word vectors of the graph nodes, `[N, D]` row-major; row `t` is target `t`'s vector.
     pub node_words: Vec<T>,
-    /// Â, the Kipf-normalised adjacency, `[N, N]` row-major. Only the GCN uses it; the
-    /// A3C model accepts an empty vector.
+    /// Â, the Kipf-normalised adjacency, `[N, N]` row-major. Only the graph models use
+    /// it; the A3C models accept an empty vector.
     pub adj_norm: Vec<T>,
+    /// Per graph node, the index of its own detector among the C scores, if it has one.
+    /// Only TC-GCN reads it; the others accept an empty vector.
+    pub node_detectors: Vec<Option<usize>>,
 }
 
 /// One batch of observations.
@@ -255,8 +418,8 @@ pub struct ModelInputs<'a, T> {
     pub batch: usize,
     /// 4 stacked frames per sample, `[B, V]`.
     pub visual: &'a [T],
-    /// Detector scores per sample, `[B, C]` (ignored by the A3C model, which accepts an
-    /// empty slice).
+    /// Detector readings per sample, `[B, 4C]` ([`ModelDims::detections_len`]; ignored
+    /// by the models that do not read scores, which accept an empty slice).
     pub scores: &'a [T],
     /// Target category per sample, `[B]`, each `< N`.
     pub targets: &'a [u32],
@@ -302,6 +465,8 @@ pub struct Model<T> {
     graph_branch: Option<GraphBranch>,
     /// A3C-scores only: `FC(scores [C] -> E)` into the joint input's third block.
     scores_branch: Option<Dense>,
+    /// TC-GCN only: the target-conditioned graph branch.
+    target_graph: Option<TargetGraphBranch>,
     joint: Dense,
     policy: Dense,
     value: Dense,
@@ -311,6 +476,10 @@ pub struct Model<T> {
     adj_norm: Vec<T>,
     /// [N]
     adj_row_sums: Vec<T>,
+    /// [N]: each node's detector (TC-GCN only; empty otherwise).
+    node_detectors: Vec<Option<usize>>,
+    /// [N, N]: cosine similarity of the nodes' word vectors (TC-GCN only).
+    word_cosines: Vec<T>,
     threads: usize,
 }
 
@@ -359,6 +528,11 @@ impl<T: Real> Model<T> {
         if kind == ModelKind::Gcn && sizes.gcn_hidden == 0 {
             return Err(ModelError::ZeroDimension { name: "gcn_hidden" });
         }
+        if kind == ModelKind::TcGcn && sizes.node_hidden == 0 {
+            return Err(ModelError::ZeroDimension {
+                name: "node_hidden",
+            });
+        }
         let (nodes, embed) = (dims.num_nodes, sizes.embed);
         check_len(
             "node_words",
@@ -368,7 +542,7 @@ impl<T: Real> Model<T> {
         check_finite("node_words", &constants.node_words)?;
         let adj_row_sums = match kind {
             ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores => Vec::new(),
-            ModelKind::Gcn => {
+            ModelKind::Gcn | ModelKind::TcGcn => {
                 check_len("adj_norm", nodes * nodes, constants.adj_norm.len())?;
                 check_finite("adj_norm", &constants.adj_norm)?;
                 constants
@@ -377,6 +551,26 @@ impl<T: Real> Model<T> {
                     .map(|row| row.iter().copied().sum())
                     .collect()
             }
+        };
+
+        let (node_detectors, word_cosines) = if kind == ModelKind::TcGcn {
+            check_len("node_detectors", nodes, constants.node_detectors.len())?;
+            if let Some(index) = constants
+                .node_detectors
+                .iter()
+                .position(|d| d.is_some_and(|d| d >= dims.scores_len))
+            {
+                return Err(ModelError::DetectorOutOfRange {
+                    node: index,
+                    scores_len: dims.scores_len,
+                });
+            }
+            (
+                constants.node_detectors,
+                target_graph::word_cosines(&constants.node_words, nodes),
+            )
+        } else {
+            (Vec::new(), Vec::new())
         };
 
         let mut layout = ParamLayout::new(kind.slug());
@@ -445,6 +639,8 @@ impl<T: Real> Model<T> {
                 ParamInit::HeUniform,
             )
         });
+        let target_graph = (kind == ModelKind::TcGcn)
+            .then(|| TargetGraphBranch::declare(&mut layout, &dims, &sizes));
         let joint_in = joint_width(kind, &sizes);
         let joint = Dense::declare(
             &mut layout,
@@ -478,12 +674,15 @@ impl<T: Real> Model<T> {
             semantic,
             graph_branch,
             scores_branch,
+            target_graph,
             joint,
             policy,
             value,
             node_words: constants.node_words,
             adj_norm: constants.adj_norm,
             adj_row_sums,
+            node_detectors,
+            word_cosines,
             threads: 1,
         })
     }
@@ -528,7 +727,7 @@ const POLICY_INIT_GAIN: f64 = 0.01;
 fn joint_width(kind: ModelKind, sizes: &ModelSizes) -> usize {
     match kind {
         ModelKind::A3c | ModelKind::A3cBlind => 2 * sizes.embed,
-        ModelKind::A3cScores | ModelKind::Gcn => 3 * sizes.embed,
+        ModelKind::A3cScores | ModelKind::Gcn | ModelKind::TcGcn => 3 * sizes.embed,
     }
 }
 
@@ -595,6 +794,8 @@ pub struct Workspace<T> {
     d_score_embed: Vec<T>,
     /// [N, E]
     d_node_embed: Vec<T>,
+    /// TC-GCN's graph branch.
+    target_graph: TargetGraphWork<T>,
 }
 
 /// Names one set of parameter values: the caller's generation plus the slice it was
@@ -778,6 +979,17 @@ pub fn flops_per_frame(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) ->
         forward += scores;
         backward += scores;
     }
+    if kind == ModelKind::TcGcn {
+        let (nodes, g) = (dims.num_nodes, sizes.node_hidden);
+        let word = target_graph::word_embed_width(g);
+        let propagate = fc(nodes * nodes, g);
+        let layer1 = fc(nodes * (target_graph::NODE_EVIDENCE + word), g) + propagate;
+        let layers = 2 * (fc(nodes * (g + 2), g) + propagate);
+        // The query, the attention logits and pooling (2 N G), the readout.
+        let readout = fc(g, g) + 2 * fc(nodes, g) + fc(3 * g, embed);
+        forward += layer1 + layers + readout;
+        backward += 2 * (layer1 + layers + readout);
+    }
     if kind == ModelKind::Gcn {
         let (nodes, gcn) = (dims.num_nodes, sizes.gcn_hidden);
         let scores = fc(dims.scores_len, embed);
@@ -798,6 +1010,11 @@ pub fn flops_per_frame(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) ->
 /// size: the GCN's node word embedding and node term `Â (Xw W_bottom)`. Zero for the
 /// A3C kinds.
 pub fn flops_per_call(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) -> (u64, u64) {
+    if kind == ModelKind::TcGcn {
+        let word = target_graph::word_embed_width(sizes.node_hidden);
+        let node_word = 2 * (dims.num_nodes * dims.word_dim * word) as u64;
+        return (node_word, node_word);
+    }
     if kind != ModelKind::Gcn {
         return (0, 0);
     }

@@ -384,6 +384,9 @@ fn graph_input_layer_equals_a_plain_gcn_layer_on_the_concatenated_input_and_its_
 
 struct TinyProblem {
     model: Model<f64>,
+    /// The constants the model was built with (for relabelling the nodes).
+    node_words: Vec<f64>,
+    adj_norm: Vec<f64>,
     batch: usize,
     visual: Vec<f64>,
     scores: Vec<f64>,
@@ -391,6 +394,9 @@ struct TinyProblem {
     logit_coeffs: Vec<f64>,
     value_coeffs: Vec<f64>,
 }
+
+/// The tiny graph's nodes and their detectors (4 detectors; nodes 1 and 4 have none).
+const TINY_NODE_DETECTORS: [Option<usize>; 5] = [Some(0), None, Some(3), Some(1), None];
 
 fn tiny_dims() -> ModelDims {
     ModelDims {
@@ -409,16 +415,21 @@ fn tiny_problem(kind: ModelKind, seed: u64) -> TinyProblem {
         embed: 3,
         gcn_hidden: 4,
         joint_hidden: 6,
+        node_hidden: 4,
     };
     let constants = ModelConstants {
         node_words: random_vec(&mut rng, dims.num_nodes * dims.word_dim, 1.0),
         adj_norm: kipf_adjacency(dims.num_nodes, &EDGES),
+        node_detectors: TINY_NODE_DETECTORS.to_vec(),
     };
+    let (node_words, adj_norm) = (constants.node_words.clone(), constants.adj_norm.clone());
     let model = Model::new(kind, dims, sizes, constants).unwrap();
     let batch = 3;
     TinyProblem {
+        node_words,
+        adj_norm,
         visual: random_vec(&mut rng, batch * dims.visual_len, 1.0),
-        scores: (0..batch * dims.scores_len)
+        scores: (0..batch * dims.detections_len())
             .map(|_| rng.random::<f64>())
             .collect(),
         targets: vec![4, 1, 1],
@@ -537,6 +548,162 @@ fn whole_a3c_model_matches_finite_differences_on_every_parameter() {
 #[test]
 fn whole_gcn_model_including_the_graph_branch_matches_finite_differences_on_every_parameter() {
     whole_model_check(ModelKind::Gcn);
+}
+
+#[test]
+fn whole_tc_gcn_model_including_the_target_graph_matches_finite_differences_on_every_parameter() {
+    whole_model_check(ModelKind::TcGcn);
+}
+
+/// The tiny problem with its nodes relabelled by `order` (new node `i` is old node
+/// `order[i]`): the graph, the word table, the detector map and the targets together.
+fn permuted(problem: &TinyProblem, order: &[usize]) -> TinyProblem {
+    let dims = *problem.model.dims();
+    let nodes = dims.num_nodes;
+    let rank: Vec<usize> = (0..nodes)
+        .map(|old| order.iter().position(|&o| o == old).unwrap())
+        .collect();
+    let words = problem.node_words.clone();
+    let node_words = order
+        .iter()
+        .flat_map(|&old| words[old * dims.word_dim..(old + 1) * dims.word_dim].to_vec())
+        .collect();
+    let adj = &problem.adj_norm;
+    let adj_norm = (0..nodes * nodes)
+        .map(|i| adj[order[i / nodes] * nodes + order[i % nodes]])
+        .collect();
+    let node_detectors = order.iter().map(|&old| TINY_NODE_DETECTORS[old]).collect();
+    let model = Model::new(
+        problem.model.kind(),
+        dims,
+        *problem.model.sizes(),
+        ModelConstants {
+            node_words,
+            adj_norm,
+            node_detectors,
+        },
+    )
+    .unwrap();
+    TinyProblem {
+        model,
+        targets: problem
+            .targets
+            .iter()
+            .map(|&t| rank[t as usize] as u32)
+            .collect(),
+        visual: problem.visual.clone(),
+        scores: problem.scores.clone(),
+        logit_coeffs: problem.logit_coeffs.clone(),
+        value_coeffs: problem.value_coeffs.clone(),
+        node_words: problem.node_words.clone(),
+        adj_norm: problem.adj_norm.clone(),
+        batch: problem.batch,
+    }
+}
+
+#[test]
+fn permuting_the_nodes_leaves_the_tc_gcn_policy_and_value_unchanged() {
+    let problem = tiny_problem(ModelKind::TcGcn, 51);
+    let params = params_of(&problem, 7);
+    let (logits, values) = problem.outputs(&params, &mut Workspace::new(), problem.inputs());
+    for order in [[4, 3, 2, 1, 0], [2, 0, 4, 1, 3], [1, 2, 3, 4, 0]] {
+        let other = permuted(&problem, &order);
+        let (p_logits, p_values) = other.outputs(&params, &mut Workspace::new(), other.inputs());
+        for (a, b) in logits
+            .iter()
+            .chain(&values)
+            .zip(p_logits.iter().chain(&p_values))
+        {
+            assert!(
+                (a - b).abs() <= 1e-12 * a.abs().max(1.0),
+                "{order:?}: {a} vs {b}"
+            );
+        }
+    }
+    // The paper's GCN reads z by node index, so the same relabelling changes it: the
+    // check above can tell an equivariant model from one that is not.
+    let gcn = tiny_problem(ModelKind::Gcn, 51);
+    let gcn_params = params_of(&gcn, 7);
+    let (gcn_logits, _) = gcn.outputs(&gcn_params, &mut Workspace::new(), gcn.inputs());
+    let other = permuted(&gcn, &[2, 0, 4, 1, 3]);
+    let (moved, _) = other.outputs(&gcn_params, &mut Workspace::new(), other.inputs());
+    assert!(
+        gcn_logits
+            .iter()
+            .zip(&moved)
+            .any(|(a, b)| (a - b).abs() > 1e-9)
+    );
+}
+
+#[test]
+fn tc_gcn_reads_the_target_through_its_node_and_the_evidence_through_its_detector() {
+    let problem = tiny_problem(ModelKind::TcGcn, 53);
+    // Random values everywhere, so that no ReLU layer of the tiny widths is dead.
+    let params = random_vec(
+        &mut ChaCha8Rng::seed_from_u64(9),
+        problem.model.layout().len(),
+        0.7,
+    );
+    let base = problem.outputs(&params, &mut Workspace::new(), problem.inputs());
+    // Another target changes the output (the flag moves).
+    let targets = [2, 1, 1];
+    let moved = problem.outputs(
+        &params,
+        &mut Workspace::new(),
+        ModelInputs {
+            targets: &targets,
+            ..problem.inputs()
+        },
+    );
+    assert_ne!(base, moved);
+    // Detector 2 belongs to no node: with the semantic and score-free trunk it is read
+    // by nobody, so changing its readings (score, bearing, distance) changes nothing.
+    let dims = *problem.model.dims();
+    let c = dims.scores_len;
+    let mut scores = problem.scores.clone();
+    for sample in 0..problem.batch {
+        for field in 0..4 {
+            scores[sample * dims.detections_len() + field * c + 2] += 0.3;
+        }
+    }
+    let unread = problem.outputs(
+        &params,
+        &mut Workspace::new(),
+        ModelInputs {
+            scores: &scores,
+            ..problem.inputs()
+        },
+    );
+    assert_eq!(base, unread);
+    // Detector 3 is node 2's: its bearing alone changes the output (of sample 1: with
+    // these parameters every ReLU unit of sample 0's readout happens to be off).
+    let mut scores = problem.scores.clone();
+    scores[dims.detections_len() + c + 3] += 0.3;
+    let bearing = problem.outputs(
+        &params,
+        &mut Workspace::new(),
+        ModelInputs {
+            scores: &scores,
+            ..problem.inputs()
+        },
+    );
+    assert_ne!(base, bearing);
+}
+
+#[test]
+fn a_weights_generation_cannot_carry_one_batchs_targets_into_the_next_tc_gcn_pass() {
+    let problem = tiny_problem(ModelKind::TcGcn, 57);
+    let params = params_of(&problem, 13);
+    let mut promised = Workspace::new();
+    promised.set_weights_generation(Some(1));
+    for targets in [[4u32, 1, 1], [0, 2, 3], [3, 3, 0]] {
+        let inputs = ModelInputs {
+            targets: &targets,
+            ..problem.inputs()
+        };
+        let fresh = problem.outputs(&params, &mut Workspace::new(), inputs);
+        assert_eq!(problem.outputs(&params, &mut promised, inputs), fresh);
+    }
 }
 
 #[test]

@@ -41,6 +41,7 @@ fn model(kind: ModelKind) -> Model<f32> {
             .map(|_| rng.random::<f32>() - 0.5)
             .collect(),
         adj_norm,
+        node_detectors: (0..nodes).map(|n| (n < 3).then_some(n)).collect(),
     };
     Model::new(
         kind,
@@ -49,6 +50,7 @@ fn model(kind: ModelKind) -> Model<f32> {
             embed: 16,
             gcn_hidden: 16,
             joint_hidden: 32,
+            node_hidden: 8,
         },
         constants,
     )
@@ -87,7 +89,7 @@ fn bandit_batch(learner: &Learner, rng: &mut ChaCha8Rng) -> TrajectoryBatch {
         *correct = observe(
             rng,
             &mut batch.visual[row * dims.visual_len..][..dims.visual_len],
-            &mut batch.scores[row * dims.scores_len..][..dims.scores_len],
+            &mut batch.scores[row * dims.detections_len()..][..dims.detections_len()],
         );
         batch.targets[row] = (row % dims.num_nodes) as u32;
     }
@@ -143,7 +145,7 @@ fn greedy_accuracy(learner: &Learner, rng: &mut ChaCha8Rng) -> f64 {
     let inputs = ModelInputs {
         batch: rows,
         visual: &batch.visual[..rows * dims.visual_len],
-        scores: &batch.scores[..rows * dims.scores_len],
+        scores: &batch.scores[..rows * dims.detections_len()],
         targets: &batch.targets[..rows],
     };
     learner
@@ -208,6 +210,11 @@ fn the_a3c_learner_learns_a_contextual_bandit() {
 #[test]
 fn the_gcn_learner_learns_a_contextual_bandit() {
     learns_the_bandit(ModelKind::Gcn);
+}
+
+#[test]
+fn the_tc_gcn_learner_learns_a_contextual_bandit() {
+    learns_the_bandit(ModelKind::TcGcn);
 }
 
 #[test]
@@ -305,7 +312,7 @@ fn a_batch_of_some_environments_keeps_their_columns() {
     let batch = bandit_batch(&learner, &mut ChaCha8Rng::seed_from_u64(5));
     let mut part = TrajectoryBatch::default();
     batch.copy_envs_into(3..7, &mut part);
-    let (v, c) = (dims().visual_len, dims().scores_len);
+    let (v, c) = (dims().visual_len, dims().detections_len());
     assert_eq!((part.steps, part.envs), (STEPS, 4));
     for t in 0..=STEPS {
         for e in 0..4 {
@@ -329,7 +336,7 @@ fn a_batch_of_some_environments_keeps_their_columns() {
 /// to float rounding, for even and uneven splits and episodes that cross steps.
 #[test]
 fn data_parallel_updates_equal_the_single_threaded_one() {
-    for kind in [ModelKind::A3c, ModelKind::Gcn] {
+    for kind in [ModelKind::A3c, ModelKind::Gcn, ModelKind::TcGcn] {
         let probe = Learner::new(model(kind), config(), 7);
         let mut full = bandit_batch(&probe, &mut ChaCha8Rng::seed_from_u64(11));
         for (i, done) in full.dones.iter_mut().enumerate() {

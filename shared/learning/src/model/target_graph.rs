@@ -1,0 +1,592 @@
+//! The target-conditioned graph branch of TC-GCN: per-node evidence and the target
+//! flag in every node, GCN layers whose weights every node shares, and a readout that
+//! does not depend on node order (see the module doc of [`super`] and docs/MODEL.md).
+//!
+//! Per node `n` and sample `b` the raw features are ([`NODE_EVIDENCE`] of them)
+//! ```text
+//! r[n,b] = [score, has_detector, sin bearing, cos bearing, distance, is_target, cos(word n, word target)]
+//! ```
+//! read from the detector readings (`[B, 4C]`: scores, then the bearing sine, cosine
+//! and distance of each score's ray) through the node's own detector (zeros, and a
+//! distance of 1, for a node without one). With `Xw = ReLU(FC(word table [N, D] -> W))`
+//! and `Â` the normalised adjacency:
+//! ```text
+//! h1      = ReLU(Â ([r, Xw] W1) + b1)                                   [N, B, G]
+//! h_l     = h_{l-1} + ReLU(Â ([h_{l-1}, is_target, cos] W_l) + b_l)     l = 2, 3
+//! t[b]    = h3[target_b, b]                    (the target node's features)
+//! α[.,b]  = softmax_n(h3[n,b] · (t[b] W_q + b_q) / √G)
+//! a[b]    = Σ_n α[n,b] h3[n,b]                 (attention pooling keyed on the target)
+//! m[b]    = max_n h3[n,b]                       (elementwise)
+//! graph   = ReLU(FC([t, a, m] 3G -> E))
+//! ```
+//! No parameter belongs to a node index: permuting the nodes (graph, word table,
+//! detector map and target together) leaves the output unchanged, and what is learnt
+//! on known targets applies as it is when the flag moves to a novel one.
+//!
+//! Nothing here depends on the caller's weights-generation promise: the node word
+//! embedding is recomputed in every call (`N D W` multiply-adds, a few thousand), so no
+//! cached value can leak from one batch's targets into another's.
+
+use super::*;
+
+/// Raw per-node features before the word embedding: score, has-detector bit, bearing
+/// sine, bearing cosine, distance, is-target flag, cosine to the target's word.
+pub const NODE_EVIDENCE: usize = 7;
+
+/// Per-sample features fed again to every layer after the first: the is-target flag and
+/// the cosine to the target's word.
+const TARGET_FEATURES: usize = 2;
+
+/// Number of graph layers (the first plus two residual ones).
+const LAYERS: usize = 3;
+
+/// The layers of the target-conditioned graph branch.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct TargetGraphBranch {
+    /// FC: node word vector [D] -> W, ReLU, shared by all nodes.
+    node_word: Dense,
+    /// Per layer: weight `[in, G]` and bias `[G]` (identity here; the propagation by Â,
+    /// the bias and the ReLU are applied around it). Layer 1's input is
+    /// `NODE_EVIDENCE + W` wide, the others' `G + 2`.
+    layers: Vec<Dense>,
+    /// The attention query from the target node's features, `[G] -> [G]`.
+    query: Dense,
+    /// FC: [t, a, m] 3G -> E, ReLU.
+    readout: Dense,
+    /// G.
+    hidden: usize,
+    /// W.
+    word_embed: usize,
+}
+
+/// Width W of the node word embedding for a node width G.
+pub(super) fn word_embed_width(node_hidden: usize) -> usize {
+    (node_hidden / 4).max(1)
+}
+
+impl TargetGraphBranch {
+    pub(super) fn declare(
+        layout: &mut ParamLayout,
+        dims: &ModelDims,
+        sizes: &ModelSizes,
+    ) -> TargetGraphBranch {
+        let hidden = sizes.node_hidden;
+        let word_embed = word_embed_width(hidden);
+        let node_word = Dense::declare(
+            layout,
+            "node_word",
+            (dims.word_dim, word_embed),
+            Activation::Relu,
+            ParamInit::HeUniform,
+        );
+        let layers = (0..LAYERS)
+            .map(|layer| {
+                let in_dim = if layer == 0 {
+                    NODE_EVIDENCE + word_embed
+                } else {
+                    hidden + TARGET_FEATURES
+                };
+                Dense::declare(
+                    layout,
+                    &format!("tc{}", layer + 1),
+                    (in_dim, hidden),
+                    Activation::Identity,
+                    ParamInit::HeUniform,
+                )
+            })
+            .collect();
+        let query = Dense::declare(
+            layout,
+            "query",
+            (hidden, hidden),
+            Activation::Identity,
+            ParamInit::XavierUniform { gain: 1.0 },
+        );
+        let readout = Dense::declare(
+            layout,
+            "readout",
+            (3 * hidden, sizes.embed),
+            Activation::Relu,
+            ParamInit::HeUniform,
+        );
+        TargetGraphBranch {
+            node_word,
+            layers,
+            query,
+            readout,
+            hidden,
+            word_embed,
+        }
+    }
+
+    fn layer_in(&self, layer: usize) -> usize {
+        self.layers[layer].in_dim
+    }
+}
+
+/// The branch's activations and gradients, kept between calls.
+#[derive(Clone, Debug, Default)]
+pub(super) struct TargetGraphWork<T> {
+    /// [N, W]: the node word embedding.
+    node_embed: Vec<T>,
+    /// [N, B, NODE_EVIDENCE + W]: layer 1's input.
+    x0: Vec<T>,
+    /// Per layer, [N, B, G + 2]: h_l with the flag and the cosine beside it.
+    h: Vec<Vec<T>>,
+    /// Per layer, [N, B, G]: ReLU(pre-activation), the residual increment.
+    increment: Vec<Vec<T>>,
+    /// [N, B, G]: scratch for X W and its gradient.
+    product: Vec<T>,
+    /// [B, G]: the target node's features t.
+    target_feat: Vec<T>,
+    /// [B, G]: the attention query.
+    query: Vec<T>,
+    /// [B, N]: attention weights.
+    attention: Vec<T>,
+    /// [B, G]: node of the maximum per feature.
+    argmax: Vec<usize>,
+    /// [B, 3G]: [t, a, m].
+    readout_in: Vec<T>,
+    /// [B, 3G]
+    d_readout_in: Vec<T>,
+    /// [B, G]
+    d_target_feat: Vec<T>,
+    /// [B, G]
+    d_query: Vec<T>,
+    /// [B, N]: dL/dα.
+    d_attention: Vec<T>,
+    /// [N, B, G]: dL/dh of the layer being differentiated.
+    d_h: Vec<T>,
+    /// [N, B, max(in)]: dL/d(layer input).
+    d_input: Vec<T>,
+    /// [N, W]
+    d_node_embed: Vec<T>,
+}
+
+impl<T: Real> TargetGraphWork<T> {
+    pub(super) fn prepare(&mut self, branch: &TargetGraphBranch, nodes: usize, batch: usize) {
+        let zero = T::default();
+        let g = branch.hidden;
+        let resize = |buffer: &mut Vec<T>, len: usize| buffer.resize(len, zero);
+        resize(&mut self.node_embed, nodes * branch.word_embed);
+        resize(&mut self.x0, nodes * batch * branch.layer_in(0));
+        self.h.resize_with(LAYERS, Vec::new);
+        self.increment.resize_with(LAYERS, Vec::new);
+        for layer in 0..LAYERS {
+            resize(&mut self.h[layer], nodes * batch * (g + TARGET_FEATURES));
+            resize(&mut self.increment[layer], nodes * batch * g);
+        }
+        resize(&mut self.product, nodes * batch * g);
+        for buffer in [
+            &mut self.target_feat,
+            &mut self.query,
+            &mut self.d_target_feat,
+            &mut self.d_query,
+        ] {
+            resize(buffer, batch * g);
+        }
+        resize(&mut self.attention, batch * nodes);
+        resize(&mut self.d_attention, batch * nodes);
+        self.argmax.resize(batch * g, 0);
+        resize(&mut self.readout_in, batch * 3 * g);
+        resize(&mut self.d_readout_in, batch * 3 * g);
+        resize(&mut self.d_h, nodes * batch * g);
+        let widest = (0..LAYERS).map(|l| branch.layer_in(l)).max().unwrap_or(0);
+        resize(&mut self.d_input, nodes * batch * widest);
+        resize(&mut self.d_node_embed, nodes * branch.word_embed);
+    }
+}
+
+/// Cosine similarity of every pair of rows of `words` (`[N, D]`), `[N, N]`; a zero
+/// row has cosine 0 with everything.
+pub(super) fn word_cosines<T: Real>(words: &[T], nodes: usize) -> Vec<T> {
+    let dim = words.len() / nodes.max(1);
+    let norm = |row: &[T]| row.iter().map(|v| *v * *v).sum::<T>().sqrt();
+    let mut out = vec![T::default(); nodes * nodes];
+    for a in 0..nodes {
+        let row_a = &words[a * dim..(a + 1) * dim];
+        for b in 0..nodes {
+            let row_b = &words[b * dim..(b + 1) * dim];
+            let denominator = norm(row_a) * norm(row_b);
+            if denominator > T::default() {
+                let dot: T = row_a.iter().zip(row_b).map(|(x, y)| *x * *y).sum();
+                out[a * nodes + b] = dot / denominator;
+            }
+        }
+    }
+    out
+}
+
+fn dot_of<T: Real>(a: &[T], b: &[T]) -> T {
+    a.iter().zip(b).map(|(x, y)| *x * *y).sum()
+}
+
+fn mat<T: Real>(data: &[T], rows: usize, cols: usize) -> MatRef<'_, T> {
+    MatRef::from_row_major_slice(&data[..rows * cols], rows, cols)
+}
+
+fn mat_mut<T: Real>(data: &mut [T], rows: usize, cols: usize) -> MatMut<'_, T> {
+    MatMut::from_row_major_slice_mut(&mut data[..rows * cols], rows, cols)
+}
+
+impl<T: Real> Model<T> {
+    /// `Â (X W) + b`, then ReLU, into `increment` (`[N, B, G]`); `product` is scratch.
+    #[allow(clippy::too_many_arguments)]
+    fn target_graph_layer(
+        &self,
+        layer: &Dense,
+        params: &[T],
+        input: &[T],
+        batch: usize,
+        product: &mut [T],
+        increment: &mut [T],
+    ) {
+        let nodes = self.dims.num_nodes;
+        let (rows, g) = (nodes * batch, layer.out_dim);
+        matmul(
+            mat_mut(product, rows, g),
+            Accum::Replace,
+            mat(input, rows, layer.in_dim),
+            mat(&params[layer.weight.clone()], layer.in_dim, g),
+            T::from_f64(1.0),
+            self.par(rows * layer.in_dim * g),
+        );
+        matmul(
+            mat_mut(increment, nodes, batch * g),
+            Accum::Replace,
+            mat(&self.adj_norm, nodes, nodes),
+            mat(product, nodes, batch * g),
+            T::from_f64(1.0),
+            self.par(nodes * nodes * batch * g),
+        );
+        let bias = &params[layer.bias.clone()];
+        for row in increment[..rows * g].chunks_exact_mut(g) {
+            for (value, &offset) in row.iter_mut().zip(bias) {
+                *value = (*value + offset).relu();
+            }
+        }
+    }
+
+    pub(super) fn target_graph_forward(
+        &self,
+        branch: &TargetGraphBranch,
+        params: &[T],
+        ws: &mut Workspace<T>,
+        inputs: &ModelInputs<'_, T>,
+    ) {
+        let (batch, nodes) = (inputs.batch, self.dims.num_nodes);
+        let detectors = self.dims.scores_len;
+        let readings = self.dims.detections_len();
+        let (g, w) = (branch.hidden, branch.word_embed);
+        let embed = self.sizes.embed;
+        let width = joint_width(self.kind, &self.sizes);
+        let work = &mut ws.target_graph;
+        work.prepare(branch, nodes, batch);
+        branch.node_word.forward(
+            self.par(nodes * self.dims.word_dim * w),
+            params,
+            RowMajor::new(&self.node_words, nodes, self.dims.word_dim),
+            RowMajorMut::new(&mut work.node_embed, nodes, w),
+        );
+        // Layer 1's input and the flag/cosine columns of every layer's buffer.
+        let zero = T::default();
+        let one = T::from_f64(1.0);
+        let in0 = branch.layer_in(0);
+        let stride = g + TARGET_FEATURES;
+        for node in 0..nodes {
+            for (sample, &target) in inputs.targets.iter().enumerate() {
+                let target = target as usize;
+                let reading = &inputs.scores[sample * readings..(sample + 1) * readings];
+                let flag = if node == target { one } else { zero };
+                let cosine = self.word_cosines[node * nodes + target];
+                let row = &mut work.x0[(node * batch + sample) * in0..][..in0];
+                match self.node_detectors[node] {
+                    Some(d) => {
+                        row[0] = reading[d];
+                        row[1] = one;
+                        row[2] = reading[detectors + d];
+                        row[3] = reading[2 * detectors + d];
+                        row[4] = reading[3 * detectors + d];
+                    }
+                    None => {
+                        row[..4].fill(zero);
+                        row[4] = one;
+                    }
+                }
+                row[5] = flag;
+                row[6] = cosine;
+                row[NODE_EVIDENCE..].copy_from_slice(&work.node_embed[node * w..(node + 1) * w]);
+                for h in &mut work.h {
+                    let at = (node * batch + sample) * stride + g;
+                    h[at] = flag;
+                    h[at + 1] = cosine;
+                }
+            }
+        }
+        // The layers: h1 = ReLU(...), h_l = h_{l-1} + ReLU(...).
+        for layer in 0..LAYERS {
+            let (done, rest) = work.h.split_at_mut(layer);
+            let input: &[T] = if layer == 0 {
+                &work.x0
+            } else {
+                &done[layer - 1]
+            };
+            self.target_graph_layer(
+                &branch.layers[layer],
+                params,
+                input,
+                batch,
+                &mut work.product,
+                &mut work.increment[layer],
+            );
+            let out = &mut rest[0];
+            for row in 0..nodes * batch {
+                let increment = &work.increment[layer][row * g..(row + 1) * g];
+                let out_row = &mut out[row * stride..row * stride + g];
+                if layer == 0 {
+                    out_row.copy_from_slice(increment);
+                } else {
+                    let previous = &done[layer - 1][row * stride..row * stride + g];
+                    for ((value, &base), &step) in out_row.iter_mut().zip(previous).zip(increment) {
+                        *value = base + step;
+                    }
+                }
+            }
+        }
+        // Readout: the target node's features, attention pooling keyed on them, max.
+        let last = &work.h[LAYERS - 1];
+        let node_row = |node: usize, sample: usize| {
+            let at = (node * batch + sample) * stride;
+            &last[at..at + g]
+        };
+        for (sample, &target) in inputs.targets.iter().enumerate() {
+            work.target_feat[sample * g..(sample + 1) * g]
+                .copy_from_slice(node_row(target as usize, sample));
+        }
+        branch.query.forward(
+            Par::Seq,
+            params,
+            RowMajor::new(&work.target_feat, batch, g),
+            RowMajorMut::new(&mut work.query, batch, g),
+        );
+        let scale = T::from_f64(1.0 / (g as f64).sqrt());
+        for sample in 0..batch {
+            let query = &work.query[sample * g..(sample + 1) * g];
+            let logits = &mut work.attention[sample * nodes..(sample + 1) * nodes];
+            for (node, logit) in logits.iter_mut().enumerate() {
+                *logit = dot_of(node_row(node, sample), query) * scale;
+            }
+            let max = logits
+                .iter()
+                .copied()
+                .fold(logits[0], |a, b| if b > a { b } else { a });
+            let mut total = zero;
+            for logit in logits.iter_mut() {
+                *logit = (*logit - max).exp();
+                total += *logit;
+            }
+            for logit in logits.iter_mut() {
+                *logit /= total;
+            }
+            let readout = &mut work.readout_in[sample * 3 * g..(sample + 1) * 3 * g];
+            readout[..g].copy_from_slice(&work.target_feat[sample * g..(sample + 1) * g]);
+            let (pooled, maxed) = readout[g..].split_at_mut(g);
+            pooled.fill(zero);
+            maxed.copy_from_slice(node_row(0, sample));
+            let argmax = &mut work.argmax[sample * g..(sample + 1) * g];
+            argmax.fill(0);
+            for node in 0..nodes {
+                let alpha = work.attention[sample * nodes + node];
+                for (j, &value) in node_row(node, sample).iter().enumerate() {
+                    pooled[j] += alpha * value;
+                    if value > maxed[j] {
+                        maxed[j] = value;
+                        argmax[j] = node;
+                    }
+                }
+            }
+        }
+        branch.readout.forward(
+            self.par(batch * 3 * g * embed),
+            params,
+            RowMajor::new(&work.readout_in, batch, 3 * g),
+            RowMajorMut::columns(&mut ws.joint_in, batch, width, 2 * embed, embed),
+        );
+    }
+
+    pub(super) fn target_graph_backward(
+        &self,
+        branch: &TargetGraphBranch,
+        params: &[T],
+        ws: &mut Workspace<T>,
+        inputs: &ModelInputs<'_, T>,
+        grads: &mut [T],
+    ) {
+        let (batch, nodes) = (inputs.batch, self.dims.num_nodes);
+        let (g, w) = (branch.hidden, branch.word_embed);
+        let embed = self.sizes.embed;
+        let width = joint_width(self.kind, &self.sizes);
+        let stride = g + TARGET_FEATURES;
+        let zero = T::default();
+        let one = T::from_f64(1.0);
+        let work = &mut ws.target_graph;
+        branch.readout.backward(
+            self.par(batch * 3 * g * embed),
+            params,
+            (
+                RowMajor::new(&work.readout_in, batch, 3 * g),
+                RowMajor::columns(&ws.joint_in, batch, width, 2 * embed, embed),
+            ),
+            RowMajorMut::columns(&mut ws.d_joint, batch, width, 2 * embed, embed),
+            grads,
+            Some((
+                RowMajorMut::new(&mut work.d_readout_in, batch, 3 * g),
+                Accum::Replace,
+            )),
+        );
+        // dL/dh3 from the attention pooling and the max; dq from the attention.
+        let scale = T::from_f64(1.0 / (g as f64).sqrt());
+        let last = &work.h[LAYERS - 1];
+        work.d_h.fill(zero);
+        for sample in 0..batch {
+            let d_readout = &work.d_readout_in[sample * 3 * g..(sample + 1) * 3 * g];
+            let (d_target, rest) = d_readout.split_at(g);
+            let (d_pooled, d_max) = rest.split_at(g);
+            work.d_target_feat[sample * g..(sample + 1) * g].copy_from_slice(d_target);
+            let alphas = &work.attention[sample * nodes..(sample + 1) * nodes];
+            let query = &work.query[sample * g..(sample + 1) * g];
+            // dα_n = h_n · da; de_n = α_n (dα_n - Σ_k α_k dα_k).
+            let d_alpha = &mut work.d_attention[sample * nodes..(sample + 1) * nodes];
+            let mut weighted = zero;
+            for (node, d) in d_alpha.iter_mut().enumerate() {
+                let at = (node * batch + sample) * stride;
+                *d = dot_of(&last[at..at + g], d_pooled);
+                weighted += alphas[node] * *d;
+            }
+            let d_query = &mut work.d_query[sample * g..(sample + 1) * g];
+            d_query.fill(zero);
+            for node in 0..nodes {
+                let at = (node * batch + sample) * stride;
+                let h_row = &last[at..at + g];
+                let de = alphas[node] * (d_alpha[node] - weighted) * scale;
+                let d_row = &mut work.d_h[(node * batch + sample) * g..][..g];
+                for j in 0..g {
+                    d_row[j] += alphas[node] * d_pooled[j] + de * query[j];
+                    d_query[j] += de * h_row[j];
+                }
+            }
+            let argmax = &work.argmax[sample * g..(sample + 1) * g];
+            for (j, &node) in argmax.iter().enumerate() {
+                work.d_h[(node * batch + sample) * g + j] += d_max[j];
+            }
+        }
+        // The query's backward adds into dt; then dt goes to the target node.
+        branch.query.backward(
+            Par::Seq,
+            params,
+            (
+                RowMajor::new(&work.target_feat, batch, g),
+                RowMajor::new(&[], 0, g),
+            ),
+            RowMajorMut::new(&mut work.d_query, batch, g),
+            grads,
+            Some((
+                RowMajorMut::new(&mut work.d_target_feat, batch, g),
+                Accum::Add,
+            )),
+        );
+        for (sample, &target) in inputs.targets.iter().enumerate() {
+            let d_row = &mut work.d_h[(target as usize * batch + sample) * g..][..g];
+            for (d, &dt) in d_row.iter_mut().zip(&work.d_target_feat[sample * g..]) {
+                *d += dt;
+            }
+        }
+        // The layers, last to first. On entry to each, d_h holds dL/dh_l.
+        let rows = nodes * batch;
+        for layer in (0..LAYERS).rev() {
+            let dense = &branch.layers[layer];
+            let in_dim = dense.in_dim;
+            // d_pre = dh_l masked by the ReLU of the increment, into `product`.
+            let increment = &work.increment[layer];
+            for ((d_pre, &d_h), &value) in work.product[..rows * g]
+                .iter_mut()
+                .zip(&work.d_h[..rows * g])
+                .zip(&increment[..rows * g])
+            {
+                *d_pre = if value > zero { d_h } else { zero };
+            }
+            let d_bias = &mut grads[dense.bias.clone()];
+            for row in work.product[..rows * g].chunks_exact(g) {
+                for (total, &d) in d_bias.iter_mut().zip(row) {
+                    *total += d;
+                }
+            }
+            // dM = Âᵀ d_pre, into d_input's first rows*g values as scratch.
+            let (d_m, _) = work.d_input.split_at_mut(rows * g);
+            matmul(
+                mat_mut(d_m, nodes, batch * g),
+                Accum::Replace,
+                mat(&self.adj_norm, nodes, nodes).transpose(),
+                mat(&work.product, nodes, batch * g),
+                one,
+                self.par(nodes * nodes * batch * g),
+            );
+            work.product[..rows * g].copy_from_slice(d_m);
+            let input: &[T] = if layer == 0 {
+                &work.x0
+            } else {
+                &work.h[layer - 1]
+            };
+            matmul(
+                mat_mut(&mut grads[dense.weight.clone()], in_dim, g),
+                Accum::Add,
+                mat(input, rows, in_dim).transpose(),
+                mat(&work.product, rows, g),
+                one,
+                self.par(rows * in_dim * g),
+            );
+            matmul(
+                mat_mut(&mut work.d_input, rows, in_dim),
+                Accum::Replace,
+                mat(&work.product, rows, g),
+                mat(&params[dense.weight.clone()], in_dim, g).transpose(),
+                one,
+                self.par(rows * in_dim * g),
+            );
+            if layer > 0 {
+                // h_l = h_{l-1} + increment: dh_{l-1} = dh_l (already in d_h) + dX[:, :G]
+                // (the flag and cosine columns are data).
+                for row in 0..rows {
+                    let d_x = &work.d_input[row * in_dim..row * in_dim + g];
+                    let d_row = &mut work.d_h[row * g..(row + 1) * g];
+                    for (d, &dx) in d_row.iter_mut().zip(d_x) {
+                        *d += dx;
+                    }
+                }
+            }
+        }
+        // dXw[n] = Σ_b dX0[n, b, NODE_EVIDENCE..], then FC_w's backward.
+        let in0 = branch.layer_in(0);
+        work.d_node_embed.fill(zero);
+        for node in 0..nodes {
+            let d_row = &mut work.d_node_embed[node * w..(node + 1) * w];
+            for sample in 0..batch {
+                let d_x = &work.d_input[(node * batch + sample) * in0..][..in0];
+                for (d, &dx) in d_row.iter_mut().zip(&d_x[NODE_EVIDENCE..]) {
+                    *d += dx;
+                }
+            }
+        }
+        branch.node_word.backward(
+            self.par(nodes * self.dims.word_dim * w),
+            params,
+            (
+                RowMajor::new(&self.node_words, nodes, self.dims.word_dim),
+                RowMajor::new(&work.node_embed, nodes, w),
+            ),
+            RowMajorMut::new(&mut work.d_node_embed, nodes, w),
+            grads,
+            None,
+        );
+    }
+}
