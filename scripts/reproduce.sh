@@ -32,7 +32,7 @@ usage: scripts/reproduce.sh [options]
   --stop-rooms LIST      rooms trained with Stop (default kitchen,bathroom; "" for none)
   --methods LIST         models by their slugs, any of `learner train --help`'s --model
                          values (a3c,a3c-blind,a3c-scores,gcn,tc-gcn; default a3c,a3c-scores,gcn)
-  --world v1|v2          world definition of every run and baseline (default v2; docs/WORLD.md)
+  --world v1|v2|anchor   world definition of every run and baseline (default v2; docs/WORLD.md)
   --world-file FILE      a world definition as JSON instead of --world's preset (docs/WORLD.md)
   --seeds LIST           training seeds (default 1,2,3)
   --frames N             frame budget of every run (default 1000000)
@@ -110,7 +110,7 @@ fi
 [[ "$PICTURE_TRIES" =~ ^[1-9][0-9]*$ ]] || die "--picture-tries must be a positive integer, got '$PICTURE_TRIES'"
 [[ "$ABLATIONS" == yes || "$ABLATIONS" == no ]] || die "--ablations must be yes or no"
 [[ "$TRAINER" == auto || "$TRAINER" == serial || "$TRAINER" == multi ]] || die "--trainer must be auto, serial or multi"
-[[ "$WORLD" == v1 || "$WORLD" == v2 ]] || die "--world must be v1 or v2"
+[[ "$WORLD" == v1 || "$WORLD" == v2 || "$WORLD" == anchor ]] || die "--world must be v1, v2 or anchor"
 if [[ -n "$WORLD_FILE" ]]; then
     [[ -f "$WORLD_FILE" ]] || die "--world-file: no such file '$WORLD_FILE'"
     WORLD_ARGS=(--world-file "$WORLD_FILE")

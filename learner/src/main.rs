@@ -52,6 +52,9 @@ enum Command {
     Eval(learner::eval::EvalArgs),
     /// Evaluate the random baseline of a room type on the same protocol.
     EvalRandom(learner::eval::RandomBaselineArgs),
+    /// Evaluate a scripted oracle (the target's anchor, or a random graph neighbour, as
+    /// guide) on the same protocol: the calibration of the anchor world.
+    EvalOracle(learner::eval::OracleArgs),
     /// Aggregate evaluation reports into the paper's tables (mean +- std over seeds).
     Table(learner::eval::TableArgs),
     /// Regenerate RESULTS.md from a results directory (written by scripts/reproduce.sh).
@@ -130,6 +133,12 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Eval(args) => learner::eval::command::eval_command(&args).map(|_| ()),
         Command::EvalRandom(args) => {
+            let report = args.run()?;
+            print!("{}", learner::eval::report_summary(&report));
+            println!("report: {}", args.report_path().display());
+            Ok(())
+        }
+        Command::EvalOracle(args) => {
             let report = args.run()?;
             print!("{}", learner::eval::report_summary(&report));
             println!("report: {}", args.report_path().display());

@@ -114,9 +114,10 @@ impl AppearanceModel {
     }
 
     /// Prototypes of the detector classes in score-vector order, `[C * dim]`.
-    pub fn detector_prototypes(&self, dim: usize) -> Vec<f32> {
-        detector_classes()
-            .flat_map(|(c, _)| self.prototype(c, dim))
+    pub fn detector_prototypes(&self, detectors: &[Class], dim: usize) -> Vec<f32> {
+        detectors
+            .iter()
+            .flat_map(|c| self.prototype(*c, dim))
             .collect()
     }
 

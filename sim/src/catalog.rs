@@ -391,16 +391,52 @@ pub fn detector_classes() -> impl Iterator<Item = (Class, &'static str)> {
     Class::all().filter_map(|c| c.info().detector.map(|d| (c, d)))
 }
 
-/// Per target category (graph node order, [`Class::categories`]), the index of its
-/// own detector in [`detector_classes`] order, if it has one.
-pub fn category_detectors() -> Vec<Option<usize>> {
-    let detectors: Vec<Class> = detector_classes().map(|(class, _)| class).collect();
-    Class::categories()
-        .map(|category| detectors.iter().position(|d| *d == category))
-        .collect()
+/// Which classes a world has detectors for (each scores how much a view looks like
+/// its class).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DetectorSet {
+    /// The classes with an ImageNet-1k counterpart ([`detector_classes`]), as the
+    /// paper's ImageNet scores: 27 of the 53 target categories have none.
+    #[default]
+    ImageNet,
+    /// One detector per target category, in graph-node order ([`Class::categories`]).
+    EveryCategory,
 }
 
-/// Number of detector classes (length of the score vector).
+impl DetectorSet {
+    /// The detector classes in score-vector order.
+    pub fn classes(self) -> Vec<Class> {
+        match self {
+            DetectorSet::ImageNet => detector_classes().map(|(class, _)| class).collect(),
+            DetectorSet::EveryCategory => Class::categories().collect(),
+        }
+    }
+
+    /// Number C of detectors (length of the score vector).
+    pub fn len(self) -> usize {
+        match self {
+            DetectorSet::ImageNet => num_detector_classes(),
+            DetectorSet::EveryCategory => NUM_CATEGORIES,
+        }
+    }
+
+    /// Never empty; here for clippy's `len` convention.
+    pub fn is_empty(self) -> bool {
+        self.len() == 0
+    }
+
+    /// Per target category (graph node order, [`Class::categories`]), the index of
+    /// its own detector in [`DetectorSet::classes`] order, if it has one.
+    pub fn category_detectors(self) -> Vec<Option<usize>> {
+        let detectors = self.classes();
+        Class::categories()
+            .map(|category| detectors.iter().position(|d| *d == category))
+            .collect()
+    }
+}
+
+/// Number of ImageNet detector classes ([`detector_classes`]).
 pub fn num_detector_classes() -> usize {
     detector_classes().count()
 }

@@ -23,8 +23,8 @@
 //! indices into the world's precomputed frames.
 
 use crate::action::Action;
-use crate::catalog::{Class, RoomType, num_detector_classes};
-use crate::generator::{Split, split_scenes};
+use crate::catalog::{Class, RoomType};
+use crate::generator::Split;
 use crate::metrics::EpisodeRecord;
 use crate::scene::{Cell, Scene};
 use crate::validate::SceneError;
@@ -122,8 +122,8 @@ impl ObservationLayout {
             frame_len,
             history: cfg.history,
             visual_len: cfg.history * frame_len,
-            num_detectors: num_detector_classes(),
-            scores_len: (1 + DETECTOR_GEOMETRY_FIELDS) * num_detector_classes(),
+            num_detectors: cfg.world.detectors.len(),
+            scores_len: (1 + DETECTOR_GEOMETRY_FIELDS) * cfg.world.detectors.len(),
         }
     }
 }
@@ -539,7 +539,11 @@ impl TaskSampler {
         world_seed: u64,
         cfg: &WorldConfig,
     ) -> Result<TaskSampler, EnvError> {
-        TaskSampler::from_scenes(&split_scenes(room, split, world_seed), objects, cfg)
+        TaskSampler::from_scenes(
+            &crate::generator::split_scenes_in(cfg.layout, room, split, world_seed),
+            objects,
+            cfg,
+        )
     }
 
     /// Compiles `scenes` (all of one room type) and samples `objects` targets from them.

@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use serde::Serialize;
 use sim::catalog::{Class, NUM_CATEGORIES, RoomType};
-use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene, split_scenes};
+use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene_in, split_scenes_in};
 use sim::graph::KnowledgeGraph;
 use sim::render::{ScenePicture, render_graph_png, render_scene_png};
 use sim::scene_library::{SceneLibrary, write_library};
@@ -131,7 +131,7 @@ enum Command {
 }
 
 fn parse_world(text: &str) -> Result<WorldVersion, String> {
-    WorldVersion::parse(text).ok_or_else(|| format!("unknown world '{text}' (v1 or v2)"))
+    text.parse::<WorldVersion>().map_err(|e| e.to_string())
 }
 
 /// The splits `sim export --split` writes.
@@ -216,7 +216,7 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let graph = match &visual_genome {
                 Some(path) => graph_from_visual_genome(path, synonyms.as_deref(), threshold)?,
-                None => KnowledgeGraph::builtin(cli.world_seed),
+                None => KnowledgeGraph::builtin_in(world_config.layout, cli.world_seed),
             };
             write_graph(&graph, room, dot, json, &out)
         }
@@ -233,7 +233,10 @@ fn run(cli: Cli) -> Result<()> {
             let Some(Splits(splits)) = split else {
                 let room = room.context("give --room with --scene")?;
                 let index = scene.context("give --scene or --split")?;
-                save_scene(&out, &generate_scene(room, index, cli.world_seed))?;
+                save_scene(
+                    &out,
+                    &generate_scene_in(world_config.layout, room, index, cli.world_seed),
+                )?;
                 println!("wrote {}", out.display());
                 return Ok(());
             };
@@ -241,7 +244,8 @@ fn run(cli: Cli) -> Result<()> {
             let mut scenes = Vec::new();
             for split in splits {
                 for room in &rooms {
-                    for scene in split_scenes(*room, split, cli.world_seed) {
+                    for scene in split_scenes_in(world_config.layout, *room, split, cli.world_seed)
+                    {
                         scenes.push((split, scene));
                     }
                 }
@@ -300,7 +304,9 @@ fn render(
 ) -> Result<()> {
     let scene = match source {
         (Some(path), _, _) => load_scene(&path)?,
-        (None, Some(room), Some(index)) => generate_scene(room, index, world_seed),
+        (None, Some(room), Some(index)) => {
+            generate_scene_in(world_config.layout, room, index, world_seed)
+        }
         _ => bail!("give --room and --scene, or --file"),
     };
     let mut picture = ScenePicture::new(&scene);
@@ -488,7 +494,7 @@ fn stats(world_seed: u64, cfg: &WorldConfig, json: bool) -> Result<()> {
         for split in [Split::Train, Split::Val, Split::Test] {
             for index in split.indices() {
                 let t0 = std::time::Instant::now();
-                let scene = generate_scene(room, index, world_seed);
+                let scene = generate_scene_in(cfg.layout, room, index, world_seed);
                 let t1 = std::time::Instant::now();
                 let world = World::compile(&scene, cfg)
                     .with_context(|| format!("{room} scene {index} does not compile"))?;
@@ -544,7 +550,7 @@ fn stats(world_seed: u64, cfg: &WorldConfig, json: bool) -> Result<()> {
             compile_ms_per_scene: 1e3 * compile_s / count as f64,
         });
     }
-    let graph = KnowledgeGraph::builtin(world_seed);
+    let graph = KnowledgeGraph::builtin_in(cfg.layout, world_seed);
     let stats = Stats {
         world_seed,
         world: cfg.version.name(),

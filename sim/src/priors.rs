@@ -601,3 +601,124 @@ static BATHROOM: RoomPriors = RoomPriors {
         ]),
     ],
 };
+
+/// How a scene's objects are placed: the standard tables above, or the anchor layout
+/// of the positive-control world (docs/WORLD.md, The anchor world).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlacementLayout {
+    /// The tables of [`table`].
+    #[default]
+    Standard,
+    /// The footprint, counters, furniture and the non-target wall objects of
+    /// [`table`], and then, instead of the room's own small objects, [`anchor_objects`]:
+    /// every small target within [`ANCHOR_REACH`] cells of its one furniture anchor.
+    Anchor,
+}
+
+impl PlacementLayout {
+    /// The placement entries of `room` in this layout, in table order (furniture
+    /// entries first among them, as the generator reads them).
+    /// Chebyshev cells within which two instances are "next to" each other when the
+    /// knowledge graph is mined from this layout's prior corpus.
+    pub fn mining_reach(self) -> u16 {
+        match self {
+            PlacementLayout::Standard => 1,
+            PlacementLayout::Anchor => ANCHOR_REACH,
+        }
+    }
+
+    pub fn entries(self, room: RoomType) -> Vec<&'static PlacementPrior> {
+        let base = table(room).entries.iter();
+        match self {
+            PlacementLayout::Standard => base.collect(),
+            PlacementLayout::Anchor => {
+                let categories: Vec<Class> = room.all_categories().collect();
+                base.filter(|e| e.is_furniture() || !categories.contains(&e.class))
+                    .chain(anchor_objects(room).iter())
+                    .collect()
+            }
+        }
+    }
+}
+
+/// Cells (Chebyshev) between a small target of the anchor layout and its anchor.
+/// One would leave a one-cell Sink room for about three objects (one per surface
+/// cell); two holds a group of three or four.
+pub const ANCHOR_REACH: u16 = 2;
+
+/// An anchor-layout entry: one instance of `class` in `spots` (one of the `NEAR_*`
+/// spots below), present in 95% of scenes.
+const fn near_anchor(class: Class, spots: &'static [WeightedSpot]) -> PlacementPrior {
+    PlacementPrior {
+        class,
+        presence: 0.95,
+        count: 1..=1,
+        spots,
+    }
+}
+
+#[rustfmt::skip]
+const NEAR_SINK: &[WeightedSpot] = &[at(1.0, Spot::SurfaceNear { on: ANY, of: &[Sink], within: ANCHOR_REACH })];
+#[rustfmt::skip]
+const NEAR_FRIDGE: &[WeightedSpot] = &[at(1.0, Spot::SurfaceNear { on: ANY, of: &[Fridge], within: ANCHOR_REACH })];
+#[rustfmt::skip]
+const NEAR_STOVE: &[WeightedSpot] = &[at(1.0, Spot::SurfaceNear { on: ANY, of: &[StoveBurner], within: ANCHOR_REACH })];
+#[rustfmt::skip]
+const NEAR_CABINET: &[WeightedSpot] = &[at(1.0, Spot::SurfaceNear { on: ANY, of: &[Cabinet], within: ANCHOR_REACH })];
+#[rustfmt::skip]
+const NEAR_SOFA: &[WeightedSpot] = &[at(1.0, Spot::SurfaceNear { on: ANY, of: &[Sofa], within: ANCHOR_REACH })];
+#[rustfmt::skip]
+const WALL_NEAR_SOFA: &[WeightedSpot] = &[at(1.0, Spot::WallNear { of: &[Sofa], within: ANCHOR_REACH })];
+#[rustfmt::skip]
+const NEAR_SHELF: &[WeightedSpot] = &[at(1.0, Spot::SurfaceNear { on: ANY, of: &[Shelf], within: ANCHOR_REACH })];
+#[rustfmt::skip]
+const NEAR_BED: &[WeightedSpot] = &[at(1.0, Spot::SurfaceNear { on: ANY, of: &[Bed], within: ANCHOR_REACH })];
+#[rustfmt::skip]
+const NEAR_DRESSER: &[WeightedSpot] = &[at(1.0, Spot::SurfaceNear { on: ANY, of: &[Dresser], within: ANCHOR_REACH })];
+#[rustfmt::skip]
+const WALL_NEAR_DRESSER: &[WeightedSpot] = &[at(1.0, Spot::WallNear { of: &[Dresser], within: ANCHOR_REACH })];
+
+/// The small targets of the anchor layout, by anchor; each anchor holds one or two
+/// novel targets (bold in docs/WORLD.md) beside known ones. The room's other small
+/// categories are absent in this layout, so they are never targets there.
+#[rustfmt::skip]
+pub fn anchor_objects(room: RoomType) -> &'static [PlacementPrior] {
+    static KITCHEN_ANCHORED: [PlacementPrior; 10] = [
+        near_anchor(Bowl, NEAR_SINK), near_anchor(Plate, NEAR_SINK), near_anchor(Mug, NEAR_SINK),
+        near_anchor(Tomato, NEAR_FRIDGE), near_anchor(Lettuce, NEAR_FRIDGE), near_anchor(Apple, NEAR_FRIDGE),
+        near_anchor(Pan, NEAR_STOVE), near_anchor(StoveKnob, NEAR_STOVE),
+        near_anchor(Toaster, NEAR_STOVE), near_anchor(Microwave, NEAR_STOVE),
+    ];
+    static LIVING_ROOM_ANCHORED: [PlacementPrior; 8] = [
+        near_anchor(Cloth, NEAR_SOFA), near_anchor(Newspaper, NEAR_SOFA),
+        near_anchor(PaintingHanger, WALL_NEAR_SOFA), near_anchor(Painting, WALL_NEAR_SOFA),
+        near_anchor(Television, NEAR_SHELF), near_anchor(Box, NEAR_SHELF),
+        near_anchor(KeyChain, NEAR_SHELF), near_anchor(Statue, NEAR_SHELF),
+    ];
+    static BEDROOM_ANCHORED: [PlacementPrior; 8] = [
+        near_anchor(CellPhone, NEAR_BED), near_anchor(Laptop, NEAR_BED), near_anchor(Book, NEAR_BED),
+        near_anchor(Mirror, WALL_NEAR_DRESSER), near_anchor(Television, NEAR_DRESSER),
+        near_anchor(Lamp, NEAR_DRESSER), near_anchor(Candle, NEAR_DRESSER), near_anchor(AlarmClock, NEAR_DRESSER),
+    ];
+    static BATHROOM_ANCHORED: [PlacementPrior; 6] = [
+        near_anchor(SoapBottle, NEAR_SINK), near_anchor(Watch, NEAR_SINK), near_anchor(SoapBar, NEAR_SINK),
+        near_anchor(Candle, NEAR_CABINET), near_anchor(ToiletPaper, NEAR_CABINET), near_anchor(Towel, NEAR_CABINET),
+    ];
+    match room {
+        RoomType::Kitchen => &KITCHEN_ANCHORED,
+        RoomType::LivingRoom => &LIVING_ROOM_ANCHORED,
+        RoomType::Bedroom => &BEDROOM_ANCHORED,
+        RoomType::Bathroom => &BATHROOM_ANCHORED,
+    }
+}
+
+/// The furniture anchor of a small target in the anchor layout of `room`, if the
+/// layout places it.
+pub fn anchor_of(room: RoomType, class: Class) -> Option<Class> {
+    anchor_objects(room)
+        .iter()
+        .find(|entry| entry.class == class)
+        .and_then(|entry| entry.spots.first())
+        .and_then(|spot| spot.spot.referenced_classes().last())
+}

@@ -20,7 +20,7 @@
 
 use crate::SceneError;
 use crate::catalog::{Class, NUM_CLASSES, RoomType, names};
-use crate::generator::generate_scene;
+use crate::generator::generate_scene_in;
 use crate::wordvec::{WordVecError, WordVectors};
 use crate::world::{
     RayRecord, V2_FURNITURE_RECOGNITION_M, V2_SMALL_RECOGNITION_M, World, WorldConfig,
@@ -281,7 +281,10 @@ impl RayProbe {
         ];
         let mut counts = [vec![0usize; NUM_CLASSES], vec![0usize; NUM_CLASSES]];
         for index in FIT_SCENES {
-            let world = World::compile(&generate_scene(room, index, world_seed), config)?;
+            let world = World::compile(
+                &generate_scene_in(config.layout, room, index, world_seed),
+                config,
+            )?;
             for_each_labelled_ray(&world, slot_len, |record, slot, label| {
                 let (table, part) = slot_part(record, slot, dim);
                 counts[table][label.index()] += 1;
@@ -311,7 +314,10 @@ impl RayProbe {
             beyond: Tally::default(),
         };
         for index in SCORE_SCENES {
-            let world = World::compile(&generate_scene(room, index, world_seed), config)?;
+            let world = World::compile(
+                &generate_scene_in(config.layout, room, index, world_seed),
+                config,
+            )?;
             for_each_labelled_ray(&world, slot_len, |record, slot, label| {
                 let (table, part) = slot_part(record, slot, dim);
                 let x: Vec<f64> = part.iter().map(|&v| f64::from(v)).collect();

@@ -21,7 +21,7 @@
 //! (the built-in benchmark) or a [`SceneLibrary`].
 
 use crate::catalog::RoomType;
-use crate::generator::{Split, split_scenes};
+use crate::generator::Split;
 use crate::scene::Scene;
 use crate::validate::{SceneError, load_scene};
 use crate::world::{World, WorldConfig};
@@ -314,7 +314,11 @@ pub fn write_library(dir: &Path, scenes: &[(Split, Scene)]) -> Result<PathBuf, L
 pub enum SceneSource {
     /// The built-in benchmark: 30 scenes per room type generated from the world seed
     /// (1-20 train, 21-25 val, 26-30 test).
-    Generated { world_seed: u64 },
+    Generated {
+        world_seed: u64,
+        /// How the generator places objects (the world's `layout`).
+        layout: crate::priors::PlacementLayout,
+    },
     /// A user's scene directory.
     Files(Arc<SceneLibrary>),
 }
@@ -323,7 +327,9 @@ impl SceneSource {
     /// The scenes of `room` in `split`, in index order.
     pub fn scenes(&self, room: RoomType, split: Split) -> Vec<Scene> {
         match self {
-            SceneSource::Generated { world_seed } => split_scenes(room, split, *world_seed),
+            SceneSource::Generated { world_seed, layout } => {
+                crate::generator::split_scenes_in(*layout, room, split, *world_seed)
+            }
             SceneSource::Files(library) => library.scenes(room, split),
         }
     }
@@ -331,9 +337,8 @@ impl SceneSource {
     /// The scene of `room` with index `index` in any split.
     pub fn scene(&self, room: RoomType, index: u32) -> Option<Scene> {
         match self {
-            SceneSource::Generated { world_seed } => {
-                Split::of(index).map(|_| crate::generator::generate_scene(room, index, *world_seed))
-            }
+            SceneSource::Generated { world_seed, layout } => Split::of(index)
+                .map(|_| crate::generator::generate_scene_in(*layout, room, index, *world_seed)),
             SceneSource::Files(library) => library
                 .all()
                 .iter()

@@ -328,3 +328,39 @@ mod tests {
         assert_eq!(parse_header("3 0.5"), None);
     }
 }
+
+/// What the built-in vectors of the category names are (a world's `names`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NameVectors {
+    /// The shipped GloVe 50-d vectors of the names' words ([`WordVectors::builtin`]).
+    #[default]
+    Glove,
+    /// [`random_category_table`]: independent standard-normal vectors, so that a
+    /// category's name says nothing about it or its relations (the anchor world).
+    RandomGaussian,
+}
+
+/// Dimension of [`random_category_table`]'s vectors (the shipped GloVe's).
+pub const RANDOM_NAME_DIM: usize = 50;
+/// Seed of [`random_category_table`], fixed so every run of the anchor world reads the
+/// same vectors.
+pub const RANDOM_NAME_SEED: u64 = 0x6e61_6d65_7300_0001;
+
+/// One independent N(0, 1) vector of [`RANDOM_NAME_DIM`] per target category, in
+/// graph-node order, `[NUM_CATEGORIES, RANDOM_NAME_DIM]` row-major: SplitMix64 from
+/// [`RANDOM_NAME_SEED`] into uniforms, Box-Muller into normals. Deterministic.
+pub fn random_category_table() -> Vec<f32> {
+    let mut state = RANDOM_NAME_SEED;
+    let mut uniform = move || {
+        state = crate::seeds::splitmix64(state);
+        // 53 random bits into (0, 1].
+        ((state >> 11) as f64 + 1.0) / (1u64 << 53) as f64
+    };
+    (0..NUM_CATEGORIES * RANDOM_NAME_DIM)
+        .map(|_| {
+            let (u, v) = (uniform(), uniform());
+            ((-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()) as f32
+        })
+        .collect()
+}

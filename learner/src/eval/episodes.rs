@@ -265,7 +265,11 @@ impl SceneSet {
         world_seed: u64,
         cfg: &WorldConfig,
     ) -> Result<SceneSet, EvalError> {
-        SceneSet::load(room, scenes, &SceneSource::Generated { world_seed }, cfg)
+        let source = SceneSource::Generated {
+            world_seed,
+            layout: cfg.layout,
+        };
+        SceneSet::load(room, scenes, &source, cfg)
     }
 
     /// Compiles the split's scenes from `source` with the perception geometry `cfg`;

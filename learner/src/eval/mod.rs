@@ -21,6 +21,7 @@
 
 pub mod command;
 pub mod episodes;
+pub mod oracle;
 pub mod runner;
 pub mod tables;
 
@@ -156,12 +157,14 @@ pub struct EvalProtocol {
 }
 
 impl EvalProtocol {
-    /// Where the evaluated scenes come from.
-    pub fn scene_source(&self) -> SceneSource {
+    /// Where the evaluated scenes come from, for a world whose generator places
+    /// objects in `layout`.
+    pub fn scene_source(&self, layout: sim::priors::PlacementLayout) -> SceneSource {
         match &self.scene_files {
             Some(library) => SceneSource::Files(Arc::clone(library)),
             None => SceneSource::Generated {
                 world_seed: self.world_seed,
+                layout,
             },
         }
     }
@@ -222,6 +225,19 @@ pub fn evaluate_policy_settings(
     protocol: &EvalProtocol,
     identity: ReportIdentity,
 ) -> Result<EvalReport, EvalError> {
+    let mut actor = PolicyActor::new(policy, params, env_config, protocol.options.batch);
+    evaluate_actor_settings(&mut actor, room, settings, env_config, protocol, identity)
+}
+
+/// [`evaluate_policy_settings`] for any [`EpisodeActor`] (a policy, a scripted oracle).
+pub fn evaluate_actor_settings(
+    actor: &mut dyn EpisodeActor,
+    room: RoomType,
+    settings: &[EvalSetting],
+    env_config: &EnvConfig,
+    protocol: &EvalProtocol,
+    identity: ReportIdentity,
+) -> Result<EvalReport, EvalError> {
     env_config.check()?;
     let mut scene_sets: Vec<SceneSet> = Vec::new();
     let mut results = Vec::with_capacity(settings.len());
@@ -232,7 +248,7 @@ pub fn evaluate_policy_settings(
                 scene_sets.push(SceneSet::load(
                     room,
                     setting.scenes,
-                    &protocol.scene_source(),
+                    &protocol.scene_source(env_config.world.layout),
                     &env_config.world,
                 )?);
                 &scene_sets[scene_sets.len() - 1]
@@ -245,9 +261,8 @@ pub fn evaluate_policy_settings(
             protocol.episodes,
             protocol.eval_seed,
         )?;
-        results.push(evaluate(
-            policy,
-            params,
+        results.push(evaluate_with(
+            &mut *actor,
             scenes,
             *setting,
             &specs,
@@ -511,6 +526,81 @@ impl RandomBaselineArgs {
         self.out.clone().unwrap_or_else(|| {
             PathBuf::from("runs").join(format!(
                 "eval-random-{}{}.json",
+                self.room.slug(),
+                if self.stop { "-stop" } else { "" }
+            ))
+        })
+    }
+}
+
+/// `learner eval-oracle`: a scripted oracle (eval::oracle) on the reported settings
+/// of one room type, for calibrating a world; it never trains.
+#[derive(clap::Args, Clone, Debug)]
+pub struct OracleArgs {
+    /// Which guide the oracle heads for.
+    #[arg(long, value_enum)]
+    pub oracle: oracle::OracleKind,
+    /// Room type.
+    #[arg(long, default_value = "kitchen", value_parser = parse_room)]
+    pub room: RoomType,
+    /// Use the action set with Stop (the oracle stops when the target is visible).
+    #[arg(long)]
+    pub stop: bool,
+    /// World seed the scenes (and the mined graph) come from.
+    #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
+    pub world_seed: u64,
+    /// World definition (the oracle is meant for `anchor`).
+    #[arg(long, default_value = "anchor", value_parser = crate::train::flags::parse_world)]
+    pub world: sim::world::WorldVersion,
+    /// A world definition as JSON instead of --world's preset.
+    #[arg(long, conflicts_with = "world")]
+    pub world_file: Option<PathBuf>,
+    /// Where to write the JSON report; default runs/eval-oracle-<kind>-<room>[-stop].json.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub protocol: ProtocolArgs,
+}
+
+impl OracleArgs {
+    /// Runs the oracle and writes its report; returns it.
+    pub fn run(&self) -> anyhow::Result<EvalReport> {
+        let world = crate::train::flags::world_config(
+            self.world,
+            self.world_file.as_deref(),
+            self.world_seed,
+        )
+        .map_err(anyhow::Error::msg)?;
+        let env_config = runtime::setup::env_config(self.stop, &world);
+        let protocol = self.protocol.protocol(self.world_seed, None, &world)?;
+        let graph = sim::graph::KnowledgeGraph::builtin_in(world.layout, self.world_seed);
+        let mut actor = oracle::Oracle::new(self.oracle, self.room, graph, self.stop);
+        let identity = ReportIdentity {
+            method: self.oracle.method_name().to_string(),
+            seed: None,
+            frames_trained: None,
+        };
+        let report = evaluate_actor_settings(
+            &mut actor,
+            self.room,
+            &EvalSetting::reported(),
+            &env_config,
+            &protocol,
+            identity,
+        )?;
+        report.save(&self.report_path())?;
+        Ok(report)
+    }
+
+    /// Where the report goes.
+    pub fn report_path(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| {
+            let kind = match self.oracle {
+                oracle::OracleKind::Anchor => "anchor",
+                oracle::OracleKind::RandomNeighbour => "random-neighbour",
+            };
+            PathBuf::from("runs").join(format!(
+                "eval-oracle-{kind}-{}{}.json",
                 self.room.slug(),
                 if self.stop { "-stop" } else { "" }
             ))

@@ -80,7 +80,10 @@ pub fn render_episode(args: &RenderEpisodeArgs) -> Result<()> {
                 Vec::new(),
                 args.room,
                 args.stop,
-                SceneSource::Generated { world_seed: seed },
+                SceneSource::Generated {
+                    world_seed: seed,
+                    layout: world.layout,
+                },
                 world,
             )
         }

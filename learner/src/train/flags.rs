@@ -102,9 +102,9 @@ pub fn world_config(
     }
 }
 
-/// `--world v1|v2`.
+/// `--world v1|v2|anchor`.
 pub fn parse_world(text: &str) -> Result<WorldVersion, String> {
-    WorldVersion::parse(text).ok_or_else(|| format!("unknown world '{text}' (v1 or v2)"))
+    text.parse::<WorldVersion>().map_err(|e| e.to_string())
 }
 
 pub fn parse_room(text: &str) -> Result<RoomType, String> {

@@ -772,3 +772,49 @@ fn measure_the_random_baseline() {
     println!("{}", markdown_table(&table, true));
     println!("{}", markdown_table(&table, false));
 }
+
+/// The anchor world's calibration oracles (eval::oracle): sent to the target's
+/// anchor, the oracle finds novel kitchen targets far more often than when sent to a
+/// random graph neighbour.
+#[test]
+fn the_anchor_oracle_finds_novel_targets_that_a_random_neighbour_oracle_misses() {
+    use learner::eval::OracleArgs;
+    use learner::eval::oracle::OracleKind;
+    let dir = std::env::temp_dir().join(format!("priornav-oracle-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |oracle: OracleKind| {
+        OracleArgs {
+            oracle,
+            room: RoomType::Kitchen,
+            stop: true,
+            world_seed: DEFAULT_WORLD_SEED,
+            world: sim::world::WorldVersion::Anchor,
+            world_file: None,
+            out: Some(dir.join(format!("{oracle:?}.json"))),
+            protocol: learner::eval::ProtocolArgs {
+                episodes: 40,
+                eval_seed: 3,
+                action_seed: 1,
+                batch: 8,
+                scenes: None,
+            },
+        }
+        .run()
+        .unwrap()
+    };
+    let novel_sr = |report: &learner::eval::EvalReport| {
+        let novel: Vec<_> = report
+            .settings
+            .iter()
+            .filter(|r| r.setting.objects == ObjectSplit::Novel)
+            .collect();
+        novel.iter().map(|r| r.success_rate).sum::<f64>() / novel.len() as f64
+    };
+    let anchor = run(OracleKind::Anchor);
+    let neighbour = run(OracleKind::RandomNeighbour);
+    assert_eq!(anchor.method, "Oracle (anchor)");
+    let (a, n) = (novel_sr(&anchor), novel_sr(&neighbour));
+    assert!(a > 0.75, "anchor oracle novel SR {a}");
+    assert!(a > n + 0.15, "anchor {a} vs random neighbour {n}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

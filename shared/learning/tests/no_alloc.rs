@@ -1,9 +1,12 @@
 //! Repeated forward and backward passes allocate nothing once the workspace has seen
 //! the batch size (the actor's and the learner's hot path). A counting global allocator
-//! observes every allocation in this test binary, faer's included.
+//! observes every allocation the test's own thread makes, faer's included (the models
+//! run single-threaded here). It counts per thread: the test harness's other threads
+//! allocate when they please (more so on a loaded machine), and a process-wide count
+//! made this test fail now and then for allocations that were not the model's.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use learning::{
     Model, ModelConstants, ModelDims, ModelInputs, ModelKind, ModelOutputs, ModelSizes, Workspace,
@@ -11,12 +14,22 @@ use learning::{
 
 struct CountingAllocator;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count_one() {
+    let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 // SAFETY: forwards every call to the system allocator unchanged; only counts.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_one();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -25,7 +38,7 @@ unsafe impl GlobalAlloc for CountingAllocator {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_one();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -107,15 +120,12 @@ fn forward_and_backward_do_not_allocate_after_warm_up() {
                 .unwrap();
         };
         pass(&mut workspace, batch);
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = allocations();
         for _ in 0..5 {
             pass(&mut workspace, batch);
             pass(&mut workspace, batch / 3); // smaller batches reuse the buffers too
         }
-        let allocations = ALLOCATIONS.load(Ordering::Relaxed) - before;
-        assert_eq!(
-            allocations, 0,
-            "{kind:?}: {allocations} allocations in 10 warm passes"
-        );
+        let made = allocations() - before;
+        assert_eq!(made, 0, "{kind:?}: {made} allocations in 10 warm passes");
     }
 }

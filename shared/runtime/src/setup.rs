@@ -46,6 +46,10 @@ pub fn model_dims(env: &EnvConfig, word_dim: usize) -> ModelDims {
 pub struct Knowledge {
     /// Seeds the built-in graph's mining corpus.
     pub world_seed: u64,
+    /// How the mining corpus is generated (the world's layout).
+    pub layout: sim::priors::PlacementLayout,
+    /// The built-in name vectors (the world's), unless `word_vectors` names a file.
+    pub names: sim::wordvec::NameVectors,
     pub graph: GraphVariant,
     pub graph_file: Option<GraphFileRef>,
     pub word_vectors: Option<WordVectorsRef>,
@@ -56,6 +60,8 @@ impl Knowledge {
     pub fn builtin(world_seed: u64) -> Knowledge {
         Knowledge {
             world_seed,
+            layout: sim::priors::PlacementLayout::Standard,
+            names: sim::wordvec::NameVectors::Glove,
             graph: GraphVariant::Mined,
             graph_file: None,
             word_vectors: None,
@@ -66,6 +72,8 @@ impl Knowledge {
     pub fn of_run(cfg: &RunConfig) -> Knowledge {
         Knowledge {
             world_seed: cfg.world_seed,
+            layout: cfg.world.layout,
+            names: cfg.world.names,
             graph: cfg.graph,
             graph_file: cfg.graph_file.clone(),
             word_vectors: cfg.word_vectors.clone(),
@@ -73,20 +81,27 @@ impl Knowledge {
     }
 }
 
-/// The model's constant inputs: the category names' word vectors and the knowledge
-/// graph after the configured ablation, Kipf-normalised. A recorded file that has
+/// The model's constant inputs: the category names' word vectors, the knowledge
+/// graph after the configured ablation, Kipf-normalised, and each category's own
+/// detector among the world's `detectors`. A recorded file that has
 /// changed since it was recorded is an error naming it.
-pub fn model_constants(knowledge: &Knowledge) -> Result<ModelConstants<f32>> {
+pub fn model_constants(
+    knowledge: &Knowledge,
+    detectors: sim::catalog::DetectorSet,
+) -> Result<ModelConstants<f32>> {
     let node_words = match &knowledge.word_vectors {
         Some(file) => file.load().map_err(anyhow::Error::msg)?,
-        None => WordVectors::builtin()
-            .context("loading the shipped word vectors")?
-            .category_table()
-            .context("embedding the category names")?,
+        None => match knowledge.names {
+            sim::wordvec::NameVectors::Glove => WordVectors::builtin()
+                .context("loading the shipped word vectors")?
+                .category_table()
+                .context("embedding the category names")?,
+            sim::wordvec::NameVectors::RandomGaussian => sim::wordvec::random_category_table(),
+        },
     };
     let base = match &knowledge.graph_file {
         Some(file) => file.load().map_err(anyhow::Error::msg)?,
-        None => KnowledgeGraph::builtin(knowledge.world_seed),
+        None => KnowledgeGraph::builtin_in(knowledge.layout, knowledge.world_seed),
     };
     let graph = &knowledge.graph;
     let graph = graph
@@ -95,7 +110,7 @@ pub fn model_constants(knowledge: &Knowledge) -> Result<ModelConstants<f32>> {
     Ok(ModelConstants {
         node_words,
         adj_norm: graph.normalized_adjacency(),
-        node_detectors: sim::catalog::category_detectors(),
+        node_detectors: detectors.category_detectors(),
     })
 }
 
@@ -107,7 +122,7 @@ pub fn build_model(
     world: &WorldConfig,
     knowledge: &Knowledge,
 ) -> Result<Model<f32>> {
-    let constants = model_constants(knowledge)?;
+    let constants = model_constants(knowledge, world.detectors)?;
     let word_dim = constants.node_words.len() / NUM_CATEGORIES;
     let dims = model_dims(&env_config(with_stop, world), word_dim);
     Model::new(kind, dims, sizes, constants).context("building the model")
@@ -133,6 +148,7 @@ pub fn scene_source(cfg: &RunConfig) -> Result<SceneSource> {
         )),
         None => SceneSource::Generated {
             world_seed: cfg.world_seed,
+            layout: cfg.world.layout,
         },
     })
 }

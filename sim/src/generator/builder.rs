@@ -5,8 +5,14 @@ use super::*;
 
 /// Builds one scene from `seed`; `None` when this seed leads nowhere (no wall face
 /// for the door, a piece of furniture cut off from the floor).
-pub(super) fn try_generate(room: RoomType, index: u32, seed: u64) -> Option<Scene> {
+pub(super) fn try_generate(
+    layout: PlacementLayout,
+    room: RoomType,
+    index: u32,
+    seed: u64,
+) -> Option<Scene> {
     let table = priors::table(room);
+    let entries = layout.entries(room);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut builder = SceneBuilder::new(&table.footprint, &mut rng);
     builder.place_door(table, &mut rng)?;
@@ -14,7 +20,7 @@ pub(super) fn try_generate(room: RoomType, index: u32, seed: u64) -> Option<Scen
         builder.lay_counter_runs(counters, &mut rng);
     }
     // Furniture instances in table order: a second StoveBurner must find the first.
-    for entry in table.entries.iter().filter(|e| e.is_furniture()) {
+    for entry in entries.iter().copied().filter(|e| e.is_furniture()) {
         if let Some(count) = SceneBuilder::roll(entry, &mut rng) {
             builder.place_instances(entry, count, &mut rng);
         }
@@ -22,9 +28,9 @@ pub(super) fn try_generate(room: RoomType, index: u32, seed: u64) -> Option<Scen
     builder.finish_furniture()?;
     // Wall and surface objects: every present entry's first instance before any
     // extra instance, so that space runs out for the extras, not for a category.
-    let present: Vec<(&PlacementPrior, u8)> = table
-        .entries
+    let present: Vec<(&PlacementPrior, u8)> = entries
         .iter()
+        .copied()
         .filter(|e| !e.is_furniture())
         .filter_map(|e| SceneBuilder::roll(e, &mut rng).map(|count| (e, count)))
         .collect();

@@ -21,7 +21,9 @@
 
 use crate::catalog::names::Door;
 use crate::catalog::{Class, NUM_CLASSES, RoomType};
-use crate::priors::{self, CounterPrior, FootprintPrior, PlacementPrior, RoomPriors, Size, Spot};
+use crate::priors::{
+    self, CounterPrior, FootprintPrior, PlacementLayout, PlacementPrior, RoomPriors, Size, Spot,
+};
 use crate::scene::{Cell, Object, Placement, Scene, Side};
 use crate::seeds::splitmix64;
 use crate::validate::validate;
@@ -134,9 +136,20 @@ pub fn scene_seed(room: RoomType, index: u32, world_seed: u64) -> u64 {
 /// Only if [`MAX_ATTEMPTS`] consecutive attempts fail, which would be a bug in the
 /// priors tables (the tests generate thousands of scenes).
 pub fn generate_scene(room: RoomType, index: u32, world_seed: u64) -> Scene {
+    generate_scene_in(PlacementLayout::Standard, room, index, world_seed)
+}
+
+/// [`generate_scene`] in `layout` (the anchor world's scenes share the standard
+/// layout's seeds, so they start from the same footprints).
+pub fn generate_scene_in(
+    layout: PlacementLayout,
+    room: RoomType,
+    index: u32,
+    world_seed: u64,
+) -> Scene {
     let mut seed = scene_seed(room, index, world_seed);
     for _ in 0..MAX_ATTEMPTS {
-        if let Some(scene) = try_generate(room, index, seed)
+        if let Some(scene) = try_generate(layout, room, index, seed)
             && accept(&scene)
         {
             return scene;
@@ -156,18 +169,33 @@ fn accept(scene: &Scene) -> bool {
 
 /// The scenes of one split, in index order.
 pub fn split_scenes(room: RoomType, split: Split, world_seed: u64) -> Vec<Scene> {
+    split_scenes_in(PlacementLayout::Standard, room, split, world_seed)
+}
+
+/// [`split_scenes`] in `layout`.
+pub fn split_scenes_in(
+    layout: PlacementLayout,
+    room: RoomType,
+    split: Split,
+    world_seed: u64,
+) -> Vec<Scene> {
     split
         .indices()
-        .map(|index| generate_scene(room, index, world_seed))
+        .map(|index| generate_scene_in(layout, room, index, world_seed))
         .collect()
 }
 
 /// `count` scenes for mining the knowledge graph, indices
 /// [`PRIOR_CORPUS_FIRST_INDEX`].. (disjoint from the benchmark's 1..=30), made by
 /// the same generator.
-pub fn prior_corpus(room: RoomType, count: usize, world_seed: u64) -> Vec<Scene> {
+pub fn prior_corpus(
+    layout: PlacementLayout,
+    room: RoomType,
+    count: usize,
+    world_seed: u64,
+) -> Vec<Scene> {
     (0..count as u32)
-        .map(|i| generate_scene(room, PRIOR_CORPUS_FIRST_INDEX + i, world_seed))
+        .map(|i| generate_scene_in(layout, room, PRIOR_CORPUS_FIRST_INDEX + i, world_seed))
         .collect()
 }
 

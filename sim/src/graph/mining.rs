@@ -15,9 +15,20 @@ impl KnowledgeGraph {
     /// categories count. Two categories are connected iff the count of one single
     /// relation between them exceeds `threshold` (the paper: more than 3).
     pub fn mine(scenes: &[Scene], threshold: u32) -> (KnowledgeGraph, MiningReport) {
+        KnowledgeGraph::mine_within(scenes, threshold, 1)
+    }
+
+    /// [`KnowledgeGraph::mine`] with "next to" meaning within `reach` cells
+    /// (Chebyshev) instead of 1: the anchor world places small targets up to
+    /// `priors::ANCHOR_REACH` cells from their anchor and mines its graph at that reach.
+    pub fn mine_within(
+        scenes: &[Scene],
+        threshold: u32,
+        reach: u16,
+    ) -> (KnowledgeGraph, MiningReport) {
         let mut counter = RelationCounter::default();
         for scene in scenes {
-            count_scene_relations(scene, &mut counter);
+            count_scene_relations(scene, reach, &mut counter);
         }
         counter.finish(scenes.len(), threshold)
     }
@@ -30,15 +41,34 @@ impl KnowledgeGraph {
         KnowledgeGraph::builtin_with_report(world_seed).0
     }
 
+    /// [`KnowledgeGraph::builtin`] mined from the prior corpus of `layout` (the anchor
+    /// world's graph comes from its own scenes).
+    pub fn builtin_in(layout: crate::priors::PlacementLayout, world_seed: u64) -> KnowledgeGraph {
+        KnowledgeGraph::builtin_in_with_report(layout, world_seed).0
+    }
+
     /// [`KnowledgeGraph::builtin`] and what mining saw (counts, density).
     pub fn builtin_with_report(world_seed: u64) -> (KnowledgeGraph, MiningReport) {
+        KnowledgeGraph::builtin_in_with_report(crate::priors::PlacementLayout::Standard, world_seed)
+    }
+
+    /// [`KnowledgeGraph::builtin_in`] and what mining saw.
+    pub fn builtin_in_with_report(
+        layout: crate::priors::PlacementLayout,
+        world_seed: u64,
+    ) -> (KnowledgeGraph, MiningReport) {
         let scenes: Vec<Scene> = crate::catalog::RoomType::ALL
             .into_iter()
             .flat_map(|room| {
-                crate::generator::prior_corpus(room, BUILTIN_CORPUS_SCENES_PER_ROOM, world_seed)
+                crate::generator::prior_corpus(
+                    layout,
+                    room,
+                    BUILTIN_CORPUS_SCENES_PER_ROOM,
+                    world_seed,
+                )
             })
             .collect();
-        KnowledgeGraph::mine(&scenes, BUILTIN_THRESHOLD)
+        KnowledgeGraph::mine_within(&scenes, BUILTIN_THRESHOLD, layout.mining_reach())
     }
 }
 
@@ -173,7 +203,7 @@ impl RelationCounter {
 }
 
 /// Records every on / above / next-to relation between the instances of one scene.
-pub(super) fn count_scene_relations(scene: &Scene, counter: &mut RelationCounter) {
+pub(super) fn count_scene_relations(scene: &Scene, reach: u16, counter: &mut RelationCounter) {
     let objects = &scene.objects;
     let mut furniture_at: HashMap<Cell, usize> = HashMap::new();
     for (i, object) in objects.iter().enumerate() {
@@ -208,7 +238,7 @@ pub(super) fn count_scene_relations(scene: &Scene, counter: &mut RelationCounter
     }
     for i in 0..objects.len() {
         for j in i + 1..objects.len() {
-            if !related.contains(&(i, j)) && within_one_cell(cells_of[i], cells_of[j]) {
+            if !related.contains(&(i, j)) && within_cells(cells_of[i], cells_of[j], reach) {
                 counter.record(
                     objects[i].class,
                     objects[j].class,
@@ -220,9 +250,15 @@ pub(super) fn count_scene_relations(scene: &Scene, counter: &mut RelationCounter
 }
 
 /// True when some cell of `a` and some cell of `b` are at Chebyshev distance <= 1.
+#[cfg(test)]
 pub(super) fn within_one_cell(a: &[Cell], b: &[Cell]) -> bool {
+    within_cells(a, b, 1)
+}
+
+/// True when some cell of `a` and some cell of `b` are at Chebyshev distance <= `reach`.
+pub(super) fn within_cells(a: &[Cell], b: &[Cell], reach: u16) -> bool {
     a.iter().any(|p| {
         b.iter()
-            .any(|q| p.x.abs_diff(q.x) <= 1 && p.y.abs_diff(q.y) <= 1)
+            .any(|q| p.x.abs_diff(q.x) <= reach && p.y.abs_diff(q.y) <= reach)
     })
 }

@@ -2,8 +2,10 @@
 //! (v1, v2) as presets. docs/WORLD.md explains each setting and how v2's were chosen.
 
 use crate::appearance;
-use crate::catalog::RoomType;
+use crate::catalog::{DetectorSet, RoomType};
+use crate::priors::PlacementLayout;
 use crate::validate::SceneError;
+use crate::wordvec::NameVectors;
 use serde::{Deserialize, Serialize};
 
 /// Which definition of the world a [`WorldConfig`] follows (docs/WORLD.md). A label:
@@ -16,6 +18,10 @@ pub enum WorldVersion {
     V1,
     /// Limited recognition range, per-world-seed appearances, minimum start distance.
     V2,
+    /// The positive control: v2's looks and starts, a detector for every target
+    /// category, small objects recognised only within the success distance, every
+    /// small target beside one furniture anchor, and names that carry nothing.
+    Anchor,
 }
 
 impl WorldVersion {
@@ -23,15 +29,33 @@ impl WorldVersion {
         match self {
             WorldVersion::V1 => "v1",
             WorldVersion::V2 => "v2",
+            WorldVersion::Anchor => "anchor",
         }
     }
 
+    /// Every version, in the order they were defined.
+    pub const ALL: [WorldVersion; 3] = [WorldVersion::V1, WorldVersion::V2, WorldVersion::Anchor];
+
     pub fn parse(text: &str) -> Option<WorldVersion> {
-        match text {
-            "v1" => Some(WorldVersion::V1),
-            "v2" => Some(WorldVersion::V2),
-            _ => None,
-        }
+        WorldVersion::ALL.into_iter().find(|v| v.name() == text)
+    }
+}
+
+impl std::fmt::Display for WorldVersion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A world name that is none of [`WorldVersion::ALL`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown world '{0}' (v1, v2 or anchor)")]
+pub struct UnknownWorld(pub String);
+
+impl std::str::FromStr for WorldVersion {
+    type Err = UnknownWorld;
+    fn from_str(text: &str) -> Result<WorldVersion, UnknownWorld> {
+        WorldVersion::parse(text).ok_or_else(|| UnknownWorld(text.to_string()))
     }
 }
 
@@ -82,6 +106,10 @@ pub const V2_MIN_START_ACTIONS: MinStartActions = MinStartActions {
     bathroom: 6,
 };
 
+/// The anchor world's recognition range of small objects, metres: the success
+/// distance, so a small target cannot be recognised before success is possible.
+pub const ANCHOR_SMALL_RECOGNITION_M: f32 = 1.0;
+
 /// How a scene is turned into a world: perception and success geometry.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WorldConfig {
@@ -110,6 +138,18 @@ pub struct WorldConfig {
     pub appearance: appearance::AppearanceModel,
     /// Episode starts are at least this many actions from seeing the target.
     pub min_start_actions: MinStartActions,
+    /// Which classes have detectors. Absent from configs written before it existed:
+    /// the ImageNet set, as every such run used.
+    #[serde(default)]
+    pub detectors: DetectorSet,
+    /// How the generator places objects: the standard tables, or the anchor world's
+    /// (docs/WORLD.md). Absent from configs written before it existed: standard.
+    #[serde(default)]
+    pub layout: PlacementLayout,
+    /// The built-in vectors of the category names (used unless a run names its own
+    /// `--word-vectors` file). Absent from configs written before it existed: GloVe.
+    #[serde(default)]
+    pub names: NameVectors,
 }
 
 impl Default for WorldConfig {
@@ -133,6 +173,9 @@ impl WorldConfig {
             furniture_recognition_m: None,
             appearance: appearance::AppearanceModel::FamilyOffsets,
             min_start_actions: MinStartActions::all(1),
+            detectors: DetectorSet::ImageNet,
+            layout: PlacementLayout::Standard,
+            names: NameVectors::Glove,
         }
     }
 
@@ -148,6 +191,21 @@ impl WorldConfig {
             },
             min_start_actions: V2_MIN_START_ACTIONS,
             ..WorldConfig::v1()
+        }
+    }
+
+    /// The anchor world (the positive control, docs/WORLD.md) for the scenes of
+    /// `world_seed`: v2's appearances and starts, small objects recognised only within
+    /// the success distance, a detector for every target category, the anchor layout
+    /// and random name vectors.
+    pub fn anchor(world_seed: u64) -> WorldConfig {
+        WorldConfig {
+            version: WorldVersion::Anchor,
+            small_recognition_m: Some(ANCHOR_SMALL_RECOGNITION_M),
+            detectors: DetectorSet::EveryCategory,
+            layout: PlacementLayout::Anchor,
+            names: NameVectors::RandomGaussian,
+            ..WorldConfig::v2(world_seed)
         }
     }
 
@@ -176,6 +234,7 @@ impl WorldConfig {
         match version {
             WorldVersion::V1 => WorldConfig::v1(),
             WorldVersion::V2 => WorldConfig::v2(world_seed),
+            WorldVersion::Anchor => WorldConfig::anchor(world_seed),
         }
     }
 

@@ -4,7 +4,7 @@
 
 use super::{DETECTOR_FALLOFF_M, RayHit, WorldConfig};
 use crate::appearance;
-use crate::catalog::{names, num_detector_classes};
+use crate::catalog::names;
 use crate::scene::{CELL_SIZE_M, Placement, Scene};
 
 /// Appearance and detector lookup tables over "entities": entity 0 is a bare wall,
@@ -55,8 +55,9 @@ impl Perception {
                 }
             }
         }
-        let prototypes = model.detector_prototypes(dim);
-        let num_detectors = num_detector_classes();
+        let detectors = cfg.detectors.classes();
+        let prototypes = model.detector_prototypes(&detectors, dim);
+        let num_detectors = detectors.len();
         let detector_similarity = appearance
             .chunks_exact(dim)
             .flat_map(|seen| {

@@ -10,6 +10,7 @@ use sim::generator::{
     reachable_floor_cells, scene_seed, split_scenes,
 };
 use sim::priors;
+use sim::priors::PlacementLayout;
 use sim::scene::{Cell, Placement, Scene};
 use sim::validate::validate;
 use sim::world::{World, WorldConfig};
@@ -164,7 +165,12 @@ fn split_helpers() {
 
 #[test]
 fn the_prior_corpus_is_disjoint_from_the_benchmark() {
-    let corpus = prior_corpus(RoomType::LivingRoom, 12, DEFAULT_WORLD_SEED);
+    let corpus = prior_corpus(
+        PlacementLayout::Standard,
+        RoomType::LivingRoom,
+        12,
+        DEFAULT_WORLD_SEED,
+    );
     assert_eq!(corpus.len(), 12);
     assert!(corpus.iter().all(|s| s.index >= PRIOR_CORPUS_FIRST_INDEX));
     let indices: BTreeSet<u32> = corpus.iter().map(|s| s.index).collect();
@@ -345,7 +351,7 @@ fn generated_scenes_are_the_benchmarks_scenes() {
         for scene in benchmark_scenes(room) {
             text.push_str(&json(&scene));
         }
-        for scene in prior_corpus(room, 20, DEFAULT_WORLD_SEED) {
+        for scene in prior_corpus(PlacementLayout::Standard, room, 20, DEFAULT_WORLD_SEED) {
             text.push_str(&json(&scene));
         }
     }

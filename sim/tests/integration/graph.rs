@@ -8,6 +8,7 @@ use sim::graph::{
     ABLATION_SEED, GraphError, GraphVariant, KnowledgeGraph, NUM_NODE_PAIRS, PAPER_THRESHOLD,
     Synonyms,
 };
+use sim::priors::PlacementLayout;
 use sim::scene::Object;
 use sim::{Cell, Class, Placement, RoomType, Scene, Side};
 use std::path::PathBuf;
@@ -648,7 +649,7 @@ fn density_sweep() {
     let corpus = |per_room: usize, world_seed: u64| -> Vec<Scene> {
         RoomType::ALL
             .into_iter()
-            .flat_map(|room| prior_corpus(room, per_room, world_seed))
+            .flat_map(|room| prior_corpus(PlacementLayout::Standard, room, per_room, world_seed))
             .collect()
     };
     for per_room in [10, 25, 50, 100, 200] {

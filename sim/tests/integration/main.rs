@@ -7,6 +7,7 @@
 //! allocator to check that stepping never allocates, which tests running beside it
 //! would disturb.
 
+mod anchor;
 mod cli;
 mod generator;
 mod graph;

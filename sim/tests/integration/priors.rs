@@ -17,6 +17,7 @@
 use sim::catalog::names::*;
 use sim::catalog::{CLASSES, Mount};
 use sim::generator::{DEFAULT_WORLD_SEED, generate_scene, prior_corpus, reachable_floor_cells};
+use sim::priors::PlacementLayout;
 use sim::priors::{self, Spot};
 use sim::scene::{Cell, Placement, Scene, Side};
 use sim::{Class, RoomType};
@@ -129,7 +130,12 @@ fn scenes(room: RoomType) -> Vec<Scene> {
     let mut scenes: Vec<Scene> = (1..=30)
         .map(|i| generate_scene(room, i, DEFAULT_WORLD_SEED))
         .collect();
-    scenes.extend(prior_corpus(room, 70, DEFAULT_WORLD_SEED));
+    scenes.extend(prior_corpus(
+        PlacementLayout::Standard,
+        room,
+        70,
+        DEFAULT_WORLD_SEED,
+    ));
     scenes
 }
 

@@ -1,0 +1,175 @@
+//! The anchor world (the positive control): its layout keeps every small target
+//! beside its anchor, its detectors cover every target category, its names carry
+//! nothing, and its graph is mined from its own corpus.
+
+use sim::catalog::{Class, DetectorSet, NUM_CATEGORIES, RoomType, names};
+use sim::env::{Env, EnvConfig, ObservationLayout};
+use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene, generate_scene_in};
+use sim::graph::KnowledgeGraph;
+use sim::priors::{ANCHOR_REACH, PlacementLayout, anchor_objects, anchor_of};
+use sim::scene::Placement;
+use sim::wordvec::{NameVectors, RANDOM_NAME_DIM, random_category_table};
+use sim::world::{World, WorldConfig, WorldVersion};
+
+fn cells_of(placement: &Placement) -> Vec<sim::Cell> {
+    match placement {
+        Placement::Furniture { cells } => cells.clone(),
+        Placement::Wall { cell, .. } | Placement::Surface { cell } => vec![*cell],
+    }
+}
+
+#[test]
+fn every_small_target_of_the_anchor_layout_sits_beside_its_anchor() {
+    for room in RoomType::ALL {
+        let anchored: Vec<Class> = anchor_objects(room).iter().map(|e| e.class).collect();
+        let mut placed = 0;
+        for index in Split::Train.indices() {
+            let scene = generate_scene_in(PlacementLayout::Anchor, room, index, DEFAULT_WORLD_SEED);
+            for object in scene.objects.iter().filter(|o| {
+                !matches!(o.placement, Placement::Furniture { .. })
+                    && room.all_categories().any(|c| c == o.class)
+            }) {
+                // A small target of the room: only the anchored ones are placed...
+                assert!(
+                    anchored.contains(&object.class),
+                    "{room} scene {index}: {} is not an anchored target",
+                    object.class
+                );
+                // ...and each within ANCHOR_REACH of an instance of its anchor.
+                let anchor = anchor_of(room, object.class).unwrap();
+                let here = cells_of(&object.placement)[0];
+                let near = scene.objects.iter().filter(|o| o.class == anchor).any(|o| {
+                    cells_of(&o.placement).iter().any(|c| {
+                        c.x.abs_diff(here.x) <= ANCHOR_REACH && c.y.abs_diff(here.y) <= ANCHOR_REACH
+                    })
+                });
+                assert!(
+                    near,
+                    "{room} scene {index}: {} is not beside a {anchor}",
+                    object.class
+                );
+                placed += 1;
+            }
+        }
+        assert!(
+            placed > 20 * anchored.len() / 2,
+            "{room}: only {placed} placed"
+        );
+    }
+}
+
+#[test]
+fn each_kitchen_anchor_holds_a_novel_target_and_the_standard_layout_is_untouched() {
+    let novel = RoomType::Kitchen.test_categories();
+    for anchor in [names::Sink, names::Fridge, names::StoveBurner] {
+        assert!(
+            novel
+                .iter()
+                .any(|c| anchor_of(RoomType::Kitchen, *c) == Some(anchor)),
+            "no novel target by the {anchor}"
+        );
+    }
+    // The standard layout is what generate_scene has always made.
+    for index in [1, 21, 26] {
+        assert_eq!(
+            generate_scene_in(PlacementLayout::Standard, RoomType::Kitchen, index, 7),
+            generate_scene(RoomType::Kitchen, index, 7)
+        );
+    }
+}
+
+#[test]
+fn the_anchor_world_has_a_detector_per_category_and_recognises_small_things_only_at_the_success_distance()
+ {
+    let cfg = WorldConfig::anchor(DEFAULT_WORLD_SEED);
+    assert_eq!(cfg.version, WorldVersion::Anchor);
+    assert_eq!(
+        WorldConfig::of_version(WorldVersion::Anchor, 3).version,
+        WorldVersion::Anchor
+    );
+    assert_eq!(
+        "anchor".parse::<WorldVersion>().unwrap(),
+        WorldVersion::Anchor
+    );
+    assert!("v3".parse::<WorldVersion>().is_err());
+    assert_eq!(cfg.small_recognition_m, Some(cfg.visibility_m));
+    assert_eq!(cfg.detectors, DetectorSet::EveryCategory);
+    assert_eq!(DetectorSet::EveryCategory.len(), NUM_CATEGORIES);
+    assert!(
+        DetectorSet::EveryCategory
+            .category_detectors()
+            .iter()
+            .enumerate()
+            .all(|(node, d)| *d == Some(node))
+    );
+    let env = EnvConfig {
+        world: cfg.clone(),
+        ..EnvConfig::default()
+    };
+    let layout = ObservationLayout::new(&env);
+    assert_eq!(layout.num_detectors, NUM_CATEGORIES);
+    assert_eq!(layout.scores_len, 4 * NUM_CATEGORIES);
+    // A scene compiles and its detector readings have the world's width.
+    let scene = generate_scene_in(cfg.layout, RoomType::Kitchen, 1, DEFAULT_WORLD_SEED);
+    let world = std::sync::Arc::new(World::compile(&scene, &cfg).unwrap());
+    assert_eq!(world.num_detectors(), NUM_CATEGORIES);
+    let target = world.categories_present()[0];
+    let mut env = Env::new(&env, 1);
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
+    env.reset(world, target, &mut rng).unwrap();
+    let (mut visual, mut scores) = (vec![0.0; layout.visual_len], vec![0.0; layout.scores_len]);
+    env.write_observation(&mut visual, &mut scores);
+    // Old configs (no `detectors`, `layout`, `names`) read as the standard world.
+    let mut json: serde_json::Value = serde_json::to_value(WorldConfig::v2(5)).unwrap();
+    for field in ["detectors", "layout", "names"] {
+        json.as_object_mut().unwrap().remove(field);
+    }
+    assert_eq!(
+        serde_json::from_value::<WorldConfig>(json).unwrap(),
+        WorldConfig::v2(5)
+    );
+}
+
+#[test]
+fn the_anchor_worlds_names_are_fixed_standard_normal_vectors_that_say_nothing() {
+    let table = random_category_table();
+    assert_eq!(table, random_category_table(), "deterministic");
+    assert_eq!(table.len(), NUM_CATEGORIES * RANDOM_NAME_DIM);
+    let n = table.len() as f64;
+    let mean = table.iter().map(|v| *v as f64).sum::<f64>() / n;
+    let var = table
+        .iter()
+        .map(|v| (*v as f64 - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    assert!(
+        mean.abs() < 0.05 && (var - 1.0).abs() < 0.1,
+        "mean {mean}, var {var}"
+    );
+    // Categories that share a word (Knife, ButterKnife) are no closer than chance.
+    let row = |c: Class| {
+        let i = Class::categories().position(|x| x == c).unwrap();
+        &table[i * RANDOM_NAME_DIM..(i + 1) * RANDOM_NAME_DIM]
+    };
+    let cosine = |a: &[f32], b: &[f32]| {
+        let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+        let norm = |v: &[f32]| v.iter().map(|x| x * x).sum::<f32>().sqrt();
+        dot / (norm(a) * norm(b))
+    };
+    assert!(cosine(row(names::Knife), row(names::ButterKnife)).abs() < 0.5);
+    assert_eq!(NameVectors::default(), NameVectors::Glove);
+}
+
+#[test]
+fn the_anchor_worlds_graph_ties_each_novel_kitchen_target_to_its_anchor() {
+    let graph = KnowledgeGraph::builtin_in(PlacementLayout::Anchor, DEFAULT_WORLD_SEED);
+    for novel in RoomType::Kitchen.test_categories() {
+        let anchor = anchor_of(RoomType::Kitchen, *novel).unwrap();
+        assert!(
+            graph.has_edge(*novel, anchor),
+            "{novel} is not linked to its anchor {anchor}"
+        );
+    }
+    // The standard world's graph is mined as before (156 edges at the default seed).
+    assert_eq!(KnowledgeGraph::builtin(DEFAULT_WORLD_SEED).num_edges(), 156);
+}
