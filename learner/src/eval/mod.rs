@@ -595,12 +595,9 @@ impl OracleArgs {
     /// Where the report goes.
     pub fn report_path(&self) -> PathBuf {
         self.out.clone().unwrap_or_else(|| {
-            let kind = match self.oracle {
-                oracle::OracleKind::Anchor => "anchor",
-                oracle::OracleKind::RandomNeighbour => "random-neighbour",
-            };
             PathBuf::from("runs").join(format!(
-                "eval-oracle-{kind}-{}{}.json",
+                "eval-oracle-{}-{}{}.json",
+                self.oracle.slug(),
                 self.room.slug(),
                 if self.stop { "-stop" } else { "" }
             ))

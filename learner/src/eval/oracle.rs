@@ -27,6 +27,9 @@ pub enum OracleKind {
     /// A neighbour of the target in the run's knowledge graph, drawn uniformly per
     /// episode from the episode's own RNG.
     RandomNeighbour,
+    /// Any other category present in the scene, drawn uniformly per episode: a guide
+    /// that carries no prior about the target.
+    RandomCategory,
 }
 
 impl OracleKind {
@@ -35,6 +38,16 @@ impl OracleKind {
         match self {
             OracleKind::Anchor => "Oracle (anchor)",
             OracleKind::RandomNeighbour => "Oracle (random neighbour)",
+            OracleKind::RandomCategory => "Oracle (random category)",
+        }
+    }
+
+    /// Its name in file names (`anchor`, `random-neighbour`, `random-category`).
+    pub fn slug(self) -> &'static str {
+        match self {
+            OracleKind::Anchor => "anchor",
+            OracleKind::RandomNeighbour => "random-neighbour",
+            OracleKind::RandomCategory => "random-category",
         }
     }
 }
@@ -77,12 +90,21 @@ impl Oracle {
         }
     }
 
-    fn pick_guide(&self, target: Class, rng: &mut ChaCha8Rng) -> Option<Class> {
+    fn pick_guide(&self, world: &World, target: Class, rng: &mut ChaCha8Rng) -> Option<Class> {
         match self.kind {
             OracleKind::Anchor => sim::priors::anchor_of(self.room, target),
             OracleKind::RandomNeighbour => {
                 let neighbours = self.graph.neighbours(target);
                 (!neighbours.is_empty()).then(|| neighbours[rng.random_range(0..neighbours.len())])
+            }
+            OracleKind::RandomCategory => {
+                let others: Vec<Class> = world
+                    .categories_present()
+                    .iter()
+                    .copied()
+                    .filter(|c| *c != target)
+                    .collect();
+                (!others.is_empty()).then(|| others[rng.random_range(0..others.len())])
             }
         }
     }
@@ -99,7 +121,7 @@ impl Oracle {
         }
         let key = rng.get_seed();
         if env.steps() == 0 || !self.memory.contains_key(&key) {
-            let guide = self.pick_guide(target, rng);
+            let guide = self.pick_guide(world, target, rng);
             self.memory.insert(
                 key,
                 EpisodeMemory {
