@@ -316,6 +316,10 @@ struct ActorProcess<'a> {
     /// Where the breakdown is written (`timing/actor-K.json`); none for a remote actor
     /// started without a local directory.
     timing_path: Option<std::path::PathBuf>,
+    /// Where a local actor records its first delivered message for the supervisor's
+    /// crash-loop detection (`progress/actor-K`); none for a remote actor, which no
+    /// local supervisor restarts.
+    progress_path: Option<std::path::PathBuf>,
 }
 
 impl ActorProcess<'_> {
@@ -514,6 +518,18 @@ impl ActorProcess<'_> {
         exit
     }
 
+    /// The first delivered message: tells the supervisor this actor works.
+    fn mark_progress(&self) {
+        if let Some(path) = &self.progress_path
+            && let Err(error) = runtime::run_dir::mark_progress(path)
+        {
+            self.log(&format!(
+                "cannot record progress at {}: {error}",
+                path.display()
+            ));
+        }
+    }
+
     fn run_protocol(&mut self) -> Result<ActorExit, ProcessError> {
         self.watch.switch("waiting for weights or a learner");
         if let Some(exit) = self.wait_for_first_weights()? {
@@ -529,6 +545,9 @@ impl ActorProcess<'_> {
             if self.send_rollout()? > 0 {
                 self.counters.delivered += 1;
                 self.last_contact = Instant::now();
+                if self.counters.delivered == 1 {
+                    self.mark_progress();
+                }
             } else {
                 self.counters.undelivered += 1;
                 self.watch.switch("waiting for weights or a learner");
@@ -699,6 +718,8 @@ fn run_on_link(
         start.elapsed().as_secs_f64(),
         options.max_idle.as_secs_f64(),
     );
+    let progress_path = matches!(link, Link::Local(_))
+        .then(|| RunDir::new(&cfg.run_dir).progress_path(&format!("actor-{id}")));
     let mut process = ActorProcess {
         actor,
         link,
@@ -713,6 +734,7 @@ fn run_on_link(
         refused_by_actor: 0,
         watch,
         timing_path,
+        progress_path,
     };
     let exit = process.run()?;
     let report = ActorReport {

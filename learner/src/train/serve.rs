@@ -609,6 +609,17 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             if batch_full {
                 match learner.update_marked(&intake.batch, &mut watch) {
                     Ok(stats) => {
+                        if last.is_none() {
+                            // The first update of this process: the supervisor counts
+                            // a later death as an incident, not a failed start.
+                            let marker = run_dir.progress_path("learner");
+                            if let Err(error) = runtime::run_dir::mark_progress(&marker) {
+                                eprintln!(
+                                    "cannot record progress at {}: {error}",
+                                    marker.display()
+                                );
+                            }
+                        }
                         last = Some(stats);
                         watch.switch("publishing weights");
                         weights.publish(stats.counters.policy_version, learner.params())?;

@@ -50,9 +50,12 @@ pub const BACKOFF_MAX: Duration = Duration::from_secs(8);
 /// (a kill every few seconds) always restarts after [`BACKOFF_INITIAL`], and long
 /// enough that a child failing at start-up (it dies within a second) counts.
 pub const BACKOFF_RESET_AFTER: Duration = Duration::from_secs(5);
-/// Consecutive crashes, each within [`BACKOFF_RESET_AFTER`] of its start, after which
-/// the supervisor gives up with that child's error (a broken config or binary would
-/// otherwise loop forever): with the schedule above about 8 s of retrying.
+/// Consecutive failed starts, each within [`BACKOFF_RESET_AFTER`] of its start, after
+/// which the supervisor gives up with that child's error (a broken config or binary
+/// would otherwise loop forever): with the schedule above about 8 s of retrying. A
+/// failed start is a death before the child did its job once (no progress marker,
+/// `runtime::run_dir::mark_progress`), or an exit with an error of its own; a child
+/// killed by a signal after it made progress is an incident, never counted.
 pub const MAX_QUICK_CRASHES: u32 = 5;
 /// How long a stopping learner may take for its final checkpoint before SIGKILL.
 const LEARNER_STOP_TIMEOUT: Duration = Duration::from_secs(30);
@@ -89,6 +92,15 @@ impl RestartBackoff {
         let delay = self.next;
         self.next = (self.next * 2).min(BACKOFF_MAX);
         delay
+    }
+
+    /// The delay before restarting a child that was killed after it made progress:
+    /// the first one, and the crash count starts again (whatever its age: a kill
+    /// storm is not a crash loop).
+    pub fn delay_after_incident(&mut self) -> Duration {
+        self.quick_crashes = 0;
+        self.next = (BACKOFF_INITIAL * 2).min(BACKOFF_MAX);
+        BACKOFF_INITIAL
     }
 
     /// Crashes in a row, each soon after its start.
@@ -169,6 +181,10 @@ struct Supervised {
     /// The learner's stdout is teed to the terminal.
     echo_stdout: bool,
     process: Option<Child>,
+    /// The pid of the current (or last) process, to read its progress marker.
+    pid: u32,
+    /// Where the child records that it has done its job once (`progress/<name>`).
+    progress_path: PathBuf,
     tee: Option<JoinHandle<()>>,
     started: Instant,
     restarts: u32,
@@ -179,9 +195,17 @@ struct Supervised {
 }
 
 impl Supervised {
-    fn new(name: String, program: PathBuf, args: Vec<String>, logs: &Path, echo: bool) -> Self {
+    fn new(
+        name: String,
+        program: PathBuf,
+        args: Vec<String>,
+        run_dir: &RunDir,
+        echo: bool,
+    ) -> Self {
         Supervised {
-            log_path: logs.join(format!("{name}.log")),
+            log_path: run_dir.logs_dir().join(format!("{name}.log")),
+            progress_path: run_dir.progress_path(&name),
+            pid: 0,
             name,
             program,
             args,
@@ -238,6 +262,7 @@ impl Supervised {
                 }
             }));
         }
+        self.pid = child.id();
         self.process = Some(child);
         self.started = Instant::now();
         self.restart_at = None;
@@ -500,7 +525,10 @@ pub fn train_supervised(
     let logs = RunDir::new(&run_dir).logs_dir();
     // Breakdowns of an earlier start of this run would be read as this one's.
     let _ = std::fs::remove_dir_all(RunDir::new(&run_dir).timing_dir());
-    let (mut learner, mut actors) = children(&cfg, learner_exe, &actor_exe, &logs);
+    // Progress markers of an earlier start would vouch for processes that are gone
+    // (a pid can be reused).
+    let _ = std::fs::remove_dir_all(RunDir::new(&run_dir).progress_dir());
+    let (mut learner, mut actors) = children(&cfg, learner_exe, &actor_exe);
 
     // Stale shared memory of killed processes (e.g. a previous supervisor's children).
     let shm_before = shm_entries();
@@ -601,14 +629,14 @@ fn children(
     cfg: &RunConfig,
     learner_exe: PathBuf,
     actor_exe: &Path,
-    logs: &Path,
 ) -> (Supervised, Vec<Supervised>) {
     let dir_arg = cfg.run_dir.to_string_lossy().into_owned();
+    let run_dir = RunDir::new(&cfg.run_dir);
     let learner = Supervised::new(
         "learner".into(),
         learner_exe,
         vec!["serve".into(), "--run-dir".into(), dir_arg.clone()],
-        logs,
+        &run_dir,
         true,
     );
     let actors = (0..cfg.runtime.actors)
@@ -622,7 +650,7 @@ fn children(
                     "--id".into(),
                     k.to_string(),
                 ],
-                logs,
+                &run_dir,
                 false,
             )
         })
@@ -671,8 +699,12 @@ fn supervise(
                     }
                     continue;
                 }
-                let lived = child.started.elapsed();
-                let delay = child.backoff.delay_after(lived);
+                let progressed = runtime::run_dir::made_progress(&child.progress_path, child.pid);
+                let delay = if progressed && status.signal().is_some() {
+                    child.backoff.delay_after_incident()
+                } else {
+                    child.backoff.delay_after(child.started.elapsed())
+                };
                 if child.backoff.quick_crashes() >= MAX_QUICK_CRASHES {
                     give_up = Some((child.name.clone(), child.log_path.clone()));
                     break;
@@ -691,7 +723,7 @@ fn supervise(
         if let Some((name, log)) = give_up {
             stop_everything(learner, actors);
             bail!(
-                "{name} crashed {MAX_QUICK_CRASHES} times in a row, each within {} s of starting; giving up. Its last words: {} (see {})",
+                "{name} crashed {MAX_QUICK_CRASHES} times in a row, each within {} s of starting and before it did its job once, or with an error of its own; giving up. Its last words: {} (see {})",
                 BACKOFF_RESET_AFTER.as_secs(),
                 last_words(&log),
                 log.display()

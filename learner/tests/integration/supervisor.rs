@@ -51,6 +51,49 @@ fn backoff_resets_after_five_seconds_of_life() {
 }
 
 #[test]
+fn a_kill_after_progress_restarts_at_once_and_is_never_counted_however_soon() {
+    let mut backoff = RestartBackoff::default();
+    // Three failed starts in a row: the delay has doubled.
+    for _ in 0..3 {
+        backoff.delay_after(ms(10));
+    }
+    assert_eq!(backoff.quick_crashes(), 3);
+    // Killed after doing its job, 10 ms into its life: the first delay, count reset,
+    // as often as it happens.
+    for _ in 0..20 {
+        assert_eq!(backoff.delay_after_incident(), BACKOFF_INITIAL);
+        assert_eq!(backoff.quick_crashes(), 0);
+    }
+    // A failed start after an incident starts the doubling again.
+    assert_eq!(backoff.delay_after(ms(10)), ms(500));
+    assert_eq!(backoff.quick_crashes(), 1);
+}
+
+#[test]
+fn a_progress_marker_names_the_process_that_wrote_it() {
+    let dir = std::env::temp_dir().join(format!("priornav-progress-{}", std::process::id()));
+    let run_dir = runtime::run_dir::RunDir::new(&dir);
+    let marker = run_dir.progress_path("actor-3");
+    assert!(!runtime::run_dir::made_progress(
+        &marker,
+        std::process::id()
+    ));
+    runtime::run_dir::mark_progress(&marker).unwrap();
+    assert!(runtime::run_dir::made_progress(&marker, std::process::id()));
+    // Another process (a restarted child has another pid) is not vouched for.
+    assert!(!runtime::run_dir::made_progress(
+        &marker,
+        std::process::id() + 1
+    ));
+    std::fs::write(&marker, "not a pid").unwrap();
+    assert!(!runtime::run_dir::made_progress(
+        &marker,
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn run_ids_are_valid_service_names_and_unique_per_start() {
     let check = |dir: &str, expected_prefix: &str| {
         let id = make_run_id(Path::new(dir), 0x1234, 0x18f_0000_0000);

@@ -107,6 +107,17 @@ impl RunDir {
         self.path.join("logs")
     }
 
+    /// `progress/<child>`: where a supervised child (`learner`, `actor-K`) records
+    /// that it has done its job once since it started ([`mark_progress`]).
+    pub fn progress_path(&self, child: &str) -> PathBuf {
+        self.progress_dir().join(child)
+    }
+
+    /// `progress/`: the supervised children's progress markers.
+    pub fn progress_dir(&self) -> PathBuf {
+        self.path.join("progress")
+    }
+
     /// Whether a run has started here (its config.json exists).
     pub fn has_config(&self) -> bool {
         self.config_path().is_file()
@@ -227,4 +238,27 @@ fn list_numbered(dir: &Path, prefix: &str) -> Result<Vec<(u64, PathBuf)>> {
 pub struct SkippedCheckpoint {
     pub path: PathBuf,
     pub error: CheckpointError,
+}
+
+/// Records at `path` ([`RunDir::progress_path`]) that this process has done its job
+/// once since it started (the learner: completed an update; an actor: delivered a
+/// message): writes its pid, atomically (a temporary file renamed into place). The
+/// supervisor reads it when the process dies ([`made_progress`]) to tell a child that
+/// was working from one that fails to start. Errors are the caller's to report; a
+/// missing marker only makes the supervisor count the death as a failed start.
+pub fn mark_progress(path: &Path) -> std::io::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let temporary = path.with_extension("tmp");
+    std::fs::write(&temporary, std::process::id().to_string())?;
+    std::fs::rename(&temporary, path)
+}
+
+/// Whether the marker at `path` was written by process `pid` ([`mark_progress`]).
+pub fn made_progress(path: &Path, pid: u32) -> bool {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|text| text.trim().parse::<u32>().ok())
+        == Some(pid)
 }

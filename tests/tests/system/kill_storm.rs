@@ -187,3 +187,83 @@ fn a_kill_storm_loses_at_most_one_checkpoint_interval_per_learner_kill_and_the_b
         run.markers().existing_services()
     );
 }
+
+/// Learner kills in the progress storm.
+const PROGRESS_KILLS: usize = 8;
+/// Its budget: large enough that eight short lives (each ends at its first new
+/// checkpoint) do not use it up, small enough to finish soon after the storm.
+const PROGRESS_BUDGET_FRAMES: u64 = 100_000;
+
+/// The learner is SIGKILLed every time it has made progress again (a checkpoint newer
+/// than the one it resumed from), 8 times in a row, each life a second or two: a kill
+/// after progress is an incident, not a failed start, so the supervisor restarts it
+/// every time (before progress-based detection it gave up after 5 such kills, each
+/// within 5 s of a start); every restart resumes from the newest checkpoint written
+/// before its kill, and the budget is reached.
+#[test]
+fn a_learner_killed_whenever_it_has_made_progress_again_is_restarted_every_time() {
+    let mut run = TestRun::new("progress-storm");
+    run.config.frames = PROGRESS_BUDGET_FRAMES;
+    run.config.runtime.actors = 2;
+    run.config.runtime.messages_per_update = 2;
+    run.config.runtime.checkpoint_every_s = 0.2;
+    run.config.runtime.keep_checkpoints = 1000;
+    run.write_config();
+    let run_dir = run.run_dir_arg();
+    let supervisor = run.spawn_supervisor("supervisor");
+
+    // The checkpoint the current learner started from (0: it started fresh).
+    let mut resumed_from = 0;
+    for kill in 0..PROGRESS_KILLS {
+        let mut learner = None;
+        assert!(
+            wait_until(STEP, || {
+                learner = run.child_pid(&["serve"]);
+                learner.is_some()
+                    && run
+                        .checkpoints()
+                        .last()
+                        .is_some_and(|(updates, _)| *updates > resumed_from)
+            }),
+            "kill {kill}: no progress since update {resumed_from}:\n{}",
+            run.all_logs()
+        );
+        assert!(
+            !budget_reached(&run),
+            "kill {kill}: the budget ran out before the storm ended (raise PROGRESS_BUDGET_FRAMES)"
+        );
+        let learner = learner.expect("waited for it");
+        let resumes_before = resumes(&run).len();
+        let killed_at = SystemTime::now();
+        system_tests::signal(learner, "KILL");
+        assert!(
+            wait_until(STEP, || !process_alive(learner)),
+            "kill {kill}: the learner survived SIGKILL"
+        );
+        let newest = newest_written_by(&run, killed_at).map_or(0, |(updates, _)| updates);
+        assert!(
+            wait_until(STEP, || resumes(&run).len() > resumes_before),
+            "kill {kill}: the learner was not restarted:\n{}",
+            run.all_logs()
+        );
+        let resumed_at = resumes(&run)[resumes_before];
+        assert!(
+            resumed_at >= newest,
+            "kill {kill}: resumed at update {resumed_at}, but checkpoint {newest} was written before the kill"
+        );
+        resumed_from = resumed_at;
+    }
+
+    let status = run
+        .wait_exit(supervisor, STEP * 2)
+        .unwrap_or_else(|| panic!("the budget was not reached:\n{}", run.all_logs()));
+    assert!(status.success(), "{}", run.all_logs());
+    assert!(budget_reached(&run), "{}", run.all_logs());
+    assert!(resumes(&run).len() >= PROGRESS_KILLS);
+    assert!(
+        wait_until(STEP, || processes_mentioning(&[&run_dir]).is_empty()),
+        "left running: {:?}\n{}",
+        processes_mentioning(&[&run_dir]),
+        run.all_logs()
+    );
+}
