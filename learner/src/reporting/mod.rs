@@ -3,11 +3,13 @@
 //! - [`results`]: `learner results`, RESULTS.md regenerated from a results directory.
 //! - [`plots`]: learning curves (SR and SPL vs frames, mean +- std over seeds) as PNG.
 //! - [`episode_picture`]: one episode traced and drawn top-down.
+//! - [`inference`]: bootstrap confidence intervals and Welch's t-test for comparisons.
 //! - [`render_command`]: `render-episode`, one traced episode as a PNG.
 //! - [`model_info`]: `model-info`, parameter count and FLOPs per frame.
 //! - [`scaling`]: `scaling`, the multi-process trainer's throughput model against runs.
 
 pub mod episode_picture;
+pub mod inference;
 pub mod model_info;
 pub mod plots;
 pub mod render_command;

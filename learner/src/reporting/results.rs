@@ -168,47 +168,70 @@ fn stats_text(stats: Option<MeanStd>) -> String {
     }
 }
 
-/// How far apart two methods' SPL means are, in pooled seed standard deviations
-/// (`sqrt((s1^2 + s2^2) / 2)`), and what that says; `None` with fewer than 2 seeds of
-/// either method.
-fn verdict(gcn: MeanStd, other: MeanStd) -> Option<(f64, &'static str)> {
-    if gcn.n < 2 || other.n < 2 {
-        return None;
-    }
-    let pooled = ((gcn.std * gcn.std + other.std * other.std) / 2.0).sqrt();
-    let difference = gcn.mean - other.mean;
-    let text = if difference > 2.0 * pooled {
-        "GCN ahead by more than 2 pooled SDs"
-    } else if difference < -2.0 * pooled {
-        "GCN behind by more than 2 pooled SDs"
-    } else {
-        "within 2 pooled SDs: no difference shown"
-    };
-    Some((pooled, text))
+/// Per-episode values of one setting, per seed: SPL terms, or successes as 0/1.
+fn seed_episodes(
+    reports: &[&EvalReport],
+    setting: EvalSetting,
+    value: fn(&sim::metrics::EpisodeRecord) -> f64,
+) -> super::inference::SeedEpisodes {
+    reports
+        .iter()
+        .filter_map(|r| r.setting(setting))
+        .map(|s| s.records.iter().map(value).collect())
+        .collect()
 }
 
-/// The paper's claim, as the control asks it: GCN against A3C-scores (the same
-/// detector scores, no graph), SPL on unseen scenes with novel objects (and the other
-/// settings beside it), per room and Stop setting where both have evaluated runs.
-pub fn claim_table(runs: &[RunRecord]) -> String {
-    let settings = [
-        (
-            "unseen scenes, novel objects",
-            EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel),
-        ),
-        (
-            "unseen scenes, known objects",
-            EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Known),
-        ),
-        (
-            "seen scenes, novel objects",
-            EvalSetting::new(SceneSplit::Seen, ObjectSplit::Novel),
-        ),
-        (
-            "seen scenes, known objects",
-            EvalSetting::new(SceneSplit::Seen, ObjectSplit::Known),
-        ),
-    ];
+/// A difference in points with its bootstrap interval: `+25.0 [+12.5, +37.5]`.
+fn difference_text(c: &super::inference::Comparison) -> String {
+    format!(
+        "{:+.1} [{:+.1}, {:+.1}]",
+        100.0 * c.difference,
+        100.0 * c.ci_low,
+        100.0 * c.ci_high
+    )
+}
+
+/// What an SPL comparison of `a` against `b` shows: a difference whose 95% interval
+/// excludes zero, or none; with fewer than 2 seeds of either method, no verdict (the
+/// interval would only hold the episodes' noise, not the seeds').
+fn verdict(a: &str, spl: &super::inference::Comparison) -> String {
+    if spl.n_a < 2 || spl.n_b < 2 {
+        "fewer than 2 seeds: no verdict".into()
+    } else if spl.ci_low > 0.0 {
+        format!("{a} ahead (95% CI above 0)")
+    } else if spl.ci_high < 0.0 {
+        format!("{a} behind (95% CI below 0)")
+    } else {
+        "no difference shown (95% CI includes 0)".into()
+    }
+}
+
+/// The settings a comparison reports, the paper's question first.
+const COMPARED_SETTINGS: [(&str, EvalSetting); 4] = [
+    (
+        "unseen scenes, novel objects",
+        EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel),
+    ),
+    (
+        "unseen scenes, known objects",
+        EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Known),
+    ),
+    (
+        "seen scenes, novel objects",
+        EvalSetting::new(SceneSplit::Seen, ObjectSplit::Novel),
+    ),
+    (
+        "seen scenes, known objects",
+        EvalSetting::new(SceneSplit::Seen, ObjectSplit::Known),
+    ),
+];
+
+/// Method `a` against method `b` (table method names), per room and Stop setting
+/// where both have evaluated runs: SPL of each (mean ± std over seeds), the
+/// differences in SPL and SR with 95% intervals from a paired hierarchical bootstrap
+/// (seeds resampled per method, the shared episodes resampled once per replicate),
+/// Welch's t-test over the seeds' SPL means, and the verdict.
+pub fn comparison_table(runs: &[RunRecord], a: &str, b: &str) -> String {
     let reports_of = |room: RoomType, with_stop: bool, method: &str| -> Vec<&EvalReport> {
         runs.iter()
             .filter(|r| r.config.room == room && r.config.with_stop == with_stop)
@@ -216,43 +239,64 @@ pub fn claim_table(runs: &[RunRecord]) -> String {
             .filter_map(|r| r.report.as_ref())
             .collect()
     };
-    let mut out = String::from(
-        "| room | Stop | setting | GCN SPL | A3C-scores SPL | GCN − A3C-scores | pooled SD | verdict |\n\
-         |---|---|---|---|---|---|---|---|\n",
+    let mut out = format!(
+        "| room | Stop | setting | {a} SPL | {b} SPL | SPL difference [95% CI] | SR difference [95% CI] | Welch p (SPL) | n | verdict |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n"
     );
     let mut rows = 0;
     for room in RoomType::ALL {
         for with_stop in [true, false] {
-            let gcn = reports_of(room, with_stop, "GCN");
-            let scores = reports_of(room, with_stop, "A3C-scores");
-            if gcn.is_empty() || scores.is_empty() {
+            let (ra, rb) = (
+                reports_of(room, with_stop, a),
+                reports_of(room, with_stop, b),
+            );
+            if ra.is_empty() || rb.is_empty() {
                 continue;
             }
-            for (name, setting) in settings {
+            for (name, setting) in COMPARED_SETTINGS {
                 let spl = |reports: &[&EvalReport]| setting_stats(reports, setting, |s| s.spl);
-                let (Some(g), Some(a)) = (spl(&gcn), spl(&scores)) else {
+                let (Some(sa), Some(sb)) = (spl(&ra), spl(&rb)) else {
                     continue;
                 };
-                let (pooled, text) = match verdict(g, a) {
-                    Some((pooled, text)) => (format!("{pooled:.1}"), text),
-                    None => ("-".into(), "fewer than 2 seeds: no verdict"),
+                let spl_terms = |r: &[&EvalReport]| seed_episodes(r, setting, |e| e.spl_term());
+                let successes = |r: &[&EvalReport]| {
+                    seed_episodes(r, setting, |e| f64::from(u8::from(e.success)))
                 };
+                let (Some(spl_cmp), Some(sr_cmp)) = (
+                    super::inference::compare(&spl_terms(&ra), &spl_terms(&rb)),
+                    super::inference::compare(&successes(&ra), &successes(&rb)),
+                ) else {
+                    continue;
+                };
+                let p = spl_cmp
+                    .welch_p
+                    .map_or_else(|| "-".to_string(), |p| format!("{p:.3}"));
                 let _ = writeln!(
                     out,
-                    "| {room} | {} | {name} | {} | {} | {:+.1} | {pooled} | {text} |",
+                    "| {room} | {} | {name} | {} | {} | {} | {} | {p} | {} vs {} | {} |",
                     if with_stop { "yes" } else { "no" },
-                    stats_text(Some(g)),
-                    stats_text(Some(a)),
-                    g.mean - a.mean
+                    stats_text(Some(sa)),
+                    stats_text(Some(sb)),
+                    difference_text(&spl_cmp),
+                    difference_text(&sr_cmp),
+                    spl_cmp.n_a,
+                    spl_cmp.n_b,
+                    verdict(a, &spl_cmp)
                 );
                 rows += 1;
             }
         }
     }
     if rows == 0 {
-        return "No room has evaluated runs of both GCN and A3C-scores yet.\n".into();
+        return format!("No room has evaluated runs of both {a} and {b} yet.\n");
     }
     out
+}
+
+/// The paper's claim, as the control asks it: GCN against A3C-scores (the same
+/// detector scores, no graph).
+pub fn claim_table(runs: &[RunRecord]) -> String {
+    comparison_table(runs, "GCN", "A3C-scores")
 }
 
 /// Table 3: kitchen, no stop, SPL on unseen scenes / novel objects, for dropped
@@ -598,11 +642,32 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
     out.push_str(
         "SPL in %, mean ± sample std over seeds (n seeds). A3C-scores gets the same \
          detector scores as the GCN through a fully connected layer, without the graph, so \
-         a GCN lead over it is what the graph adds. The verdict compares the difference \
-         of the means with 2 pooled seed standard deviations.\n\n",
+         a GCN lead over it is what the graph adds. Differences are in points (GCN minus \
+         A3C-scores), with 95% intervals from a paired hierarchical bootstrap (2,000 \
+         replicates: each method's seeds resampled, the episodes, which every method \
+         shares, resampled once per replicate); Welch's t-test compares the seeds' SPL \
+         means. The verdict reads the SPL interval: a difference is shown when it \
+         excludes zero.\n\n",
     );
     out.push_str(&claim_table(&runs));
     out.push('\n');
+    for (a, b, title) in [
+        (
+            "TC-GCN",
+            "A3C-scores",
+            "TC-GCN against A3C-scores (what a prior that reaches the target adds)",
+        ),
+        (
+            "TC-GCN",
+            "TC-GCN identity",
+            "TC-GCN against its identity graph (what the graph's edges add)",
+        ),
+    ] {
+        let table = comparison_table(&runs, a, b);
+        if !table.starts_with("No room") {
+            let _ = write!(out, "## {title}\n\nAs above.\n\n{table}\n");
+        }
+    }
 
     out.push_str("## Knowledge-graph ablations\n\n");
     out.push_str(&ablation_table(&runs));
@@ -882,7 +947,7 @@ mod tests {
     }
 
     #[test]
-    fn the_claim_table_compares_gcn_with_a3c_scores_in_pooled_seed_deviations() {
+    fn the_claim_table_compares_gcn_with_a3c_scores_with_bootstrap_intervals_and_welch() {
         let tmp =
             TempDir(std::env::temp_dir().join(format!("results-claim-{}", std::process::id())));
         let results = tmp.0.as_path();
@@ -902,10 +967,14 @@ mod tests {
         }
         let runs = read_runs(results).unwrap();
         let table = claim_table(&runs);
-        // SPL = SR / 2: GCN 50 and 37.5, A3C-scores 12.5 and 25; both std 8.8.
+        // SPL = SR / 2: GCN 50 and 37.5, A3C-scores 12.5 and 25 (std 8.8 each); SR
+        // difference 50 points. Two seeds of four episodes: the bootstrap's interval
+        // reaches 0 (both GCN draws the 3-of-4 seed on its failed episode, ...), and
+        // Welch's t = 2.83 at df = 2 gives p = 0.106: no difference shown. A decisive
+        // case is in `inference`'s tests.
         assert!(
             table.contains(
-                "| kitchen | no | unseen scenes, novel objects | 43.8 ± 8.8 (n=2) | 18.8 ± 8.8 (n=2) | +25.0 | 8.8 | GCN ahead by more than 2 pooled SDs |"
+                "| kitchen | no | unseen scenes, novel objects | 43.8 ± 8.8 (n=2) | 18.8 ± 8.8 (n=2) | +25.0 [+0.0, +50.0] | +50.0 [+0.0, +100.0] | 0.106 | 2 vs 2 | no difference shown (95% CI includes 0) |"
             ),
             "{table}"
         );
@@ -913,22 +982,6 @@ mod tests {
         std::fs::remove_dir_all(results.join("runs/kitchen-gcn-s2")).unwrap();
         let table = claim_table(&read_runs(results).unwrap());
         assert!(table.contains("fewer than 2 seeds: no verdict"), "{table}");
-        assert_eq!(
-            verdict(
-                MeanStd {
-                    mean: 20.0,
-                    std: 5.0,
-                    n: 3
-                },
-                MeanStd {
-                    mean: 12.0,
-                    std: 5.0,
-                    n: 3
-                }
-            )
-            .map(|v| v.1),
-            Some("within 2 pooled SDs: no difference shown")
-        );
         std::fs::remove_dir_all(results.join("runs")).unwrap();
         assert!(claim_table(&[]).starts_with("No room has"));
     }
