@@ -299,6 +299,93 @@ pub fn claim_table(runs: &[RunRecord]) -> String {
     comparison_table(runs, "GCN", "A3C-scores")
 }
 
+/// Novel targets one by one: per room and Stop setting, for each novel category of
+/// the unseen scenes, each method's (the tables' methods and TC-GCN's identity-graph
+/// control) success rate and the share of its episodes that
+/// ran out of steps (the rest of the failures stopped, or gave up, elsewhere), pooled
+/// over the method's seeds. Where a method fails, this says whether it searched in vain
+/// or stopped at the wrong thing.
+pub fn novel_target_table(runs: &[RunRecord]) -> String {
+    let setting = EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel);
+    let mut out = String::new();
+    for room in RoomType::ALL {
+        for with_stop in [true, false] {
+            let mut methods: Vec<(String, Vec<&RunRecord>)> = Vec::new();
+            for run in runs.iter().filter(|r| {
+                r.config.room == room && r.config.with_stop == with_stop && r.report.is_some()
+            }) {
+                let method = canonical_method(&run.method());
+                // The tables' methods (and TC-GCN identity), not Table 3's variants.
+                if !is_table_method(&method) && method != "TC-GCN identity" {
+                    continue;
+                }
+                match methods.iter_mut().find(|(m, _)| *m == method) {
+                    Some((_, list)) => list.push(run),
+                    None => methods.push((method, vec![run])),
+                }
+            }
+            if methods.is_empty() {
+                continue;
+            }
+            let order = |m: &str| {
+                crate::eval::tables::table_methods()
+                    .position(|t| t == m)
+                    .unwrap_or(usize::MAX)
+            };
+            methods.sort_by(|a, b| order(&a.0).cmp(&order(&b.0)).then(a.0.cmp(&b.0)));
+            let _ = writeln!(
+                out,
+                "**{room}, {}** (SR % / timeouts %, unseen scenes):\n\n| target | {} |\n|---|{}",
+                if with_stop {
+                    "with Stop"
+                } else {
+                    "without Stop"
+                },
+                methods
+                    .iter()
+                    .map(|(m, _)| m.as_str())
+                    .collect::<Vec<_>>()
+                    .join(" | "),
+                "---|".repeat(methods.len())
+            );
+            for target in room.test_categories() {
+                let cells: Vec<String> = methods
+                    .iter()
+                    .map(|(_, runs)| {
+                        let (mut episodes, mut successes, mut timeouts) = (0usize, 0usize, 0usize);
+                        for run in runs {
+                            let limit =
+                                runtime::setup::env_config(run.config.with_stop, &run.config.world)
+                                    .step_limit_for(room);
+                            let Some(result) = run.report.as_ref().and_then(|r| r.setting(setting))
+                            else {
+                                continue;
+                            };
+                            for record in result.records.iter().filter(|e| e.target == *target) {
+                                episodes += 1;
+                                successes += usize::from(record.success);
+                                timeouts += usize::from(!record.success && record.actions >= limit);
+                            }
+                        }
+                        if episodes == 0 {
+                            "-".to_string()
+                        } else {
+                            let pct = |k: usize| 100.0 * k as f64 / episodes as f64;
+                            format!("{:.1} / {:.1}", pct(successes), pct(timeouts))
+                        }
+                    })
+                    .collect();
+                let _ = writeln!(out, "| {target} | {} |", cells.join(" | "));
+            }
+            out.push('\n');
+        }
+    }
+    if out.is_empty() {
+        return "No evaluated runs yet.\n".into();
+    }
+    out
+}
+
 /// Table 3: kitchen, no stop, SPL on unseen scenes / novel objects, for dropped
 /// nodes and edges, plus the fully connected and random graphs.
 pub fn ablation_table(runs: &[RunRecord]) -> String {
@@ -651,6 +738,12 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
     );
     out.push_str(&claim_table(&runs));
     out.push('\n');
+    out.push_str("## Novel targets one by one\n\n");
+    out.push_str(
+        "Per novel category, unseen scenes: success rate and the share of episodes that \
+         ran out of steps, over all of a method's seeds (250 episodes per scene each).\n\n",
+    );
+    out.push_str(&novel_target_table(&runs));
     for (a, b, title) in [
         (
             "TC-GCN",
@@ -944,6 +1037,48 @@ mod tests {
             table.contains("| kitchen-gcn-s1 | kitchen | GCN | no | 1 | 1k | 1k | 25.0% / 50.0% |"),
             "{table}"
         );
+    }
+
+    #[test]
+    fn the_novel_target_table_splits_failures_into_timeouts_and_the_rest() {
+        let tmp =
+            TempDir(std::env::temp_dir().join(format!("results-novel-{}", std::process::id())));
+        let results = tmp.0.as_path();
+        // Every setting: Mug 2 successes, 1 timeout (100 actions, the kitchen's limit),
+        // 1 early failure; Apple 1 timeout.
+        let mut with_targets = report("GCN", Some(1), 0);
+        for setting in &mut with_targets.settings {
+            let record = |success: bool, actions: u32, target| EpisodeRecord {
+                success,
+                actions,
+                shortest: 5,
+                target,
+                scene_index: 26,
+            };
+            *setting = SettingResult::from_records(
+                setting.setting,
+                vec![
+                    record(true, 10, names::Mug),
+                    record(true, 12, names::Mug),
+                    record(false, 100, names::Mug),
+                    record(false, 7, names::Mug),
+                    record(false, 100, names::Apple),
+                ],
+            );
+        }
+        write_run(
+            results,
+            "kitchen-gcn-s1",
+            &["--model", "gcn", "--seed", "1"],
+            Some(&with_targets),
+        );
+        let table = novel_target_table(&read_runs(results).unwrap());
+        assert!(table.contains("**kitchen, without Stop**"), "{table}");
+        assert!(table.contains("| target | GCN |"), "{table}");
+        assert!(table.contains("| Mug | 50.0 / 25.0 |"), "{table}");
+        assert!(table.contains("| Apple | 0.0 / 100.0 |"), "{table}");
+        assert!(table.contains("| Toaster | - |"), "{table}");
+        assert!(novel_target_table(&[]).starts_with("No evaluated runs"));
     }
 
     #[test]
