@@ -436,6 +436,19 @@ impl DetectorSet {
     }
 }
 
+/// A room type name that is none of the four ([`RoomType::parse`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown room type '{0}' (kitchen, living_room, bedroom, bathroom)")]
+pub struct UnknownRoom(pub String);
+
+impl std::str::FromStr for RoomType {
+    type Err = UnknownRoom;
+    /// [`RoomType::parse`]; every binary's `--room` reads it this way.
+    fn from_str(text: &str) -> Result<RoomType, UnknownRoom> {
+        RoomType::parse(text).ok_or_else(|| UnknownRoom(text.to_string()))
+    }
+}
+
 /// Number of ImageNet detector classes ([`detector_classes`]).
 pub fn num_detector_classes() -> usize {
     detector_classes().count()

@@ -27,7 +27,7 @@ struct Cli {
     #[arg(long, global = true, default_value_t = DEFAULT_WORLD_SEED)]
     world_seed: u64,
     /// World definition: v2 (default) or v1 (docs/WORLD.md).
-    #[arg(long, global = true, default_value = "v2", value_parser = parse_world)]
+    #[arg(long, global = true, default_value = "v2")]
     world: WorldVersion,
     /// A world definition as JSON (the `world` object of a run's config.json) instead
     /// of --world's preset; `probe` keeps to the presets.
@@ -48,7 +48,7 @@ enum Command {
     /// Draw a scene top-down as a PNG (walls, furniture, objects, agent and field of view).
     Render {
         /// Room type: kitchen, living_room, bedroom, bathroom.
-        #[arg(long, value_parser = parse_room)]
+        #[arg(long)]
         room: Option<RoomType>,
         /// Scene index 1-30 (1-20 train, 21-25 validation, 26-30 test).
         #[arg(long)]
@@ -92,7 +92,7 @@ enum Command {
         #[arg(long, requires = "visual_genome")]
         synonyms: Option<PathBuf>,
         /// Mark the novel (test) categories of this room type; default: all rooms' novel categories.
-        #[arg(long, value_parser = parse_room)]
+        #[arg(long)]
         room: Option<RoomType>,
     },
     /// Print the built-in synonym table (object names -> categories) in the format
@@ -102,7 +102,7 @@ enum Command {
     /// scene directory (scene files and the scenes.json manifest `--scenes DIR` reads).
     Export {
         /// Room type; with --split, default: all four.
-        #[arg(long, value_parser = parse_room)]
+        #[arg(long)]
         room: Option<RoomType>,
         /// Scene index 1-30 (1-20 train, 21-25 validation, 26-30 test).
         #[arg(long, required_unless_present = "split", conflicts_with = "split")]
@@ -130,10 +130,6 @@ enum Command {
     },
 }
 
-fn parse_world(text: &str) -> Result<WorldVersion, String> {
-    text.parse::<WorldVersion>().map_err(|e| e.to_string())
-}
-
 /// The splits `sim export --split` writes.
 #[derive(Clone, Debug)]
 struct Splits(Vec<Split>);
@@ -145,12 +141,6 @@ fn parse_export_split(text: &str) -> Result<Splits, String> {
     Split::parse(text)
         .map(|split| Splits(vec![split]))
         .ok_or_else(|| format!("unknown split '{text}' (train, val, test or all)"))
-}
-
-fn parse_room(text: &str) -> Result<RoomType, String> {
-    RoomType::parse(text).ok_or_else(|| {
-        format!("unknown room type '{text}' (kitchen, living_room, bedroom, bathroom)")
-    })
 }
 
 fn parse_class(text: &str) -> Result<Class, String> {

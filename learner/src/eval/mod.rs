@@ -37,7 +37,6 @@ pub use tables::{
     canonical_method, is_table_method, markdown_table, plain_table, report_tables,
 };
 
-use crate::train::flags::parse_room;
 use learning::model::{ModelError, ModelKind, Policy};
 use sim::RoomType;
 use sim::env::{EnvConfig, EnvError};
@@ -483,7 +482,7 @@ impl EvalArgs {
 #[derive(clap::Args, Clone, Debug)]
 pub struct RandomBaselineArgs {
     /// Room type.
-    #[arg(long, default_value = "kitchen", value_parser = parse_room)]
+    #[arg(long, default_value = "kitchen")]
     pub room: RoomType,
     /// Use the action set with Stop (Table 1); without it, Table 2.
     #[arg(long)]
@@ -492,7 +491,7 @@ pub struct RandomBaselineArgs {
     #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
     pub world_seed: u64,
     /// World definition: v2 or v1 (use the trained runs' value).
-    #[arg(long, default_value = "v2", value_parser = crate::train::flags::parse_world)]
+    #[arg(long, default_value = "v2")]
     pub world: sim::world::WorldVersion,
     /// A world definition as JSON instead of --world's preset (use the trained runs'
     /// `world` object of config.json).
@@ -541,7 +540,7 @@ pub struct OracleArgs {
     #[arg(long, value_enum)]
     pub oracle: oracle::OracleKind,
     /// Room type.
-    #[arg(long, default_value = "kitchen", value_parser = parse_room)]
+    #[arg(long, default_value = "kitchen")]
     pub room: RoomType,
     /// Use the action set with Stop (the oracle stops when the target is visible).
     #[arg(long)]
@@ -550,7 +549,7 @@ pub struct OracleArgs {
     #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
     pub world_seed: u64,
     /// World definition (the oracle is meant for `anchor`).
-    #[arg(long, default_value = "anchor", value_parser = crate::train::flags::parse_world)]
+    #[arg(long, default_value = "anchor")]
     pub world: sim::world::WorldVersion,
     /// A world definition as JSON instead of --world's preset.
     #[arg(long, conflicts_with = "world")]

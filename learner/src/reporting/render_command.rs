@@ -24,7 +24,7 @@ pub struct RenderEpisodeArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Room type (only without --run-dir; a run has its own).
-    #[arg(long, value_parser = crate::train::flags::parse_room, default_value = "kitchen")]
+    #[arg(long, default_value = "kitchen")]
     pub room: RoomType,
     /// With the Stop action (only without --run-dir).
     #[arg(long)]
@@ -44,7 +44,7 @@ pub struct RenderEpisodeArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// World definition of a random-policy episode (a run's own world otherwise).
-    #[arg(long, default_value = "v2", value_parser = crate::train::flags::parse_world)]
+    #[arg(long, default_value = "v2")]
     pub world: WorldVersion,
     /// Take the scene from this scene directory (scenes.json manifest and scene
     /// files) instead of the run's own scenes or the built-in ones.

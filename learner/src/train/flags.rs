@@ -102,18 +102,7 @@ pub fn world_config(
     }
 }
 
-/// `--world v1|v2|anchor`.
-pub fn parse_world(text: &str) -> Result<WorldVersion, String> {
-    text.parse::<WorldVersion>().map_err(|e| e.to_string())
-}
-
-pub fn parse_room(text: &str) -> Result<RoomType, String> {
-    RoomType::parse(text).ok_or_else(|| {
-        format!("unknown room type '{text}' (kitchen, living_room, bedroom, bathroom)")
-    })
-}
-
-fn parse_graph(text: &str) -> Result<GraphVariant, String> {
+pub fn parse_graph(text: &str) -> Result<GraphVariant, String> {
     text.parse::<GraphVariant>().map_err(|e| e.to_string())
 }
 
@@ -130,7 +119,7 @@ pub struct TrainArgs {
     #[arg(skip)]
     pub given: GivenFlags,
     /// Room type to train on (one model per room type, as in the paper).
-    #[arg(long, default_value = "kitchen", value_parser = parse_room)]
+    #[arg(long, default_value = "kitchen")]
     pub room: RoomType,
     /// Network (docs/MODEL.md, Networks).
     #[arg(long, default_value_t = ModelKind::Gcn, value_parser = model_parser())]
@@ -161,7 +150,7 @@ pub struct TrainArgs {
     pub world_seed: u64,
     /// World definition (docs/WORLD.md): v2 (limited recognition range, appearances
     /// drawn per world seed, starts at least 5 actions away) or v1 (the first world).
-    #[arg(long, default_value = "v2", value_parser = parse_world)]
+    #[arg(long, default_value = "v2")]
     pub world: WorldVersion,
     /// A world definition as JSON (the `world` object of a run's config.json, every
     /// field; docs/WORLD.md) instead of --world's preset: to try other recognition
