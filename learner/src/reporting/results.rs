@@ -147,7 +147,7 @@ fn kitchen_reports<'a>(runs: &'a [RunRecord], method: &str) -> Vec<&'a EvalRepor
 }
 
 /// Mean ± std (percent) of one metric of one setting over reports; `None` when empty.
-fn setting_stats(
+pub(super) fn setting_stats(
     reports: &[&EvalReport],
     setting: EvalSetting,
     metric: fn(&crate::eval::SettingResult) -> f64,
@@ -160,230 +160,12 @@ fn setting_stats(
     MeanStd::of(&samples)
 }
 
-fn stats_text(stats: Option<MeanStd>) -> String {
+pub(super) fn stats_text(stats: Option<MeanStd>) -> String {
     match stats {
         None => "not run".to_string(),
         Some(s) if s.n == 1 => format!("{:.1}", s.mean),
         Some(s) => format!("{:.1} ± {:.1} (n={})", s.mean, s.std, s.n),
     }
-}
-
-/// Per-episode values of one setting, per seed: SPL terms, or successes as 0/1.
-fn seed_episodes(
-    reports: &[&EvalReport],
-    setting: EvalSetting,
-    value: fn(&sim::metrics::EpisodeRecord) -> f64,
-) -> super::inference::SeedEpisodes {
-    reports
-        .iter()
-        .filter_map(|r| r.setting(setting))
-        .map(|s| s.records.iter().map(value).collect())
-        .collect()
-}
-
-/// A difference in points with its bootstrap interval: `+25.0 [+12.5, +37.5]`.
-fn difference_text(c: &super::inference::Comparison) -> String {
-    format!(
-        "{:+.1} [{:+.1}, {:+.1}]",
-        100.0 * c.difference,
-        100.0 * c.ci_low,
-        100.0 * c.ci_high
-    )
-}
-
-/// What an SPL comparison of `a` against `b` shows: a difference whose 95% interval
-/// excludes zero, or none; with fewer than 2 seeds of either method, no verdict (the
-/// interval would only hold the episodes' noise, not the seeds').
-fn verdict(a: &str, spl: &super::inference::Comparison) -> String {
-    if spl.n_a < 2 || spl.n_b < 2 {
-        "fewer than 2 seeds: no verdict".into()
-    } else if spl.ci_low > 0.0 {
-        format!("{a} ahead (95% CI above 0)")
-    } else if spl.ci_high < 0.0 {
-        format!("{a} behind (95% CI below 0)")
-    } else {
-        "no difference shown (95% CI includes 0)".into()
-    }
-}
-
-/// The settings a comparison reports, the paper's question first.
-const COMPARED_SETTINGS: [(&str, EvalSetting); 4] = [
-    (
-        "unseen scenes, novel objects",
-        EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel),
-    ),
-    (
-        "unseen scenes, known objects",
-        EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Known),
-    ),
-    (
-        "seen scenes, novel objects",
-        EvalSetting::new(SceneSplit::Seen, ObjectSplit::Novel),
-    ),
-    (
-        "seen scenes, known objects",
-        EvalSetting::new(SceneSplit::Seen, ObjectSplit::Known),
-    ),
-];
-
-/// Method `a` against method `b` (table method names), per room and Stop setting
-/// where both have evaluated runs: SPL of each (mean ± std over seeds), the
-/// differences in SPL and SR with 95% intervals from a paired hierarchical bootstrap
-/// (seeds resampled per method, the shared episodes resampled once per replicate),
-/// Welch's t-test over the seeds' SPL means, and the verdict.
-pub fn comparison_table(runs: &[RunRecord], a: &str, b: &str) -> String {
-    let reports_of = |room: RoomType, with_stop: bool, method: &str| -> Vec<&EvalReport> {
-        runs.iter()
-            .filter(|r| r.config.room == room && r.config.with_stop == with_stop)
-            .filter(|r| canonical_method(&r.method()) == canonical_method(method))
-            .filter_map(|r| r.report.as_ref())
-            .collect()
-    };
-    let mut out = format!(
-        "| room | Stop | setting | {a} SPL | {b} SPL | SPL difference [95% CI] | SR difference [95% CI] | Welch p (SPL) | n | verdict |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n"
-    );
-    let mut rows = 0;
-    for room in RoomType::ALL {
-        for with_stop in [true, false] {
-            let (ra, rb) = (
-                reports_of(room, with_stop, a),
-                reports_of(room, with_stop, b),
-            );
-            if ra.is_empty() || rb.is_empty() {
-                continue;
-            }
-            for (name, setting) in COMPARED_SETTINGS {
-                let spl = |reports: &[&EvalReport]| setting_stats(reports, setting, |s| s.spl);
-                let (Some(sa), Some(sb)) = (spl(&ra), spl(&rb)) else {
-                    continue;
-                };
-                let spl_terms = |r: &[&EvalReport]| seed_episodes(r, setting, |e| e.spl_term());
-                let successes = |r: &[&EvalReport]| {
-                    seed_episodes(r, setting, |e| f64::from(u8::from(e.success)))
-                };
-                let (Some(spl_cmp), Some(sr_cmp)) = (
-                    super::inference::compare(&spl_terms(&ra), &spl_terms(&rb)),
-                    super::inference::compare(&successes(&ra), &successes(&rb)),
-                ) else {
-                    continue;
-                };
-                let p = spl_cmp
-                    .welch_p
-                    .map_or_else(|| "-".to_string(), |p| format!("{p:.3}"));
-                let _ = writeln!(
-                    out,
-                    "| {room} | {} | {name} | {} | {} | {} | {} | {p} | {} vs {} | {} |",
-                    if with_stop { "yes" } else { "no" },
-                    stats_text(Some(sa)),
-                    stats_text(Some(sb)),
-                    difference_text(&spl_cmp),
-                    difference_text(&sr_cmp),
-                    spl_cmp.n_a,
-                    spl_cmp.n_b,
-                    verdict(a, &spl_cmp)
-                );
-                rows += 1;
-            }
-        }
-    }
-    if rows == 0 {
-        return format!("No room has evaluated runs of both {a} and {b} yet.\n");
-    }
-    out
-}
-
-/// The paper's claim, as the control asks it: GCN against A3C-scores (the same
-/// detector scores, no graph).
-pub fn claim_table(runs: &[RunRecord]) -> String {
-    comparison_table(runs, "GCN", "A3C-scores")
-}
-
-/// Novel targets one by one: per room and Stop setting, for each novel category of
-/// the unseen scenes, each method's (the tables' methods and TC-GCN's identity-graph
-/// control) success rate and the share of its episodes that
-/// ran out of steps (the rest of the failures stopped, or gave up, elsewhere), pooled
-/// over the method's seeds. Where a method fails, this says whether it searched in vain
-/// or stopped at the wrong thing.
-pub fn novel_target_table(runs: &[RunRecord]) -> String {
-    let setting = EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel);
-    let mut out = String::new();
-    for room in RoomType::ALL {
-        for with_stop in [true, false] {
-            let mut methods: Vec<(String, Vec<&RunRecord>)> = Vec::new();
-            for run in runs.iter().filter(|r| {
-                r.config.room == room && r.config.with_stop == with_stop && r.report.is_some()
-            }) {
-                let method = canonical_method(&run.method());
-                // The tables' methods (and TC-GCN identity), not Table 3's variants.
-                if !is_table_method(&method) && method != "TC-GCN identity" {
-                    continue;
-                }
-                match methods.iter_mut().find(|(m, _)| *m == method) {
-                    Some((_, list)) => list.push(run),
-                    None => methods.push((method, vec![run])),
-                }
-            }
-            if methods.is_empty() {
-                continue;
-            }
-            let order = |m: &str| {
-                crate::eval::tables::table_methods()
-                    .position(|t| t == m)
-                    .unwrap_or(usize::MAX)
-            };
-            methods.sort_by(|a, b| order(&a.0).cmp(&order(&b.0)).then(a.0.cmp(&b.0)));
-            let _ = writeln!(
-                out,
-                "**{room}, {}** (SR % / timeouts %, unseen scenes):\n\n| target | {} |\n|---|{}",
-                if with_stop {
-                    "with Stop"
-                } else {
-                    "without Stop"
-                },
-                methods
-                    .iter()
-                    .map(|(m, _)| m.as_str())
-                    .collect::<Vec<_>>()
-                    .join(" | "),
-                "---|".repeat(methods.len())
-            );
-            for target in room.test_categories() {
-                let cells: Vec<String> = methods
-                    .iter()
-                    .map(|(_, runs)| {
-                        let (mut episodes, mut successes, mut timeouts) = (0usize, 0usize, 0usize);
-                        for run in runs {
-                            let limit =
-                                runtime::setup::env_config(run.config.with_stop, &run.config.world)
-                                    .step_limit_for(room);
-                            let Some(result) = run.report.as_ref().and_then(|r| r.setting(setting))
-                            else {
-                                continue;
-                            };
-                            for record in result.records.iter().filter(|e| e.target == *target) {
-                                episodes += 1;
-                                successes += usize::from(record.success);
-                                timeouts += usize::from(!record.success && record.actions >= limit);
-                            }
-                        }
-                        if episodes == 0 {
-                            "-".to_string()
-                        } else {
-                            let pct = |k: usize| 100.0 * k as f64 / episodes as f64;
-                            format!("{:.1} / {:.1}", pct(successes), pct(timeouts))
-                        }
-                    })
-                    .collect();
-                let _ = writeln!(out, "| {target} | {} |", cells.join(" | "));
-            }
-            out.push('\n');
-        }
-    }
-    if out.is_empty() {
-        return "No evaluated runs yet.\n".into();
-    }
-    out
 }
 
 /// Table 3: kitchen, no stop, SPL on unseen scenes / novel objects, for dropped
@@ -736,14 +518,14 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
          means. The verdict reads the SPL interval: a difference is shown when it \
          excludes zero.\n\n",
     );
-    out.push_str(&claim_table(&runs));
+    out.push_str(&super::comparisons::claim_table(&runs));
     out.push('\n');
     out.push_str("## Novel targets one by one\n\n");
     out.push_str(
         "Per novel category, unseen scenes: success rate and the share of episodes that \
          ran out of steps, over all of a method's seeds (250 episodes per scene each).\n\n",
     );
-    out.push_str(&novel_target_table(&runs));
+    out.push_str(&super::comparisons::novel_target_table(&runs));
     for (a, b, title) in [
         (
             "TC-GCN",
@@ -756,7 +538,7 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
             "TC-GCN against its identity graph (what the graph's edges add)",
         ),
     ] {
-        let table = comparison_table(&runs, a, b);
+        let table = super::comparisons::comparison_table(&runs, a, b);
         if !table.starts_with("No room") {
             let _ = write!(out, "## {title}\n\nAs above.\n\n{table}\n");
         }
@@ -842,6 +624,7 @@ pub fn results_command(args: &ResultsArgs) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::comparisons::{claim_table, novel_target_table};
     use super::*;
     use crate::eval::SettingResult;
     use crate::train::flags::TrainArgs;

@@ -56,7 +56,7 @@
 //!   type) actions from seeing it.
 
 use crate::action::Action;
-use crate::catalog::{Class, NUM_CATEGORIES, RoomType, names};
+use crate::catalog::{Class, NUM_CATEGORIES, RoomType};
 use crate::scene::{CELL_SIZE_M, Cell, Placement, Scene, Side};
 use crate::validate::SceneError;
 use std::collections::VecDeque;
@@ -65,10 +65,13 @@ use perception::Perception;
 
 mod config;
 mod perception;
+mod rays;
+
 pub use config::{
     MinStartActions, V2_FAMILY_WEIGHT, V2_FURNITURE_RECOGNITION_M, V2_MIN_START_ACTIONS,
     V2_SMALL_RECOGNITION_M, WorldConfig, WorldVersion,
 };
+pub use rays::RayRecord;
 
 /// Number of headings: 45-degree turns *(paper: rotation 45)*.
 pub const NUM_HEADINGS: usize = 8;
@@ -145,20 +148,6 @@ fn sight(scene: &Scene, cfg: &WorldConfig) -> Result<Sighted, SceneError> {
         visible,
         categories_present,
     })
-}
-
-/// One ray of one state: what it hit (furniture, a wall object or the bare `Wall`),
-/// what sits on or hangs from that furniture cell, and how far away.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RayRecord {
-    pub state: u32,
-    /// Index in the frame, left to right.
-    pub ray: u16,
-    pub hit: Class,
-    /// The ray ended on a furniture cell (else on a wall face).
-    pub on_furniture: bool,
-    pub item: Option<Class>,
-    pub distance_m: f32,
 }
 
 /// What a ray ran into.
@@ -769,49 +758,6 @@ impl World {
     }
 
     /// Length C of the detector score vector.
-    /// Every ray of every state with the classes it met, for probes of what a frame
-    /// carries (recomputed from the scene on each call; nothing is stored).
-    pub fn ray_records(&self) -> Vec<RayRecord> {
-        let grid = match Grid::build(&self.scene) {
-            Ok(grid) => grid,
-            // compile() built the same grid from the same scene.
-            Err(_) => unreachable!("a compiled world's scene builds its grid"),
-        };
-        let class_of = |entity: u32| match entity {
-            Perception::BARE_WALL => names::Wall,
-            e => self.scene.objects[e as usize - 1].class,
-        };
-        let mut records = Vec::with_capacity(self.num_states() * self.config.num_rays);
-        for (rank, cell) in self.region_cells.iter().enumerate() {
-            for heading in 0..NUM_HEADINGS {
-                let state = (rank * NUM_HEADINGS + heading) as u32;
-                grid.march_rays(*cell, heading, &self.config, |ray, hit| {
-                    let (hit, on_furniture, item, distance_cells) = match hit {
-                        RayHit::Nothing => return,
-                        RayHit::Wall {
-                            entity,
-                            distance_cells,
-                        } => (class_of(entity), false, None, distance_cells),
-                        RayHit::Furniture {
-                            entity,
-                            item,
-                            distance_cells,
-                        } => (class_of(entity), true, item.map(class_of), distance_cells),
-                    };
-                    records.push(RayRecord {
-                        state,
-                        ray: ray as u16,
-                        hit,
-                        on_furniture,
-                        item,
-                        distance_m: distance_cells * CELL_SIZE_M,
-                    });
-                });
-            }
-        }
-        records
-    }
-
     pub fn num_detectors(&self) -> usize {
         self.num_detectors
     }

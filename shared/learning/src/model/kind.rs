@@ -1,0 +1,172 @@
+//! The registry of model variants: [`ModelKind`] and what each one is and reads.
+
+use serde::{Deserialize, Serialize};
+
+/// Which network.
+///
+/// This enum is the registry of model variants: every property that the trainer,
+/// evaluation, tables, plots and `model-info` need of a variant (its names, which
+/// inputs it reads) is a method here, so a new variant touches its own files and this
+/// one `impl`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelKind {
+    /// The A3C baseline without the graph *(paper §3.2)*.
+    A3c,
+    /// Control: A3C with the target's word vector zeroed (what knowing the target buys).
+    A3cBlind,
+    /// Control: A3C plus the detector scores through `FC(C -> E)` into the joint layer,
+    /// no graph (the GCN's extra input without the graph).
+    A3cScores,
+    /// A3C plus the GCN over the knowledge graph *(paper §4)*.
+    Gcn,
+    /// A3C plus a target-conditioned, permutation-equivariant graph branch: per-node
+    /// detector evidence and the target flag in every node ([`target_graph`]).
+    TcGcn,
+}
+
+/// What a model variant is and reads: one row of the registry ([`ModelKind::info`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ModelInfo {
+    /// Lower-case command-line and file name (`a3c`, `gcn`), also the parameter
+    /// layout's kind tag.
+    pub slug: &'static str,
+    /// The method's name in tables and reports (`A3C`, `GCN`).
+    pub label: &'static str,
+    /// A figure legend's longer name (`GCN (scene priors)`).
+    pub description: &'static str,
+    /// Whether the network reads the detector scores.
+    pub uses_scores: bool,
+    /// Whether the network reads the knowledge graph (so graph ablations and graph
+    /// files apply to it).
+    pub uses_graph: bool,
+    /// Whether the network is told the target (everything but the blind control).
+    pub knows_target: bool,
+}
+
+impl ModelKind {
+    /// Every kind, in table order.
+    pub const ALL: [ModelKind; 5] = [
+        ModelKind::A3c,
+        ModelKind::A3cBlind,
+        ModelKind::A3cScores,
+        ModelKind::Gcn,
+        ModelKind::TcGcn,
+    ];
+
+    /// The registry row of this kind.
+    pub const fn info(self) -> ModelInfo {
+        match self {
+            ModelKind::A3c => ModelInfo {
+                slug: "a3c",
+                label: "A3C",
+                description: "A3C",
+                uses_scores: false,
+                uses_graph: false,
+                knows_target: true,
+            },
+            ModelKind::A3cBlind => ModelInfo {
+                slug: "a3c-blind",
+                label: "A3C-blind",
+                description: "A3C-blind (no target word)",
+                uses_scores: false,
+                uses_graph: false,
+                knows_target: false,
+            },
+            ModelKind::A3cScores => ModelInfo {
+                slug: "a3c-scores",
+                label: "A3C-scores",
+                description: "A3C-scores (detector input, no graph)",
+                uses_scores: true,
+                uses_graph: false,
+                knows_target: true,
+            },
+            ModelKind::Gcn => ModelInfo {
+                slug: "gcn",
+                label: "GCN",
+                description: "GCN (scene priors)",
+                uses_scores: true,
+                uses_graph: true,
+                knows_target: true,
+            },
+            ModelKind::TcGcn => ModelInfo {
+                slug: "tc-gcn",
+                label: "TC-GCN",
+                description: "TC-GCN (target-conditioned graph)",
+                uses_scores: true,
+                uses_graph: true,
+                knows_target: true,
+            },
+        }
+    }
+
+    /// Lower-case name (`a3c`, `a3c-blind`, `a3c-scores`, `gcn`), also the layout's
+    /// kind tag.
+    pub fn slug(self) -> &'static str {
+        self.info().slug
+    }
+
+    /// The method's name in tables and reports (`A3C`, `A3C-blind`, `GCN`).
+    pub fn label(self) -> &'static str {
+        self.info().label
+    }
+
+    /// A figure legend's longer name.
+    pub fn description(self) -> &'static str {
+        self.info().description
+    }
+
+    /// Parses [`ModelKind::slug`].
+    pub fn parse(text: &str) -> Option<Self> {
+        ModelKind::ALL.into_iter().find(|kind| kind.slug() == text)
+    }
+
+    /// The kind whose [`ModelKind::label`] is `label`, ignoring ASCII case.
+    pub fn from_label(label: &str) -> Option<Self> {
+        ModelKind::ALL
+            .into_iter()
+            .find(|kind| kind.label().eq_ignore_ascii_case(label.trim()))
+    }
+
+    /// Whether the network reads the detector scores.
+    pub fn uses_scores(self) -> bool {
+        self.info().uses_scores
+    }
+
+    /// Whether the network reads the knowledge graph.
+    pub fn uses_graph(self) -> bool {
+        self.info().uses_graph
+    }
+
+    /// Whether the network is told the target.
+    pub fn knows_target(self) -> bool {
+        self.info().knows_target
+    }
+}
+
+impl std::fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.slug())
+    }
+}
+
+/// A model name that is no [`ModelKind::slug`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown model `{given}` (expected one of: {expected})")]
+pub struct UnknownModel {
+    /// What was given.
+    pub given: String,
+    /// The slugs, comma-separated.
+    pub expected: String,
+}
+
+impl std::str::FromStr for ModelKind {
+    type Err = UnknownModel;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        ModelKind::parse(text).ok_or_else(|| UnknownModel {
+            given: text.to_string(),
+            expected: ModelKind::ALL.map(ModelKind::slug).join(", "),
+        })
+    }
+}
