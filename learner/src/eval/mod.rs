@@ -504,17 +504,37 @@ pub struct RandomBaselineArgs {
     pub protocol: ProtocolArgs,
 }
 
+/// The world, environment and protocol of a policy that is not a trained run (the
+/// random baseline, an oracle): from its `--world`/`--world-file`, `--world-seed`,
+/// `--stop` and protocol flags.
+fn untrained_setup(
+    (world, world_file, world_seed): (sim::world::WorldVersion, Option<&Path>, u64),
+    stop: bool,
+    protocol: &ProtocolArgs,
+) -> anyhow::Result<(sim::world::WorldConfig, EnvConfig, EvalProtocol)> {
+    let world = crate::train::flags::world_config(world, world_file, world_seed)
+        .map_err(anyhow::Error::msg)?;
+    let env_config = runtime::setup::env_config(stop, &world);
+    let protocol = protocol.protocol(world_seed, None, &world)?;
+    Ok((world, env_config, protocol))
+}
+
+/// `--out`, else `runs/<stem>-<room>[-stop].json`.
+fn untrained_report_path(out: &Option<PathBuf>, stem: &str, room: RoomType, stop: bool) -> PathBuf {
+    out.clone().unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!(
+            "{stem}-{}{}.json",
+            room.slug(),
+            if stop { "-stop" } else { "" }
+        ))
+    })
+}
+
 impl RandomBaselineArgs {
     /// Runs the baseline and writes its report; returns it.
     pub fn run(&self) -> anyhow::Result<EvalReport> {
-        let world = crate::train::flags::world_config(
-            self.world,
-            self.world_file.as_deref(),
-            self.world_seed,
-        )
-        .map_err(anyhow::Error::msg)?;
-        let env_config = runtime::setup::env_config(self.stop, &world);
-        let protocol = self.protocol.protocol(self.world_seed, None, &world)?;
+        let world = (self.world, self.world_file.as_deref(), self.world_seed);
+        let (_, env_config, protocol) = untrained_setup(world, self.stop, &self.protocol)?;
         let report = evaluate_random_baseline(self.room, &env_config, &protocol)?;
         report.save(&self.report_path())?;
         Ok(report)
@@ -522,13 +542,7 @@ impl RandomBaselineArgs {
 
     /// Where the report goes.
     pub fn report_path(&self) -> PathBuf {
-        self.out.clone().unwrap_or_else(|| {
-            PathBuf::from("runs").join(format!(
-                "eval-random-{}{}.json",
-                self.room.slug(),
-                if self.stop { "-stop" } else { "" }
-            ))
-        })
+        untrained_report_path(&self.out, "eval-random", self.room, self.stop)
     }
 }
 
@@ -564,14 +578,8 @@ pub struct OracleArgs {
 impl OracleArgs {
     /// Runs the oracle and writes its report; returns it.
     pub fn run(&self) -> anyhow::Result<EvalReport> {
-        let world = crate::train::flags::world_config(
-            self.world,
-            self.world_file.as_deref(),
-            self.world_seed,
-        )
-        .map_err(anyhow::Error::msg)?;
-        let env_config = runtime::setup::env_config(self.stop, &world);
-        let protocol = self.protocol.protocol(self.world_seed, None, &world)?;
+        let world = (self.world, self.world_file.as_deref(), self.world_seed);
+        let (world, env_config, protocol) = untrained_setup(world, self.stop, &self.protocol)?;
         let graph = sim::graph::KnowledgeGraph::builtin_in(world.layout, self.world_seed);
         let mut actor = oracle::Oracle::new(self.oracle, self.room, graph, self.stop);
         let identity = ReportIdentity {
@@ -593,14 +601,8 @@ impl OracleArgs {
 
     /// Where the report goes.
     pub fn report_path(&self) -> PathBuf {
-        self.out.clone().unwrap_or_else(|| {
-            PathBuf::from("runs").join(format!(
-                "eval-oracle-{}-{}{}.json",
-                self.oracle.slug(),
-                self.room.slug(),
-                if self.stop { "-stop" } else { "" }
-            ))
-        })
+        let stem = format!("eval-oracle-{}", self.oracle.slug());
+        untrained_report_path(&self.out, &stem, self.room, self.stop)
     }
 }
 

@@ -56,15 +56,48 @@ fn newest_written_by(run: &TestRun, moment: SystemTime) -> Option<(u64, PathBuf)
     })
 }
 
-#[test]
-fn a_kill_storm_loses_at_most_one_checkpoint_interval_per_learner_kill_and_the_budget_is_reached() {
-    let mut run = TestRun::new("kill-storm");
-    run.config.frames = BUDGET_FRAMES;
+/// A storm's run: `frames` of 2 actors x one message each per update, a checkpoint
+/// every `checkpoint_every_s`, every checkpoint kept (so each kill's newest one can
+/// be found); its config written.
+fn storm_run(name: &str, frames: u64, checkpoint_every_s: f64) -> TestRun {
+    let mut run = TestRun::new(name);
+    run.config.frames = frames;
     run.config.runtime.actors = 2;
     run.config.runtime.messages_per_update = 2;
-    run.config.runtime.checkpoint_every_s = 0.5;
+    run.config.runtime.checkpoint_every_s = checkpoint_every_s;
     run.config.runtime.keep_checkpoints = 1000;
     run.write_config();
+    run
+}
+
+/// SIGKILLs the learner `victim` and waits for its successor's `resumed from` line;
+/// asserts that it resumed at least from the newest checkpoint written before the
+/// kill (training never goes back further) and returns that update count.
+fn kill_learner_and_check_resume(run: &TestRun, victim: u32, kill: impl std::fmt::Display) -> u64 {
+    let resumes_before = resumes(run).len();
+    let killed_at = SystemTime::now();
+    system_tests::signal(victim, "KILL");
+    assert!(
+        wait_until(STEP, || !process_alive(victim)),
+        "kill {kill}: {victim} survived SIGKILL"
+    );
+    let newest = newest_written_by(run, killed_at).map_or(0, |(updates, _)| updates);
+    assert!(
+        wait_until(STEP, || resumes(run).len() > resumes_before),
+        "kill {kill}: the learner was not restarted:\n{}",
+        run.all_logs()
+    );
+    let resumed_at = resumes(run)[resumes_before];
+    assert!(
+        resumed_at >= newest,
+        "kill {kill}: resumed at update {resumed_at}, but checkpoint {newest} was written before the kill"
+    );
+    resumed_at
+}
+
+#[test]
+fn a_kill_storm_loses_at_most_one_checkpoint_interval_per_learner_kill_and_the_budget_is_reached() {
+    let mut run = storm_run("kill-storm", BUDGET_FRAMES, 0.5);
     let run_dir = run.run_dir_arg();
     let supervisor = run.spawn_supervisor("supervisor");
     let live = {
@@ -100,27 +133,15 @@ fn a_kill_storm_loses_at_most_one_checkpoint_interval_per_learner_kill_and_the_b
             run.all_logs()
         );
         let Some(victim) = victim else { break };
-        let resumes_before = resumes(&run).len();
-        let killed_at = SystemTime::now();
-        system_tests::signal(victim, "KILL");
-        assert!(
-            wait_until(STEP, || !process_alive(victim)),
-            "kill {kill}: {victim} survived SIGKILL"
-        );
         if victim_args == ["serve"] {
             learner_kills += 1;
-            let newest = newest_written_by(&run, killed_at).map_or(0, |(updates, _)| updates);
-            assert!(
-                wait_until(STEP, || resumes(&run).len() > resumes_before),
-                "kill {kill}: the learner was not restarted:\n{}",
-                run.all_logs()
-            );
-            let resumed_at = resumes(&run)[resumes_before];
-            assert!(
-                resumed_at >= newest,
-                "kill {kill}: resumed at update {resumed_at}, but checkpoint {newest} was written before the kill"
-            );
+            kill_learner_and_check_resume(&run, victim, kill);
         } else {
+            system_tests::signal(victim, "KILL");
+            assert!(
+                wait_until(STEP, || !process_alive(victim)),
+                "kill {kill}: {victim} survived SIGKILL"
+            );
             // The surviving actor keeps training, so on a fast machine the budget can be
             // reached during the restart back-off; then the supervisor rightly stops
             // instead of restarting, and the storm is over.
@@ -202,13 +223,7 @@ const PROGRESS_BUDGET_FRAMES: u64 = 100_000;
 /// before its kill, and the budget is reached.
 #[test]
 fn a_learner_killed_whenever_it_has_made_progress_again_is_restarted_every_time() {
-    let mut run = TestRun::new("progress-storm");
-    run.config.frames = PROGRESS_BUDGET_FRAMES;
-    run.config.runtime.actors = 2;
-    run.config.runtime.messages_per_update = 2;
-    run.config.runtime.checkpoint_every_s = 0.2;
-    run.config.runtime.keep_checkpoints = 1000;
-    run.write_config();
+    let mut run = storm_run("progress-storm", PROGRESS_BUDGET_FRAMES, 0.2);
     let run_dir = run.run_dir_arg();
     let supervisor = run.spawn_supervisor("supervisor");
 
@@ -233,25 +248,7 @@ fn a_learner_killed_whenever_it_has_made_progress_again_is_restarted_every_time(
             "kill {kill}: the budget ran out before the storm ended (raise PROGRESS_BUDGET_FRAMES)"
         );
         let learner = learner.expect("waited for it");
-        let resumes_before = resumes(&run).len();
-        let killed_at = SystemTime::now();
-        system_tests::signal(learner, "KILL");
-        assert!(
-            wait_until(STEP, || !process_alive(learner)),
-            "kill {kill}: the learner survived SIGKILL"
-        );
-        let newest = newest_written_by(&run, killed_at).map_or(0, |(updates, _)| updates);
-        assert!(
-            wait_until(STEP, || resumes(&run).len() > resumes_before),
-            "kill {kill}: the learner was not restarted:\n{}",
-            run.all_logs()
-        );
-        let resumed_at = resumes(&run)[resumes_before];
-        assert!(
-            resumed_at >= newest,
-            "kill {kill}: resumed at update {resumed_at}, but checkpoint {newest} was written before the kill"
-        );
-        resumed_from = resumed_at;
+        resumed_from = kill_learner_and_check_resume(&run, learner, kill);
     }
 
     let status = run
