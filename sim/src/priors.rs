@@ -617,8 +617,6 @@ pub enum PlacementLayout {
 }
 
 impl PlacementLayout {
-    /// The placement entries of `room` in this layout, in table order (furniture
-    /// entries first among them, as the generator reads them).
     /// Chebyshev cells within which two instances are "next to" each other when the
     /// knowledge graph is mined from this layout's prior corpus.
     pub fn mining_reach(self) -> u16 {
@@ -628,8 +626,20 @@ impl PlacementLayout {
         }
     }
 
+    /// The room table this layout builds `room` from: [`table`], except the anchor
+    /// layout's kitchen, which is larger with shorter counter runs
+    /// ([`ANCHOR_KITCHEN`]).
+    pub fn table(self, room: RoomType) -> &'static RoomPriors {
+        match (self, room) {
+            (PlacementLayout::Anchor, RoomType::Kitchen) => &ANCHOR_KITCHEN,
+            _ => table(room),
+        }
+    }
+
+    /// The placement entries of `room` in this layout, in table order (furniture
+    /// entries first among them, as the generator reads them).
     pub fn entries(self, room: RoomType) -> Vec<&'static PlacementPrior> {
-        let base = table(room).entries.iter();
+        let base = self.table(room).entries.iter();
         match self {
             PlacementLayout::Standard => base.collect(),
             PlacementLayout::Anchor => {
@@ -641,6 +651,18 @@ impl PlacementLayout {
         }
     }
 }
+
+/// The anchor layout's kitchen: the standard kitchen's entries in a larger room
+/// (13-16 cells a side instead of 9-13) with three or four short counter runs (4-7
+/// cells instead of 2-4 runs of 6-12), so that the three anchors stand apart and the
+/// counters no longer line most walls (docs/WORLD.md, calibration round 2).
+#[rustfmt::skip]
+static ANCHOR_KITCHEN: RoomPriors = RoomPriors {
+    room: RoomType::Kitchen,
+    footprint: FootprintPrior { width: 13..=16, height: 13..=16, l_shape_probability: 0.3, notch_percent: 25..=40 },
+    counters: Some(CounterPrior { runs: 3..=4, length: 4..=7 }),
+    ..KITCHEN
+};
 
 /// Cells (Chebyshev) between a small target of the anchor layout and its anchor.
 /// One would leave a one-cell Sink room for about three objects (one per surface
@@ -684,9 +706,9 @@ const WALL_NEAR_DRESSER: &[WeightedSpot] = &[at(1.0, Spot::WallNear { of: &[Dres
 /// categories are absent in this layout, so they are never targets there.
 #[rustfmt::skip]
 pub fn anchor_objects(room: RoomType) -> &'static [PlacementPrior] {
-    static KITCHEN_ANCHORED: [PlacementPrior; 10] = [
+    static KITCHEN_ANCHORED: [PlacementPrior; 9] = [
         near_anchor(Bowl, NEAR_SINK), near_anchor(Plate, NEAR_SINK), near_anchor(Mug, NEAR_SINK),
-        near_anchor(Tomato, NEAR_FRIDGE), near_anchor(Lettuce, NEAR_FRIDGE), near_anchor(Apple, NEAR_FRIDGE),
+        near_anchor(Tomato, NEAR_FRIDGE), near_anchor(Apple, NEAR_FRIDGE),
         near_anchor(Pan, NEAR_STOVE), near_anchor(StoveKnob, NEAR_STOVE),
         near_anchor(Toaster, NEAR_STOVE), near_anchor(Microwave, NEAR_STOVE),
     ];

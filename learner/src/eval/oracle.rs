@@ -1,11 +1,14 @@
 //! Scripted oracles for calibrating a world (docs/WORLD.md, The anchor world): they
-//! know the map, never the target's place. An oracle is given a *guide* category per
-//! episode, walks the shortest path to a pose that sees the guide, then searches
-//! the poses that see the guide, nearest unvisited first (then those up to
-//! [`SEARCH_MARGIN`] actions from seeing it), and stops as soon as the target is
-//! visible. With the target's anchor as guide it measures what knowing the
-//! right neighbour is worth; with a random graph neighbour, what the graph alone
-//! would give without knowing which neighbour matters.
+//! know the map (the furniture), never the target's place. An oracle is given a
+//! *guide* category per episode and walks the shortest path to a pose that sees the
+//! guide. Then it searches the guide's neighbourhood: the surface cells within
+//! [`sim::priors::ANCHOR_REACH`] of an instance of the guide (where the anchor layout
+//! would put a target), going each time to the nearest pose that brings an unseen one
+//! of them within the success distance and the field of view; once every one has
+//! been in view, the poses up to [`SEARCH_MARGIN`] actions from seeing the guide. It
+//! stops as soon as the target is visible. With the target's anchor as guide it
+//! measures what knowing the right neighbour is worth; with a random graph neighbour
+//! or a random category, what a guide without that knowledge gives.
 
 use super::EvalError;
 use super::runner::EpisodeActor;
@@ -16,6 +19,7 @@ use sim::action::Action;
 use sim::catalog::Class;
 use sim::env::Env;
 use sim::graph::KnowledgeGraph;
+use sim::scene::{Cell, Placement};
 use sim::world::World;
 use std::collections::{HashMap, HashSet, VecDeque};
 
@@ -58,6 +62,9 @@ impl OracleKind {
 struct EpisodeMemory {
     guide: Option<Class>,
     visited: HashSet<usize>,
+    /// The guide's neighbourhood cells not yet in view (set when the guide is first
+    /// seen).
+    unseen_spots: Option<Vec<Cell>>,
 }
 
 /// A scripted oracle over a batch of running episodes.
@@ -127,6 +134,7 @@ impl Oracle {
                 EpisodeMemory {
                     guide,
                     visited: HashSet::new(),
+                    unseen_spots: None,
                 },
             );
         }
@@ -139,18 +147,93 @@ impl Oracle {
             // The guide is not in this scene (or not a category): wander.
             return explore(rng);
         };
-        if distance > 0 {
+        // Head for the guide until it is first seen; from then on, search.
+        if distance > 0 && memory.unseen_spots.is_none() {
             return descend(world, state, guide);
         }
         memory.visited.insert(state);
-        // The poses that see the guide first, then those up to SEARCH_MARGIN actions
-        // from seeing it.
+        let spots = memory
+            .unseen_spots
+            .get_or_insert_with(|| guide_neighbourhood(world, guide));
+        let in_view = |s: usize, spot: &Cell| spot_in_view(world, s, *spot);
+        spots.retain(|spot| !in_view(state, spot));
+        if !spots.is_empty() {
+            let shows_a_spot = |s: usize| spots.iter().any(|spot| in_view(s, spot));
+            if let Some(action) =
+                first_step_to_unvisited(world, state, shows_a_spot, &HashSet::new())
+            {
+                return action;
+            }
+            // No reachable pose shows the rest.
+            spots.clear();
+        }
+        let visited = &memory.visited;
         (0..=SEARCH_MARGIN)
             .find_map(|margin| {
-                first_step_to_unvisited(world, state, (guide, margin), &memory.visited)
+                let near_guide = |s: usize| {
+                    world
+                        .shortest_path_len(s, guide, false)
+                        .is_some_and(|d| d <= margin)
+                };
+                first_step_to_unvisited(world, state, near_guide, visited)
             })
             .unwrap_or_else(|| explore(rng))
     }
+}
+
+/// The surface cells (cells of furniture that other objects may sit on) within
+/// [`sim::priors::ANCHOR_REACH`] (Chebyshev) of a cell of an instance of `guide`.
+fn guide_neighbourhood(world: &World, guide: Class) -> Vec<Cell> {
+    let scene = world.scene();
+    let cells_of = |object: &sim::scene::Object| match &object.placement {
+        Placement::Furniture { cells } => cells.clone(),
+        Placement::Wall { cell, .. } | Placement::Surface { cell } => vec![*cell],
+    };
+    let guide_cells: Vec<Cell> = scene
+        .objects
+        .iter()
+        .filter(|object| object.class == guide)
+        .flat_map(cells_of)
+        .collect();
+    let near_guide = |cell: &Cell| {
+        guide_cells
+            .iter()
+            .any(|g| g.x.abs_diff(cell.x).max(g.y.abs_diff(cell.y)) <= sim::priors::ANCHOR_REACH)
+    };
+    let mut spots: Vec<Cell> = scene
+        .objects
+        .iter()
+        .filter(|object| object.class.info().surface)
+        .flat_map(cells_of)
+        .filter(near_guide)
+        .collect();
+    spots.sort_by_key(|cell| (cell.y, cell.x));
+    spots.dedup();
+    spots
+}
+
+/// Whether an object on `spot` would be within the success distance and the field
+/// of view from `state` (line of sight is not checked: a surface object's own cell
+/// never hides it, and the oracle does not know what else stands on the counter).
+fn spot_in_view(world: &World, state: usize, spot: Cell) -> bool {
+    let config = world.config();
+    let pose = world.pose(state);
+    let (dx, dy) = (
+        f32::from(spot.x) - f32::from(pose.cell.x),
+        f32::from(spot.y) - f32::from(pose.cell.y),
+    );
+    let distance_m = dx.hypot(dy) * sim::scene::CELL_SIZE_M;
+    if distance_m > config.visibility_m {
+        return false;
+    }
+    if distance_m == 0.0 {
+        return true;
+    }
+    // Heading 0 is north (y - 1), clockwise in 45-degree steps.
+    let heading = f32::from(pose.heading) * std::f32::consts::FRAC_PI_4;
+    let (hx, hy) = (heading.sin(), -heading.cos());
+    let cos_angle = (dx * hx + dy * hy) / dx.hypot(dy);
+    cos_angle >= (config.fov_deg.to_radians() / 2.0).cos() - 1e-6
 }
 
 /// The move that brings `state` one action closer to seeing `guide`.
@@ -166,18 +249,13 @@ fn descend(world: &World, state: usize, guide: Class) -> usize {
 const SEARCH_MARGIN: u32 = 2;
 
 /// Breadth-first over the move graph from `state`: the first action towards the
-/// nearest pose not in `visited` that is at most `margin` actions from seeing `guide`.
+/// nearest pose not in `visited` for which `in_region` holds.
 fn first_step_to_unvisited(
     world: &World,
     state: usize,
-    (guide, margin): (Class, u32),
+    in_region: impl Fn(usize) -> bool,
     visited: &HashSet<usize>,
 ) -> Option<usize> {
-    let in_region = |s: usize| {
-        world
-            .shortest_path_len(s, guide, false)
-            .is_some_and(|d| d <= margin)
-    };
     let mut first_action: HashMap<usize, usize> = HashMap::new();
     let mut queue = VecDeque::new();
     first_action.insert(state, usize::MAX);

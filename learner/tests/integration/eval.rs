@@ -774,8 +774,9 @@ fn measure_the_random_baseline() {
 }
 
 /// The anchor world's calibration oracles (eval::oracle): sent to the target's
-/// anchor, the oracle finds novel kitchen targets far more often than when sent to a
-/// random graph neighbour or to a random category.
+/// anchor, the oracle's search of the anchor's neighbourhood finds almost every novel
+/// kitchen target (so it covers every spot the layout could use), far more often than
+/// when sent to a random graph neighbour or to a random category.
 #[test]
 fn the_anchor_oracle_finds_novel_targets_that_a_random_neighbour_oracle_misses() {
     use learner::eval::OracleArgs;
@@ -815,8 +816,9 @@ fn the_anchor_oracle_finds_novel_targets_that_a_random_neighbour_oracle_misses()
     let category = run(OracleKind::RandomCategory);
     assert_eq!(anchor.method, "Oracle (anchor)");
     let (a, n, c) = (novel_sr(&anchor), novel_sr(&neighbour), novel_sr(&category));
-    assert!(a > 0.75, "anchor oracle novel SR {a}");
-    assert!(a > n + 0.15, "anchor {a} vs random neighbour {n}");
-    assert!(a > c + 0.25, "anchor {a} vs random category {c}");
+    println!("novel SR: anchor {a}, random neighbour {n}, random category {c}");
+    assert!(a > 0.95, "anchor oracle novel SR {a}");
+    assert!(a > n + 0.1, "anchor {a} vs random neighbour {n}");
+    assert!(a > c + 0.3, "anchor {a} vs random category {c}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -11,7 +11,7 @@ pub(super) fn try_generate(
     index: u32,
     seed: u64,
 ) -> Option<Scene> {
-    let table = priors::table(room);
+    let table = layout.table(room);
     let entries = layout.entries(room);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut builder = SceneBuilder::new(&table.footprint, &mut rng);
