@@ -39,6 +39,12 @@ pub const SUCCESS_REWARD: f32 = 10.0;
 /// Reward on every other step *(paper)*.
 pub const STEP_REWARD: f32 = -0.01;
 
+/// Every observation float lies in `[-OBSERVATION_BOUND, OBSERVATION_BOUND]`: frames
+/// hold appearances (clamped to [-1, 1]) and depths in [0, 1]; detector readings hold
+/// noisy scores (clamped to [0, 1]), bearing sines and cosines and distances in [0, 1].
+/// A receiver refuses anything outside (the transport's value domain).
+pub const OBSERVATION_BOUND: f32 = 1.0;
+
 /// Everything that shapes an episode and its observations.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]

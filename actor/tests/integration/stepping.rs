@@ -138,6 +138,7 @@ fn finished_episodes_become_summaries_the_learner_accepts() {
     let layout = expectation.layout;
     let mut payload = vec![0.0f32; layout.total_len()];
     let regions = layout.split_mut(&mut payload).unwrap();
+    regions.rewards.fill(sim::env::STEP_REWARD);
     regions.behaviour_log_probs.fill(-1.0);
     let view = validate(&header, &payload, &expectation).unwrap();
     assert_eq!(

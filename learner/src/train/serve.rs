@@ -50,7 +50,8 @@ use runtime::setup;
 use runtime::timing::Stopwatch;
 use runtime::transport::{
     EpisodeSummary, Expectation, MessageError, ReceivedTrajectory, ServiceNames, ShutdownFlag,
-    TrajectoryLayout, TransportNode, WeightsExpectation, copy_message_into_batch, open_services,
+    TrajectoryLayout, TransportNode, ValueDomain, WeightsExpectation, copy_message_into_batch,
+    open_services,
 };
 use sim::catalog::Class;
 use sim::metrics::EpisodeRecord;
@@ -95,6 +96,9 @@ pub enum DropReason {
     NonFinite,
     /// An action, target, done flag or log-probability outside its range.
     OutOfRange,
+    /// A finite value outside the task's domain: a reward that is not one of the
+    /// world's, an observation beyond its bound, a log-prob below the sampler's floor.
+    OutOfDomain,
     /// The update refused the batch the message was part of (counted per message).
     UpdateRejected,
     /// A remote message that does not decode (not priornav's, cut, padded).
@@ -105,7 +109,7 @@ pub enum DropReason {
 
 impl DropReason {
     /// Every reason, in display order.
-    pub const ALL: [DropReason; 11] = [
+    pub const ALL: [DropReason; 12] = [
         DropReason::Magic,
         DropReason::Version,
         DropReason::Layout,
@@ -114,6 +118,7 @@ impl DropReason {
         DropReason::Episodes,
         DropReason::NonFinite,
         DropReason::OutOfRange,
+        DropReason::OutOfDomain,
         DropReason::UpdateRejected,
         DropReason::Malformed,
         DropReason::WrongRun,
@@ -137,6 +142,7 @@ impl DropReason {
             | MessageError::TargetOutOfRange { .. }
             | MessageError::BadDone { .. }
             | MessageError::PositiveLogProb { .. } => DropReason::OutOfRange,
+            MessageError::OutOfDomain { .. } => DropReason::OutOfDomain,
         }
     }
 
@@ -160,6 +166,7 @@ impl DropReason {
             DropReason::Episodes => "episodes",
             DropReason::NonFinite => "non-finite",
             DropReason::OutOfRange => "out-of-range",
+            DropReason::OutOfDomain => "out-of-domain",
             DropReason::UpdateRejected => "update-rejected",
             DropReason::Malformed => "malformed",
             DropReason::WrongRun => "wrong-run",
@@ -502,6 +509,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         layout_hash,
         layout,
         num_actions: dims.num_actions as u32,
+        domain: ValueDomain::navigation(dims.num_actions as usize),
     };
     let trajectories = services.trajectory_subscriber(expectation)?;
     let mut weights = services.weights_publisher(WeightsExpectation {

@@ -7,7 +7,7 @@ use learning::model::{DETECTION_FIELDS, ModelDims};
 use learning::trajectory::TrajectoryBatch;
 use runtime::transport::{
     BatchCopyError, EpisodeSummary, Expectation, MessageError, TrajectoryHeader, TrajectoryLayout,
-    copy_message_into_batch, encode_index, validate,
+    ValueDomain, copy_message_into_batch, encode_index, validate,
 };
 
 const HASH: u64 = 0x5eed;
@@ -60,6 +60,8 @@ fn message(message: usize, policy_version: u64) -> (TrajectoryHeader, Vec<f32>, 
         layout_hash: HASH,
         layout,
         num_actions: NUM_ACTIONS,
+        // Tags, not task values: only the copy is under test.
+        domain: ValueDomain::ANY_FINITE,
     };
     (header, payload, expectation)
 }

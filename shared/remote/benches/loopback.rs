@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 
 use remote::{Credentials, LearnerGateway, RemoteSession};
 use runtime::transport::{
-    Expectation, ServiceNames, TrajectoryLayout, TransportConfig, TransportNode,
+    Expectation, ServiceNames, TrajectoryLayout, TransportConfig, TransportNode, ValueDomain,
     WeightsExpectation, encode_index, open_services,
 };
 
@@ -119,6 +119,7 @@ fn main() {
         layout_hash: LAYOUT_HASH,
         layout,
         num_actions: NUM_ACTIONS,
+        domain: ValueDomain::ANY_FINITE,
     };
     let source = source_payload(&layout);
     let mut rows = Vec::new();

@@ -397,7 +397,7 @@ pub fn decode_weights(bytes: &[u8], run_id: &str) -> Result<RemoteWeights, WireE
 #[cfg(test)]
 mod tests {
     use super::*;
-    use runtime::transport::{TrajectoryLayout, encode_index};
+    use runtime::transport::{TrajectoryLayout, ValueDomain, encode_index};
 
     const RUN: &str = "wire-test-1";
 
@@ -410,6 +410,7 @@ mod tests {
             layout_hash: 0xfeed,
             layout: layout(),
             num_actions: 6,
+            domain: ValueDomain::ANY_FINITE,
         }
     }
 

@@ -20,8 +20,8 @@ use std::time::{Duration, Instant};
 
 use runtime::transport::{
     Expectation, Region, ServiceNames, TrajectoryHeader, TrajectoryLayout, TransportConfig,
-    TransportNode, WeightsExpectation, WeightsHeader, encode_index, open_services, validate,
-    validate_weights,
+    TransportNode, ValueDomain, WeightsExpectation, WeightsHeader, encode_index, open_services,
+    validate, validate_weights,
 };
 use serde::{Deserialize, Serialize};
 
@@ -155,6 +155,7 @@ fn main() {
         layout_hash: LAYOUT_HASH,
         layout,
         num_actions: NUM_ACTIONS,
+        domain: ValueDomain::ANY_FINITE,
     };
     let source = source_payload(&layout);
     let subscriber = services.trajectory_subscriber(expectation).expect("sub");

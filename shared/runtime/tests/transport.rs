@@ -17,8 +17,8 @@ use std::time::{Duration, Instant};
 use runtime::transport::{
     EpisodeSummary, Expectation, MAX_EPISODES_PER_MESSAGE, MessageError, Region, ServiceNames,
     Services, TRAJECTORY_MAGIC, TrajectoryHeader, TrajectoryLayout, TransportConfig,
-    TransportError, TransportNode, WEIGHTS_MAGIC, WeightsExpectation, WeightsHeader, encode_index,
-    open_services, validate, validate_weights,
+    TransportError, TransportNode, ValueDomain, WEIGHTS_MAGIC, WeightsExpectation, WeightsHeader,
+    encode_index, open_services, validate, validate_weights,
 };
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
@@ -43,6 +43,7 @@ fn expectation() -> Expectation {
         layout_hash: pattern::PATTERN_LAYOUT_HASH,
         layout: pattern::default_layout(),
         num_actions: pattern::PATTERN_NUM_ACTIONS,
+        domain: ValueDomain::ANY_FINITE,
     }
 }
 
@@ -249,6 +250,7 @@ fn valid_message() -> (TrajectoryHeader, Vec<f32>, Expectation) {
         layout_hash: 0x77,
         layout,
         num_actions: 5,
+        domain: ValueDomain::navigation(5),
     };
     (header, payload, expected)
 }
@@ -352,6 +354,54 @@ fn non_finite_values_are_refused_by_region() {
             other => panic!("{region}: expected NonFinite, got {other:?}"),
         }
     }
+}
+
+#[test]
+fn finite_values_outside_the_tasks_domain_are_refused_by_region() {
+    let floor = ValueDomain::navigation(5).min_log_prob;
+    for (region, value) in [
+        (Region::Rewards, 1e6),
+        (Region::Rewards, 0.0),
+        (Region::Rewards, 9.99),
+        (Region::Visual, 1.5),
+        (Region::Visual, -1.01),
+        (Region::Scores, 2.0),
+        (Region::Scores, -7.0),
+        (Region::BehaviourLogProbs, floor - 1.0),
+        (Region::BehaviourLogProbs, -1e4),
+    ] {
+        let (header, mut payload, expected) = valid_message();
+        payload[expected.layout.range(region).start + 1] = value;
+        match validate(&header, &payload, &expected) {
+            Err(MessageError::OutOfDomain {
+                region: got,
+                index: 1,
+                value: got_value,
+                ..
+            }) => {
+                assert_eq!(got, region);
+                assert_eq!(got_value, value);
+            }
+            other => panic!("{region} = {value}: expected OutOfDomain, got {other:?}"),
+        }
+        // Transport-level receivers that only ask for finiteness let it through.
+        let any = Expectation {
+            domain: ValueDomain::ANY_FINITE,
+            ..expected
+        };
+        assert!(
+            validate(&header, &payload, &any).is_ok(),
+            "{region} = {value}"
+        );
+    }
+    // The edges of the domain are inside it.
+    let (header, mut payload, expected) = valid_message();
+    let l = expected.layout;
+    payload[l.range(Region::Rewards).start] = sim::env::SUCCESS_REWARD;
+    payload[l.range(Region::Visual).start] = -1.0;
+    payload[l.range(Region::Scores).start] = 1.0;
+    payload[l.range(Region::BehaviourLogProbs).start] = floor;
+    assert!(validate(&header, &payload, &expected).is_ok());
 }
 
 #[test]

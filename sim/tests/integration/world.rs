@@ -814,3 +814,41 @@ fn check_finds_exactly_the_errors_compile_reports() {
         }
     }
 }
+
+/// The value domain receivers enforce (`sim::env::OBSERVATION_BOUND`) holds for every
+/// state of every world definition: frames, detector scores and their geometry.
+#[test]
+fn every_observation_float_lies_within_the_documented_bound() {
+    use sim::env::OBSERVATION_BOUND;
+    use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene_in};
+    let bound = OBSERVATION_BOUND;
+    for config in [
+        WorldConfig::v1(),
+        WorldConfig::v2(DEFAULT_WORLD_SEED),
+        WorldConfig::anchor(DEFAULT_WORLD_SEED),
+    ] {
+        for room in [RoomType::Kitchen, RoomType::Bathroom] {
+            for index in Split::Test.indices() {
+                let sc = generate_scene_in(config.layout, room, index, DEFAULT_WORLD_SEED);
+                let world = World::compile(&sc, &config).unwrap();
+                let (mut min, mut max) = (f32::INFINITY, f32::NEG_INFINITY);
+                for state in 0..world.num_states() {
+                    for &v in world.frame(state).iter().chain(world.detector_geometry(state)) {
+                        min = min.min(v);
+                        max = max.max(v);
+                    }
+                    assert!(
+                        world.detector_base(state).iter().all(|s| (0.0..=1.0).contains(s)),
+                        "{:?} {room} {index}: a detector score outside [0, 1]",
+                        config.version
+                    );
+                }
+                assert!(
+                    -bound <= min && max <= bound,
+                    "{:?} {room} {index}: observations span [{min}, {max}]",
+                    config.version
+                );
+            }
+        }
+    }
+}

@@ -177,7 +177,8 @@ fn a_remote_actor_trains_beside_a_local_one_and_comes_back_after_its_kill_and_th
 }
 
 #[test]
-fn wrong_credentials_never_get_in_and_a_rogue_publishers_messages_are_counted_and_dropped() {
+fn wrong_credentials_never_get_in_and_a_rogue_publishers_messages_even_finite_poisoned_ones_are_counted_and_dropped()
+ {
     let (mut run, supervisor, endpoint) = start_listening("remote-rogue");
     run.wait_for_metrics(STEP, |row| row.updates() >= 2)
         .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
@@ -234,7 +235,41 @@ fn wrong_credentials_never_get_in_and_a_rogue_publishers_messages_are_counted_an
     remote::wire::encode_trajectory(&mut other_run, "someone-elses-run", &header, &payload);
     let mut poisoned = Vec::new();
     remote::wire::encode_trajectory(&mut poisoned, &run.run_id, &header, &payload);
-    for bytes in [b"not a priornav message".to_vec(), other_run, poisoned] {
+    // And a message of this run in the run's own shape, every value finite and in
+    // range, but one reward of 1e6, which no world gives.
+    let dims = *runtime::setup::model_for_run(&run.config)
+        .expect("the run's model")
+        .dims();
+    let run_layout = TrajectoryLayout::new(
+        run.config.rollout,
+        run.config.envs,
+        dims.visual_len,
+        dims.detections_len(),
+    )
+    .unwrap();
+    let run_header = TrajectoryHeader::new(
+        &run_layout,
+        run.layout_hash(),
+        100,
+        dims.num_actions as u32,
+    );
+    let mut run_payload = vec![0.0f32; run_layout.total_len()];
+    {
+        let regions = run_layout.split_mut(&mut run_payload).unwrap();
+        regions.targets.fill(encode_index(0));
+        regions.actions.fill(encode_index(0));
+        regions.rewards.fill(sim::env::STEP_REWARD);
+        regions.rewards[1] = 1e6;
+        regions.behaviour_log_probs.fill(-1.0);
+    }
+    let mut poisoned_reward = Vec::new();
+    remote::wire::encode_trajectory(&mut poisoned_reward, &run.run_id, &run_header, &run_payload);
+    for bytes in [
+        b"not a priornav message".to_vec(),
+        other_run,
+        poisoned,
+        poisoned_reward,
+    ] {
         publisher.put(bytes).wait().unwrap();
     }
     let mut line = String::new();
@@ -246,9 +281,12 @@ fn wrong_credentials_never_get_in_and_a_rogue_publishers_messages_are_counted_an
             .unwrap_or_default()
             .to_string();
         // The third one fails validation (layout hash or shape, whichever is checked
-        // first), so at least 3 are dropped in all.
+        // first), the fourth the task's domain, so at least 4 are dropped in all.
         let total = number_after(&line, "dropped ").unwrap_or(0);
-        line.contains("malformed 1") && line.contains("wrong-run 1") && total >= 3
+        line.contains("malformed 1")
+            && line.contains("wrong-run 1")
+            && line.contains("out-of-domain 1")
+            && total >= 4
     });
     assert!(
         counted,

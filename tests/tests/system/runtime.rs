@@ -20,7 +20,7 @@ use iceoryx2::prelude::ServiceName;
 use learning::checkpoint::Checkpoint;
 use runtime::transport::{
     Expectation, Ipc, MessageError, Region, TrajectoryHeader, TrajectoryLayout, TransportNode,
-    encode_index, validate,
+    ValueDomain, encode_index, validate,
 };
 use system_tests::{MetricsRow, Proc, TestRun, wait_until};
 
@@ -344,6 +344,7 @@ fn valid_message(expectation: &Expectation, sequence: u64) -> (Box<TrajectoryHea
     let regions = layout.split_mut(&mut payload).expect("sized payload");
     regions.targets.fill(encode_index(0));
     regions.actions.fill(encode_index(0));
+    regions.rewards.fill(sim::env::STEP_REWARD);
     regions.behaviour_log_probs.fill(-1.0);
     (header, payload)
 }
@@ -372,6 +373,7 @@ fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
         )
         .unwrap(),
         num_actions: dims.num_actions as u32,
+        domain: ValueDomain::navigation(dims.num_actions as usize),
     };
     let layout = expectation.layout;
     let (valid_header, valid_payload) = valid_message(&expectation, 0);
@@ -388,11 +390,15 @@ fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
     bad_action[layout.range(Region::Actions).start + 1] = encode_index(expectation.num_actions);
     // Truncated: the header claims T steps, the payload lacks the last region.
     let truncated = &valid_payload[..layout.range(Region::BehaviourLogProbs).start];
-    let malformed: [(&TrajectoryHeader, &[f32], &str); 4] = [
+    // Finite but poisoned: a reward of 1e6, which no world gives.
+    let mut poisoned_reward = valid_payload.clone();
+    poisoned_reward[layout.range(Region::Rewards).start + 2] = 1e6;
+    let malformed: [(&TrajectoryHeader, &[f32], &str); 5] = [
         (&wrong_hash, &valid_payload, "layout"),
         (&valid_header, &nan_reward, "non-finite"),
         (&valid_header, &bad_action, "out-of-range"),
         (&valid_header, truncated, "length"),
+        (&valid_header, &poisoned_reward, "out-of-domain"),
     ];
     // Each one fails validation for exactly the intended reason.
     let reasons: Vec<bool> = malformed
@@ -411,10 +417,19 @@ fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
             },
             |e: &MessageError| matches!(e, MessageError::ActionOutOfRange { .. }),
             |e: &MessageError| matches!(e, MessageError::PayloadLength { .. }),
+            |e: &MessageError| {
+                matches!(
+                    e,
+                    MessageError::OutOfDomain {
+                        region: Region::Rewards,
+                        ..
+                    }
+                )
+            },
         ])
         .map(|(result, intended)| result.as_ref().err().is_some_and(intended))
         .collect();
-    assert_eq!(reasons, [true; 4]);
+    assert_eq!(reasons, [true; 5]);
 
     // One at a time: each message is sent only once the learner has counted the one
     // before, so the test checks validation and counting, never a race with a queue.
@@ -431,7 +446,7 @@ fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
     }
 
     // The learner counts each by reason and keeps training on the real actor's data.
-    let expected = "dropped 4 (layout 1, length 1, non-finite 1, out-of-range 1)";
+    let expected = "dropped 5 (layout 1, length 1, non-finite 1, out-of-range 1, out-of-domain 1)";
     let line = last_progress_line(&run.log(learner)).map(str::to_string);
     assert!(
         line.as_deref().is_some_and(|line| line.contains(expected)),
@@ -440,7 +455,7 @@ fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
     let counted = run.metrics().last().map(|row| row.get("messages_dropped"));
     assert_eq!(
         counted,
-        Some(4.0),
+        Some(5.0),
         "metrics.csv counts the dropped messages"
     );
     let after = run

@@ -12,7 +12,8 @@ use learning::model::ModelKind;
 use runtime::run_config::{Preset, RunConfig, RuntimeConfig};
 use runtime::transport::{
     Expectation, ReceivedTrajectory, ServiceNames, Services, TrajectoryLayout,
-    TrajectorySubscriber, TransportNode, WeightsExpectation, WeightsPublisher, open_services,
+    TrajectorySubscriber, TransportNode, ValueDomain, WeightsExpectation, WeightsPublisher,
+    open_services,
 };
 use sim::RoomType;
 use sim::env::ObservationLayout;
@@ -109,6 +110,7 @@ pub fn expectations(cfg: &RunConfig) -> (Expectation, WeightsExpectation, Vec<f3
             layout_hash: hash,
             layout,
             num_actions: env.num_actions() as u32,
+            domain: ValueDomain::navigation(env.num_actions() as usize),
         },
         WeightsExpectation {
             layout_hash: hash,

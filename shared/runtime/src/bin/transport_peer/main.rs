@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 
 use runtime::transport::{
     Expectation, ServiceNames, ShutdownFlag, TransportConfig, TransportError, TransportNode,
-    open_services,
+    ValueDomain, open_services,
 };
 
 /// How long the peer waits for the test's subscriber, and later for its signal.
@@ -110,6 +110,7 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
                     layout_hash: pattern::PATTERN_LAYOUT_HASH,
                     layout,
                     num_actions: pattern::PATTERN_NUM_ACTIONS,
+                    domain: ValueDomain::ANY_FINITE,
                 })
                 .map_err(text)?;
             say("ready");
