@@ -6,7 +6,11 @@
 # and the ratios: multi / serial (target >= 1.6) and multi / two-serial summed
 # frames/s (target >= 0.85). Wall time is end to end, start-up included.
 #
-# usage: scripts/bench_trainers.sh [--frames N] [--room R] [--model M] [--envs E]
+# With --compare OLD, instead: the serial trainer of OLD (another learner binary, for
+# example one built from an earlier commit) and of this one, twice each, alternating
+# (old, new, old, new), and the ratio new / old of their frames/s.
+#
+# usage: scripts/bench_trainers.sh [--frames N] [--room R] [--model M] [--envs E] [--compare OLD]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -14,13 +18,15 @@ FRAMES=1000000
 ROOM=kitchen
 MODEL=gcn
 ENVS=16
+COMPARE=
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --frames) FRAMES="$2"; shift 2 ;;
         --room) ROOM="$2"; shift 2 ;;
         --model) MODEL="$2"; shift 2 ;;
         --envs) ENVS="$2"; shift 2 ;;
-        -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+        --compare) COMPARE="$2"; shift 2 ;;
+        -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
         *) echo "bench_trainers.sh: unknown option '$1'" >&2; exit 2 ;;
     esac
 done
@@ -37,6 +43,29 @@ common=(--room "$ROOM" --model "$MODEL" --frames "$FRAMES")
 
 now() { date +%s.%N; }
 elapsed() { echo "$2 - $1" | bc; }
+
+if [[ -n "$COMPARE" ]]; then
+    [[ -x "$COMPARE" ]] || { echo "--compare: no executable '$COMPARE'" >&2; exit 2; }
+    declare -A total=([old]=0 [new]=0)
+    for round in 1 2; do
+        for which in old new; do
+            binary=$LEARNER
+            [[ $which == old ]] && binary=$COMPARE
+            t0=$(now)
+            "$binary" train --serial "${common[@]}" --envs $((2 * ENVS)) \
+                --run-dir "$work/$which-$round" >"$work/$which-$round.log" 2>&1
+            s=$(elapsed "$t0" "$(now)")
+            total[$which]=$(echo "${total[$which]} + $s" | bc)
+            printf '%-4s round %d %8.1f s %8.0f frames/s  %s\n' "$which" "$round" "$s" \
+                "$(echo "$FRAMES / $s" | bc -l)" "$(grep -m1 '^time:' "$work/$which-$round.log" | cut -c1-160)"
+        done
+    done
+    echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+    echo "$ROOM $MODEL, $FRAMES frames, serial --envs $((2 * ENVS)); old: $COMPARE, new: $LEARNER"
+    printf 'serial frames/s new / old: %.2fx (mean of two runs each)\n' \
+        "$(echo "${total[old]} / ${total[new]}" | bc -l)"
+    exit 0
+fi
 
 t0=$(now)
 "$LEARNER" train --serial "${common[@]}" --envs $((2 * ENVS)) --run-dir "$work/serial" >"$work/serial.log" 2>&1

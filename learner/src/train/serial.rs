@@ -1,7 +1,10 @@
 //! The serial trainer: actor and learner logic in one process. E environments are
 //! stepped in lockstep by [`RolloutCollector`], every T steps the batch goes straight
-//! into [`Learner::update`] (V-trace actor-critic, RMSProp), and the new weights act at
-//! once, so the policy lag is always 0. It is the correctness reference for the
+//! into [`Learner::update_reusing`] (V-trace actor-critic, RMSProp), and the new
+//! weights act at once, so the policy lag is always 0. Because the update starts from
+//! the weights the rollout acted with, it reuses the rollout's forward activations
+//! (`learning::model::RolloutActivations`) and only runs the bootstrap forward and the
+//! backward pass. It is the correctness reference for the
 //! multi-process system and the baseline that system must beat.
 //!
 //! Plumbing (run directory, clock, progress lines, CSV) lives in [`train_serial`];
@@ -12,7 +15,7 @@ use crate::train::common::{EPISODE_WINDOW, EpisodeWindow, learner_config, progre
 use crate::train::flags::RunConfig;
 use crate::train::persistence::{self, CheckpointWriter, SnapshotSchedule};
 use anyhow::{Context, Result};
-use learning::model::Policy;
+use learning::model::{ActingWeights, Policy, RolloutActivations};
 use learning::update::{Learner, UpdateStats};
 use runtime::run_dir::RunDir;
 use runtime::setup;
@@ -83,6 +86,7 @@ pub fn train_serial(
         sim::seeds::serial_stream_seed(cfg.seed, resumed_at.updates),
     )?;
     let mut batch = collector.batch(cfg.rollout);
+    let mut activations = RolloutActivations::new();
     let mut window = EpisodeWindow::new(EPISODE_WINDOW);
     let mut finished = Vec::new();
 
@@ -117,18 +121,22 @@ pub fn train_serial(
         finished.clear();
         batch.policy_versions.fill(version);
         collector.set_learner_frames(learner.counters().frames);
-        collector.collect(
+        // On-policy: the update starts from the weights the rollout acts with, so it
+        // reuses the rollout's forward pass instead of recomputing it.
+        let acting = ActingWeights::of(learner.weights_generation(), learner.params());
+        collector.collect_keeping(
             &policy,
             learner.params(),
             &mut batch,
             &mut finished,
             &mut watch,
+            (&mut activations, acting),
         )?;
         for &episode in &finished {
             window.push(episode);
         }
         let stats = learner
-            .update_marked(&batch, &mut watch)
+            .update_reusing(&batch, &mut activations, &mut watch)
             .context("update failed")?;
         last = Some(stats);
         let frames = stats.counters.frames;

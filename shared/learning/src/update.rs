@@ -22,7 +22,9 @@
 
 use crate::checkpoint::{Checkpoint, RngState, TrainingCounters};
 use crate::loss::{ActorCriticLoss, LossConfig, LossError, LossGrads, LossStats, Rollout};
-use crate::model::{Model, ModelError, ModelInputs, ModelOutputs, Workspace};
+use crate::model::{
+    ActingWeights, Model, ModelError, ModelInputs, ModelOutputs, RolloutActivations, Workspace,
+};
 use crate::optim::{OptimError, RmsProp, RmsPropConfig};
 use crate::trajectory::{BatchError, TrajectoryBatch};
 
@@ -74,6 +76,9 @@ pub struct UpdateStats {
     pub counters: TrainingCounters,
     /// Policy lag of the batch, measured against the version before the update.
     pub policy_lag: PolicyLag,
+    /// The acting observations' forward pass was the rollout's, not recomputed
+    /// ([`Learner::update_reusing`]).
+    pub forward_reused: bool,
 }
 
 /// Why an update failed; in every case the weights, optimizer and counters are
@@ -179,6 +184,9 @@ pub struct Learner {
     /// for every update would re-allocate and re-fault the products' scratch memory).
     pool: Option<rayon::ThreadPool>,
     counters: TrainingCounters,
+    /// Changes whenever `params` do (updates and restores), so that activations
+    /// computed with other weights are never taken for these.
+    weights_generation: u64,
 }
 
 /// The work of an update up to its gradient on one batch: both forward passes, the
@@ -238,7 +246,80 @@ impl GradientWorker {
         self.d_logits.resize(rows * actions, 0.0);
         self.d_values.resize(rows, 0.0);
 
-        // Bootstrap values V(x_T)
+        self.bootstrap_values(model, params, batch)?;
+        // Forward over the T * B acting observations
+        let inputs = acting_inputs(batch, visual_len, scores_len);
+        model.forward(
+            params,
+            &mut self.workspace,
+            inputs,
+            ModelOutputs {
+                logits: &mut self.logits,
+                values: &mut self.values,
+            },
+        )?;
+        let outputs = (
+            &self.logits[..],
+            &self.values[..],
+            &self.bootstrap_values[..],
+        );
+        let tail = GradientTail {
+            loss: &mut self.loss,
+            d_logits: &mut self.d_logits,
+            d_values: &mut self.d_values,
+            grads: &mut self.grads,
+        };
+        tail.run(
+            model,
+            params,
+            loss_config,
+            batch,
+            outputs,
+            &mut self.workspace,
+            marks,
+        )
+    }
+
+    /// [`GradientWorker::gradient`] with the acting observations' forward pass taken
+    /// from `activations` (held for exactly these weights; the caller checked): only
+    /// the bootstrap forward runs.
+    fn gradient_reusing(
+        &mut self,
+        model: &Model<f32>,
+        params: &[f32],
+        loss_config: &LossConfig,
+        batch: &TrajectoryBatch,
+        activations: &mut RolloutActivations<f32>,
+        marks: &mut impl PhaseMarks,
+    ) -> Result<LossStats, UpdateError> {
+        let (envs, rows) = (batch.envs, batch.steps * batch.envs);
+        self.d_logits.resize(rows * model.dims().num_actions, 0.0);
+        self.d_values.resize(rows, 0.0);
+        self.bootstrap_logits
+            .resize(envs * model.dims().num_actions, 0.0);
+        self.bootstrap_values.resize(envs, 0.0);
+        self.bootstrap_values(model, params, batch)?;
+        let (workspace, logits, values) = activations.parts();
+        let tail = GradientTail {
+            loss: &mut self.loss,
+            d_logits: &mut self.d_logits,
+            d_values: &mut self.d_values,
+            grads: &mut self.grads,
+        };
+        let outputs = (logits, values, &self.bootstrap_values[..]);
+        tail.run(model, params, loss_config, batch, outputs, workspace, marks)
+    }
+
+    /// V(x_T) of every environment into `bootstrap_values` (sized by the caller).
+    fn bootstrap_values(
+        &mut self,
+        model: &Model<f32>,
+        params: &[f32],
+        batch: &TrajectoryBatch,
+    ) -> Result<(), UpdateError> {
+        let dims = *model.dims();
+        let (envs, rows) = (batch.envs, batch.steps * batch.envs);
+        let (visual_len, scores_len) = (dims.visual_len, dims.detections_len());
         let bootstrap_inputs = ModelInputs {
             batch: envs,
             visual: &batch.visual[rows * visual_len..],
@@ -254,27 +335,51 @@ impl GradientWorker {
                 values: &mut self.bootstrap_values,
             },
         )?;
-        // Forward over the T * B acting observations
-        let inputs = ModelInputs {
-            batch: rows,
-            visual: &batch.visual[..rows * visual_len],
-            scores: &batch.scores[..rows * scores_len],
-            targets: &batch.targets[..rows],
-        };
-        model.forward(
-            params,
-            &mut self.workspace,
-            inputs,
-            ModelOutputs {
-                logits: &mut self.logits,
-                values: &mut self.values,
-            },
-        )?;
-        // Loss and its gradients
+        Ok(())
+    }
+}
+
+/// The T * B acting observations of `batch` as model inputs.
+fn acting_inputs(
+    batch: &TrajectoryBatch,
+    visual_len: usize,
+    scores_len: usize,
+) -> ModelInputs<'_, f32> {
+    let rows = batch.steps * batch.envs;
+    ModelInputs {
+        batch: rows,
+        visual: &batch.visual[..rows * visual_len],
+        scores: &batch.scores[..rows * scores_len],
+        targets: &batch.targets[..rows],
+    }
+}
+
+/// The part of an update's gradient after the forward passes: the loss and its
+/// gradients, then the backward pass on the workspace holding the acting forward.
+struct GradientTail<'a> {
+    loss: &'a mut ActorCriticLoss<f32>,
+    d_logits: &'a mut [f32],
+    d_values: &'a mut [f32],
+    grads: &'a mut [f32],
+}
+
+impl GradientTail<'_> {
+    #[allow(clippy::too_many_arguments)]
+    fn run(
+        self,
+        model: &Model<f32>,
+        params: &[f32],
+        loss_config: &LossConfig,
+        batch: &TrajectoryBatch,
+        (logits, values, bootstrap_values): (&[f32], &[f32], &[f32]),
+        workspace: &mut Workspace<f32>,
+        marks: &mut impl PhaseMarks,
+    ) -> Result<LossStats, UpdateError> {
+        let dims = *model.dims();
         marks.enter(UpdatePhase::Loss);
         let rollout = Rollout {
-            steps,
-            envs,
+            steps: batch.steps,
+            envs: batch.envs,
             actions: &batch.actions,
             rewards: &batch.rewards,
             dones: &batch.dones,
@@ -283,21 +388,20 @@ impl GradientWorker {
         let loss = self.loss.compute(
             loss_config,
             &rollout,
-            (&self.logits, &self.values, &self.bootstrap_values),
+            (logits, values, bootstrap_values),
             LossGrads {
-                d_logits: &mut self.d_logits,
-                d_values: &mut self.d_values,
+                d_logits: self.d_logits,
+                d_values: self.d_values,
             },
         )?;
-        // Backward
         marks.enter(UpdatePhase::Backward);
         self.grads.fill(0.0);
         model.backward(
             params,
-            &mut self.workspace,
-            inputs,
-            (&self.d_logits, &self.d_values),
-            &mut self.grads,
+            workspace,
+            acting_inputs(batch, dims.visual_len, dims.detections_len()),
+            (self.d_logits, self.d_values),
+            self.grads,
         )?;
         Ok(loss)
     }
@@ -349,6 +453,7 @@ impl Learner {
             optimizer,
             model,
             counters: TrainingCounters::default(),
+            weights_generation: 0,
         }
     }
 
@@ -465,12 +570,70 @@ impl Learner {
         let step = self
             .optimizer
             .step(&mut self.params, grads, self.counters.frames)?;
+        Ok(self.count_update(batch, loss, step, false))
+    }
 
+    /// [`Learner::update_marked`] taking the acting observations' forward pass from
+    /// `activations` when they were computed with exactly the current weights
+    /// (`acting` names the weights the rollout acted with, as
+    /// [`ActingWeights::of`]`(`[`Learner::weights_generation`]`, `[`Learner::params`]`)`
+    /// gave them) and the update runs as one shard; otherwise it recomputes, as
+    /// [`Learner::update_marked`] does. Same loss, gradient and new weights either way
+    /// (up to float rounding; tested for every model kind). `activations` is cleared:
+    /// after the update the weights differ.
+    pub fn update_reusing(
+        &mut self,
+        batch: &TrajectoryBatch,
+        activations: &mut RolloutActivations<f32>,
+        marks: &mut impl PhaseMarks,
+    ) -> Result<UpdateStats, UpdateError> {
+        let current = ActingWeights::of(self.weights_generation, &self.params);
+        let reusable =
+            self.workers.len() == 1 && activations.holds(current, batch.steps, batch.envs);
+        if !reusable {
+            activations.clear();
+            return self.update_marked(batch, marks);
+        }
+        marks.enter(UpdatePhase::Forward);
+        let dims = *self.model.dims();
+        batch.validate(&dims)?;
+        let worker = &mut self.workers[0];
+        let loss = worker.gradient_reusing(
+            &self.model,
+            &self.params,
+            &self.config.loss,
+            batch,
+            activations,
+            marks,
+        );
+        activations.clear();
+        let loss = loss?;
+        marks.enter(UpdatePhase::Optimizer);
+        let step = self
+            .optimizer
+            .step(&mut self.params, &worker.grads, self.counters.frames)?;
+        Ok(self.count_update(batch, loss, step, true))
+    }
+
+    /// The weights' generation: changes whenever [`Learner::params`] change.
+    pub fn weights_generation(&self) -> u64 {
+        self.weights_generation
+    }
+
+    /// Counters and stats after a successful optimizer step.
+    fn count_update(
+        &mut self,
+        batch: &TrajectoryBatch,
+        loss: LossStats,
+        step: crate::optim::StepStats,
+        forward_reused: bool,
+    ) -> UpdateStats {
         let policy_lag = self.policy_lag(&batch.policy_versions);
         self.counters.updates += 1;
         self.counters.frames += batch.frames();
         self.counters.policy_version += 1;
-        Ok(UpdateStats {
+        self.weights_generation += 1;
+        UpdateStats {
             loss,
             grad_norm: step.grad_norm,
             clip_scale: step.clip_scale,
@@ -478,7 +641,8 @@ impl Learner {
             frames: batch.frames(),
             counters: self.counters,
             policy_lag,
-        })
+            forward_reused,
+        }
     }
 
     /// Lag of each environment's behaviour policy behind the current weights. A
@@ -550,6 +714,7 @@ impl Learner {
         self.optimizer = optimizer;
         self.params = checkpoint.params;
         self.counters = checkpoint.counters;
+        self.weights_generation += 1;
         Ok(())
     }
 }

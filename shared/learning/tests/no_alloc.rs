@@ -8,6 +8,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
+use learning::model::{ActingWeights, RolloutActivations};
 use learning::{
     Model, ModelConstants, ModelDims, ModelInputs, ModelKind, ModelOutputs, ModelSizes, Workspace,
 };
@@ -127,5 +128,55 @@ fn forward_and_backward_do_not_allocate_after_warm_up() {
         }
         let made = allocations() - before;
         assert_eq!(made, 0, "{kind:?}: {made} allocations in 10 warm passes");
+
+        // Gathering a rollout's activations (4 steps of 6) and the backward on them.
+        let (steps, step_batch) = (4, batch / 4);
+        let mut activations = RolloutActivations::new();
+        let mut rollout = |activations: &mut RolloutActivations<f32>,
+                           workspace: &mut Workspace<f32>| {
+            activations.begin(ActingWeights::of(1, &params), steps, step_batch);
+            for t in 0..steps {
+                let rows = t * step_batch..(t + 1) * step_batch;
+                let inputs = ModelInputs {
+                    batch: step_batch,
+                    visual: &visual[rows.start * dims.visual_len..rows.end * dims.visual_len],
+                    scores: &scores
+                        [rows.start * dims.detections_len()..rows.end * dims.detections_len()],
+                    targets: &targets[rows],
+                };
+                let outputs = ModelOutputs {
+                    logits: &mut logits[..step_batch * dims.num_actions],
+                    values: &mut values[..step_batch],
+                };
+                model.forward(&params, workspace, inputs, outputs).unwrap();
+                activations.store_step(
+                    &model,
+                    workspace,
+                    &logits[..step_batch * dims.num_actions],
+                    &values[..step_batch],
+                );
+            }
+            assert!(activations.holds(ActingWeights::of(1, &params), steps, step_batch));
+            let (gathered, _, _) = activations.parts();
+            model
+                .backward(
+                    &params,
+                    gathered,
+                    inputs,
+                    (&d_logits, &d_values),
+                    &mut grads,
+                )
+                .unwrap();
+        };
+        rollout(&mut activations, &mut workspace);
+        let before = allocations();
+        for _ in 0..5 {
+            rollout(&mut activations, &mut workspace);
+        }
+        let made = allocations() - before;
+        assert_eq!(
+            made, 0,
+            "{kind:?}: {made} allocations in 5 warm gathered rollouts"
+        );
     }
 }

@@ -10,7 +10,9 @@
 //! holds the next episode's first observation; the loss cuts the return at `done`.
 
 use crate::timing::Stopwatch;
-use learning::model::{ModelInputs, ModelOutputs, Policy, Workspace};
+use learning::model::{
+    ActingWeights, ModelInputs, ModelOutputs, Policy, RolloutActivations, Workspace,
+};
 use learning::trajectory::TrajectoryBatch;
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -208,6 +210,40 @@ impl RolloutCollector {
         finished: &mut Vec<EpisodeRecord>,
         watch: &mut Stopwatch,
     ) -> Result<(), CollectError> {
+        self.collect_inner(policy, params, out, finished, watch, None)
+    }
+
+    /// [`RolloutCollector::collect`], also gathering every step's forward activations
+    /// into `activations`, tagged as computed with `acting` (the weights `params` are,
+    /// as their owner names them), for an update that reuses them
+    /// (`learning::update::Learner::update_reusing`; the serial trainer).
+    #[allow(clippy::too_many_arguments)]
+    pub fn collect_keeping<S: RolloutSink + ?Sized>(
+        &mut self,
+        policy: &Policy<f32>,
+        params: &[f32],
+        out: &mut S,
+        finished: &mut Vec<EpisodeRecord>,
+        watch: &mut Stopwatch,
+        (activations, acting): (&mut RolloutActivations<f32>, ActingWeights),
+    ) -> Result<(), CollectError> {
+        activations.begin(acting, out.steps(), self.envs.len());
+        let result = self.collect_inner(policy, params, out, finished, watch, Some(activations));
+        if result.is_err() {
+            activations.clear();
+        }
+        result
+    }
+
+    fn collect_inner<S: RolloutSink + ?Sized>(
+        &mut self,
+        policy: &Policy<f32>,
+        params: &[f32],
+        out: &mut S,
+        finished: &mut Vec<EpisodeRecord>,
+        watch: &mut Stopwatch,
+        mut activations: Option<&mut RolloutActivations<f32>>,
+    ) -> Result<(), CollectError> {
         let (e, a) = (self.envs.len(), self.actions.len());
         let (v, c) = (self.layout.visual_len, self.layout.scores_len);
         if out.envs() != e
@@ -244,6 +280,17 @@ impl RolloutCollector {
                         values: &mut self.values,
                     },
                 )?;
+                if let Some(activations) = activations.as_deref_mut() {
+                    match policy {
+                        Policy::Network(model) => activations.store_step(
+                            model,
+                            &self.workspace,
+                            &self.logits,
+                            &self.values,
+                        ),
+                        Policy::Random { .. } => activations.clear(),
+                    }
+                }
             }
             watch.switch("stepping");
             for (env_index, env) in self.envs.iter_mut().enumerate() {

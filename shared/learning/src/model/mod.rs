@@ -51,9 +51,11 @@ use crate::scalar::Real;
 mod backward;
 mod forward;
 mod kind;
+mod reuse;
 pub mod target_graph;
 
 pub use kind::{ModelInfo, ModelKind, UnknownModel};
+pub use reuse::{ActingWeights, RolloutActivations};
 
 use target_graph::{TargetGraphBranch, TargetGraphWork};
 

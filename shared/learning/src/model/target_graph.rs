@@ -197,6 +197,36 @@ impl<T: Real> TargetGraphWork<T> {
     }
 }
 
+impl<T: Real> TargetGraphWork<T> {
+    /// Gathers one rollout step's activations (`step`, after a forward over
+    /// `rows.batch` samples) into their rows of this work, prepared for `rows.total`
+    /// samples when the step is the first (see [`super::reuse`]).
+    pub(super) fn store_step(
+        &mut self,
+        step: &TargetGraphWork<T>,
+        branch: &TargetGraphBranch,
+        rows: super::reuse::NodeRows,
+    ) {
+        use super::reuse::copy_rows;
+        let (g, t, batch) = (branch.hidden, rows.t, rows.batch);
+        if t == 0 {
+            self.prepare(branch, rows.nodes, rows.total);
+            // Batch-independent: the same in every step of one set of weights.
+            self.node_embed.copy_from_slice(&step.node_embed);
+        }
+        rows.copy(&mut self.x0, &step.x0, branch.layer_in(0));
+        for layer in 0..LAYERS {
+            rows.copy(&mut self.h[layer], &step.h[layer], g + TARGET_FEATURES);
+            rows.copy(&mut self.increment[layer], &step.increment[layer], g);
+        }
+        copy_rows(&mut self.target_feat, &step.target_feat, g, t, batch);
+        copy_rows(&mut self.query, &step.query, g, t, batch);
+        copy_rows(&mut self.attention, &step.attention, rows.nodes, t, batch);
+        copy_rows(&mut self.argmax, &step.argmax, g, t, batch);
+        copy_rows(&mut self.readout_in, &step.readout_in, 3 * g, t, batch);
+    }
+}
+
 /// Cosine similarity of every pair of rows of `words` (`[N, D]`), `[N, N]`; a zero
 /// row has cosine 0 with everything.
 pub(super) fn word_cosines<T: Real>(words: &[T], nodes: usize) -> Vec<T> {

@@ -4,6 +4,7 @@
 //! checkpoint bit-for-bit.
 
 use learning::loss::log_softmax_rows;
+use learning::model::{ActingWeights, RolloutActivations};
 use learning::{
     BatchError, Learner, LearnerConfig, Model, ModelConstants, ModelDims, ModelInputs, ModelKind,
     ModelOutputs, ModelSizes, RngState, TrajectoryBatch, UpdateError, Workspace,
@@ -376,5 +377,164 @@ fn data_parallel_updates_equal_the_single_threaded_one() {
             // And the step moved the weights: the comparison is not between no-ops.
             assert!(single.params() != probe.params());
         }
+    }
+}
+
+/// Gathers `batch`'s forward activations step by step, as a rollout's inference
+/// would (one workspace, B rows per call, the weights promised for the rollout), for
+/// `learner`'s current weights.
+fn rollout_activations(
+    learner: &Learner,
+    batch: &TrajectoryBatch,
+    acting: ActingWeights,
+) -> RolloutActivations<f32> {
+    let dims = dims();
+    let (v, c) = (dims.visual_len, dims.detections_len());
+    let mut activations = RolloutActivations::new();
+    activations.begin(acting, batch.steps, batch.envs);
+    let mut workspace = Workspace::new();
+    workspace.set_weights_generation(Some(acting.generation));
+    let (mut logits, mut values) = (vec![0.0; batch.envs * ACTIONS], vec![0.0; batch.envs]);
+    for t in 0..batch.steps {
+        let rows = t * batch.envs..(t + 1) * batch.envs;
+        learner
+            .model()
+            .forward(
+                learner.params(),
+                &mut workspace,
+                ModelInputs {
+                    batch: batch.envs,
+                    visual: &batch.visual[rows.start * v..rows.end * v],
+                    scores: &batch.scores[rows.start * c..rows.end * c],
+                    targets: &batch.targets[rows.clone()],
+                },
+                ModelOutputs {
+                    logits: &mut logits,
+                    values: &mut values,
+                },
+            )
+            .unwrap();
+        activations.store_step(learner.model(), &workspace, &logits, &values);
+    }
+    activations
+}
+
+/// Asserts two updates agree: loss terms, gradient norm, counters and new weights.
+fn assert_same_update(
+    what: &str,
+    (a, b): (&learning::UpdateStats, &learning::UpdateStats),
+    (x, y): (&Learner, &Learner),
+) {
+    let close = |p: f64, q: f64, term: &str| {
+        assert!(
+            (p - q).abs() <= 1e-6 * (1.0 + p.abs()),
+            "{what}: {term} {p} vs {q}"
+        );
+    };
+    close(a.loss.total, b.loss.total, "loss");
+    close(a.loss.policy_loss, b.loss.policy_loss, "policy loss");
+    close(a.loss.value_loss, b.loss.value_loss, "value loss");
+    close(a.loss.mean_entropy, b.loss.mean_entropy, "entropy");
+    close(a.grad_norm, b.grad_norm, "gradient norm");
+    assert_eq!(a.counters, b.counters, "{what}");
+    let scale = x.params().iter().fold(0.0f32, |m, p| m.max(p.abs()));
+    let worst = x
+        .params()
+        .iter()
+        .zip(y.params())
+        .fold(0.0f32, |m, (p, q)| m.max((p - q).abs()));
+    assert!(
+        worst <= 1e-6 * (1.0 + scale),
+        "{what}: new weights differ by {worst}"
+    );
+}
+
+#[test]
+fn reusing_the_rollouts_forward_pass_equals_recomputing_it_for_every_model_kind() {
+    for kind in ModelKind::ALL {
+        let mut recomputing = Learner::new(model(kind), config(), 7);
+        let mut reusing = Learner::new(model(kind), config(), 7);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for update in 0..3 {
+            let mut batch = bandit_batch(&recomputing, &mut rng);
+            for (i, done) in batch.dones.iter_mut().enumerate() {
+                *done = (i + update) % 3 == 0;
+            }
+            let acting = ActingWeights::of(reusing.weights_generation(), reusing.params());
+            let mut activations = rollout_activations(&reusing, &batch, acting);
+            let before = reusing.params().to_vec();
+            let b = reusing
+                .update_reusing(&batch, &mut activations, &mut ())
+                .unwrap();
+            let a = recomputing.update(&batch).unwrap();
+            assert!(b.forward_reused && !a.forward_reused, "{kind:?}");
+            assert_same_update(
+                &format!("{kind:?} update {update}"),
+                (&a, &b),
+                (&recomputing, &reusing),
+            );
+            assert!(
+                reusing.params() != &before[..],
+                "{kind:?}: the step moved nothing"
+            );
+            // Used once: the weights changed, so the same activations are refused.
+            assert!(!activations.holds(acting, batch.steps, batch.envs));
+        }
+    }
+}
+
+#[test]
+fn activations_of_other_weights_are_never_reused() {
+    for kind in [ModelKind::Gcn, ModelKind::TcGcn] {
+        let mut recomputing = Learner::new(model(kind), config(), 7);
+        let mut reusing = Learner::new(model(kind), config(), 7);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        // Gathered with the first weights, offered after one update: recomputed.
+        let first = bandit_batch(&reusing, &mut rng);
+        let stale = ActingWeights::of(reusing.weights_generation(), reusing.params());
+        let mut old = rollout_activations(&reusing, &first, stale);
+        reusing.update(&first).unwrap();
+        recomputing.update(&first).unwrap();
+        let second = bandit_batch(&reusing, &mut rng);
+        let a = recomputing.update(&second).unwrap();
+        let b = reusing.update_reusing(&second, &mut old, &mut ()).unwrap();
+        assert!(!b.forward_reused, "{kind:?}: stale activations were reused");
+        assert_same_update(
+            &format!("{kind:?} stale"),
+            (&a, &b),
+            (&recomputing, &reusing),
+        );
+
+        // A rollout that stopped short, or a data-parallel learner: recomputed too.
+        let third = bandit_batch(&reusing, &mut rng);
+        let acting = ActingWeights::of(reusing.weights_generation(), reusing.params());
+        let mut short = rollout_activations(&reusing, &third, acting);
+        short.begin(acting, third.steps, third.envs);
+        assert!(!short.holds(acting, third.steps, third.envs));
+        let b = reusing.update_reusing(&third, &mut short, &mut ()).unwrap();
+        assert!(!b.forward_reused);
+        let mut sharded = Learner::new(model(kind), config(), 7);
+        sharded.set_threads(2);
+        let batch = bandit_batch(&sharded, &mut rng);
+        let acting = ActingWeights::of(sharded.weights_generation(), sharded.params());
+        let mut activations = rollout_activations(&sharded, &batch, acting);
+        let b = sharded
+            .update_reusing(&batch, &mut activations, &mut ())
+            .unwrap();
+        assert!(!b.forward_reused);
+        // A restored checkpoint is other weights, whatever its counters say.
+        let mut restored = Learner::new(model(kind), config(), 7);
+        let batch = bandit_batch(&restored, &mut rng);
+        let acting = ActingWeights::of(restored.weights_generation(), restored.params());
+        let mut activations = rollout_activations(&restored, &batch, acting);
+        let checkpoint = Learner::new(model(kind), config(), 8).checkpoint(
+            RngState::capture(&ChaCha8Rng::seed_from_u64(1)),
+            "{}".into(),
+        );
+        restored.restore(checkpoint).unwrap();
+        let b = restored
+            .update_reusing(&batch, &mut activations, &mut ())
+            .unwrap();
+        assert!(!b.forward_reused);
     }
 }
