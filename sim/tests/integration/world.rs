@@ -833,12 +833,19 @@ fn every_observation_float_lies_within_the_documented_bound() {
                 let world = World::compile(&sc, &config).unwrap();
                 let (mut min, mut max) = (f32::INFINITY, f32::NEG_INFINITY);
                 for state in 0..world.num_states() {
-                    for &v in world.frame(state).iter().chain(world.detector_geometry(state)) {
+                    for &v in world
+                        .frame(state)
+                        .iter()
+                        .chain(world.detector_geometry(state))
+                    {
                         min = min.min(v);
                         max = max.max(v);
                     }
                     assert!(
-                        world.detector_base(state).iter().all(|s| (0.0..=1.0).contains(s)),
+                        world
+                            .detector_base(state)
+                            .iter()
+                            .all(|s| (0.0..=1.0).contains(s)),
                         "{:?} {room} {index}: a detector score outside [0, 1]",
                         config.version
                     );

@@ -247,12 +247,8 @@ fn wrong_credentials_never_get_in_and_a_rogue_publishers_messages_even_finite_po
         dims.detections_len(),
     )
     .unwrap();
-    let run_header = TrajectoryHeader::new(
-        &run_layout,
-        run.layout_hash(),
-        100,
-        dims.num_actions as u32,
-    );
+    let run_header =
+        TrajectoryHeader::new(&run_layout, run.layout_hash(), 100, dims.num_actions as u32);
     let mut run_payload = vec![0.0f32; run_layout.total_len()];
     {
         let regions = run_layout.split_mut(&mut run_payload).unwrap();
