@@ -491,9 +491,4 @@ impl RunConfig {
     pub fn frames_per_update(&self) -> u64 {
         (self.envs * self.rollout) as u64
     }
-
-    /// Reads and checks a `config.json`.
-    pub fn from_json(text: &str) -> Result<RunConfig, serde_json::Error> {
-        serde_json::from_str(text)
-    }
 }

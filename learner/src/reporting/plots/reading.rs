@@ -112,8 +112,9 @@ pub fn curves_from_run_dirs(dirs: &[PathBuf]) -> Result<Vec<CurveGroup>, PlotErr
     }
     let mut runs: Vec<Run> = Vec::with_capacity(dirs.len());
     for dir in dirs {
-        let identity = read_run_identity(&dir.join("config.json"))?;
-        let points = read_metrics_csv(&dir.join("metrics.csv"))?;
+        let run_dir = runtime::run_dir::RunDir::new(dir);
+        let identity = read_run_identity(&run_dir.config_path())?;
+        let points = read_metrics_csv(&run_dir.metrics_path())?;
         for other in &runs {
             let (a, b) = (&other.identity, &identity);
             if a.room != b.room || a.method != b.method {
