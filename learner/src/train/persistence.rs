@@ -3,7 +3,8 @@
 //! to the last few (written on a thread of their own, [`BackgroundCheckpoints`], so the
 //! update loop only pays for a copy of the learner's state), and the selection
 //! snapshots (one per tenth of the frame budget) that model selection later evaluates
-//! on the validation scenes.
+//! on the validation scenes. [`CheckpointSchedule`] is when each is written, the same
+//! for both trainers.
 //!
 //! File plumbing only; what a checkpoint holds is [`learning::checkpoint`]'s business.
 
@@ -226,6 +227,78 @@ impl BackgroundCheckpoints {
 impl Drop for BackgroundCheckpoints {
     fn drop(&mut self) {
         self.stop();
+    }
+}
+
+/// The checkpoint side of a training loop, the same in the serial trainer and in
+/// `learner serve`: after an update, a selection snapshot when one is due; between
+/// updates, the periodic checkpoint (a copy of the learner's state handed to
+/// [`BackgroundCheckpoints`]) every `every_s` seconds once an update has happened
+/// since the last one; at the end, the final checkpoint after the write in flight.
+pub struct CheckpointSchedule<'a> {
+    writer: CheckpointWriter<'a>,
+    snapshots: SnapshotSchedule,
+    background: BackgroundCheckpoints,
+    every_s: f64,
+    last: std::time::Instant,
+    last_updates: u64,
+}
+
+impl<'a> CheckpointSchedule<'a> {
+    /// The schedule of a run of `budget` frames whose learner is `learner` (fresh or
+    /// resumed), writing with `writer`, a periodic checkpoint every `every_s` seconds.
+    pub fn start(
+        writer: CheckpointWriter<'a>,
+        budget: u64,
+        learner: &Learner,
+        every_s: f64,
+    ) -> Result<CheckpointSchedule<'a>> {
+        let background = BackgroundCheckpoints::start(writer.run_dir.clone(), writer.keep)?;
+        Ok(CheckpointSchedule {
+            snapshots: SnapshotSchedule::new(budget, learner.counters().frames),
+            background,
+            writer,
+            every_s,
+            last: std::time::Instant::now(),
+            last_updates: learner.counters().updates,
+        })
+    }
+
+    /// Whether a selection snapshot is due after the update that brought the learner
+    /// to its frames (then [`CheckpointSchedule::snapshot`] writes it).
+    pub fn snapshot_due(&mut self, learner: &Learner) -> bool {
+        self.snapshots.due(learner.counters().frames)
+    }
+
+    /// Writes the selection snapshot of the learner as it is now.
+    pub fn snapshot(&self, learner: &Learner) -> Result<PathBuf> {
+        self.writer.snapshot(learner)
+    }
+
+    /// Reports a finished periodic write; true when a new one is due now (then
+    /// [`CheckpointSchedule::offer`] hands it over).
+    pub fn periodic_due(&mut self, learner: &Learner) -> bool {
+        if let Some(outcome) = self.background.poll() {
+            report_checkpoint(&outcome);
+        }
+        self.last.elapsed().as_secs_f64() >= self.every_s
+            && learner.counters().updates > self.last_updates
+            && !self.background.busy()
+    }
+
+    /// Hands a copy of the learner's state to the background writer.
+    pub fn offer(&mut self, learner: &Learner) {
+        self.background.offer(self.writer.state(learner));
+        self.last = std::time::Instant::now();
+        self.last_updates = learner.counters().updates;
+    }
+
+    /// The final checkpoint, after the periodic write in flight; its path.
+    pub fn finish(self, learner: &Learner) -> Result<PathBuf> {
+        if let Some(outcome) = self.background.finish() {
+            report_checkpoint(&outcome);
+        }
+        self.writer.checkpoint(learner)
     }
 }
 

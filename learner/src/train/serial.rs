@@ -13,7 +13,7 @@
 use crate::metrics_csv::{MetricsCsv, MetricsRow};
 use crate::train::common::{EPISODE_WINDOW, EpisodeWindow, learner_config, progress_line};
 use crate::train::flags::RunConfig;
-use crate::train::persistence::{self, CheckpointWriter, SnapshotSchedule};
+use crate::train::persistence::{self, CheckpointSchedule, CheckpointWriter};
 use anyhow::{Context, Result};
 use learning::model::{ActingWeights, Policy, RolloutActivations};
 use learning::update::{Learner, UpdateStats};
@@ -73,9 +73,8 @@ pub fn train_serial(
         keep: cfg.runtime.keep_checkpoints,
     };
     let resumed_at = learner.counters();
-    let mut snapshots = SnapshotSchedule::new(cfg.frames, resumed_at.frames);
-    let mut background =
-        persistence::BackgroundCheckpoints::start(run_dir.clone(), cfg.runtime.keep_checkpoints)?;
+    let mut checkpoints =
+        CheckpointSchedule::start(writer, cfg.frames, &learner, cfg.runtime.checkpoint_every_s)?;
     let (mut csv, wall_offset_s) =
         MetricsCsv::open_resumed(&run_dir.metrics_path(), resumed_at.frames)?;
 
@@ -109,7 +108,6 @@ pub fn train_serial(
     let start = Instant::now();
     let mut last_log = Instant::now();
     let mut last_log_frames = resumed_at.frames;
-    let mut last_checkpoint = Instant::now();
     let mut last: Option<UpdateStats> = None;
     let mut interrupted = false;
     while learner.counters().frames < cfg.frames {
@@ -141,17 +139,11 @@ pub fn train_serial(
         last = Some(stats);
         let frames = stats.counters.frames;
         watch.switch("checkpointing");
-        if snapshots.due(frames) {
-            writer.snapshot(&learner)?;
+        if checkpoints.snapshot_due(&learner) {
+            checkpoints.snapshot(&learner)?;
         }
-        if let Some(outcome) = background.poll() {
-            persistence::report_checkpoint(&outcome);
-        }
-        if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s
-            && !background.busy()
-        {
-            background.offer(writer.state(&learner));
-            last_checkpoint = Instant::now();
+        if checkpoints.periodic_due(&learner) {
+            checkpoints.offer(&learner);
         }
         watch.switch("logging");
         let done = frames >= cfg.frames;
@@ -174,10 +166,7 @@ pub fn train_serial(
     // Final checkpoint (the serial loop draws its random numbers from the collector,
     // whose stream a resumed run re-seeds; the checkpoint carries the run's RNG state).
     watch.switch("checkpointing");
-    if let Some(outcome) = background.finish() {
-        persistence::report_checkpoint(&outcome);
-    }
-    let checkpoint = writer.checkpoint(&learner)?;
+    let checkpoint = checkpoints.finish(&learner)?;
     let counters = learner.counters();
     let timing = watch.breakdown(counters.frames - resumed_at.frames);
     let timing_path = run_dir.timing_path("serial");

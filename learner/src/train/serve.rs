@@ -35,9 +35,7 @@
 
 use crate::metrics_csv::{MetricsCsv, MetricsRow};
 use crate::train::common::{EPISODE_WINDOW, EpisodeWindow, learner_config, progress_line};
-use crate::train::persistence::{
-    BackgroundCheckpoints, CheckpointWriter, SnapshotSchedule, report_checkpoint, resume,
-};
+use crate::train::persistence::{CheckpointSchedule, CheckpointWriter, resume};
 use anyhow::{Context, Result};
 use learning::checkpoint::TrainingCounters;
 use learning::model::ModelDims;
@@ -491,9 +489,8 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         run_dir,
         keep: cfg.runtime.keep_checkpoints,
     };
-    let mut snapshots = SnapshotSchedule::new(cfg.frames, learner.counters().frames);
-    let mut background =
-        BackgroundCheckpoints::start(run_dir.clone(), cfg.runtime.keep_checkpoints)?;
+    let mut checkpoints =
+        CheckpointSchedule::start(writer, cfg.frames, &learner, cfg.runtime.checkpoint_every_s)?;
 
     // Transport: one node, the run's two services, our two ports.
     let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
@@ -568,8 +565,6 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
 
     let start_updates = learner.counters().updates;
     let start_frames = learner.counters().frames;
-    let mut last_checkpoint = Instant::now();
-    let mut last_checkpoint_updates = learner.counters().updates;
     let mut last: Option<UpdateStats> = None;
     let mut pending = VecDeque::new();
     let mut local_round = VecDeque::new();
@@ -638,9 +633,9 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
                                 learner.params(),
                             )?;
                         }
-                        if snapshots.due(stats.counters.frames) {
+                        if checkpoints.snapshot_due(&learner) {
                             watch.switch("checkpointing");
-                            writer.snapshot(&learner)?;
+                            checkpoints.snapshot(&learner)?;
                         }
                     }
                     Err(error) => {
@@ -672,17 +667,9 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         }
 
         // Periodic checkpoint: a copy of the state here, the write on its own thread.
-        if let Some(outcome) = background.poll() {
-            report_checkpoint(&outcome);
-        }
-        if last_checkpoint.elapsed().as_secs_f64() >= cfg.runtime.checkpoint_every_s
-            && counters.updates > last_checkpoint_updates
-            && !background.busy()
-        {
+        if checkpoints.periodic_due(&learner) {
             watch.switch("checkpointing");
-            background.offer(writer.state(&learner));
-            last_checkpoint = Instant::now();
-            last_checkpoint_updates = counters.updates;
+            checkpoints.offer(&learner);
         }
 
         if !received_any {
@@ -694,10 +681,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     // Final checkpoint, always (also on a signal: nothing newer than it is lost),
     // after the periodic write in flight.
     watch.switch("checkpointing");
-    if let Some(outcome) = background.finish() {
-        report_checkpoint(&outcome);
-    }
-    let checkpoint = writer.checkpoint(&learner)?;
+    let checkpoint = checkpoints.finish(&learner)?;
     let counters = learner.counters();
     save_timing(&watch, counters.frames - start_frames, run_dir);
     say!(
