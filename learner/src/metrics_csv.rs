@@ -349,6 +349,71 @@ impl MetricsCsv {
     }
 }
 
+/// When a training loop writes a metrics row, the same in the serial trainer and in
+/// `learner serve`: every `log_every_s` seconds and at the end of the budget, once an
+/// update has happened since the last row; the row's wall time continues the run's
+/// (across resumes) and its rate is the frames since the last row over the time.
+#[derive(Debug)]
+pub struct MetricsLog {
+    csv: MetricsCsv,
+    /// Wall time of the run before this process.
+    wall_offset_s: f64,
+    start: std::time::Instant,
+    last_row: std::time::Instant,
+    last_row_frames: u64,
+    logged_updates: u64,
+}
+
+impl MetricsLog {
+    /// The log of a process whose learner starts at `counters` (fresh or resumed),
+    /// appending to `csv` (from [`MetricsCsv::open_resumed`], with its wall offset).
+    pub fn new(
+        (csv, wall_offset_s): (MetricsCsv, f64),
+        counters: learning::checkpoint::TrainingCounters,
+    ) -> MetricsLog {
+        let now = std::time::Instant::now();
+        MetricsLog {
+            csv,
+            wall_offset_s,
+            start: now,
+            last_row: now,
+            last_row_frames: counters.frames,
+            logged_updates: counters.updates,
+        }
+    }
+
+    /// The row of `stats` (the newest update's) when one is due: `log_every_s` since
+    /// the last row or the budget reached, and an update since the last row.
+    pub fn row_if_due(
+        &self,
+        (log_every_s, budget): (f64, u64),
+        stats: &learning::update::UpdateStats,
+        window: &EpisodeWindow,
+    ) -> Option<MetricsRow> {
+        let counters = stats.counters;
+        let elapsed = self.last_row.elapsed().as_secs_f64();
+        let due = counters.frames >= budget || elapsed >= log_every_s;
+        if counters.updates <= self.logged_updates || !due {
+            return None;
+        }
+        Some(MetricsRow::from_update(
+            self.wall_offset_s + self.start.elapsed().as_secs_f64(),
+            (counters.frames - self.last_row_frames) as f64 / elapsed.max(1e-9),
+            window,
+            stats,
+        ))
+    }
+
+    /// Appends `row` and starts the next interval.
+    pub fn append(&mut self, row: &MetricsRow, updates: u64) -> Result<()> {
+        self.csv.append(row)?;
+        self.last_row = std::time::Instant::now();
+        self.last_row_frames = row.frames;
+        self.logged_updates = updates;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

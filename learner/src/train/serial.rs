@@ -10,7 +10,7 @@
 //! Plumbing (run directory, clock, progress lines, CSV) lives in [`train_serial`];
 //! the math is all in `learning`.
 
-use crate::metrics_csv::{MetricsCsv, MetricsRow};
+use crate::metrics_csv::{MetricsCsv, MetricsLog};
 use crate::train::common::{EPISODE_WINDOW, EpisodeWindow, learner_config, progress_line};
 use crate::train::flags::RunConfig;
 use crate::train::persistence::{self, CheckpointSchedule, CheckpointWriter};
@@ -75,8 +75,10 @@ pub fn train_serial(
     let resumed_at = learner.counters();
     let mut checkpoints =
         CheckpointSchedule::start(writer, cfg.frames, &learner, cfg.runtime.checkpoint_every_s)?;
-    let (mut csv, wall_offset_s) =
-        MetricsCsv::open_resumed(&run_dir.metrics_path(), resumed_at.frames)?;
+    let mut metrics = MetricsLog::new(
+        MetricsCsv::open_resumed(&run_dir.metrics_path(), resumed_at.frames)?,
+        resumed_at,
+    );
 
     // Environments: a resumed run draws a fresh stream (episodes in flight at the
     // checkpoint are not restored), determined by the run seed and the update count.
@@ -106,8 +108,6 @@ pub fn train_serial(
     }
 
     let start = Instant::now();
-    let mut last_log = Instant::now();
-    let mut last_log_frames = resumed_at.frames;
     let mut last: Option<UpdateStats> = None;
     let mut interrupted = false;
     while learner.counters().frames < cfg.frames {
@@ -137,7 +137,6 @@ pub fn train_serial(
             .update_reusing(&batch, &mut activations, &mut watch)
             .context("update failed")?;
         last = Some(stats);
-        let frames = stats.counters.frames;
         watch.switch("checkpointing");
         if checkpoints.snapshot_due(&learner) {
             checkpoints.snapshot(&learner)?;
@@ -146,20 +145,11 @@ pub fn train_serial(
             checkpoints.offer(&learner);
         }
         watch.switch("logging");
-        let done = frames >= cfg.frames;
-        if done || last_log.elapsed().as_secs_f64() >= cfg.log_every_s {
-            let row = MetricsRow::from_update(
-                wall_offset_s + start.elapsed().as_secs_f64(),
-                (frames - last_log_frames) as f64 / last_log.elapsed().as_secs_f64().max(1e-9),
-                &window,
-                &stats,
-            );
-            csv.append(&row)?;
+        if let Some(row) = metrics.row_if_due((cfg.log_every_s, cfg.frames), &stats, &window) {
+            metrics.append(&row, stats.counters.updates)?;
             if verbose {
                 println!("{}", progress_line(&row, cfg.frames));
             }
-            last_log = Instant::now();
-            last_log_frames = frames;
         }
     }
 

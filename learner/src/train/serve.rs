@@ -33,11 +33,10 @@
 //! that fail to read are reported and renamed to `*.ckpt.corrupt`, so that neither the
 //! next resume nor pruning ever considers them again.
 
-use crate::metrics_csv::{MetricsCsv, MetricsRow};
+use crate::metrics_csv::{MetricsCsv, MetricsLog, MetricsRow};
 use crate::train::common::{EPISODE_WINDOW, EpisodeWindow, learner_config, progress_line};
 use crate::train::persistence::{CheckpointSchedule, CheckpointWriter, resume};
 use anyhow::{Context, Result};
-use learning::checkpoint::TrainingCounters;
 use learning::model::ModelDims;
 use learning::trajectory::TrajectoryBatch;
 use learning::update::{Learner, UpdateStats};
@@ -404,63 +403,26 @@ impl Intake {
     }
 }
 
-/// The progress line and the metrics.csv row, every `log_every_s` and at the end.
-struct Progress {
-    csv: MetricsCsv,
-    /// Wall time of the run before this process (continued across resumes).
-    wall_offset_s: f64,
-    start: Instant,
-    last_log: Instant,
-    last_log_frames: u64,
-    logged_updates: u64,
-}
-
-impl Progress {
-    fn new(csv: MetricsCsv, wall_offset_s: f64, counters: TrainingCounters) -> Progress {
-        Progress {
-            csv,
-            wall_offset_s,
-            start: Instant::now(),
-            last_log: Instant::now(),
-            last_log_frames: counters.frames,
-            logged_updates: counters.updates,
-        }
-    }
-
-    /// Logs `stats` (the newest update's) when a line is due and there was an update
-    /// since the last one; true when it logged.
-    fn log_if_due(
-        &mut self,
-        cfg: &RunConfig,
-        stats: &UpdateStats,
-        intake: &Intake,
-        actors: ActorCount,
-    ) -> Result<bool> {
-        let counters = stats.counters;
-        let done = counters.frames >= cfg.frames;
-        let due = self.last_log.elapsed().as_secs_f64() >= cfg.log_every_s;
-        if counters.updates <= self.logged_updates || !(done || due) {
-            return Ok(false);
-        }
-        let elapsed = self.last_log.elapsed().as_secs_f64().max(1e-9);
-        let mut row = MetricsRow::from_update(
-            self.wall_offset_s + self.start.elapsed().as_secs_f64(),
-            (counters.frames - self.last_log_frames) as f64 / elapsed,
-            &intake.window,
-            stats,
-        );
-        row.messages_dropped = intake.dropped.total();
-        row.messages_lost = intake.gaps.lost();
-        self.csv.append(&row)?;
-        say!(
-            "{}",
-            serve_progress_line(&row, cfg.frames, &intake.dropped, &intake.gaps, actors)
-        );
-        self.last_log = Instant::now();
-        self.last_log_frames = counters.frames;
-        self.logged_updates = counters.updates;
-        Ok(true)
-    }
+/// Writes the metrics row and the progress line of `stats` when one is due
+/// ([`MetricsLog`]), with the multi-process counters; true when it logged.
+fn log_if_due(
+    log: &mut MetricsLog,
+    cfg: &RunConfig,
+    stats: &UpdateStats,
+    intake: &Intake,
+    actors: ActorCount,
+) -> Result<bool> {
+    let Some(mut row) = log.row_if_due((cfg.log_every_s, cfg.frames), stats, &intake.window) else {
+        return Ok(false);
+    };
+    row.messages_dropped = intake.dropped.total();
+    row.messages_lost = intake.gaps.lost();
+    log.append(&row, stats.counters.updates)?;
+    say!(
+        "{}",
+        serve_progress_line(&row, cfg.frames, &intake.dropped, &intake.gaps, actors)
+    );
+    Ok(true)
 }
 
 /// `learner serve`: runs the learner process until the budget or a signal (see the
@@ -547,7 +509,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let mut intake = Intake::new(&cfg, &dims, messages_per_update);
     let (csv, wall_offset_s) =
         MetricsCsv::open_resumed(&run_dir.metrics_path(), learner.counters().frames)?;
-    let mut progress = Progress::new(csv, wall_offset_s, learner.counters());
+    let mut progress = MetricsLog::new((csv, wall_offset_s), learner.counters());
 
     say!(
         "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {} update thread(s), {} frames; run {}",
@@ -653,7 +615,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         if let Some(stats) = &last {
             watch.switch("logging");
             let actors = actor_count(trajectories.publisher_count(), &gateway);
-            if progress.log_if_due(&cfg, stats, &intake, actors)? {
+            if log_if_due(&mut progress, &cfg, stats, &intake, actors)? {
                 save_timing(&watch, counters.frames - start_frames, run_dir);
             }
         }
