@@ -48,6 +48,7 @@
 //! | `len` | u64 | 1 | number of parameters P |
 //! | payload | f32 | [P] | the flat parameter buffer |
 
+use super::domain::ValueDomain;
 use iceoryx2::prelude::ZeroCopySend;
 use sim::catalog::NUM_CATEGORIES;
 use sim::catalog::RoomType;
@@ -588,14 +589,14 @@ pub struct TrajectoryRegionsMut<'a> {
 
 /// Read-only regions, only reachable through a validated [`TrajectoryView`].
 #[derive(Clone, Copy, Debug)]
-struct TrajectoryRegions<'a> {
-    visual: &'a [f32],
-    scores: &'a [f32],
-    targets: &'a [f32],
-    actions: &'a [f32],
-    rewards: &'a [f32],
-    dones: &'a [f32],
-    behaviour_log_probs: &'a [f32],
+pub(super) struct TrajectoryRegions<'a> {
+    pub(super) visual: &'a [f32],
+    pub(super) scores: &'a [f32],
+    pub(super) targets: &'a [f32],
+    pub(super) actions: &'a [f32],
+    pub(super) rewards: &'a [f32],
+    pub(super) dones: &'a [f32],
+    pub(super) behaviour_log_probs: &'a [f32],
 }
 
 /// What a receiver expects of every trajectory; anything else is refused.
@@ -609,41 +610,6 @@ pub struct Expectation {
     pub num_actions: u32,
     /// The values the task can produce: a finite value outside is refused too.
     pub domain: ValueDomain,
-}
-
-/// The values a trajectory of the task can hold, beyond being finite: a message
-/// outside them is refused ([`MessageError::OutOfDomain`]), so a buggy actor or a
-/// holder of the remote credentials cannot feed the update a reward of 1e6.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ValueDomain {
-    /// The reward values a step can carry; `None`: any finite reward.
-    pub rewards: Option<[f32; 2]>,
-    /// Every visual and detector float lies within `[-bound, bound]`.
-    pub observation_bound: f32,
-    /// Behaviour log-probabilities lie within `[min_log_prob, 0]`.
-    pub min_log_prob: f32,
-}
-
-impl ValueDomain {
-    /// The navigation task's domain: rewards are `sim::env::SUCCESS_REWARD` or
-    /// `sim::env::STEP_REWARD`, observations within `sim::env::OBSERVATION_BOUND`,
-    /// log-probs no lower than the sampler can report over `num_actions`
-    /// ([`crate::rollout::min_behaviour_log_prob`]).
-    pub fn navigation(num_actions: usize) -> ValueDomain {
-        ValueDomain {
-            rewards: Some([sim::env::SUCCESS_REWARD, sim::env::STEP_REWARD]),
-            observation_bound: sim::env::OBSERVATION_BOUND,
-            min_log_prob: crate::rollout::min_behaviour_log_prob(num_actions),
-        }
-    }
-
-    /// Only finiteness (and log-probs at most 0): for transport tests and benches,
-    /// whose payloads are tags, not a task's values.
-    pub const ANY_FINITE: ValueDomain = ValueDomain {
-        rewards: None,
-        observation_bound: f32::MAX,
-        min_log_prob: f32::MIN,
-    };
 }
 
 /// A validated trajectory, read in place from the received sample. Only
@@ -736,48 +702,6 @@ fn check_finite(region: Region, values: &[f32]) -> Result<(), MessageError> {
         index,
         value,
     })
-}
-
-/// The checks of [`ValueDomain`] on values already known to be finite. Each is one
-/// branch-free pass; the search for the culprit only runs on a bad message.
-fn check_domain(regions: &TrajectoryRegions<'_>, domain: &ValueDomain) -> Result<(), MessageError> {
-    let first_outside =
-        |region: Region, values: &[f32], inside: &dyn Fn(f32) -> bool, allowed: String| {
-            if values.iter().all(|&v| inside(v)) {
-                return Ok(());
-            }
-            let (index, &value) = values
-                .iter()
-                .enumerate()
-                .find(|(_, v)| !inside(**v))
-                .unwrap_or((0, &f32::NAN));
-            Err(MessageError::OutOfDomain {
-                region,
-                index,
-                value,
-                allowed,
-            })
-        };
-    if let Some(rewards) = domain.rewards {
-        first_outside(
-            Region::Rewards,
-            regions.rewards,
-            &|v| rewards.contains(&v),
-            format!("one of {rewards:?}"),
-        )?;
-    }
-    let bound = domain.observation_bound;
-    let within = |v: f32| v.abs() <= bound;
-    let allowed = || format!("within [-{bound}, {bound}]");
-    first_outside(Region::Visual, regions.visual, &within, allowed())?;
-    first_outside(Region::Scores, regions.scores, &within, allowed())?;
-    let floor = domain.min_log_prob;
-    first_outside(
-        Region::BehaviourLogProbs,
-        regions.behaviour_log_probs,
-        &|v| v >= floor,
-        format!("at least {floor}"),
-    )
 }
 
 /// The longest episode any room type allows (200 steps in living rooms): a summary
@@ -951,7 +875,7 @@ pub fn validate<'a>(
             return Err(MessageError::PositiveLogProb { index, value });
         }
     }
-    check_domain(&regions, &expected.domain)?;
+    super::domain::check_domain(&regions, &expected.domain)?;
     Ok(TrajectoryView {
         header,
         layout,

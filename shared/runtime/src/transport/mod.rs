@@ -53,16 +53,18 @@
 //! - [`shutdown`]: `ShutdownFlag` (SIGINT/SIGTERM through signal-hook).
 
 pub mod batch_mapping;
+pub mod domain;
 pub mod messages;
 pub mod services;
 pub mod shutdown;
 
 pub use batch_mapping::{BatchCopyError, copy_message_into_batch};
+pub use domain::ValueDomain;
 pub use messages::{
     EpisodeSummary, Expectation, MAX_ENV_STEPS_PER_MESSAGE, MAX_EPISODES_PER_MESSAGE,
     MESSAGE_VERSION, MessageError, Region, TRAJECTORY_MAGIC, TrajectoryHeader, TrajectoryLayout,
-    TrajectoryRegionsMut, TrajectoryView, ValueDomain, WEIGHTS_MAGIC, WeightsExpectation,
-    WeightsHeader, WeightsView, decode_index, encode_index, validate, validate_weights,
+    TrajectoryRegionsMut, TrajectoryView, WEIGHTS_MAGIC, WeightsExpectation, WeightsHeader,
+    WeightsView, decode_index, encode_index, validate, validate_weights,
 };
 pub use services::{
     DeadNodeCleanup, Ipc, ReceivedTrajectory, ServiceNames, Services, TrajectoryLoan,
