@@ -241,11 +241,7 @@ impl GradientWorker {
         let (visual_len, scores_len) = (dims.visual_len, dims.detections_len());
         self.logits.resize(rows * actions, 0.0);
         self.values.resize(rows, 0.0);
-        self.bootstrap_logits.resize(envs * actions, 0.0);
-        self.bootstrap_values.resize(envs, 0.0);
-        self.d_logits.resize(rows * actions, 0.0);
-        self.d_values.resize(rows, 0.0);
-
+        self.size_gradient_buffers(actions, steps, envs);
         self.bootstrap_values(model, params, batch)?;
         // Forward over the T * B acting observations
         let inputs = acting_inputs(batch, visual_len, scores_len);
@@ -292,12 +288,7 @@ impl GradientWorker {
         activations: &mut RolloutActivations<f32>,
         marks: &mut impl PhaseMarks,
     ) -> Result<LossStats, UpdateError> {
-        let (envs, rows) = (batch.envs, batch.steps * batch.envs);
-        self.d_logits.resize(rows * model.dims().num_actions, 0.0);
-        self.d_values.resize(rows, 0.0);
-        self.bootstrap_logits
-            .resize(envs * model.dims().num_actions, 0.0);
-        self.bootstrap_values.resize(envs, 0.0);
+        self.size_gradient_buffers(model.dims().num_actions, batch.steps, batch.envs);
         self.bootstrap_values(model, params, batch)?;
         let (workspace, logits, values) = activations.parts();
         let tail = GradientTail {
@@ -308,6 +299,16 @@ impl GradientWorker {
         };
         let outputs = (logits, values, &self.bootstrap_values[..]);
         tail.run(model, params, loss_config, batch, outputs, workspace, marks)
+    }
+
+    /// Sizes the bootstrap outputs and the loss's output gradients for a batch of
+    /// `steps` x `envs` (the acting logits and values only the recomputing path needs).
+    fn size_gradient_buffers(&mut self, actions: usize, steps: usize, envs: usize) {
+        let rows = steps * envs;
+        self.bootstrap_logits.resize(envs * actions, 0.0);
+        self.bootstrap_values.resize(envs, 0.0);
+        self.d_logits.resize(rows * actions, 0.0);
+        self.d_values.resize(rows, 0.0);
     }
 
     /// V(x_T) of every environment into `bootstrap_values` (sized by the caller).
