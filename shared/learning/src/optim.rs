@@ -208,6 +208,81 @@ impl RmsProp {
     }
 }
 
+/// How RMSProp moves one named tensor, read from its squared-gradient averages: the
+/// diagnostic for tensors whose gradients are so small that ε, not `sqrt(v)`, sets their
+/// step (then RMSProp is plain SGD with learning rate `lr / ε` for them).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TensorStepScale {
+    /// The tensor's name in the parameter layout.
+    pub name: String,
+    /// Elements.
+    pub len: usize,
+    /// Root mean square of the parameters.
+    pub param_rms: f64,
+    /// Root mean square of the gradient as RMSProp has seen it: `sqrt(mean v)`.
+    pub grad_rms: f64,
+    /// Share of elements with `sqrt(v) < ε` (their step is set mostly by ε).
+    pub below_eps: f64,
+    /// Mean of `sqrt(v) / (sqrt(v) + ε)`: 1 when every element's step is normalised by
+    /// its own gradient scale, near 0 when ε dominates.
+    pub normalisation: f64,
+    /// Typical step relative to the parameters' scale at learning rate `lr`, with a
+    /// gradient of its own RMS: `lr · RMS(sqrt(v) / (sqrt(v) + ε)) / param_rms`
+    /// (infinite for a tensor that is all zeros).
+    pub relative_step: f64,
+}
+
+/// [`TensorStepScale`] of every tensor of `layout`, from `params` and RMSProp's
+/// `square_avg` (both as long as the layout), at learning rate `lr` and ε `eps`.
+pub fn tensor_step_scales(
+    layout: &crate::params::ParamLayout,
+    params: &[f32],
+    square_avg: &[f32],
+    lr: f64,
+    eps: f64,
+) -> Result<Vec<TensorStepScale>, OptimError> {
+    for (what, actual) in [("params", params.len()), ("square_avg", square_avg.len())] {
+        if actual != layout.len() {
+            return Err(OptimError::Length {
+                what,
+                expected: layout.len(),
+                actual,
+            });
+        }
+    }
+    let scales = layout
+        .entries()
+        .iter()
+        .map(|entry| {
+            let range = entry.range();
+            let n = entry.len().max(1) as f64;
+            let mean_square =
+                |values: &[f32]| values.iter().map(|&x| f64::from(x) * f64::from(x)).sum::<f64>() / n;
+            let v = &square_avg[range.clone()];
+            let param_rms = mean_square(&params[range]).sqrt();
+            let grad_rms = (v.iter().map(|&x| f64::from(x)).sum::<f64>() / n).sqrt();
+            let (mut below, mut normalisation, mut normalisation_sq) = (0usize, 0.0, 0.0);
+            for &square in v {
+                let root = f64::from(square).sqrt();
+                below += usize::from(root < eps);
+                let ratio = root / (root + eps);
+                normalisation += ratio;
+                normalisation_sq += ratio * ratio;
+            }
+            TensorStepScale {
+                name: entry.name.clone(),
+                len: entry.len(),
+                param_rms,
+                grad_rms,
+                below_eps: below as f64 / n,
+                normalisation: normalisation / n,
+                relative_step: lr * (normalisation_sq / n).sqrt() / param_rms,
+            }
+        })
+        .collect();
+    Ok(scales)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -219,6 +294,32 @@ mod tests {
     /// Equal to f32 precision (relative 1e-6: a few ulps).
     fn close(a: f32, b: f64) -> bool {
         (f64::from(a) - b).abs() <= 1e-6 * b.abs().max(1e-3)
+    }
+
+    #[test]
+    fn step_scales_read_each_tensor_of_the_layout() {
+        use crate::params::{ParamInit, ParamLayout};
+        let mut layout = ParamLayout::new("test");
+        layout.push("a", &[2], ParamInit::Zeros);
+        layout.push("b", &[2], ParamInit::Zeros);
+        // a: v = 1/16 (sqrt 1/4 = eps), 9/16 (sqrt 3/4); b: v = 0 everywhere.
+        let params = [3.0f32, 4.0, 1.0, -1.0];
+        let square_avg = [0.0625f32, 0.5625, 0.0, 0.0];
+        let scales = tensor_step_scales(&layout, &params, &square_avg, 1e-3, 0.25).unwrap();
+        let a = &scales[0];
+        assert_eq!((a.name.as_str(), a.len), ("a", 2));
+        assert!((a.param_rms - 12.5f64.sqrt()).abs() < 1e-6);
+        assert!((a.grad_rms - 0.3125f64.sqrt()).abs() < 1e-6);
+        assert_eq!(a.below_eps, 0.0, "sqrt(v) = eps is not below it");
+        assert!((a.normalisation - (0.5 + 0.75) / 2.0).abs() < 1e-6);
+        let rms_ratio = ((0.25 + 0.5625) / 2.0f64).sqrt();
+        assert!((a.relative_step - 1e-3 * rms_ratio / 12.5f64.sqrt()).abs() < 1e-9);
+        let b = &scales[1];
+        assert_eq!((b.below_eps, b.normalisation, b.relative_step), (1.0, 0.0, 0.0));
+        assert!(matches!(
+            tensor_step_scales(&layout, &params, &square_avg[..3], 1e-3, 0.25),
+            Err(OptimError::Length { what: "square_avg", .. })
+        ));
     }
 
     #[test]
