@@ -31,8 +31,9 @@ usage: scripts/reproduce.sh [options]
   --no-stop-rooms LIST   rooms trained without Stop (default kitchen,living_room,bedroom,bathroom; "" for none)
   --stop-rooms LIST      rooms trained with Stop (default kitchen,bathroom; "" for none)
   --methods LIST         models by their slugs, any of `learner train --help`'s --model
-                         values (a3c,a3c-blind,a3c-scores,gcn,tc-gcn; default a3c,a3c-scores,gcn),
-                         and tc-gcn-identity (TC-GCN with --graph identity, its no-prior control)
+                         values (a3c,a3c-blind,a3c-scores,gcn,tc-gcn,tc-gcn-self; default
+                         a3c,a3c-scores,gcn), and MODEL-identity (tc-gcn-identity,
+                         tc-gcn-self-identity: the model on --graph identity, its no-prior control)
   --world v1|v2|anchor   world definition of every run and baseline (default v2; docs/WORLD.md)
   --world-file FILE      a world definition as JSON instead of --world's preset (docs/WORLD.md)
   --seeds LIST           training seeds (default 1,2,3)
@@ -134,13 +135,13 @@ fi
 # Methods are the model registry's slugs; the learner knows them (model-info refuses
 # any other name with the list of valid ones).
 for method in $(split "$METHODS"); do
-    [[ "$method" == tc-gcn-identity ]] && continue
-    "$LEARNER" model-info --model "$method" >/dev/null || die "unknown method '$method'"
+    "$LEARNER" model-info --model "${method%-identity}" >/dev/null || die "unknown method '$method'"
 done
-# The train flags of a method: its model, and for tc-gcn-identity the identity graph.
+# The train flags of a method: its model, and for <model>-identity (tc-gcn-identity,
+# tc-gcn-self-identity) that model on the identity graph.
 method_flags() {
     case "$1" in
-        tc-gcn-identity) echo "--model tc-gcn --graph identity" ;;
+        *-identity) echo "--model ${1%-identity} --graph identity" ;;
         *) echo "--model $1" ;;
     esac
 }

@@ -192,6 +192,15 @@ pub fn run_method_name(kind: ModelKind, graph: &GraphVariant) -> String {
     }
 }
 
+/// The no-prior controls the reports compare with: every target-conditioned graph
+/// kind on the identity graph (`TC-GCN identity`), with the kind it controls.
+pub fn identity_controls() -> impl Iterator<Item = (ModelKind, String)> {
+    ModelKind::ALL
+        .into_iter()
+        .filter(|kind| kind.target_graph().is_some())
+        .map(|kind| (kind, run_method_name(kind, &GraphVariant::Identity)))
+}
+
 /// The table name of a run from its config: [`run_method_name`], with the graph
 /// file's name in parentheses when a GCN was trained on the user's graph
 /// (`GCN (vg.json)`, `GCN drop-edges:0.4 (vg.json)`), so it gets rows of its own.

@@ -140,8 +140,8 @@ pub fn claim_table(runs: &[RunRecord]) -> String {
 }
 
 /// Novel targets one by one: per room and Stop setting, for each novel category of
-/// the unseen scenes, each method's (the tables' methods and TC-GCN's identity-graph
-/// control) success rate and the share of its episodes that
+/// the unseen scenes, each method's (the tables' methods and the target-conditioned
+/// kinds' identity-graph controls) success rate and the share of its episodes that
 /// ran out of steps (the rest of the failures stopped, or gave up, elsewhere), pooled
 /// over the method's seeds. Where a method fails, this says whether it searched in vain
 /// or stopped at the wrong thing.
@@ -155,8 +155,10 @@ pub fn novel_target_table(runs: &[RunRecord]) -> String {
                 r.config.room == room && r.config.with_stop == with_stop && r.report.is_some()
             }) {
                 let method = canonical_method(&run.method());
-                // The tables' methods (and TC-GCN identity), not Table 3's variants.
-                if !is_table_method(&method) && method != "TC-GCN identity" {
+                // The tables' methods and the identity controls, not Table 3's variants.
+                let identity_control =
+                    crate::eval::command::identity_controls().any(|(_, name)| name == method);
+                if !is_table_method(&method) && !identity_control {
                     continue;
                 }
                 match methods.iter_mut().find(|(m, _)| *m == method) {

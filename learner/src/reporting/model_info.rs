@@ -115,7 +115,7 @@ fn print_model(model: &Model<f32>, kind: ModelKind, preset: Preset, sizes: &Mode
     let dims = model.dims();
     let (fwd, bwd) = flops_per_frame(kind, dims, &sizes);
     let (fwd_call, bwd_call) = flops_per_call(kind, dims, &sizes);
-    let node_width = if kind == ModelKind::TcGcn {
+    let node_width = if kind.target_graph().is_some() {
         format!(", G_t={}", sizes.node_hidden)
     } else {
         String::new()

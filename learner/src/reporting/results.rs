@@ -526,18 +526,21 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
          ran out of steps, over all of a method's seeds (250 episodes per scene each).\n\n",
     );
     out.push_str(&super::comparisons::novel_target_table(&runs));
-    for (a, b, title) in [
-        (
-            "TC-GCN",
-            "A3C-scores",
-            "TC-GCN against A3C-scores (what a prior that reaches the target adds)",
-        ),
-        (
-            "TC-GCN",
-            "TC-GCN identity",
-            "TC-GCN against its identity graph (what the graph's edges add)",
-        ),
-    ] {
+    let mut comparisons = Vec::new();
+    for (kind, identity) in crate::eval::command::identity_controls() {
+        let label = kind.label();
+        comparisons.push((
+            label.to_string(),
+            "A3C-scores".to_string(),
+            format!("{label} against A3C-scores (what a prior that reaches the target adds)"),
+        ));
+        comparisons.push((
+            label.to_string(),
+            identity,
+            format!("{label} against its identity graph (what the graph's edges add)"),
+        ));
+    }
+    for (a, b, title) in &comparisons {
         let table = super::comparisons::comparison_table(&runs, a, b);
         if !table.starts_with("No room") {
             let _ = write!(out, "## {title}\n\nAs above.\n\n{table}\n");

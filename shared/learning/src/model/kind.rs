@@ -23,6 +23,22 @@ pub enum ModelKind {
     /// A3C plus a target-conditioned, permutation-equivariant graph branch: per-node
     /// detector evidence and the target flag in every node ([`target_graph`]).
     TcGcn,
+    /// TC-GCN whose layers keep each node's own features on a path of their own,
+    /// `Â (X W) + X W_self`, so that a neighbour's evidence cannot pass for the node's
+    /// ([`NodeUpdate::SelfAndNeighbours`]).
+    TcGcnSelf,
+}
+
+/// How a layer of the target-conditioned graph branch combines a node's own features
+/// with its neighbours'.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum NodeUpdate {
+    /// `Â (X W)`: through Â's self-loop only, so a node's own evidence is averaged with
+    /// its neighbours' (weight `1 / (d + 1)` for a node of degree `d`).
+    Mixed,
+    /// `Â (X W) + X W_self`: the node's own features through a weight of their own,
+    /// its neighbours' through Â (GraphSAGE's separation, Hamilton et al. 2017).
+    SelfAndNeighbours,
 }
 
 /// What a model variant is and reads: one row of the registry ([`ModelKind::info`]).
@@ -42,16 +58,21 @@ pub struct ModelInfo {
     pub uses_graph: bool,
     /// Whether the network is told the target (everything but the blind control).
     pub knows_target: bool,
+    /// The target-conditioned graph branch's node update, for the kinds that have that
+    /// branch (and so a `--graph identity` control that reports and scripts name
+    /// `<label> identity` and `<slug>-identity`).
+    pub target_graph: Option<NodeUpdate>,
 }
 
 impl ModelKind {
     /// Every kind, in table order.
-    pub const ALL: [ModelKind; 5] = [
+    pub const ALL: [ModelKind; 6] = [
         ModelKind::A3c,
         ModelKind::A3cBlind,
         ModelKind::A3cScores,
         ModelKind::Gcn,
         ModelKind::TcGcn,
+        ModelKind::TcGcnSelf,
     ];
 
     /// The registry row of this kind.
@@ -64,6 +85,7 @@ impl ModelKind {
                 uses_scores: false,
                 uses_graph: false,
                 knows_target: true,
+                target_graph: None,
             },
             ModelKind::A3cBlind => ModelInfo {
                 slug: "a3c-blind",
@@ -72,6 +94,7 @@ impl ModelKind {
                 uses_scores: false,
                 uses_graph: false,
                 knows_target: false,
+                target_graph: None,
             },
             ModelKind::A3cScores => ModelInfo {
                 slug: "a3c-scores",
@@ -80,6 +103,7 @@ impl ModelKind {
                 uses_scores: true,
                 uses_graph: false,
                 knows_target: true,
+                target_graph: None,
             },
             ModelKind::Gcn => ModelInfo {
                 slug: "gcn",
@@ -88,6 +112,7 @@ impl ModelKind {
                 uses_scores: true,
                 uses_graph: true,
                 knows_target: true,
+                target_graph: None,
             },
             ModelKind::TcGcn => ModelInfo {
                 slug: "tc-gcn",
@@ -96,6 +121,16 @@ impl ModelKind {
                 uses_scores: true,
                 uses_graph: true,
                 knows_target: true,
+                target_graph: Some(NodeUpdate::Mixed),
+            },
+            ModelKind::TcGcnSelf => ModelInfo {
+                slug: "tc-gcn-self",
+                label: "TC-GCN-self",
+                description: "TC-GCN-self (own evidence on its own path)",
+                uses_scores: true,
+                uses_graph: true,
+                knows_target: true,
+                target_graph: Some(NodeUpdate::SelfAndNeighbours),
             },
         }
     }
@@ -141,6 +176,11 @@ impl ModelKind {
     /// Whether the network is told the target.
     pub fn knows_target(self) -> bool {
         self.info().knows_target
+    }
+
+    /// The node update of the kind's target-conditioned graph branch, if it has one.
+    pub fn target_graph(self) -> Option<NodeUpdate> {
+        self.info().target_graph
     }
 }
 

@@ -54,7 +54,7 @@ mod kind;
 mod reuse;
 pub mod target_graph;
 
-pub use kind::{ModelInfo, ModelKind, UnknownModel};
+pub use kind::{ModelInfo, ModelKind, NodeUpdate, UnknownModel};
 pub use reuse::{ActingWeights, RolloutActivations};
 
 use target_graph::{TargetGraphBranch, TargetGraphWork};
@@ -364,7 +364,7 @@ impl<T: Real> Model<T> {
         if kind == ModelKind::Gcn && sizes.gcn_hidden == 0 {
             return Err(ModelError::ZeroDimension { name: "gcn_hidden" });
         }
-        if kind == ModelKind::TcGcn && sizes.node_hidden == 0 {
+        if kind.target_graph().is_some() && sizes.node_hidden == 0 {
             return Err(ModelError::ZeroDimension {
                 name: "node_hidden",
             });
@@ -378,7 +378,7 @@ impl<T: Real> Model<T> {
         check_finite("node_words", &constants.node_words)?;
         let adj_row_sums = match kind {
             ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores => Vec::new(),
-            ModelKind::Gcn | ModelKind::TcGcn => {
+            ModelKind::Gcn | ModelKind::TcGcn | ModelKind::TcGcnSelf => {
                 check_len("adj_norm", nodes * nodes, constants.adj_norm.len())?;
                 check_finite("adj_norm", &constants.adj_norm)?;
                 constants
@@ -389,7 +389,7 @@ impl<T: Real> Model<T> {
             }
         };
 
-        let (node_detectors, word_cosines) = if kind == ModelKind::TcGcn {
+        let (node_detectors, word_cosines) = if kind.target_graph().is_some() {
             check_len("node_detectors", nodes, constants.node_detectors.len())?;
             if let Some(index) = constants
                 .node_detectors
@@ -475,8 +475,9 @@ impl<T: Real> Model<T> {
                 ParamInit::HeUniform,
             )
         });
-        let target_graph = (kind == ModelKind::TcGcn)
-            .then(|| TargetGraphBranch::declare(&mut layout, &dims, &sizes));
+        let target_graph = kind
+            .target_graph()
+            .map(|update| TargetGraphBranch::declare(&mut layout, &dims, &sizes, update));
         let joint_in = joint_width(kind, &sizes);
         let joint = Dense::declare(
             &mut layout,
@@ -563,7 +564,9 @@ const POLICY_INIT_GAIN: f64 = 0.01;
 fn joint_width(kind: ModelKind, sizes: &ModelSizes) -> usize {
     match kind {
         ModelKind::A3c | ModelKind::A3cBlind => 2 * sizes.embed,
-        ModelKind::A3cScores | ModelKind::Gcn | ModelKind::TcGcn => 3 * sizes.embed,
+        ModelKind::A3cScores | ModelKind::Gcn | ModelKind::TcGcn | ModelKind::TcGcnSelf => {
+            3 * sizes.embed
+        }
     }
 }
 
@@ -815,12 +818,17 @@ pub fn flops_per_frame(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) ->
         forward += scores;
         backward += scores;
     }
-    if kind == ModelKind::TcGcn {
+    if let Some(update) = kind.target_graph() {
         let (nodes, g) = (dims.num_nodes, sizes.node_hidden);
         let word = target_graph::word_embed_width(g);
         let propagate = fc(nodes * nodes, g);
-        let layer1 = fc(nodes * (target_graph::NODE_EVIDENCE + word), g) + propagate;
-        let layers = 2 * (fc(nodes * (g + 2), g) + propagate);
+        // X W, and X W_self beside it when the node's own features have their path.
+        let products = match update {
+            NodeUpdate::Mixed => 1,
+            NodeUpdate::SelfAndNeighbours => 2,
+        };
+        let layer1 = products * fc(nodes * (target_graph::NODE_EVIDENCE + word), g) + propagate;
+        let layers = 2 * (products * fc(nodes * (g + 2), g) + propagate);
         // The query, the attention logits and pooling (2 N G), the readout.
         let readout = fc(g, g) + 2 * fc(nodes, g) + fc(3 * g, embed);
         forward += layer1 + layers + readout;
@@ -846,7 +854,7 @@ pub fn flops_per_frame(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) ->
 /// size: the GCN's node word embedding and node term `Â (Xw W_bottom)`. Zero for the
 /// A3C kinds.
 pub fn flops_per_call(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) -> (u64, u64) {
-    if kind == ModelKind::TcGcn {
+    if kind.target_graph().is_some() {
         let word = target_graph::word_embed_width(sizes.node_hidden);
         let node_word = 2 * (dims.num_nodes * dims.word_dim * word) as u64;
         return (node_word, node_word);

@@ -19,6 +19,12 @@
 //! m[b]    = max_n h3[n,b]                       (elementwise)
 //! graph   = ReLU(FC([t, a, m] 3G -> E))
 //! ```
+//! TC-GCN-self ([`NodeUpdate::SelfAndNeighbours`]) adds to every layer's
+//! pre-activation the node's own input through a weight of its own, `X_l W_l^self`
+//! (no bias), so a node's evidence is not averaged with its neighbours' by Â's
+//! self-loop: with `Â` alone a novel target's node reads, in part, its anchor's
+//! detector, and the policy stops at the anchor.
+//!
 //! No parameter belongs to a node index: permuting the nodes (graph, word table,
 //! detector map and target together) leaves the output unchanged, and what is learnt
 //! on known targets applies as it is when the flag moves to a novel one.
@@ -28,6 +34,7 @@
 //! cached value can leak from one batch's targets into another's.
 
 use super::*;
+use std::ops::Range;
 
 /// Raw per-node features before the word embedding: score, has-detector bit, bearing
 /// sine, bearing cosine, distance, is-target flag, cosine to the target's word.
@@ -49,6 +56,9 @@ pub(super) struct TargetGraphBranch {
     /// the bias and the ReLU are applied around it). Layer 1's input is
     /// `NODE_EVIDENCE + W` wide, the others' `G + 2`.
     layers: Vec<Dense>,
+    /// Per layer, for [`NodeUpdate::SelfAndNeighbours`]: `W_l^self`, `[in, G]`, in
+    /// the layout after the layer's own weight and bias (empty for `Mixed`).
+    self_weights: Vec<Range<usize>>,
     /// The attention query from the target node's features, `[G] -> [G]`.
     query: Dense,
     /// FC: [t, a, m] 3G -> E, ReLU.
@@ -69,6 +79,7 @@ impl TargetGraphBranch {
         layout: &mut ParamLayout,
         dims: &ModelDims,
         sizes: &ModelSizes,
+        update: NodeUpdate,
     ) -> TargetGraphBranch {
         let hidden = sizes.node_hidden;
         let word_embed = word_embed_width(hidden);
@@ -79,6 +90,7 @@ impl TargetGraphBranch {
             Activation::Relu,
             ParamInit::HeUniform,
         );
+        let mut self_weights = Vec::new();
         let layers = (0..LAYERS)
             .map(|layer| {
                 let in_dim = if layer == 0 {
@@ -86,13 +98,22 @@ impl TargetGraphBranch {
                 } else {
                     hidden + TARGET_FEATURES
                 };
-                Dense::declare(
+                let name = format!("tc{}", layer + 1);
+                let dense = Dense::declare(
                     layout,
-                    &format!("tc{}", layer + 1),
+                    &name,
                     (in_dim, hidden),
                     Activation::Identity,
                     ParamInit::HeUniform,
-                )
+                );
+                if update == NodeUpdate::SelfAndNeighbours {
+                    self_weights.push(layout.push(
+                        &format!("{name}.self_weight"),
+                        &[in_dim, hidden],
+                        ParamInit::HeUniform,
+                    ));
+                }
+                dense
             })
             .collect();
         let query = Dense::declare(
@@ -112,6 +133,7 @@ impl TargetGraphBranch {
         TargetGraphBranch {
             node_word,
             layers,
+            self_weights,
             query,
             readout,
             hidden,
@@ -121,6 +143,11 @@ impl TargetGraphBranch {
 
     fn layer_in(&self, layer: usize) -> usize {
         self.layers[layer].in_dim
+    }
+
+    /// Layer `layer`'s `W^self`, if the node update has one.
+    fn self_weight(&self, layer: usize) -> Option<&Range<usize>> {
+        self.self_weights.get(layer)
     }
 }
 
@@ -135,8 +162,10 @@ pub(super) struct TargetGraphWork<T> {
     h: Vec<Vec<T>>,
     /// Per layer, [N, B, G]: ReLU(pre-activation), the residual increment.
     increment: Vec<Vec<T>>,
-    /// [N, B, G]: scratch for X W and its gradient.
+    /// [N, B, G]: scratch for X W and, backward, for Âᵀ d_pre.
     product: Vec<T>,
+    /// [N, B, G]: dL/d(pre-activation) of the layer being differentiated.
+    d_pre: Vec<T>,
     /// [B, G]: the target node's features t.
     target_feat: Vec<T>,
     /// [B, G]: the attention query.
@@ -177,6 +206,7 @@ impl<T: Real> TargetGraphWork<T> {
             resize(&mut self.increment[layer], nodes * batch * g);
         }
         resize(&mut self.product, nodes * batch * g);
+        resize(&mut self.d_pre, nodes * batch * g);
         for buffer in [
             &mut self.target_feat,
             &mut self.query,
@@ -260,11 +290,13 @@ fn mat_mut<T: Real>(data: &mut [T], rows: usize, cols: usize) -> MatMut<'_, T> {
 }
 
 impl<T: Real> Model<T> {
-    /// `Â (X W) + b`, then ReLU, into `increment` (`[N, B, G]`); `product` is scratch.
+    /// `Â (X W) + b` (plus `X W_self` with a self weight), then ReLU, into `increment`
+    /// (`[N, B, G]`); `product` is scratch.
     #[allow(clippy::too_many_arguments)]
     fn target_graph_layer(
         &self,
         layer: &Dense,
+        self_weight: Option<&Range<usize>>,
         params: &[T],
         input: &[T],
         batch: usize,
@@ -289,6 +321,16 @@ impl<T: Real> Model<T> {
             T::from_f64(1.0),
             self.par(nodes * nodes * batch * g),
         );
+        if let Some(self_weight) = self_weight {
+            matmul(
+                mat_mut(increment, rows, g),
+                Accum::Add,
+                mat(input, rows, layer.in_dim),
+                mat(&params[self_weight.clone()], layer.in_dim, g),
+                T::from_f64(1.0),
+                self.par(rows * layer.in_dim * g),
+            );
+        }
         let bias = &params[layer.bias.clone()];
         for row in increment[..rows * g].chunks_exact_mut(g) {
             for (value, &offset) in row.iter_mut().zip(bias) {
@@ -363,6 +405,7 @@ impl<T: Real> Model<T> {
             };
             self.target_graph_layer(
                 &branch.layers[layer],
+                branch.self_weight(layer),
                 params,
                 input,
                 batch,
@@ -536,9 +579,9 @@ impl<T: Real> Model<T> {
         for layer in (0..LAYERS).rev() {
             let dense = &branch.layers[layer];
             let in_dim = dense.in_dim;
-            // d_pre = dh_l masked by the ReLU of the increment, into `product`.
+            // d_pre = dh_l masked by the ReLU of the increment.
             let increment = &work.increment[layer];
-            for ((d_pre, &d_h), &value) in work.product[..rows * g]
+            for ((d_pre, &d_h), &value) in work.d_pre[..rows * g]
                 .iter_mut()
                 .zip(&work.d_h[..rows * g])
                 .zip(&increment[..rows * g])
@@ -546,22 +589,20 @@ impl<T: Real> Model<T> {
                 *d_pre = if value > zero { d_h } else { zero };
             }
             let d_bias = &mut grads[dense.bias.clone()];
-            for row in work.product[..rows * g].chunks_exact(g) {
+            for row in work.d_pre[..rows * g].chunks_exact(g) {
                 for (total, &d) in d_bias.iter_mut().zip(row) {
                     *total += d;
                 }
             }
-            // dM = Âᵀ d_pre, into d_input's first rows*g values as scratch.
-            let (d_m, _) = work.d_input.split_at_mut(rows * g);
+            // dM = Âᵀ d_pre, the gradient of X W, into `product`.
             matmul(
-                mat_mut(d_m, nodes, batch * g),
+                mat_mut(&mut work.product, nodes, batch * g),
                 Accum::Replace,
                 mat(&self.adj_norm, nodes, nodes).transpose(),
-                mat(&work.product, nodes, batch * g),
+                mat(&work.d_pre, nodes, batch * g),
                 one,
                 self.par(nodes * nodes * batch * g),
             );
-            work.product[..rows * g].copy_from_slice(d_m);
             let input: &[T] = if layer == 0 {
                 &work.x0
             } else {
@@ -583,6 +624,25 @@ impl<T: Real> Model<T> {
                 one,
                 self.par(rows * in_dim * g),
             );
+            // The self path: d_pre is the gradient of X W_self itself.
+            if let Some(self_weight) = branch.self_weight(layer) {
+                matmul(
+                    mat_mut(&mut grads[self_weight.clone()], in_dim, g),
+                    Accum::Add,
+                    mat(input, rows, in_dim).transpose(),
+                    mat(&work.d_pre, rows, g),
+                    one,
+                    self.par(rows * in_dim * g),
+                );
+                matmul(
+                    mat_mut(&mut work.d_input, rows, in_dim),
+                    Accum::Add,
+                    mat(&work.d_pre, rows, g),
+                    mat(&params[self_weight.clone()], in_dim, g).transpose(),
+                    one,
+                    self.par(rows * in_dim * g),
+                );
+            }
             if layer > 0 {
                 // h_l = h_{l-1} + increment: dh_{l-1} = dh_l (already in d_h) + dX[:, :G]
                 // (the flag and cosine columns are data).

@@ -602,22 +602,31 @@ fn permuted(problem: &TinyProblem, order: &[usize]) -> TinyProblem {
 }
 
 #[test]
+fn whole_tc_gcn_self_model_including_the_self_path_matches_finite_differences_on_every_parameter()
+{
+    whole_model_check(ModelKind::TcGcnSelf);
+}
+
+#[test]
 fn permuting_the_nodes_leaves_the_tc_gcn_policy_and_value_unchanged() {
-    let problem = tiny_problem(ModelKind::TcGcn, 51);
-    let params = params_of(&problem, 7);
-    let (logits, values) = problem.outputs(&params, &mut Workspace::new(), problem.inputs());
-    for order in [[4, 3, 2, 1, 0], [2, 0, 4, 1, 3], [1, 2, 3, 4, 0]] {
-        let other = permuted(&problem, &order);
-        let (p_logits, p_values) = other.outputs(&params, &mut Workspace::new(), other.inputs());
-        for (a, b) in logits
-            .iter()
-            .chain(&values)
-            .zip(p_logits.iter().chain(&p_values))
-        {
-            assert!(
-                (a - b).abs() <= 1e-12 * a.abs().max(1.0),
-                "{order:?}: {a} vs {b}"
-            );
+    for kind in [ModelKind::TcGcn, ModelKind::TcGcnSelf] {
+        let problem = tiny_problem(kind, 51);
+        let params = params_of(&problem, 7);
+        let (logits, values) = problem.outputs(&params, &mut Workspace::new(), problem.inputs());
+        for order in [[4, 3, 2, 1, 0], [2, 0, 4, 1, 3], [1, 2, 3, 4, 0]] {
+            let other = permuted(&problem, &order);
+            let (p_logits, p_values) =
+                other.outputs(&params, &mut Workspace::new(), other.inputs());
+            for (a, b) in logits
+                .iter()
+                .chain(&values)
+                .zip(p_logits.iter().chain(&p_values))
+            {
+                assert!(
+                    (a - b).abs() <= 1e-12 * a.abs().max(1.0),
+                    "{kind}, {order:?}: {a} vs {b}"
+                );
+            }
         }
     }
     // The paper's GCN reads z by node index, so the same relabelling changes it: the
@@ -688,6 +697,60 @@ fn tc_gcn_reads_the_target_through_its_node_and_the_evidence_through_its_detecto
         },
     );
     assert_ne!(base, bearing);
+}
+
+/// The defect TC-GCN-self removes. Nodes 0 and 1 are linked only to each other and
+/// share a word vector, so their rows of Â are equal; node 0 has a detector, node 1
+/// none. Through Â alone (TC-GCN) every layer averages the two nodes' features, so the
+/// policy is the same whether the target is node 0, whose detector reads a score, or
+/// node 1, which only stands next to it: a novel target's node cannot tell its own
+/// evidence from its anchor's. The self path keeps them apart.
+#[test]
+fn only_the_self_path_tells_a_targets_own_evidence_from_its_neighbours() {
+    let outputs_for = |kind: ModelKind, target: u32| {
+        let problem = tiny_problem(kind, 61);
+        let dims = *problem.model.dims();
+        let mut node_words = problem.node_words.clone();
+        let word = node_words[..dims.word_dim].to_vec();
+        node_words[dims.word_dim..2 * dims.word_dim].copy_from_slice(&word);
+        let mut detectors = TINY_NODE_DETECTORS.to_vec();
+        detectors[1] = None;
+        let model = Model::new(
+            kind,
+            dims,
+            *problem.model.sizes(),
+            ModelConstants {
+                node_words,
+                adj_norm: kipf_adjacency(dims.num_nodes, &[(0, 1), (2, 3), (3, 4)]),
+                node_detectors: detectors,
+            },
+        )
+        .unwrap();
+        let params = random_vec(
+            &mut ChaCha8Rng::seed_from_u64(17),
+            model.layout().len(),
+            0.7,
+        );
+        let problem = TinyProblem {
+            model,
+            targets: vec![target; problem.batch],
+            ..problem
+        };
+        problem.outputs(&params, &mut Workspace::new(), problem.inputs())
+    };
+    let same = |a: &(Vec<f64>, Vec<f64>), b: &(Vec<f64>, Vec<f64>)| {
+        a.0.iter()
+            .chain(&a.1)
+            .zip(b.0.iter().chain(&b.1))
+            .all(|(x, y)| (x - y).abs() <= 1e-12 * x.abs().max(1.0))
+    };
+    let mixed = (outputs_for(ModelKind::TcGcn, 0), outputs_for(ModelKind::TcGcn, 1));
+    assert!(same(&mixed.0, &mixed.1), "TC-GCN averages the pair");
+    let kept = (
+        outputs_for(ModelKind::TcGcnSelf, 0),
+        outputs_for(ModelKind::TcGcnSelf, 1),
+    );
+    assert!(!same(&kept.0, &kept.1), "TC-GCN-self tells them apart");
 }
 
 #[test]
