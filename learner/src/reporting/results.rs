@@ -57,6 +57,30 @@ pub struct RunRecord {
     /// Training wall time and frames at the last `metrics.csv` row.
     pub wall_s: Option<f64>,
     pub frames_logged: Option<u64>,
+    /// Share of the logged training frames during which the policy had collapsed
+    /// ([`collapsed_share`]).
+    pub collapsed: Option<f64>,
+}
+
+/// Mean policy entropy per step, in nats, below which a metrics row counts as a
+/// collapsed policy: the policy is all but deterministic, its gradient and the entropy
+/// bonus's vanish with `1 - π(a)`, and a policy that collapsed onto a failing action
+/// (turning in place until the step limit) does not recover (log(5 actions) = 1.61).
+pub const COLLAPSED_ENTROPY: f64 = 0.01;
+
+/// The share of the frames `rows` cover whose row's mean entropy is below
+/// [`COLLAPSED_ENTROPY`], each row standing for the frames since the previous one.
+/// `None` without rows or frames.
+pub fn collapsed_share(rows: &[crate::metrics_csv::MetricsRow]) -> Option<f64> {
+    let (mut previous, mut collapsed) = (0u64, 0u64);
+    for row in rows {
+        let frames = row.frames.saturating_sub(previous);
+        if row.entropy < COLLAPSED_ENTROPY {
+            collapsed += frames;
+        }
+        previous = previous.max(row.frames);
+    }
+    (previous > 0).then(|| collapsed as f64 / previous as f64)
 }
 
 impl RunRecord {
@@ -95,8 +119,12 @@ pub fn read_runs(results: &Path) -> Result<Vec<RunRecord>> {
             ),
             Err(_) => None,
         };
-        let last = crate::metrics_csv::last_row(&run_dir.metrics_path());
-        let (wall_s, frames_logged) = (last.as_ref().map(|r| r.wall_s), last.map(|r| r.frames));
+        let rows: Vec<_> = crate::metrics_csv::read_rows(&run_dir.metrics_path(), &[])
+            .map(|rows| rows.into_iter().map(|(_, row)| row).collect())
+            .unwrap_or_default();
+        let last = rows.last();
+        let (wall_s, frames_logged) = (last.map(|r| r.wall_s), last.map(|r| r.frames));
+        let collapsed = collapsed_share(&rows);
         runs.push(RunRecord {
             name: path
                 .file_name()
@@ -107,6 +135,7 @@ pub fn read_runs(results: &Path) -> Result<Vec<RunRecord>> {
             selection,
             wall_s,
             frames_logged,
+            collapsed,
         });
     }
     runs.sort_by(|a, b| a.name.cmp(&b.name));
@@ -269,11 +298,13 @@ pub fn ablation_table(runs: &[RunRecord]) -> String {
     out
 }
 
-/// The per-run appendix: budget, selected checkpoint, wall time.
+/// The per-run appendix: budget, selected checkpoint, wall time, and the share of
+/// training with a collapsed policy.
 pub fn runs_table(runs: &[RunRecord]) -> String {
     let mut out = String::from(
         "| Run | Room | Method | Stop | Seed | Budget (frames) | Selected checkpoint (frames) | \
-         Validation SPL / SR | Training wall time | Frames/s |\n|---|---|---|---|---|---|---|---|---|---|\n",
+         Validation SPL / SR | Training wall time | Frames/s | Policy collapsed |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for run in runs {
         let selected = run
@@ -292,9 +323,12 @@ pub fn runs_table(runs: &[RunRecord]) -> String {
             (Some(wall), Some(frames)) if wall > 0.0 => format!("{:.0}", frames as f64 / wall),
             _ => "-".into(),
         };
+        let collapsed = run
+            .collapsed
+            .map_or("-".into(), |share| format!("{:.0}%", 100.0 * share));
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             run.name,
             run.config.room,
             run.method(),
@@ -304,7 +338,8 @@ pub fn runs_table(runs: &[RunRecord]) -> String {
             selected_frames,
             validation,
             wall,
-            rate
+            rate,
+            collapsed
         );
     }
     out
@@ -703,6 +738,7 @@ mod tests {
                     wall_s: 90.0,
                     frames: 1000,
                     updates: 25,
+                    entropy: 1.0,
                     ..Default::default()
                 }
                 .csv_line()
@@ -712,6 +748,26 @@ mod tests {
         if let Some(report) = report {
             report.save(&dir.join("eval.json")).unwrap();
         }
+    }
+
+    #[test]
+    fn the_collapsed_share_counts_the_frames_of_rows_with_entropy_near_zero() {
+        use crate::metrics_csv::MetricsRow;
+        let row = |frames, entropy| MetricsRow {
+            frames,
+            entropy,
+            ..Default::default()
+        };
+        // 100 healthy, 300 collapsed (two rows), 100 healthy again: 300 of 500.
+        let rows = [
+            row(100, 1.2),
+            row(250, 0.001),
+            row(400, 0.0),
+            row(500, 0.4),
+        ];
+        assert_eq!(collapsed_share(&rows), Some(0.6));
+        assert_eq!(collapsed_share(&rows[..1]), Some(0.0));
+        assert_eq!(collapsed_share(&[]), None);
     }
 
     #[test]
@@ -820,7 +876,9 @@ mod tests {
         let table = runs_table(&read_runs(results).unwrap());
         assert!(table.contains("Validation SPL / SR"), "{table}");
         assert!(
-            table.contains("| kitchen-gcn-s1 | kitchen | GCN | no | 1 | 1k | 1k | 25.0% / 50.0% |"),
+            table.contains(
+                "| kitchen-gcn-s1 | kitchen | GCN | no | 1 | 1k | 1k | 25.0% / 50.0% | 1m30s | 11 | 0% |"
+            ),
             "{table}"
         );
     }
