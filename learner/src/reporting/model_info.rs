@@ -85,7 +85,12 @@ fn run_model_info(run_dir: &Path, checkpoint: Option<&Path>) -> Result<()> {
         h.rmsprop_eps,
     )
     .with_context(|| format!("checkpoint {} does not fit the run's model", path.display()))?;
-    let width = scales.iter().map(|s| s.name.len()).max().unwrap_or(6).max(6);
+    let width = scales
+        .iter()
+        .map(|s| s.name.len())
+        .max()
+        .unwrap_or(6)
+        .max(6);
     println!();
     println!(
         "{:<width$} {:>8} {:>10} {:>10} {:>9} {:>9} {:>10}",

@@ -759,12 +759,7 @@ mod tests {
             ..Default::default()
         };
         // 100 healthy, 300 collapsed (two rows), 100 healthy again: 300 of 500.
-        let rows = [
-            row(100, 1.2),
-            row(250, 0.001),
-            row(400, 0.0),
-            row(500, 0.4),
-        ];
+        let rows = [row(100, 1.2), row(250, 0.001), row(400, 0.0), row(500, 0.4)];
         assert_eq!(collapsed_share(&rows), Some(0.6));
         assert_eq!(collapsed_share(&rows[..1]), Some(0.0));
         assert_eq!(collapsed_share(&[]), None);

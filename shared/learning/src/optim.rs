@@ -256,8 +256,13 @@ pub fn tensor_step_scales(
         .map(|entry| {
             let range = entry.range();
             let n = entry.len().max(1) as f64;
-            let mean_square =
-                |values: &[f32]| values.iter().map(|&x| f64::from(x) * f64::from(x)).sum::<f64>() / n;
+            let mean_square = |values: &[f32]| {
+                values
+                    .iter()
+                    .map(|&x| f64::from(x) * f64::from(x))
+                    .sum::<f64>()
+                    / n
+            };
             let v = &square_avg[range.clone()];
             let param_rms = mean_square(&params[range]).sqrt();
             let grad_rms = (v.iter().map(|&x| f64::from(x)).sum::<f64>() / n).sqrt();
@@ -315,10 +320,16 @@ mod tests {
         let rms_ratio = ((0.25 + 0.5625) / 2.0f64).sqrt();
         assert!((a.relative_step - 1e-3 * rms_ratio / 12.5f64.sqrt()).abs() < 1e-9);
         let b = &scales[1];
-        assert_eq!((b.below_eps, b.normalisation, b.relative_step), (1.0, 0.0, 0.0));
+        assert_eq!(
+            (b.below_eps, b.normalisation, b.relative_step),
+            (1.0, 0.0, 0.0)
+        );
         assert!(matches!(
             tensor_step_scales(&layout, &params, &square_avg[..3], 1e-3, 0.25),
-            Err(OptimError::Length { what: "square_avg", .. })
+            Err(OptimError::Length {
+                what: "square_avg",
+                ..
+            })
         ));
     }
 

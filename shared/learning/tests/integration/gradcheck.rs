@@ -602,8 +602,7 @@ fn permuted(problem: &TinyProblem, order: &[usize]) -> TinyProblem {
 }
 
 #[test]
-fn whole_tc_gcn_self_model_including_the_self_path_matches_finite_differences_on_every_parameter()
-{
+fn whole_tc_gcn_self_model_including_the_self_path_matches_finite_differences_on_every_parameter() {
     whole_model_check(ModelKind::TcGcnSelf);
 }
 
@@ -744,7 +743,10 @@ fn only_the_self_path_tells_a_targets_own_evidence_from_its_neighbours() {
             .zip(b.0.iter().chain(&b.1))
             .all(|(x, y)| (x - y).abs() <= 1e-12 * x.abs().max(1.0))
     };
-    let mixed = (outputs_for(ModelKind::TcGcn, 0), outputs_for(ModelKind::TcGcn, 1));
+    let mixed = (
+        outputs_for(ModelKind::TcGcn, 0),
+        outputs_for(ModelKind::TcGcn, 1),
+    );
     assert!(same(&mixed.0, &mixed.1), "TC-GCN averages the pair");
     let kept = (
         outputs_for(ModelKind::TcGcnSelf, 0),
