@@ -5,9 +5,9 @@
 //! older versions with fewer columns still read (missing columns take their
 //! defaults).
 
-use crate::train::common::EpisodeWindow;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize, Serializer};
+use sim::metrics::EpisodeWindow;
 use std::path::{Path, PathBuf};
 
 /// Serialises an `f64` with `P` decimals (the file stays as compact as it was

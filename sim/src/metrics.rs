@@ -6,6 +6,7 @@
 
 use crate::catalog::Class;
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 
 /// What happened in one finished episode.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -53,6 +54,70 @@ pub fn success_rate(episodes: &[EpisodeRecord]) -> f64 {
     episodes.iter().filter(|e| e.success).count() as f64 / episodes.len() as f64
 }
 
+/// The last `capacity` finished episodes: the rolling success rate and SPL the
+/// trainers log (each trainer keeps one).
+#[derive(Debug)]
+pub struct EpisodeWindow {
+    capacity: usize,
+    episodes: VecDeque<EpisodeRecord>,
+    /// Episodes seen since the start, including those that left the window.
+    total: u64,
+}
+
+impl EpisodeWindow {
+    pub fn new(capacity: usize) -> EpisodeWindow {
+        EpisodeWindow {
+            capacity: capacity.max(1),
+            episodes: VecDeque::with_capacity(capacity.max(1)),
+            total: 0,
+        }
+    }
+
+    pub fn push(&mut self, episode: EpisodeRecord) {
+        if self.episodes.len() == self.capacity {
+            self.episodes.pop_front();
+        }
+        self.episodes.push_back(episode);
+        self.total += 1;
+    }
+
+    /// Episodes in the window.
+    pub fn len(&self) -> usize {
+        self.episodes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.episodes.is_empty()
+    }
+
+    /// Episodes finished since the start.
+    pub fn total(&self) -> u64 {
+        self.total
+    }
+
+    /// Success rate over the window, in [0, 1]; NaN when empty.
+    pub fn success_rate(&self) -> f64 {
+        self.mean(|e| f64::from(u8::from(e.success)))
+    }
+
+    /// SPL over the window *(paper)*; NaN when empty.
+    pub fn spl(&self) -> f64 {
+        self.mean(EpisodeRecord::spl_term)
+    }
+
+    /// Mean episode length in actions; NaN when empty.
+    pub fn mean_length(&self) -> f64 {
+        self.mean(|e| f64::from(e.actions))
+    }
+
+    fn mean(&self, f: impl Fn(&EpisodeRecord) -> f64) -> f64 {
+        if self.episodes.is_empty() {
+            return f64::NAN;
+        }
+        self.episodes.iter().map(f).sum::<f64>() / self.episodes.len() as f64
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -89,5 +154,20 @@ mod tests {
         // P < L cannot happen with exact L, but the metric stays bounded anyway.
         assert_eq!(episode(true, 2, 7).spl_term(), 1.0);
         assert_eq!(episode(true, 0, 0).spl_term(), 1.0);
+    }
+
+    #[test]
+    fn window_keeps_the_latest_episodes_and_averages_them() {
+        let mut window = EpisodeWindow::new(2);
+        assert!(window.success_rate().is_nan());
+        window.push(episode(false, 100, 5));
+        window.push(episode(true, 10, 5));
+        window.push(episode(true, 5, 5));
+        assert_eq!(window.len(), 2);
+        assert_eq!(window.total(), 3);
+        assert_eq!(window.success_rate(), 1.0);
+        // SPL terms 5/10 and 5/5.
+        assert!((window.spl() - 0.75).abs() < 1e-12);
+        assert_eq!(window.mean_length(), 7.5);
     }
 }

@@ -15,9 +15,9 @@
 use super::EvalError;
 use super::episodes::{EpisodeSpec, EvalSetting, SceneSet};
 use learning::model::{ModelInputs, ModelOutputs, Policy, Workspace};
+use learning::sampling::sample_action;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use runtime::rollout::sample_action;
 use serde::{Deserialize, Serialize};
 use sim::action::Action;
 use sim::env::{Env, EnvConfig, ObservationLayout};

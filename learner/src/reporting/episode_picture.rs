@@ -6,14 +6,14 @@
 //!
 //! [`trace_episode`] runs the episode exactly as training and evaluation do: the
 //! policy's batched forward pass at batch 1 and actions sampled from its softmax with
-//! [`runtime::rollout::sample_action`], so a picture shows what the agent really does,
+//! [`learning::sampling::sample_action`], so a picture shows what the agent really does,
 //! not its greedy caricature. [`render_episode_png`] draws a trace with
 //! [`sim::render::render_scene_png`].
 
 use learning::model::{ModelError, ModelInputs, ModelOutputs, Policy, Workspace};
+use learning::sampling::sample_action;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use runtime::rollout::sample_action;
 use sim::action::Action;
 use sim::catalog::Class;
 use sim::env::{Env, EnvConfig, EnvError, ObservationLayout};

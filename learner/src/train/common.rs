@@ -1,80 +1,15 @@
-//! What both trainers (serial and `learner serve`) share: the rolling window of
-//! finished episodes, the learner's hyperparameters from a run config, and the
-//! progress line.
+//! What both trainers (serial and `learner serve`) share: the size of the rolling
+//! window of finished episodes ([`sim::metrics::EpisodeWindow`]), the learner's
+//! hyperparameters from a run config, and the progress line.
 
 use crate::metrics_csv::MetricsRow;
 use learning::loss::LossConfig;
 use learning::optim::RmsPropConfig;
 use learning::update::LearnerConfig;
 use runtime::run_config::RunConfig;
-use sim::metrics::EpisodeRecord;
-use std::collections::VecDeque;
 
 /// Finished episodes the rolling success rate and SPL average over.
 pub const EPISODE_WINDOW: usize = 200;
-
-/// The last `capacity` finished episodes.
-#[derive(Debug)]
-pub struct EpisodeWindow {
-    capacity: usize,
-    episodes: VecDeque<EpisodeRecord>,
-    /// Episodes seen since the start, including those that left the window.
-    total: u64,
-}
-
-impl EpisodeWindow {
-    pub fn new(capacity: usize) -> EpisodeWindow {
-        EpisodeWindow {
-            capacity: capacity.max(1),
-            episodes: VecDeque::with_capacity(capacity.max(1)),
-            total: 0,
-        }
-    }
-
-    pub fn push(&mut self, episode: EpisodeRecord) {
-        if self.episodes.len() == self.capacity {
-            self.episodes.pop_front();
-        }
-        self.episodes.push_back(episode);
-        self.total += 1;
-    }
-
-    /// Episodes in the window.
-    pub fn len(&self) -> usize {
-        self.episodes.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.episodes.is_empty()
-    }
-
-    /// Episodes finished since the start.
-    pub fn total(&self) -> u64 {
-        self.total
-    }
-
-    /// Success rate over the window, in [0, 1]; NaN when empty.
-    pub fn success_rate(&self) -> f64 {
-        self.mean(|e| f64::from(u8::from(e.success)))
-    }
-
-    /// SPL over the window *(paper)*; NaN when empty.
-    pub fn spl(&self) -> f64 {
-        self.mean(EpisodeRecord::spl_term)
-    }
-
-    /// Mean episode length in actions; NaN when empty.
-    pub fn mean_length(&self) -> f64 {
-        self.mean(|e| f64::from(e.actions))
-    }
-
-    fn mean(&self, f: impl Fn(&EpisodeRecord) -> f64) -> f64 {
-        if self.episodes.is_empty() {
-            return f64::NAN;
-        }
-        self.episodes.iter().map(f).sum::<f64>() / self.episodes.len() as f64
-    }
-}
 
 /// The learner's hyperparameters for a run, all from its config: the constants of
 /// `cfg.hyperparameters`, the learning rate decaying over `cfg.frames`, the return mode.
@@ -138,33 +73,7 @@ pub fn progress_line(row: &MetricsRow, budget: u64) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{EpisodeRecord, EpisodeWindow, budget_progress};
-    use sim::catalog::names;
-
-    fn episode(success: bool, actions: u32, shortest: u32) -> EpisodeRecord {
-        EpisodeRecord {
-            success,
-            actions,
-            shortest,
-            target: names::Mug,
-            scene_index: 1,
-        }
-    }
-
-    #[test]
-    fn window_keeps_the_latest_episodes_and_averages_them() {
-        let mut window = EpisodeWindow::new(2);
-        assert!(window.success_rate().is_nan());
-        window.push(episode(false, 100, 5));
-        window.push(episode(true, 10, 5));
-        window.push(episode(true, 5, 5));
-        assert_eq!(window.len(), 2);
-        assert_eq!(window.total(), 3);
-        assert_eq!(window.success_rate(), 1.0);
-        // SPL terms 5/10 and 5/5.
-        assert!((window.spl() - 0.75).abs() < 1e-12);
-        assert_eq!(window.mean_length(), 7.5);
-    }
+    use super::budget_progress;
 
     #[test]
     fn progress_shows_the_share_of_the_budget_and_the_time_left() {

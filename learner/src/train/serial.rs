@@ -11,7 +11,7 @@
 //! the math is all in `learning`.
 
 use crate::metrics_csv::{MetricsCsv, MetricsLog};
-use crate::train::common::{EPISODE_WINDOW, EpisodeWindow, learner_config, progress_line};
+use crate::train::common::{EPISODE_WINDOW, learner_config, progress_line};
 use crate::train::flags::RunConfig;
 use crate::train::persistence::{self, CheckpointSchedule, CheckpointWriter};
 use anyhow::{Context, Result};
@@ -21,6 +21,7 @@ use runtime::run_dir::RunDir;
 use runtime::setup;
 use runtime::timing::Stopwatch;
 use runtime::transport::ShutdownFlag;
+use sim::metrics::EpisodeWindow;
 use std::path::PathBuf;
 
 use std::time::Instant;

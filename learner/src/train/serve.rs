@@ -34,7 +34,7 @@
 //! next resume nor pruning ever considers them again.
 
 use crate::metrics_csv::{MetricsCsv, MetricsLog, MetricsRow};
-use crate::train::common::{EPISODE_WINDOW, EpisodeWindow, learner_config, progress_line};
+use crate::train::common::{EPISODE_WINDOW, learner_config, progress_line};
 use crate::train::persistence::{CheckpointSchedule, CheckpointWriter, resume};
 use anyhow::{Context, Result};
 use learning::model::ModelDims;
@@ -52,6 +52,7 @@ use runtime::transport::{
 };
 use sim::catalog::Class;
 use sim::metrics::EpisodeRecord;
+use sim::metrics::EpisodeWindow;
 use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};

@@ -15,6 +15,7 @@
 //! - [`layers`]: dense, GCN and GCN-input layers with forward and backward passes.
 //! - [`model`]: `ModelDims`/`ModelSizes`/`ModelKind`, the A3C and GCN `Model`, its
 //!   `Workspace`, the random `Policy`, FLOP counts.
+//! - [`sampling`]: the behaviour policy's action and log-probability from the logits.
 //! - [`loss`]: V-trace / n-step targets and the actor-critic loss with its gradients.
 //! - [`optim`]: RMSProp with gradient-norm clipping and linear learning-rate decay.
 //! - [`trajectory`]: `TrajectoryBatch`, the time-major batch the learner consumes.
@@ -28,6 +29,7 @@ pub mod loss;
 pub mod model;
 pub mod optim;
 pub mod params;
+pub mod sampling;
 pub mod scalar;
 pub mod trajectory;
 pub mod update;

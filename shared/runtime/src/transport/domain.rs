@@ -20,12 +20,12 @@ impl ValueDomain {
     /// The navigation task's domain: rewards are `sim::env::SUCCESS_REWARD` or
     /// `sim::env::STEP_REWARD`, observations within `sim::env::OBSERVATION_BOUND`,
     /// log-probs no lower than the sampler can report over `num_actions`
-    /// ([`crate::rollout::min_behaviour_log_prob`]).
+    /// ([`learning::sampling::min_behaviour_log_prob`]).
     pub fn navigation(num_actions: usize) -> ValueDomain {
         ValueDomain {
             rewards: Some([sim::env::SUCCESS_REWARD, sim::env::STEP_REWARD]),
             observation_bound: sim::env::OBSERVATION_BOUND,
-            min_log_prob: crate::rollout::min_behaviour_log_prob(num_actions),
+            min_log_prob: learning::sampling::min_behaviour_log_prob(num_actions),
         }
     }
 
