@@ -334,7 +334,12 @@ pictures() {
 for room in $(split "$NO_STOP_ROOMS"); do pictures "$RUNS/$room-gcn-s1" "$room"; done
 for room in $(split "$STOP_ROOMS"); do pictures "$RUNS/$room-gcn-stop-s1" "$room-stop"; done
 
-# The repository's RESULTS.md keeps world v1's runs (results/v1) as its appendix.
+# The repository's RESULTS.md keeps the positive control's runs (results/anchor) and
+# world v1's (results/v1) as its appendices.
 appendix=()
-if [[ "$RESULTS" == results && -d results/v1/runs ]]; then appendix=(--appendix results/v1); fi
+if [[ "$RESULTS" == results ]]; then
+    for dir in results/anchor results/v1; do
+        if [[ -d "$dir/runs" ]]; then appendix+=(--appendix "$dir"); fi
+    done
+fi
 "$LEARNER" results --results "$RESULTS" "${appendix[@]}" --out "$RESULTS_MD"

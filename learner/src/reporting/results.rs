@@ -40,10 +40,10 @@ pub struct ResultsArgs {
     /// The Markdown file to regenerate.
     #[arg(long, default_value = "RESULTS.md")]
     pub out: PathBuf,
-    /// An older results directory (another world's runs) rendered as an appendix after
-    /// the main results, its headings one level down.
+    /// Another results directory (another world's runs) rendered as an appendix after
+    /// the main results, its headings one level down; repeat for several, in order.
     #[arg(long)]
-    pub appendix: Option<PathBuf>,
+    pub appendix: Vec<PathBuf>,
 }
 
 /// One run directory of the results, read back.
@@ -489,9 +489,9 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
          scripts/reproduce.sh). Do not edit: the analysis lives in {}/discussion.md. -->\n",
         results.display(),
         args.appendix
-            .as_ref()
+            .iter()
             .map(|dir| format!(" --appendix {}", dir.display()))
-            .unwrap_or_default(),
+            .collect::<String>(),
         args.out.display(),
         results.display()
     );
@@ -623,7 +623,7 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
     }
     out.push_str("## Every run\n\n");
     out.push_str(&runs_table(&runs));
-    if let Some(appendix) = &args.appendix {
+    for appendix in &args.appendix {
         out.push_str(&render_appendix(appendix, &args.out)?);
     }
     Ok(out)
@@ -635,7 +635,7 @@ fn render_appendix(dir: &Path, out: &Path) -> Result<String> {
     let body = render_results(&ResultsArgs {
         results: dir.to_path_buf(),
         out: out.to_path_buf(),
-        appendix: None,
+        appendix: Vec::new(),
     })?;
     let mut text = format!("\n## Appendix: the runs of `{}`\n\n", dir.display());
     for line in body.lines() {
@@ -802,7 +802,7 @@ mod tests {
         let args = ResultsArgs {
             results: results.to_path_buf(),
             out: results.join("RESULTS.md"),
-            appendix: None,
+            appendix: Vec::new(),
         };
         let text = render_results(&args).unwrap();
 
@@ -981,7 +981,7 @@ mod tests {
         let text = render_results(&ResultsArgs {
             results: main.clone(),
             out: tmp.0.join("RESULTS.md"),
-            appendix: Some(old.clone()),
+            appendix: vec![old.clone(), main.clone()],
         })
         .unwrap();
         assert_eq!(text.matches("# Results").count(), 1, "{text}");
@@ -995,5 +995,12 @@ mod tests {
         );
         assert!(appendix.contains("### Every run"), "{appendix}");
         assert!(appendix.contains("kitchen-a3c-s1"), "{appendix}");
+        // Appendices follow in the order given.
+        let second = format!("## Appendix: the runs of `{}`", main.display());
+        let (first_at, second_at) = (
+            text.find("## Appendix: the runs of").unwrap(),
+            text.find(&second).unwrap(),
+        );
+        assert!(first_at < second_at, "{text}");
     }
 }
