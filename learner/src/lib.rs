@@ -7,9 +7,14 @@
 //! - [`eval`]: the paper's evaluation protocol (seen/unseen scenes x known/novel
 //!   objects), `learner eval` and the results tables.
 //! - [`reporting`]: RESULTS.md, learning curves, episode pictures, model info.
+//! - [`cli`]: the command-line vocabulary several commands share (value parsers, the
+//!   world a pair of flags names).
 //! - [`metrics_csv`]: a run's `metrics.csv`, one row per progress line.
 
+pub mod cli;
 pub mod eval;
 pub mod metrics_csv;
 pub mod reporting;
+#[cfg(test)]
+mod test_support;
 pub mod train;

@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 /// A trained policy and its weights, loaded from a run directory.
 #[derive(Debug)]
 pub struct LoadedRun {
-    pub config: crate::train::flags::RunConfig,
+    pub config: runtime::run_config::RunConfig,
     pub policy: Policy<f32>,
     pub params: Vec<f32>,
     pub frames_trained: u64,
@@ -204,7 +204,7 @@ pub fn identity_controls() -> impl Iterator<Item = (ModelKind, String)> {
 /// The table name of a run from its config: [`run_method_name`], with the graph
 /// file's name in parentheses when a GCN was trained on the user's graph
 /// (`GCN (vg.json)`, `GCN drop-edges:0.4 (vg.json)`), so it gets rows of its own.
-pub fn config_method_name(cfg: &crate::train::flags::RunConfig) -> String {
+pub fn config_method_name(cfg: &runtime::run_config::RunConfig) -> String {
     let name = run_method_name(cfg.model, &cfg.graph);
     match &cfg.graph_file {
         Some(file) if cfg.model.uses_graph() => {

@@ -512,8 +512,8 @@ fn untrained_setup(
     stop: bool,
     protocol: &ProtocolArgs,
 ) -> anyhow::Result<(sim::world::WorldConfig, EnvConfig, EvalProtocol)> {
-    let world = crate::train::flags::world_config(world, world_file, world_seed)
-        .map_err(anyhow::Error::msg)?;
+    let world =
+        crate::cli::world_config(world, world_file, world_seed).map_err(anyhow::Error::msg)?;
     let env_config = runtime::setup::env_config(stop, &world);
     let protocol = protocol.protocol(world_seed, None, &world)?;
     Ok((world, env_config, protocol))

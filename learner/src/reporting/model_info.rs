@@ -9,12 +9,13 @@
 //! sit far below ε learns at `lr / ε` SGD speed, the first thing to look at when a
 //! branch of a model seems not to learn.
 
-use crate::train::flags::{Preset, model_parser};
+use crate::cli::model_parser;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use learning::checkpoint::Checkpoint;
 use learning::model::{Model, ModelKind, ModelSizes, flops_per_call, flops_per_frame};
 use learning::optim::tensor_step_scales;
+use runtime::run_config::Preset;
 use runtime::run_dir::RunDir;
 use runtime::setup;
 use std::path::{Path, PathBuf};

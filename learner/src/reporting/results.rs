@@ -665,16 +665,8 @@ mod tests {
     use super::super::comparisons::{claim_table, novel_target_table};
     use super::*;
     use crate::eval::SettingResult;
-    use crate::train::flags::TrainArgs;
-    use clap::Parser;
     use sim::catalog::names;
     use sim::metrics::EpisodeRecord;
-
-    #[derive(Parser)]
-    struct Cli {
-        #[command(flatten)]
-        args: TrainArgs,
-    }
 
     /// A results directory removed when the guard drops.
     struct TempDir(PathBuf);
@@ -723,7 +715,7 @@ mod tests {
         let run_dir = dir.display().to_string();
         let mut argv = vec!["train", "--run-dir", run_dir.as_str(), "--frames", "1000"];
         argv.extend_from_slice(flags);
-        let cfg = Cli::parse_from(argv).args.resolve().unwrap();
+        let cfg = crate::test_support::run_config(&argv);
         std::fs::write(
             dir.join("config.json"),
             serde_json::to_string_pretty(&cfg).unwrap(),

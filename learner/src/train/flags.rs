@@ -10,17 +10,8 @@ use sim::graph::GraphVariant;
 use sim::world::{WorldConfig, WorldVersion};
 use std::path::{Path, PathBuf};
 
+use crate::cli::{model_parser, world_config};
 pub use runtime::run_config::{Preset, RunConfig};
-
-/// Parses `--model`: one of [`ModelKind::slug`], with each kind's description in
-/// `--help` (the registry of `learning::model` is the one list of models).
-pub fn model_parser() -> impl clap::builder::TypedValueParser<Value = ModelKind> {
-    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
-    PossibleValuesParser::new(
-        ModelKind::ALL.map(|kind| PossibleValue::new(kind.slug()).help(kind.description())),
-    )
-    .try_map(|text| text.parse::<ModelKind>())
-}
 
 /// Command-line spelling of [`ReturnMode`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -87,18 +78,6 @@ impl HyperparameterArgs {
         };
         h.check()?;
         Ok(h)
-    }
-}
-
-/// The world of `--world VERSION` or, when given, of `--world-file FILE`.
-pub fn world_config(
-    version: WorldVersion,
-    file: Option<&std::path::Path>,
-    world_seed: u64,
-) -> Result<WorldConfig, String> {
-    match file {
-        Some(path) => WorldConfig::load(path).map_err(|e| e.to_string()),
-        None => Ok(WorldConfig::of_version(version, world_seed)),
     }
 }
 
