@@ -2,6 +2,7 @@
 //! `eval-oracle`, ...): value parsers and the world a pair of flags names. Commands
 //! outside `train` read these from here, never from `train::flags`.
 
+use learning::loss::ReturnMode;
 use learning::model::ModelKind;
 use sim::world::{WorldConfig, WorldVersion};
 
@@ -13,6 +14,15 @@ pub fn model_parser() -> impl clap::builder::TypedValueParser<Value = ModelKind>
         ModelKind::ALL.map(|kind| PossibleValue::new(kind.slug()).help(kind.description())),
     )
     .try_map(|text| text.parse::<ModelKind>())
+}
+
+/// Parses `--returns`: one of [`ReturnMode::slug`], each mode's description in `--help`.
+pub fn return_mode_parser() -> impl clap::builder::TypedValueParser<Value = ReturnMode> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(
+        ReturnMode::ALL.map(|mode| PossibleValue::new(mode.slug()).help(mode.description())),
+    )
+    .try_map(|text| text.parse::<ReturnMode>())
 }
 
 /// The world of `--world VERSION` or, when given, of `--world-file FILE`.

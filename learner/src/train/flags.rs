@@ -10,26 +10,8 @@ use sim::graph::GraphVariant;
 use sim::world::{WorldConfig, WorldVersion};
 use std::path::{Path, PathBuf};
 
-use crate::cli::{model_parser, world_config};
+use crate::cli::{model_parser, return_mode_parser, world_config};
 pub use runtime::run_config::{Preset, RunConfig};
-
-/// Command-line spelling of [`ReturnMode`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum ReturnArg {
-    /// V-trace targets (IMPALA), correcting for policy lag.
-    Vtrace,
-    /// Plain n-step returns (A3C).
-    Nstep,
-}
-
-impl From<ReturnArg> for ReturnMode {
-    fn from(r: ReturnArg) -> ReturnMode {
-        match r {
-            ReturnArg::Vtrace => ReturnMode::VTrace,
-            ReturnArg::Nstep => ReturnMode::NStep,
-        }
-    }
-}
 
 /// The loss's and RMSProp's constants; each flag left out keeps A3C's / the paper's
 /// value (`runtime::run_config::Hyperparameters::default`), and config.json records
@@ -146,8 +128,8 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 0)]
     pub start_curriculum_frames: u64,
     /// Value targets: V-trace or plain n-step returns.
-    #[arg(long, value_enum, default_value_t = ReturnArg::Vtrace)]
-    pub returns: ReturnArg,
+    #[arg(long, default_value_t = ReturnMode::VTrace, value_parser = return_mode_parser())]
+    pub returns: ReturnMode,
     #[command(flatten)]
     pub hyperparameters: HyperparameterArgs,
     /// Knowledge graph: mined, drop-nodes:F, drop-edges:F, full, random[:SEED], or
@@ -439,7 +421,7 @@ impl TrainArgs {
             world,
             learning_rate: args.lr,
             start_curriculum_frames: args.start_curriculum_frames,
-            return_mode: args.returns.into(),
+            return_mode: args.returns,
             hyperparameters: args.hyperparameters.resolve()?,
             graph: args.graph,
             graph_file: args

@@ -18,8 +18,9 @@
 
 use learner::eval::command::load_run;
 use learner::eval::{self, EvalOptions, EvalProtocol, EvalSetting, ReportIdentity};
-use learner::train::flags::{Preset, ReturnArg, TrainArgs};
+use learner::train::flags::{Preset, TrainArgs};
 use learner::train::serial::train_serial;
+use learning::loss::ReturnMode;
 use learning::model::ModelKind;
 use learning::model::Policy;
 use runtime::setup;
@@ -45,7 +46,7 @@ fn train_args(model: ModelKind, run_dir: &std::path::Path) -> TrainArgs {
         world_file: None,
         lr: 2e-3,
         start_curriculum_frames: 0,
-        returns: ReturnArg::Vtrace,
+        returns: ReturnMode::VTrace,
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
         graph_file: None,

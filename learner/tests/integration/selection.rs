@@ -5,8 +5,9 @@
 
 use learner::eval::command::{Selection, eval_command};
 use learner::eval::{EvalArgs, ProtocolArgs};
-use learner::train::flags::{Preset, ReturnArg, TrainArgs};
+use learner::train::flags::{Preset, TrainArgs};
 use learner::train::serial::train_serial;
+use learning::loss::ReturnMode;
 use learning::model::ModelKind;
 use runtime::transport::ShutdownFlag;
 use sim::RoomType;
@@ -51,7 +52,7 @@ fn train_args(run_dir: &Path) -> TrainArgs {
         world_file: None,
         lr: 7e-4,
         start_curriculum_frames: 0,
-        returns: ReturnArg::Vtrace,
+        returns: ReturnMode::VTrace,
         hyperparameters: Default::default(),
         graph: GraphVariant::Mined,
         graph_file: None,

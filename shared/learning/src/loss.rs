@@ -34,6 +34,49 @@ pub enum ReturnMode {
     NStep,
 }
 
+impl ReturnMode {
+    /// Every mode, the default first.
+    pub const ALL: [ReturnMode; 2] = [ReturnMode::VTrace, ReturnMode::NStep];
+
+    /// Command-line name (`vtrace`, `nstep`).
+    pub fn slug(self) -> &'static str {
+        match self {
+            ReturnMode::VTrace => "vtrace",
+            ReturnMode::NStep => "nstep",
+        }
+    }
+
+    /// One line on what the mode computes (the command line's help).
+    pub fn description(self) -> &'static str {
+        match self {
+            ReturnMode::VTrace => "V-trace targets (IMPALA), correcting for policy lag",
+            ReturnMode::NStep => "plain n-step returns (A3C)",
+        }
+    }
+}
+
+impl std::fmt::Display for ReturnMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.slug())
+    }
+}
+
+/// A return-mode name that is no [`ReturnMode::slug`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown return mode `{0}` (expected vtrace or nstep)")]
+pub struct UnknownReturnMode(pub String);
+
+impl std::str::FromStr for ReturnMode {
+    type Err = UnknownReturnMode;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        ReturnMode::ALL
+            .into_iter()
+            .find(|mode| mode.slug() == text)
+            .ok_or_else(|| UnknownReturnMode(text.to_string()))
+    }
+}
+
 /// Loss hyperparameters.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LossConfig {
@@ -425,5 +468,23 @@ impl<T: Real> ActorCriticLoss<T> {
     /// The targets of the last [`ActorCriticLoss::compute`].
     pub fn targets(&self) -> &Targets<T> {
         &self.targets
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ReturnMode;
+
+    #[test]
+    fn return_modes_parse_their_slugs_and_nothing_else() {
+        for mode in ReturnMode::ALL {
+            assert_eq!(mode.slug().parse::<ReturnMode>(), Ok(mode));
+            assert_eq!(mode.to_string(), mode.slug());
+        }
+        let error = "v-trace".parse::<ReturnMode>().unwrap_err();
+        assert!(
+            error.to_string().contains("expected vtrace or nstep"),
+            "{error}"
+        );
     }
 }
