@@ -2,7 +2,7 @@
 //!
 //! Thin binary: flags are parsed here; the work lives in the `learner` library.
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
 
@@ -17,37 +17,11 @@ struct Cli {
     command: Command,
 }
 
-#[derive(clap::Args)]
-struct TrainCommand {
-    /// Run environments and updates in this one process (the reference trainer).
-    #[arg(long)]
-    serial: bool,
-    /// Actor processes (multi-process training; default 2: on 2 cores one core for the
-    /// learner, one shared by the actors' inference). With --resume: the run's own.
-    #[arg(long, conflicts_with = "serial")]
-    actors: Option<usize>,
-    /// Continue the run in this directory with its own config.json (the training flags
-    /// are then ignored); the learner resumes from its newest valid checkpoint.
-    #[arg(long, conflicts_with = "config")]
-    resume: Option<std::path::PathBuf>,
-    /// Also let remote actors join over the network, on this Zenoh TCP address (for
-    /// example tcp/0.0.0.0:7447); they authenticate with the run's
-    /// `remote-credentials` file. With --resume: changes the run's address (none keeps
-    /// the run's own).
-    #[arg(long, conflicts_with = "serial", value_name = "tcp/HOST:PORT")]
-    listen: Option<String>,
-    /// Skip the evaluation on the paper's protocol at the end of a finished run.
-    #[arg(long, conflicts_with = "serial")]
-    skip_eval: bool,
-    #[command(flatten)]
-    args: learner::train::flags::TrainArgs,
-}
-
 #[derive(Subcommand)]
 enum Command {
     /// Train a model: a supervisor starts 1 learner and N actor processes (restarting
     /// any that die); `--serial` runs actors and learner in this one process instead.
-    Train(Box<TrainCommand>),
+    Train(Box<learner::train::flags::TrainCommand>),
     /// Evaluate a trained run on the paper's four settings (seen/unseen x known/novel).
     Eval(learner::eval::EvalArgs),
     /// Evaluate the random baseline of a room type on the same protocol.
@@ -108,29 +82,7 @@ fn run(cli: Cli) -> Result<()> {
         default_sigpipe();
     }
     match cli.command {
-        Command::Train(train) if train.serial => {
-            let cfg = learner::train::flags::new_or_resumed(&train.args, train.resume.as_deref())?;
-            let shutdown = runtime::transport::ShutdownFlag::install()?;
-            let summary = learner::train::serial::train_serial(&cfg, true, Some(&shutdown))?;
-            if summary.interrupted {
-                bail!(
-                    "interrupted at {} frames; continue with: learner train --serial --resume {}",
-                    summary.frames,
-                    cfg.run_dir.display()
-                );
-            }
-            Ok(())
-        }
-        Command::Train(train) => {
-            let options = learner::train::supervisor::SupervisorOptions {
-                actors: train.actors,
-                listen: train.listen,
-                resume: train.resume,
-                skip_eval: train.skip_eval,
-            };
-            learner::train::supervisor::train_supervised(&train.args, &options)?;
-            Ok(())
-        }
+        Command::Train(train) => learner::train::train_command(&train),
         Command::Eval(args) => learner::eval::command::eval_command(&args).map(|_| ()),
         Command::EvalRandom(args) => {
             let report = args.run()?;

@@ -1,5 +1,6 @@
-//! The run configuration: every hyperparameter declared once, with the doc comment
-//! that is its `--help` text, saved as `config.json` in every run directory.
+//! Every flag of `learner train`, declared once, with the doc comment that is its
+//! `--help` text: how to run the training ([`TrainCommand`]) and the run configuration
+//! ([`TrainArgs`]), saved as `config.json` in every run directory.
 
 use clap::Args;
 use learning::loss::ReturnMode;
@@ -65,6 +66,34 @@ impl HyperparameterArgs {
 
 pub fn parse_graph(text: &str) -> Result<GraphVariant, String> {
     text.parse::<GraphVariant>().map_err(|e| e.to_string())
+}
+
+/// `learner train`: how to run the training (one process or a supervisor with actor
+/// processes, resume, remote actors, the final evaluation) and the run's own flags.
+#[derive(clap::Args, Debug)]
+pub struct TrainCommand {
+    /// Run environments and updates in this one process (the reference trainer).
+    #[arg(long)]
+    pub serial: bool,
+    /// Actor processes (multi-process training; default 2: on 2 cores one core for the
+    /// learner, one shared by the actors' inference). With --resume: the run's own.
+    #[arg(long, conflicts_with = "serial")]
+    pub actors: Option<usize>,
+    /// Continue the run in this directory with its own config.json (the training flags
+    /// are then ignored); the learner resumes from its newest valid checkpoint.
+    #[arg(long, conflicts_with = "config")]
+    pub resume: Option<std::path::PathBuf>,
+    /// Also let remote actors join over the network, on this Zenoh TCP address (for
+    /// example tcp/0.0.0.0:7447); they authenticate with the run's
+    /// `remote-credentials` file. With --resume: changes the run's address (none keeps
+    /// the run's own).
+    #[arg(long, conflicts_with = "serial", value_name = "tcp/HOST:PORT")]
+    pub listen: Option<String>,
+    /// Skip the evaluation on the paper's protocol at the end of a finished run.
+    #[arg(long, conflicts_with = "serial")]
+    pub skip_eval: bool,
+    #[command(flatten)]
+    pub args: TrainArgs,
 }
 
 /// Flags shared by every way of training (serial and multi-process).

@@ -1,8 +1,8 @@
 //! Training: the flags and config files of `learner train`, the two trainers and the
 //! supervisor of the multi-process system.
 //!
-//! - [`flags`]: every training flag, declared once; `--config FILE`; resolution into
-//!   the run's `RunConfig` (config.json).
+//! - [`flags`]: every flag of `learner train`, declared once; `--config FILE`;
+//!   resolution into the run's `RunConfig` (config.json). [`train_command`] runs it.
 //! - [`common`]: what both trainers share (episode window, learner config, progress line).
 //! - [`serial`]: the single-process trainer (reference and baseline).
 //! - [`serve`]: `learner serve`, the learner process of the multi-process system.
@@ -27,3 +27,29 @@ pub mod persistence;
 pub mod serial;
 pub mod serve;
 pub mod supervisor;
+
+/// `learner train`: the serial trainer in this process, or the supervisor of the
+/// multi-process system.
+pub fn train_command(train: &flags::TrainCommand) -> anyhow::Result<()> {
+    if train.serial {
+        let cfg = flags::new_or_resumed(&train.args, train.resume.as_deref())?;
+        let shutdown = runtime::transport::ShutdownFlag::install()?;
+        let summary = serial::train_serial(&cfg, true, Some(&shutdown))?;
+        if summary.interrupted {
+            anyhow::bail!(
+                "interrupted at {} frames; continue with: learner train --serial --resume {}",
+                summary.frames,
+                cfg.run_dir.display()
+            );
+        }
+        return Ok(());
+    }
+    let options = supervisor::SupervisorOptions {
+        actors: train.actors,
+        listen: train.listen.clone(),
+        resume: train.resume.clone(),
+        skip_eval: train.skip_eval,
+    };
+    supervisor::train_supervised(&train.args, &options)?;
+    Ok(())
+}
