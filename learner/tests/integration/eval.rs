@@ -237,10 +237,12 @@ fn aggregation_gives_mean_and_sample_std_over_three_seeds() {
         markdown.contains("|  | A3C-scores | not run | not run | not run | not run | not run |"),
         "every table has the A3C-scores control:\n{markdown}"
     );
-    // Header, separator, 4 settings x 6 methods (Random, A3C, A3C-blind, A3C-scores,
-    // GCN, TC-GCN).
+    // Header, separator, 4 settings x every method (Random and the model registry's:
+    // A3C, A3C-blind, A3C-scores, GCN, TC-GCN, TC-GCN-self).
+    let methods = learner::eval::tables::table_methods().count();
+    assert_eq!(methods, 7);
     let table_lines = markdown.lines().filter(|l| l.starts_with('|')).count();
-    assert_eq!(table_lines, 2 + 24, "{markdown}");
+    assert_eq!(table_lines, 2 + 4 * methods, "{markdown}");
     let order: Vec<usize> = [
         "Seen scenes, known objects",
         "Seen scenes, novel objects",
