@@ -289,6 +289,15 @@ fn mat_mut<T: Real>(data: &mut [T], rows: usize, cols: usize) -> MatMut<'_, T> {
     MatMut::from_row_major_slice_mut(&mut data[..rows * cols], rows, cols)
 }
 
+/// The input side of one product `X W` (`X`: `[rows, in_dim]`) being differentiated.
+#[derive(Clone, Copy)]
+struct ProductGradient<'a, T> {
+    input: &'a [T],
+    rows: usize,
+    in_dim: usize,
+    out_dim: usize,
+}
+
 impl<T: Real> Model<T> {
     /// `Â (X W) + b` (plus `X W_self` with a self weight), then ReLU, into `increment`
     /// (`[N, B, G]`); `product` is scratch.
@@ -337,6 +346,43 @@ impl<T: Real> Model<T> {
                 *value = (*value + offset).relu();
             }
         }
+    }
+
+    /// Backward of `X W` given `d_product = dL/d(X W)`: `dW += Xᵀ d_product` and
+    /// `dX (accum)= d_product Wᵀ`.
+    fn product_backward(
+        &self,
+        product: ProductGradient<'_, T>,
+        d_product: &[T],
+        weight: &[T],
+        d_weight: &mut [T],
+        d_input: &mut [T],
+        input_accum: Accum,
+    ) {
+        let ProductGradient {
+            input,
+            rows,
+            in_dim,
+            out_dim,
+        } = product;
+        let one = T::from_f64(1.0);
+        let par = self.par(rows * in_dim * out_dim);
+        matmul(
+            mat_mut(d_weight, in_dim, out_dim),
+            Accum::Add,
+            mat(input, rows, in_dim).transpose(),
+            mat(d_product, rows, out_dim),
+            one,
+            par,
+        );
+        matmul(
+            mat_mut(d_input, rows, in_dim),
+            input_accum,
+            mat(d_product, rows, out_dim),
+            mat(weight, in_dim, out_dim).transpose(),
+            one,
+            par,
+        );
     }
 
     pub(super) fn target_graph_forward(
@@ -608,39 +654,29 @@ impl<T: Real> Model<T> {
             } else {
                 &work.h[layer - 1]
             };
-            matmul(
-                mat_mut(&mut grads[dense.weight.clone()], in_dim, g),
-                Accum::Add,
-                mat(input, rows, in_dim).transpose(),
-                mat(&work.product, rows, g),
-                one,
-                self.par(rows * in_dim * g),
-            );
-            matmul(
-                mat_mut(&mut work.d_input, rows, in_dim),
+            let product = ProductGradient {
+                input,
+                rows,
+                in_dim,
+                out_dim: g,
+            };
+            self.product_backward(
+                product,
+                &work.product,
+                &params[dense.weight.clone()],
+                &mut grads[dense.weight.clone()],
+                &mut work.d_input,
                 Accum::Replace,
-                mat(&work.product, rows, g),
-                mat(&params[dense.weight.clone()], in_dim, g).transpose(),
-                one,
-                self.par(rows * in_dim * g),
             );
             // The self path: d_pre is the gradient of X W_self itself.
             if let Some(self_weight) = branch.self_weight(layer) {
-                matmul(
-                    mat_mut(&mut grads[self_weight.clone()], in_dim, g),
+                self.product_backward(
+                    product,
+                    &work.d_pre,
+                    &params[self_weight.clone()],
+                    &mut grads[self_weight.clone()],
+                    &mut work.d_input,
                     Accum::Add,
-                    mat(input, rows, in_dim).transpose(),
-                    mat(&work.d_pre, rows, g),
-                    one,
-                    self.par(rows * in_dim * g),
-                );
-                matmul(
-                    mat_mut(&mut work.d_input, rows, in_dim),
-                    Accum::Add,
-                    mat(&work.d_pre, rows, g),
-                    mat(&params[self_weight.clone()], in_dim, g).transpose(),
-                    one,
-                    self.par(rows * in_dim * g),
                 );
             }
             if layer > 0 {
