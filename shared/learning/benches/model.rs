@@ -235,8 +235,9 @@ fn bench_models(c: &mut Criterion) {
 fn reference_shape(kind: ModelKind, sizes: &ModelSizes, batch: usize) -> (usize, usize, usize) {
     match kind {
         ModelKind::Gcn => (batch * DIMS.num_nodes, sizes.gcn_hidden, sizes.gcn_hidden),
-        // The residual layers' feature transform, `[N B, G_t + 2] x [G_t + 2, G_t]`.
-        ModelKind::TcGcn => (
+        // The residual layers' feature transform, `[N B, G_t + 2] x [G_t + 2, G_t]`
+        // (TC-GCN-self does it twice, for W and W_self).
+        ModelKind::TcGcn | ModelKind::TcGcnSelf => (
             batch * DIMS.num_nodes,
             sizes.node_hidden + 2,
             sizes.node_hidden,
