@@ -30,13 +30,21 @@ pub struct LoadedRun {
     pub checkpoint: PathBuf,
 }
 
-/// Loads `run_dir`'s config and the given checkpoint, or its newest readable one
-/// (reporting any newer checkpoint that had to be skipped).
-pub fn load_run(run_dir: &Path, checkpoint: Option<&Path>) -> Result<LoadedRun> {
+/// A run's config, the model it trained, and one of its checkpoints.
+pub struct RunCheckpoint {
+    pub config: RunConfig,
+    pub model: learning::model::Model<f32>,
+    pub path: PathBuf,
+    pub checkpoint: Checkpoint,
+}
+
+/// Reads `run_dir`'s config, rebuilds its model, and reads the given checkpoint or the
+/// run's newest readable one (reporting any newer checkpoint that had to be skipped).
+pub fn read_run_checkpoint(run_dir: &Path, checkpoint: Option<&Path>) -> Result<RunCheckpoint> {
     let config = RunDir::new(run_dir).read_config()?;
     let model = setup::model_for_run(&config)?;
     let layout_hash = model.layout().layout_hash();
-    let (path, ckpt) = match checkpoint {
+    let (path, checkpoint) = match checkpoint {
         Some(path) => (path.to_path_buf(), Checkpoint::read(path, layout_hash)?),
         None => match RunDir::new(run_dir).newest_valid_checkpoint(layout_hash)? {
             Some((path, ckpt, skipped)) => {
@@ -48,12 +56,23 @@ pub fn load_run(run_dir: &Path, checkpoint: Option<&Path>) -> Result<LoadedRun> 
             None => bail!("{} has no checkpoint yet", run_dir.display()),
         },
     };
-    Ok(LoadedRun {
-        frames_trained: ckpt.counters.frames,
-        params: ckpt.params,
-        policy: Policy::Network(Box::new(model)),
+    Ok(RunCheckpoint {
         config,
-        checkpoint: path,
+        model,
+        path,
+        checkpoint,
+    })
+}
+
+/// Loads `run_dir`'s config and the given checkpoint, or its newest readable one.
+pub fn load_run(run_dir: &Path, checkpoint: Option<&Path>) -> Result<LoadedRun> {
+    let run = read_run_checkpoint(run_dir, checkpoint)?;
+    Ok(LoadedRun {
+        frames_trained: run.checkpoint.counters.frames,
+        params: run.checkpoint.params,
+        policy: Policy::Network(Box::new(run.model)),
+        config: run.config,
+        checkpoint: run.path,
     })
 }
 

@@ -10,13 +10,11 @@
 //! branch of a model seems not to learn.
 
 use crate::cli::model_parser;
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Args;
-use learning::checkpoint::Checkpoint;
 use learning::model::{Model, ModelKind, ModelSizes, flops_per_call, flops_per_frame};
 use learning::optim::tensor_step_scales;
 use runtime::run_config::Preset;
-use runtime::run_dir::RunDir;
 use runtime::setup;
 use std::path::{Path, PathBuf};
 
@@ -57,17 +55,12 @@ pub fn model_info(args: &ModelInfoArgs) -> Result<()> {
 
 /// `model-info --run`: the run's model, then RMSProp's per-tensor step scales.
 fn run_model_info(run_dir: &Path, checkpoint: Option<&Path>) -> Result<()> {
-    let run = RunDir::new(run_dir);
-    let config = run.read_config()?;
-    let model = setup::model_for_run(&config)?;
-    let layout_hash = model.layout().layout_hash();
-    let (path, ckpt) = match checkpoint {
-        Some(path) => (path.to_path_buf(), Checkpoint::read(path, layout_hash)?),
-        None => match run.newest_valid_checkpoint(layout_hash)? {
-            Some((path, ckpt, _)) => (path, ckpt),
-            None => bail!("{} has no readable checkpoint", run_dir.display()),
-        },
-    };
+    let crate::eval::command::RunCheckpoint {
+        config,
+        model,
+        path,
+        checkpoint: ckpt,
+    } = crate::eval::command::read_run_checkpoint(run_dir, checkpoint)?;
     print_model(&model, config.model, config.preset, &config.sizes);
     let h = &config.hyperparameters;
     println!(
