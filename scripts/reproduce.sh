@@ -34,7 +34,8 @@ usage: scripts/reproduce.sh [options]
                          values (a3c,a3c-blind,a3c-scores,gcn,tc-gcn,tc-gcn-self; default
                          a3c,a3c-scores,gcn), and MODEL-identity (tc-gcn-identity,
                          tc-gcn-self-identity: the model on --graph identity, its no-prior control)
-  --world v1|v2|anchor   world definition of every run and baseline (default v2; docs/WORLD.md)
+  --world v1|v2|anchor|anchor-spread
+                         world definition of every run and baseline (default v2; docs/WORLD.md)
   --world-file FILE      a world definition as JSON instead of --world's preset (docs/WORLD.md)
   --seeds LIST           training seeds (default 1,2,3)
   --frames N             frame budget of every run (default 1000000)
@@ -112,7 +113,10 @@ fi
 [[ "$PICTURE_TRIES" =~ ^[1-9][0-9]*$ ]] || die "--picture-tries must be a positive integer, got '$PICTURE_TRIES'"
 [[ "$ABLATIONS" == yes || "$ABLATIONS" == no ]] || die "--ablations must be yes or no"
 [[ "$TRAINER" == auto || "$TRAINER" == serial || "$TRAINER" == multi ]] || die "--trainer must be auto, serial or multi"
-[[ "$WORLD" == v1 || "$WORLD" == v2 || "$WORLD" == anchor ]] || die "--world must be v1, v2 or anchor"
+case "$WORLD" in
+    v1|v2|anchor|anchor-spread) ;;
+    *) die "--world must be v1, v2, anchor or anchor-spread" ;;
+esac
 if [[ -n "$WORLD_FILE" ]]; then
     [[ -f "$WORLD_FILE" ]] || die "--world-file: no such file '$WORLD_FILE'"
     WORLD_ARGS=(--world-file "$WORLD_FILE")
@@ -230,6 +234,18 @@ random_baseline() {
     echo "[random] $room${stop:+ with stop}"
 }
 
+# The anchor worlds' calibration oracles (docs/WORLD.md), beside the random baseline.
+oracle_baselines() {
+    local room="$1" stop="$2" kind out
+    [[ "$WORLD" == anchor* && -z "$WORLD_FILE" ]] || return 0
+    for kind in anchor random-neighbour random-category; do
+        out="$RESULTS/reports/oracle-$kind-$room${stop:+-stop}.json"
+        [[ -f "$out" ]] && continue
+        "$LEARNER" eval-oracle --oracle "$kind" --room "$room" ${stop:+--stop} "${WORLD_ARGS[@]}" --episodes "$EPISODES" --out "$out" >/dev/null
+        echo "[oracle] $kind, $room${stop:+ with stop}"
+    done
+}
+
 # --- The trainer: the one that finishes the pending runs soonest here. -----------------
 choose_trainer() {
     local cores pending=0 name flags reason
@@ -280,6 +296,8 @@ if [[ "$REPORT_ONLY" == no ]]; then
 
     for room in $(split "$NO_STOP_ROOMS"); do random_baseline "$room" ""; done
     for room in $(split "$STOP_ROOMS"); do random_baseline "$room" yes; done
+    for room in $(split "$NO_STOP_ROOMS"); do oracle_baselines "$room" ""; done
+    for room in $(split "$STOP_ROOMS"); do oracle_baselines "$room" yes; done
 
     failures=0
     while IFS=$'\t' read -r name flags; do

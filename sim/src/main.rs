@@ -26,7 +26,7 @@ struct Cli {
     /// World seed: with (room, scene index) it determines every generated scene.
     #[arg(long, global = true, default_value_t = DEFAULT_WORLD_SEED)]
     world_seed: u64,
-    /// World definition: v2 (default) or v1 (docs/WORLD.md).
+    /// World definition: v2 (default), v1, anchor or anchor-spread (docs/WORLD.md).
     #[arg(long, global = true, default_value = "v2")]
     world: WorldVersion,
     /// A world definition as JSON (the `world` object of a run's config.json) instead

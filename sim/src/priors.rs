@@ -18,7 +18,9 @@
 //!   collected and one is drawn in proportion to its weight. A spot that refers to
 //!   an absent anchor (a Mug "near the CoffeeMachine" in a scene without one) has no
 //!   candidate, so the other spots take over: the prior holds whenever the anchor
-//!   exists. An instance with no feasible spot is dropped.
+//!   exists. An instance with no feasible spot is dropped, except that a furniture
+//!   entry of presence 1 is required: when none of it fits, the attempt is discarded
+//!   and the generator draws the scene again from the next seed.
 //! - A class may have several entries (a kitchen's counters and its dining table
 //!   are both TableTop); each entry is present independently.
 //! - "Near" is the Chebyshev distance in cells between the candidate cell and a
@@ -123,6 +125,15 @@ pub enum Spot {
         within: u16,
         size: Size,
     },
+    /// Against a wall (`against_wall`) or free standing with a ring of free floor,
+    /// every cell more than `beyond` cells from each piece of the `from` classes
+    /// placed so far: anchors that stand apart (the spread anchor layout).
+    Apart {
+        from: &'static [Class],
+        beyond: u16,
+        against_wall: bool,
+        size: Size,
+    },
     // --- Wall objects ------------------------------------------------------------
     /// Any free wall face the agent can see.
     Wall,
@@ -163,7 +174,8 @@ impl Spot {
             | Spot::Corner { .. }
             | Spot::Beside { .. }
             | Spot::Facing { .. }
-            | Spot::FreeStanding { .. } => Mount::Furniture,
+            | Spot::FreeStanding { .. }
+            | Spot::Apart { .. } => Mount::Furniture,
             Spot::Wall
             | Spot::WallAbove { .. }
             | Spot::WallNear { .. }
@@ -184,6 +196,7 @@ impl Spot {
             | Spot::WallNear { of, .. }
             | Spot::WallFacing { of } => (of, &[]),
             Spot::FreeStanding { near, .. } => (near, &[]),
+            Spot::Apart { from, .. } => (from, &[]),
             Spot::Surface { on } => (on, &[]),
             Spot::SurfaceNear { on, of, .. } | Spot::SurfaceFacing { on, of } => (on, of),
             Spot::RunEnd { .. }
@@ -217,6 +230,13 @@ pub struct PlacementPrior {
 }
 
 impl PlacementPrior {
+    /// True for an entry present with probability 1: a generation attempt that cannot
+    /// place one of its instances fails, and the generator tries the next seed (the
+    /// spread kitchen's anchors; no other table has such an entry).
+    pub fn is_required(&self) -> bool {
+        self.presence >= 1.0
+    }
+
     /// True for an entry of furniture spots (placed in the first pass).
     pub fn is_furniture(&self) -> bool {
         self.spots
@@ -614,6 +634,11 @@ pub enum PlacementLayout {
     /// [`table`], and then, instead of the room's own small objects, [`anchor_objects`]:
     /// every small target within [`ANCHOR_REACH`] cells of its one furniture anchor.
     Anchor,
+    /// The anchor layout with the kitchen rebuilt so that its anchors stand apart
+    /// ([`SPREAD_KITCHEN`]: no counter runs, each anchor a single piece more than
+    /// [`SPREAD_APART`] cells from the others, one novel target on each); the other
+    /// rooms as [`PlacementLayout::Anchor`].
+    Spread,
 }
 
 impl PlacementLayout {
@@ -622,7 +647,7 @@ impl PlacementLayout {
     pub fn mining_reach(self) -> u16 {
         match self {
             PlacementLayout::Standard => 1,
-            PlacementLayout::Anchor => ANCHOR_REACH,
+            PlacementLayout::Anchor | PlacementLayout::Spread => ANCHOR_REACH,
         }
     }
 
@@ -632,6 +657,7 @@ impl PlacementLayout {
     pub fn table(self, room: RoomType) -> &'static RoomPriors {
         match (self, room) {
             (PlacementLayout::Anchor, RoomType::Kitchen) => &ANCHOR_KITCHEN,
+            (PlacementLayout::Spread, RoomType::Kitchen) => &SPREAD_KITCHEN,
             _ => table(room),
         }
     }
@@ -642,13 +668,33 @@ impl PlacementLayout {
         let base = self.table(room).entries.iter();
         match self {
             PlacementLayout::Standard => base.collect(),
-            PlacementLayout::Anchor => {
+            PlacementLayout::Anchor | PlacementLayout::Spread => {
                 let categories: Vec<Class> = room.all_categories().collect();
                 base.filter(|e| e.is_furniture() || !categories.contains(&e.class))
-                    .chain(anchor_objects(room).iter())
+                    .chain(self.anchored_objects(room).iter())
                     .collect()
             }
         }
+    }
+
+    /// The small targets this layout places beside their anchors (none in the
+    /// standard layout).
+    pub fn anchored_objects(self, room: RoomType) -> &'static [PlacementPrior] {
+        match (self, room) {
+            (PlacementLayout::Standard, _) => &[],
+            (PlacementLayout::Spread, RoomType::Kitchen) => &SPREAD_KITCHEN_ANCHORED,
+            _ => anchor_objects(room),
+        }
+    }
+
+    /// The furniture anchor of a small target in this layout of `room`, if the
+    /// layout places it.
+    pub fn anchor_of(self, room: RoomType, class: Class) -> Option<Class> {
+        self.anchored_objects(room)
+            .iter()
+            .find(|entry| entry.class == class)
+            .and_then(|entry| entry.spots.first())
+            .and_then(|spot| spot.spot.referenced_classes().last())
     }
 }
 
@@ -738,9 +784,59 @@ pub fn anchor_objects(room: RoomType) -> &'static [PlacementPrior] {
 /// The furniture anchor of a small target in the anchor layout of `room`, if the
 /// layout places it.
 pub fn anchor_of(room: RoomType, class: Class) -> Option<Class> {
-    anchor_objects(room)
-        .iter()
-        .find(|entry| entry.class == class)
-        .and_then(|entry| entry.spots.first())
-        .and_then(|spot| spot.spot.referenced_classes().last())
+    PlacementLayout::Anchor.anchor_of(room, class)
 }
+
+/// Cells (Chebyshev) that every anchor of the spread kitchen keeps from the others
+/// it is placed after: more than twice [`ANCHOR_REACH`], so no surface cell is
+/// within reach of two anchors.
+pub const SPREAD_APART: u16 = 2 * ANCHOR_REACH + 1;
+
+/// The spread anchor layout's kitchen (calibration round 3, docs/WORLD.md): no counter
+/// runs, so no counter piece stands next to every anchor; five anchors, each a single
+/// piece placed more than [`SPREAD_APART`] cells from those before it (the Fridge in a
+/// corner, a free-standing TableTop, then Sink, StoveBurner and Cabinet against the
+/// walls), and a floor HousePlant. Each anchor but the Fridge holds one novel and one or two
+/// known targets ([`SPREAD_KITCHEN_ANCHORED`]).
+#[rustfmt::skip]
+static SPREAD_KITCHEN: RoomPriors = RoomPriors {
+    room: RoomType::Kitchen,
+    footprint: FootprintPrior { width: 14..=17, height: 14..=17, l_shape_probability: 0.3, notch_percent: 20..=30 },
+    door_clearance: 1,
+    counters: None,
+    entries: &[
+        entry(Fridge, 1.0, 1..=1, &[at(1.0, Spot::Corner { size: size(2..=2, 2..=2) })]),
+        // The free-standing table first: it needs the most room.
+        entry(TableTop, 1.0, 1..=1, &[at(1.0, Spot::Apart {
+            from: &[Fridge], beyond: SPREAD_APART, against_wall: false, size: size(2..=2, 2..=2),
+        })]),
+        entry(Sink, 1.0, 1..=1, &[at(1.0, Spot::Apart {
+            from: &[Fridge, TableTop], beyond: SPREAD_APART, against_wall: true, size: size(2..=2, 1..=1),
+        })]),
+        entry(StoveBurner, 1.0, 1..=1, &[at(1.0, Spot::Apart {
+            from: &[Fridge, TableTop, Sink], beyond: SPREAD_APART, against_wall: true, size: size(2..=2, 1..=1),
+        })]),
+        entry(Cabinet, 1.0, 1..=1, &[at(1.0, Spot::Apart {
+            from: &[Fridge, TableTop, Sink, StoveBurner], beyond: SPREAD_APART, against_wall: true,
+            size: size(2..=2, 1..=1),
+        })]),
+        entry(HousePlant, 0.8, 1..=1, &[at(1.0, Spot::Corner { size: size(1..=1, 1..=1) })]),
+        entry(Window, 0.9, 1..=2, &[at(1.0, Spot::Wall)]),
+        entry(Blinds, 0.6, 1..=1, &[at(1.0, Spot::WallNear { of: &[Window], within: 1 })]),
+    ],
+};
+
+#[rustfmt::skip]
+const NEAR_TABLE: &[WeightedSpot] = &[at(1.0, Spot::SurfaceNear { on: ANY, of: &[TableTop], within: ANCHOR_REACH })];
+
+/// The spread kitchen's small targets by anchor: Sink {Bowl, **Mug**}, StoveBurner
+/// {Pan, **Microwave**}, Cabinet {Plate, **Toaster**}, TableTop {Bread, Potato,
+/// **Apple**} (novel in bold); one object per surface cell, and each anchor has as
+/// many surface cells as its group.
+#[rustfmt::skip]
+static SPREAD_KITCHEN_ANCHORED: [PlacementPrior; 9] = [
+    near_anchor(Mug, NEAR_SINK), near_anchor(Bowl, NEAR_SINK),
+    near_anchor(Microwave, NEAR_STOVE), near_anchor(Pan, NEAR_STOVE),
+    near_anchor(Toaster, NEAR_CABINET), near_anchor(Plate, NEAR_CABINET),
+    near_anchor(Apple, NEAR_TABLE), near_anchor(Bread, NEAR_TABLE), near_anchor(Potato, NEAR_TABLE),
+];

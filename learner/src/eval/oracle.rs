@@ -26,7 +26,7 @@ use std::collections::{HashMap, HashSet, VecDeque};
 /// Which guide an oracle heads for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum OracleKind {
-    /// The target's furniture anchor in the anchor layout (`sim::priors::anchor_of`).
+    /// The target's furniture anchor in the world's layout (`PlacementLayout::anchor_of`).
     Anchor,
     /// A neighbour of the target in the run's knowledge graph, drawn uniformly per
     /// episode from the episode's own RNG.
@@ -99,7 +99,7 @@ impl Oracle {
 
     fn pick_guide(&self, world: &World, target: Class, rng: &mut ChaCha8Rng) -> Option<Class> {
         match self.kind {
-            OracleKind::Anchor => sim::priors::anchor_of(self.room, target),
+            OracleKind::Anchor => world.config().layout.anchor_of(self.room, target),
             OracleKind::RandomNeighbour => {
                 let neighbours = self.graph.neighbours(target);
                 (!neighbours.is_empty()).then(|| neighbours[rng.random_range(0..neighbours.len())])

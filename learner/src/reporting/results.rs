@@ -6,6 +6,7 @@
 //!   machine.txt                  the machine the runs were trained on
 //!   discussion.md                hand-written analysis, copied into RESULTS.md
 //!   reports/random-<room>[-stop].json          random baselines
+//!   reports/oracle-<kind>-<room>[-stop].json   the anchor worlds' calibration oracles
 //!   runs/<name>/{config.json, metrics.csv, eval.json, selection.json}
 //!   figures/*.png                learning curves and episode pictures
 //! ```

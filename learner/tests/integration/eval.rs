@@ -775,52 +775,76 @@ fn measure_the_random_baseline() {
     println!("{}", markdown_table(&table, false));
 }
 
+/// Mean novel-target success rate of a calibration oracle in the kitchen with Stop
+/// (40 episodes per scene), and the report's method name.
+fn oracle_novel_sr(
+    world: sim::world::WorldVersion,
+    oracle: learner::eval::oracle::OracleKind,
+    dir: &std::path::Path,
+) -> (f64, String) {
+    let report = learner::eval::OracleArgs {
+        oracle,
+        room: RoomType::Kitchen,
+        stop: true,
+        world_seed: DEFAULT_WORLD_SEED,
+        world,
+        world_file: None,
+        out: Some(dir.join(format!("{world}-{oracle:?}.json"))),
+        protocol: learner::eval::ProtocolArgs {
+            episodes: 40,
+            eval_seed: 3,
+            action_seed: 1,
+            batch: 8,
+            scenes: None,
+        },
+    }
+    .run()
+    .unwrap();
+    let novel: Vec<_> = report
+        .settings
+        .iter()
+        .filter(|r| r.setting.objects == ObjectSplit::Novel)
+        .collect();
+    let sr = novel.iter().map(|r| r.success_rate).sum::<f64>() / novel.len() as f64;
+    (sr, report.method)
+}
+
 /// The anchor world's calibration oracles (eval::oracle): sent to the target's
 /// anchor, the oracle's search of the anchor's neighbourhood finds almost every novel
 /// kitchen target (so it covers every spot the layout could use), far more often than
 /// when sent to a random graph neighbour or to a random category.
 #[test]
 fn the_anchor_oracle_finds_novel_targets_that_a_random_neighbour_oracle_misses() {
-    use learner::eval::OracleArgs;
     use learner::eval::oracle::OracleKind;
+    use sim::world::WorldVersion;
     let dir = std::env::temp_dir().join(format!("priornav-oracle-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let run = |oracle: OracleKind| {
-        OracleArgs {
-            oracle,
-            room: RoomType::Kitchen,
-            stop: true,
-            world_seed: DEFAULT_WORLD_SEED,
-            world: sim::world::WorldVersion::Anchor,
-            world_file: None,
-            out: Some(dir.join(format!("{oracle:?}.json"))),
-            protocol: learner::eval::ProtocolArgs {
-                episodes: 40,
-                eval_seed: 3,
-                action_seed: 1,
-                batch: 8,
-                scenes: None,
-            },
-        }
-        .run()
-        .unwrap()
-    };
-    let novel_sr = |report: &learner::eval::EvalReport| {
-        let novel: Vec<_> = report
-            .settings
-            .iter()
-            .filter(|r| r.setting.objects == ObjectSplit::Novel)
-            .collect();
-        novel.iter().map(|r| r.success_rate).sum::<f64>() / novel.len() as f64
-    };
-    let anchor = run(OracleKind::Anchor);
-    let neighbour = run(OracleKind::RandomNeighbour);
-    let category = run(OracleKind::RandomCategory);
-    assert_eq!(anchor.method, "Oracle (anchor)");
-    let (a, n, c) = (novel_sr(&anchor), novel_sr(&neighbour), novel_sr(&category));
+    let (a, method) = oracle_novel_sr(WorldVersion::Anchor, OracleKind::Anchor, &dir);
+    let (n, _) = oracle_novel_sr(WorldVersion::Anchor, OracleKind::RandomNeighbour, &dir);
+    let (c, _) = oracle_novel_sr(WorldVersion::Anchor, OracleKind::RandomCategory, &dir);
+    assert_eq!(method, "Oracle (anchor)");
     println!("novel SR: anchor {a}, random neighbour {n}, random category {c}");
     assert!(a > 0.95, "anchor oracle novel SR {a}");
     assert!(a > n + 0.1, "anchor {a} vs random neighbour {n}");
     assert!(a > c + 0.3, "anchor {a} vs random category {c}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The spread anchor world (calibration round 3): the oracle reads each target's
+/// anchor from the world's own layout (Toaster by the Cabinet, Apple by the TableTop,
+/// which the anchor layout places elsewhere) and finds every novel target, while a
+/// guide without a prior finds few: the random-category bound (at most 30%) the world
+/// was built to meet.
+#[test]
+fn in_the_spread_world_the_anchor_oracle_finds_novel_targets_and_a_random_guide_does_not() {
+    use learner::eval::oracle::OracleKind;
+    use sim::world::WorldVersion;
+    let dir = std::env::temp_dir().join(format!("priornav-oracle-spread-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, _) = oracle_novel_sr(WorldVersion::AnchorSpread, OracleKind::Anchor, &dir);
+    let (c, _) = oracle_novel_sr(WorldVersion::AnchorSpread, OracleKind::RandomCategory, &dir);
+    println!("spread world, novel SR: anchor {a}, random category {c}");
+    assert!(a > 0.95, "anchor oracle novel SR {a}");
+    assert!(c < 0.3, "random-category oracle novel SR {c}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -22,7 +22,10 @@ pub(super) fn try_generate(
     // Furniture instances in table order: a second StoveBurner must find the first.
     for entry in entries.iter().copied().filter(|e| e.is_furniture()) {
         if let Some(count) = SceneBuilder::roll(entry, &mut rng) {
-            builder.place_instances(entry, count, &mut rng);
+            let placed = builder.place_instances(entry, count, &mut rng);
+            if entry.is_required() && placed == 0 {
+                return None;
+            }
         }
     }
     builder.finish_furniture()?;
@@ -432,17 +435,20 @@ impl SceneBuilder {
     }
 
     /// Places up to `count` instances of `entry`, each at a spot drawn among those
-    /// that still have a candidate. A [`Spot::RunPieces`] entry fills the runs once.
+    /// that still have a candidate, and returns how many it placed. A
+    /// [`Spot::RunPieces`] entry fills the runs once (and counts as one).
     pub(super) fn place_instances(
         &mut self,
         entry: &PlacementPrior,
         count: u8,
         rng: &mut ChaCha8Rng,
-    ) {
+    ) -> usize {
+        let mut placed = 0;
         for _ in 0..count {
             let mut open: Vec<usize> = (0..entry.spots.len()).collect();
             while let Some(choice) = self.draw_spot(entry, &open, rng) {
                 if self.place_at(entry.class, &entry.spots[choice].spot, rng) {
+                    placed += 1;
                     break;
                 }
                 open.retain(|&s| s != choice);
@@ -455,6 +461,7 @@ impl SceneBuilder {
                 break;
             }
         }
+        placed
     }
 
     /// Draws one of the `open` spots in proportion to its weight.

@@ -73,6 +73,26 @@ impl SceneBuilder {
                 })
                 .map(|r| r.cells().collect())
                 .collect(),
+            Spot::Apart {
+                from,
+                beyond,
+                against_wall,
+                size,
+            } => {
+                let rects = if *against_wall {
+                    self.wall_rects(size, rng)
+                } else {
+                    self.free_rects(size, rng, true)
+                };
+                rects
+                    .into_iter()
+                    .filter(|&r| {
+                        r.cells()
+                            .all(|c| self.distance_to(c, from).is_none_or(|d| d > *beyond))
+                    })
+                    .map(|r| r.cells().collect())
+                    .collect()
+            }
             _ => Vec::new(),
         }
     }

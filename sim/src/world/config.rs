@@ -22,6 +22,10 @@ pub enum WorldVersion {
     /// category, small objects recognised only within the success distance, every
     /// small target beside one furniture anchor, and names that carry nothing.
     Anchor,
+    /// The anchor world with the spread kitchen (calibration round 3): no counters,
+    /// five anchors that stand apart, one novel target at each of four.
+    #[serde(rename = "anchor-spread")]
+    AnchorSpread,
 }
 
 impl WorldVersion {
@@ -30,11 +34,17 @@ impl WorldVersion {
             WorldVersion::V1 => "v1",
             WorldVersion::V2 => "v2",
             WorldVersion::Anchor => "anchor",
+            WorldVersion::AnchorSpread => "anchor-spread",
         }
     }
 
     /// Every version, in the order they were defined.
-    pub const ALL: [WorldVersion; 3] = [WorldVersion::V1, WorldVersion::V2, WorldVersion::Anchor];
+    pub const ALL: [WorldVersion; 4] = [
+        WorldVersion::V1,
+        WorldVersion::V2,
+        WorldVersion::Anchor,
+        WorldVersion::AnchorSpread,
+    ];
 
     pub fn parse(text: &str) -> Option<WorldVersion> {
         WorldVersion::ALL.into_iter().find(|v| v.name() == text)
@@ -49,7 +59,7 @@ impl std::fmt::Display for WorldVersion {
 
 /// A world name that is none of [`WorldVersion::ALL`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown world '{0}' (v1, v2 or anchor)")]
+#[error("unknown world '{0}' (v1, v2, anchor or anchor-spread)")]
 pub struct UnknownWorld(pub String);
 
 impl std::str::FromStr for WorldVersion {
@@ -209,6 +219,17 @@ impl WorldConfig {
         }
     }
 
+    /// The anchor world with the spread kitchen ([`PlacementLayout::Spread`]): what
+    /// calibration round 3 changed (docs/WORLD.md); everything else as
+    /// [`WorldConfig::anchor`].
+    pub fn anchor_spread(world_seed: u64) -> WorldConfig {
+        WorldConfig {
+            version: WorldVersion::AnchorSpread,
+            layout: PlacementLayout::Spread,
+            ..WorldConfig::anchor(world_seed)
+        }
+    }
+
     /// Reads a world definition written as JSON: the `world` object of a run's
     /// `config.json`, every field present (docs/WORLD.md lists them). The file is
     /// checked ([`WorldConfig::check`]) before it is returned.
@@ -235,6 +256,7 @@ impl WorldConfig {
             WorldVersion::V1 => WorldConfig::v1(),
             WorldVersion::V2 => WorldConfig::v2(world_seed),
             WorldVersion::Anchor => WorldConfig::anchor(world_seed),
+            WorldVersion::AnchorSpread => WorldConfig::anchor_spread(world_seed),
         }
     }
 

@@ -6,7 +6,7 @@ use sim::catalog::{Class, DetectorSet, NUM_CATEGORIES, RoomType, names};
 use sim::env::{Env, EnvConfig, ObservationLayout};
 use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene, generate_scene_in};
 use sim::graph::KnowledgeGraph;
-use sim::priors::{ANCHOR_REACH, PlacementLayout, anchor_objects, anchor_of};
+use sim::priors::{ANCHOR_REACH, PlacementLayout, SPREAD_APART, anchor_of};
 use sim::scene::Placement;
 use sim::wordvec::{NameVectors, RANDOM_NAME_DIM, random_category_table};
 use sim::world::{World, WorldConfig, WorldVersion};
@@ -18,13 +18,22 @@ fn cells_of(placement: &Placement) -> Vec<sim::Cell> {
     }
 }
 
+const ANCHOR_LAYOUTS: [PlacementLayout; 2] = [PlacementLayout::Anchor, PlacementLayout::Spread];
+
 #[test]
-fn every_small_target_of_the_anchor_layout_sits_beside_its_anchor() {
-    for room in RoomType::ALL {
-        let anchored: Vec<Class> = anchor_objects(room).iter().map(|e| e.class).collect();
+fn every_small_target_of_the_anchor_layouts_sits_beside_its_anchor() {
+    for (layout, room) in ANCHOR_LAYOUTS
+        .into_iter()
+        .flat_map(|layout| RoomType::ALL.map(|room| (layout, room)))
+    {
+        let anchored: Vec<Class> = layout
+            .anchored_objects(room)
+            .iter()
+            .map(|e| e.class)
+            .collect();
         let mut placed = 0;
         for index in Split::Train.indices() {
-            let scene = generate_scene_in(PlacementLayout::Anchor, room, index, DEFAULT_WORLD_SEED);
+            let scene = generate_scene_in(layout, room, index, DEFAULT_WORLD_SEED);
             for object in scene.objects.iter().filter(|o| {
                 !matches!(o.placement, Placement::Furniture { .. })
                     && room.all_categories().any(|c| c == o.class)
@@ -32,11 +41,11 @@ fn every_small_target_of_the_anchor_layout_sits_beside_its_anchor() {
                 // A small target of the room: only the anchored ones are placed...
                 assert!(
                     anchored.contains(&object.class),
-                    "{room} scene {index}: {} is not an anchored target",
+                    "{layout:?} {room} scene {index}: {} is not an anchored target",
                     object.class
                 );
                 // ...and each within ANCHOR_REACH of an instance of its anchor.
-                let anchor = anchor_of(room, object.class).unwrap();
+                let anchor = layout.anchor_of(room, object.class).unwrap();
                 let here = cells_of(&object.placement)[0];
                 let near = scene.objects.iter().filter(|o| o.class == anchor).any(|o| {
                     cells_of(&o.placement).iter().any(|c| {
@@ -45,7 +54,7 @@ fn every_small_target_of_the_anchor_layout_sits_beside_its_anchor() {
                 });
                 assert!(
                     near,
-                    "{room} scene {index}: {} is not beside a {anchor}",
+                    "{layout:?} {room} scene {index}: {} is not beside a {anchor}",
                     object.class
                 );
                 placed += 1;
@@ -53,9 +62,96 @@ fn every_small_target_of_the_anchor_layout_sits_beside_its_anchor() {
         }
         assert!(
             placed > 20 * anchored.len() / 2,
-            "{room}: only {placed} placed"
+            "{layout:?} {room}: only {placed} placed"
         );
     }
+}
+
+#[test]
+fn the_spread_kitchens_anchors_stand_apart_so_no_surface_is_within_reach_of_two() {
+    let layout = PlacementLayout::Spread;
+    let room = RoomType::Kitchen;
+    let anchors = [
+        names::Fridge,
+        names::Sink,
+        names::StoveBurner,
+        names::Cabinet,
+        names::TableTop,
+    ];
+    for index in 1..=30 {
+        let scene = generate_scene_in(layout, room, index, DEFAULT_WORLD_SEED);
+        let pieces: Vec<(Class, Vec<sim::Cell>)> = scene
+            .objects
+            .iter()
+            .filter(|o| matches!(o.placement, Placement::Furniture { .. }))
+            .filter(|o| anchors.contains(&o.class))
+            .map(|o| (o.class, cells_of(&o.placement)))
+            .collect();
+        // Every anchor once: the world's calibration assumes all five are there.
+        for anchor in anchors {
+            assert_eq!(
+                pieces.iter().filter(|(c, _)| *c == anchor).count(),
+                1,
+                "kitchen scene {index}: {anchor} is not placed exactly once"
+            );
+        }
+        for (i, (a, cells_a)) in pieces.iter().enumerate() {
+            for (b, cells_b) in &pieces[i + 1..] {
+                let gap = cells_a
+                    .iter()
+                    .flat_map(|p| {
+                        cells_b
+                            .iter()
+                            .map(move |q| p.x.abs_diff(q.x).max(p.y.abs_diff(q.y)))
+                    })
+                    .min()
+                    .unwrap();
+                assert!(
+                    gap > SPREAD_APART,
+                    "kitchen scene {index}: {a} and {b} are {gap} cells apart"
+                );
+            }
+        }
+    }
+    // One novel target at each anchor but the Fridge, and the other rooms as in the
+    // anchor layout.
+    let novel = room.test_categories();
+    for anchor in [
+        names::Sink,
+        names::StoveBurner,
+        names::Cabinet,
+        names::TableTop,
+    ] {
+        assert_eq!(
+            novel
+                .iter()
+                .filter(|c| layout.anchor_of(room, **c) == Some(anchor))
+                .count(),
+            1,
+            "not one novel target by the {anchor}"
+        );
+    }
+    for other in [RoomType::LivingRoom, RoomType::Bedroom, RoomType::Bathroom] {
+        assert_eq!(
+            generate_scene_in(layout, other, 3, DEFAULT_WORLD_SEED),
+            generate_scene_in(PlacementLayout::Anchor, other, 3, DEFAULT_WORLD_SEED)
+        );
+    }
+    assert_eq!(
+        "anchor-spread".parse::<WorldVersion>().unwrap(),
+        WorldVersion::AnchorSpread
+    );
+    let cfg = WorldConfig::of_version(WorldVersion::AnchorSpread, 3);
+    assert_eq!(cfg.layout, layout);
+    assert_eq!(
+        WorldConfig {
+            version: WorldVersion::Anchor,
+            layout: PlacementLayout::Anchor,
+            ..cfg
+        },
+        WorldConfig::anchor(3),
+        "the spread world differs from the anchor world in its layout only"
+    );
 }
 
 #[test]
@@ -161,14 +257,32 @@ fn the_anchor_worlds_names_are_fixed_standard_normal_vectors_that_say_nothing() 
 }
 
 #[test]
-fn the_anchor_worlds_graph_ties_each_novel_kitchen_target_to_its_anchor() {
-    let graph = KnowledgeGraph::builtin_in(PlacementLayout::Anchor, DEFAULT_WORLD_SEED);
+fn the_anchor_worlds_graphs_tie_each_novel_kitchen_target_to_its_anchor() {
+    for layout in ANCHOR_LAYOUTS {
+        let graph = KnowledgeGraph::builtin_in(layout, DEFAULT_WORLD_SEED);
+        for novel in RoomType::Kitchen.test_categories() {
+            let anchor = layout.anchor_of(RoomType::Kitchen, *novel).unwrap();
+            assert!(
+                graph.has_edge(*novel, anchor),
+                "{layout:?}: {novel} is not linked to its anchor {anchor}"
+            );
+        }
+    }
+    // In the spread kitchen a novel target's only kitchen neighbours are its anchor
+    // and its anchor-mates: no other anchor's group is one edge away.
+    let layout = PlacementLayout::Spread;
+    let graph = KnowledgeGraph::builtin_in(layout, DEFAULT_WORLD_SEED);
     for novel in RoomType::Kitchen.test_categories() {
-        let anchor = anchor_of(RoomType::Kitchen, *novel).unwrap();
-        assert!(
-            graph.has_edge(*novel, anchor),
-            "{novel} is not linked to its anchor {anchor}"
-        );
+        let anchor = layout.anchor_of(RoomType::Kitchen, *novel);
+        for neighbour in graph.neighbours(*novel) {
+            let group = layout
+                .anchor_of(RoomType::Kitchen, neighbour)
+                .or(Some(neighbour));
+            assert_eq!(
+                group, anchor,
+                "{novel} is linked to {neighbour}, outside its group"
+            );
+        }
     }
     // The standard world's graph is mined as before (156 edges at the default seed).
     assert_eq!(KnowledgeGraph::builtin(DEFAULT_WORLD_SEED).num_edges(), 156);
