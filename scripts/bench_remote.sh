@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# One remote actor over loopback TCP (Zenoh) against one local iceoryx2 actor, back to
-# back on this machine (issue #15, item 5):
+# One remote actor over loopback (Zenoh), plain TCP and TLS, against one local
+# iceoryx2 actor, back to back on this machine:
 #   local   learner train --actors 1                                   (shared memory)
-#   remote  learner train --actors 0 --listen tcp/127.0.0.1:PORT        (no local actor)
+#   tcp     learner train --actors 0 --listen tcp/127.0.0.1:PORT        (no local actor)
 #           + actor --connect tcp/127.0.0.1:PORT --run-id ... --id 0    (the same actor, remote)
+#   tls     the same with tls/127.0.0.1:PORT (certificates on both sides)
 # Same room, model, envs and frames; wall time is end to end from the supervisor's
-# start to its exit. Prints both frames/s and the ratio, and the remote learner's
-# summary line (messages decoded, weights broadcasts).
+# start to its exit. Prints each leg's frames/s, the ratios (remote / local, TLS /
+# TCP), and each remote learner's summary line (messages decoded, weights broadcasts).
 #
 # usage: scripts/bench_remote.sh [--frames N] [--room R] [--model M] [--envs E]
 set -euo pipefail
@@ -43,8 +44,7 @@ cleanup() {
 }
 trap cleanup EXIT
 common=(--room "$ROOM" --model "$MODEL" --frames "$FRAMES" --envs "$ENVS" --skip-eval)
-port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
-endpoint="tcp/127.0.0.1:$port"
+free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
 
 now() { date +%s.%N; }
 elapsed() { echo "$2 - $1" | bc; }
@@ -53,29 +53,40 @@ t0=$(now)
 "$LEARNER" train --actors 1 "${common[@]}" --run-dir "$work/local" >"$work/local.log" 2>&1
 local_s=$(elapsed "$t0" "$(now)")
 
-t0=$(now)
-"$LEARNER" train --actors 0 --listen "$endpoint" "${common[@]}" --run-dir "$work/remote" >"$work/remote.log" 2>&1 &
-supervisor=$!
-for _ in $(seq 600); do
-    [[ -f "$work/remote/remote-credentials" && -f "$work/remote/config.json" ]] && break
-    sleep 0.1
-done
-run_id=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["runtime"]["run_id"])' "$work/remote/config.json")
-"$ACTOR" --connect "$endpoint" --run-id "$run_id" --credentials "$work/remote/remote-credentials" \
-    --id 0 --run-dir "$work/remote-actor" >"$work/remote-actor.log" 2>&1 &
-actor_pid=$!
-wait "$supervisor"
-remote_s=$(elapsed "$t0" "$(now)")
-kill -INT "$actor_pid" 2>/dev/null || true
-wait "$actor_pid" 2>/dev/null || true
-actor_pid=
+# remote_leg TRANSPORT: trains through one remote actor over TRANSPORT (tcp or tls) and
+# prints its wall time in seconds.
+remote_leg() {
+    local transport="$1" endpoint run_id supervisor t0
+    endpoint="$transport/127.0.0.1:$(free_port)"
+    t0=$(now)
+    "$LEARNER" train --actors 0 --listen "$endpoint" "${common[@]}" --run-dir "$work/$transport" >"$work/$transport.log" 2>&1 &
+    supervisor=$!
+    for _ in $(seq 600); do
+        [[ -f "$work/$transport/remote-credentials" && -f "$work/$transport/config.json" ]] && break
+        sleep 0.1
+    done
+    run_id=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["runtime"]["run_id"])' "$work/$transport/config.json")
+    "$ACTOR" --connect "$endpoint" --run-id "$run_id" --credentials "$work/$transport/remote-credentials" \
+        --id 0 --run-dir "$work/$transport-actor" >"$work/$transport-actor.log" 2>&1 &
+    actor_pid=$!
+    wait "$supervisor"
+    elapsed "$t0" "$(now)"
+    kill -INT "$actor_pid" 2>/dev/null || true
+    wait "$actor_pid" 2>/dev/null || true
+    actor_pid=
+}
+tcp_s=$(remote_leg tcp)
+tls_s=$(remote_leg tls)
 
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
 echo "$ROOM $MODEL, $FRAMES frames, 1 actor x $ENVS envs, end to end"
 printf '%-44s %8.1f s %8.0f frames/s\n' "local actor (iceoryx2)" "$local_s" "$(echo "$FRAMES / $local_s" | bc -l)"
-printf '%-44s %8.1f s %8.0f frames/s\n' "remote actor (Zenoh, $endpoint)" "$remote_s" "$(echo "$FRAMES / $remote_s" | bc -l)"
-printf 'remote / local frames/s: %.2fx\n' "$(echo "$local_s / $remote_s" | bc -l)"
-grep -h "^remote: " "$work/remote/logs/learner.log" | tail -1 || true
+printf '%-44s %8.1f s %8.0f frames/s\n' "remote actor (Zenoh, tcp/, unencrypted)" "$tcp_s" "$(echo "$FRAMES / $tcp_s" | bc -l)"
+printf '%-44s %8.1f s %8.0f frames/s\n' "remote actor (Zenoh, tls/)" "$tls_s" "$(echo "$FRAMES / $tls_s" | bc -l)"
+printf 'remote / local frames/s: tcp %.2fx, tls %.2fx; tls / tcp: %.2fx\n' \
+    "$(echo "$local_s / $tcp_s" | bc -l)" "$(echo "$local_s / $tls_s" | bc -l)" "$(echo "$tcp_s / $tls_s" | bc -l)"
+for transport in tcp tls; do
+    echo "$transport: $(grep -h "^remote: " "$work/$transport/logs/learner.log" | tail -1 || true)"
+done
 lag_of() { grep -h "| lag " "$1" | tail -1 | sed 's/.*| lag \([0-9./]*\).*/\1/' || true; }
-echo "policy lag min/avg/max at the end: local $(lag_of "$work/local/logs/learner.log"), remote $(lag_of "$work/remote/logs/learner.log")"
-
+echo "policy lag min/avg/max at the end: local $(lag_of "$work/local/logs/learner.log"), tcp $(lag_of "$work/tcp/logs/learner.log"), tls $(lag_of "$work/tls/logs/learner.log")"

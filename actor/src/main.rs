@@ -35,7 +35,9 @@ struct Args {
     /// --listen`).
     #[arg(long, requires = "connect")]
     run_id: Option<String>,
-    /// With --connect: a copy of the run's `remote-credentials` file.
+    /// With --connect: a copy of the run's `remote-credentials` file (for a tls/ run,
+    /// copied after its learner has listened on tls/: it then carries the run's
+    /// certificates).
     #[arg(long, requires = "connect")]
     credentials: Option<PathBuf>,
     /// This actor's id (labels its trajectories and seeds its environments).
@@ -67,11 +69,22 @@ fn run(args: &Args) -> Result<u8> {
     ) {
         (Some(endpoint), Some(run_id), Some(credentials), local_dir) => {
             runtime::transport::ServiceNames::for_run(run_id)?;
-            remote::session::check_endpoint(endpoint)?;
+            let transport = remote::session::check_endpoint(endpoint)?;
+            let credentials_file = credentials;
+            let credentials = remote::Credentials::read(credentials_file)?;
+            if transport == remote::Transport::Tls && credentials.tls.is_none() {
+                bail!(
+                    "{endpoint} is tls/ but {} has no TLS part: copy the run's remote-credentials again after its learner has listened on tls/",
+                    credentials_file.display()
+                );
+            }
+            if transport == remote::Transport::Tcp {
+                eprintln!("actor {}: {endpoint}: {}", args.id, transport.description());
+            }
             let target = RemoteTarget {
                 endpoint: endpoint.clone(),
                 run_id: run_id.clone(),
-                credentials: remote::Credentials::read(credentials)?,
+                credentials,
                 local_dir: local_dir.clone(),
             };
             run_remote_actor(&target, args.id, &options, &shutdown)

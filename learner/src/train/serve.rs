@@ -236,6 +236,15 @@ impl SequenceGaps {
 }
 
 /// An episode summary from a message header as the metrics window records it.
+/// The run-directory files the learner listens for remote actors with.
+pub fn listener_files(run_dir: &RunDir) -> remote::ListenerFiles {
+    remote::ListenerFiles {
+        credentials: run_dir.remote_credentials_path(),
+        dictionary: run_dir.remote_dictionary_path(),
+        tls_authority: run_dir.remote_tls_authority_path(),
+    }
+}
+
 pub fn episode_record(summary: &EpisodeSummary) -> EpisodeRecord {
     EpisodeRecord {
         success: summary.success == 1,
@@ -482,7 +491,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             LearnerGateway::listen(
                 endpoint,
                 &cfg.runtime.run_id,
-                &run_dir.remote_credentials_path(),
+                &listener_files(run_dir),
                 &config_json,
             )
             .with_context(|| format!("cannot listen for remote actors on {endpoint}"))?,
@@ -490,9 +499,11 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         None => None,
     };
     if let Some(gateway) = &gateway {
+        let transport = remote::session::check_endpoint(gateway.endpoint())?;
         say!(
-            "listening for remote actors on {}: actor --connect {} --run-id {} --credentials {} --id K",
+            "listening for remote actors on {} ({}): actor --connect {} --run-id {} --credentials {} --id K",
             gateway.endpoint(),
+            transport.description(),
             gateway.endpoint(),
             cfg.runtime.run_id,
             run_dir.remote_credentials_path().display()

@@ -548,16 +548,21 @@ pub fn train_supervised(
         logs.display()
     ));
     if let Some(endpoint) = &cfg.runtime.listen {
-        let credentials = RunDir::new(&run_dir).remote_credentials_path();
-        remote::Credentials::read_or_create(&credentials)?;
-        // A wildcard listening address is not one to connect to.
-        let endpoint = endpoint.replace("0.0.0.0", "<this host>");
+        // The bundle is made here, before any child starts, so it can be copied now.
+        let dir = RunDir::new(&run_dir);
+        let transport = remote::session::check_endpoint(endpoint)?;
+        super::serve::listener_files(&dir).prepare(endpoint, &cfg.runtime.run_id)?;
+        // A wildcard listening address is not one to connect to; a TLS certificate
+        // names this machine's host name, so that is the one to use.
+        let here = remote::tls::machine_host_name().unwrap_or_else(|| "<this host>".into());
+        let endpoint = endpoint.replace("0.0.0.0", &here);
         note(&format!(
             "remote actors join with: actor --connect {endpoint} --run-id {} --credentials {} --id K \
-             (a copy of that file on their host; K unique, at least {})",
+             (a copy of that file on their host; K unique, at least {}); {}",
             cfg.runtime.run_id,
-            credentials.display(),
-            cfg.runtime.actors
+            dir.remote_credentials_path().display(),
+            cfg.runtime.actors,
+            transport.description()
         ));
     }
     let start = Instant::now();

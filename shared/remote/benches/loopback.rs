@@ -16,7 +16,7 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use remote::{Credentials, LearnerGateway, RemoteSession};
+use remote::{Credentials, LearnerGateway, ListenerFiles, RemoteSession};
 use runtime::transport::{
     Expectation, ServiceNames, TrajectoryLayout, TransportConfig, TransportNode, ValueDomain,
     WeightsExpectation, encode_index, open_services,
@@ -148,8 +148,12 @@ fn main() {
     });
 
     // Remote: a gateway and a link in this process, over loopback TCP.
-    let mut gateway =
-        LearnerGateway::listen(&endpoint, &run, &credentials_file, "{}").expect("listen");
+    let files = ListenerFiles {
+        credentials: credentials_file.clone(),
+        dictionary: dir.join("remote-dictionary"),
+        tls_authority: dir.join("remote-tls-authority.pem"),
+    };
+    let mut gateway = LearnerGateway::listen(&endpoint, &run, &files, "{}").expect("listen");
     let credentials = Credentials::read(&credentials_file).expect("credentials");
     let sizes = [("compact GCN", 262_533usize), ("paper GCN", 3_540_997)];
     let mut remote_trajectory = Duration::ZERO;

@@ -1,15 +1,20 @@
-//! A run's remote-actor credentials: one user and a random password, in a file that is
-//! at the same time Zenoh's user-password dictionary (`user:password`, one line).
+//! A run's remote-actor credentials bundle, `remote-credentials` (mode 0600): one
+//! `user:password` line and, once the learner has listened on a `tls/` endpoint, the
+//! run's TLS material for actors in PEM after it (the run authority's certificate, the
+//! actors' client certificate and its key; `crate::tls`).
 //!
-//! The learner creates `remote-credentials` in the run directory (mode 0600) the first
-//! time it listens and keeps it across restarts; a remote actor is given a copy
-//! (`actor --credentials FILE`). Zenoh's user-password authentication is a
-//! challenge-response (HMAC of a nonce with the password), so the password itself never
-//! crosses the network; a session that cannot answer is refused at the handshake,
-//! before it can declare a publisher.
+//! The learner creates the file in the run directory the first time it listens and
+//! keeps it across restarts; a remote actor is given a copy (`actor --credentials
+//! FILE`). Zenoh's user-password authentication is a challenge-response (HMAC of a
+//! nonce with the password), so the password itself never crosses the network; a
+//! session that cannot answer is refused at the handshake, before it can declare a
+//! publisher. Zenoh reads its user-password dictionary from a file of `user:password`
+//! lines only, so the learner also writes `remote-dictionary` (the first line alone).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+use crate::tls::CertifiedKey;
 
 /// The user name every remote actor of a run authenticates as.
 pub const REMOTE_USER: &str = "priornav-actor";
@@ -28,8 +33,11 @@ pub enum CredentialsError {
         /// The OS error.
         source: std::io::Error,
     },
-    /// The file is not one `user:password` line.
-    #[error("{path}: {reason} (expected one line `user:password`, as the learner writes it)")]
+    /// The file is not one `user:password` line, optionally followed by the run's TLS
+    /// material.
+    #[error(
+        "{path}: {reason} (expected one line `user:password`, then for a tls/ run three PEM blocks: the run's authority certificate, the actors' certificate, its private key; as the learner writes it)"
+    )]
     Malformed {
         /// The file.
         path: PathBuf,
@@ -38,27 +46,71 @@ pub enum CredentialsError {
     },
 }
 
-/// One user and password.
+/// One user and password, and for `tls/` endpoints what an actor needs to trust the
+/// learner and be trusted by it.
 #[derive(Clone, PartialEq, Eq)]
 pub struct Credentials {
     /// The user name.
     pub user: String,
     /// The password.
     pub password: String,
+    /// The run's TLS material for actors, once the learner has listened on `tls/`.
+    pub tls: Option<ActorTls>,
+}
+
+/// What a remote actor of a `tls/` run holds: the run authority's certificate (the
+/// trust anchor for the learner's certificate) and its own client certificate.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ActorTls {
+    /// The run's authority certificate (PEM).
+    pub authority: String,
+    /// The actors' client certificate and key.
+    pub client: CertifiedKey,
 }
 
 impl std::fmt::Debug for Credentials {
-    /// Never prints the password.
+    /// Never prints the password or a private key.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Credentials")
             .field("user", &self.user)
             .field("password", &"<hidden>")
+            .field("tls", &self.tls)
             .finish()
     }
 }
 
+/// PEM blocks of `text`, as (label, whole block with its BEGIN and END lines); an
+/// unterminated block or text outside the blocks is an error.
+fn pem_blocks(text: &str) -> Result<Vec<(String, String)>, &'static str> {
+    let mut blocks = Vec::new();
+    let mut open: Option<(String, String)> = None;
+    for line in text.lines().map(str::trim).filter(|line| !line.is_empty()) {
+        match &mut open {
+            None => {
+                let label = line
+                    .strip_prefix("-----BEGIN ")
+                    .and_then(|rest| rest.strip_suffix("-----"))
+                    .ok_or("a line after `user:password` that is not part of a PEM block")?;
+                open = Some((label.to_string(), format!("{line}\n")));
+            }
+            Some((label, block)) => {
+                block.push_str(line);
+                block.push('\n');
+                if line == format!("-----END {label}-----") {
+                    blocks.push(open.take().expect("open block"));
+                }
+            }
+        }
+    }
+    match open {
+        Some(_) => Err("a PEM block without its END line"),
+        None => Ok(blocks),
+    }
+}
+
 impl Credentials {
-    /// Reads `path` (one `user:password` line; trailing newline allowed).
+    /// Reads `path`: one `user:password` line (trailing newline allowed), then
+    /// optionally the three PEM blocks of [`ActorTls`].
     pub fn read(path: &Path) -> Result<Credentials, CredentialsError> {
         let text = std::fs::read_to_string(path).map_err(|source| CredentialsError::Io {
             path: path.to_path_buf(),
@@ -68,10 +120,10 @@ impl Credentials {
             path: path.to_path_buf(),
             reason,
         };
-        let mut lines = text.lines().filter(|line| !line.trim().is_empty());
-        let line = lines.next().ok_or_else(|| malformed("the file is empty"))?;
-        if lines.next().is_some() {
-            return Err(malformed("more than one line"));
+        let text = text.trim_start();
+        let (line, rest) = text.split_once('\n').unwrap_or((text, ""));
+        if line.trim().is_empty() {
+            return Err(malformed("the file is empty"));
         }
         let (user, password) = line
             .trim()
@@ -80,45 +132,116 @@ impl Credentials {
         if user.is_empty() || password.is_empty() {
             return Err(malformed("empty user or password"));
         }
+        let blocks = pem_blocks(rest).map_err(malformed)?;
+        let tls = match blocks.as_slice() {
+            [] => None,
+            [(a, authority), (c, certificate), (k, private_key)]
+                if a == "CERTIFICATE" && c == "CERTIFICATE" && k == "PRIVATE KEY" =>
+            {
+                Some(ActorTls {
+                    authority: authority.clone(),
+                    client: CertifiedKey {
+                        certificate: certificate.clone(),
+                        private_key: private_key.clone(),
+                    },
+                })
+            }
+            _ => {
+                return Err(malformed(
+                    "the TLS part is not an authority certificate, a certificate and a private key",
+                ));
+            }
+        };
         Ok(Credentials {
             user: user.to_string(),
             password: password.to_string(),
+            tls,
         })
     }
 
-    /// Reads `path`, or creates it with a fresh random password (mode 0600) when it does
-    /// not exist.
-    pub fn read_or_create(path: &Path) -> Result<Credentials, CredentialsError> {
-        if path.exists() {
-            return Credentials::read(path);
+    /// The file's text: the `user:password` line, then the TLS blocks if any.
+    fn to_text(&self) -> String {
+        let mut text = format!("{}:{}\n", self.user, self.password);
+        if let Some(tls) = &self.tls {
+            for block in [
+                &tls.authority,
+                &tls.client.certificate,
+                &tls.client.private_key,
+            ] {
+                text.push_str(block.trim_end());
+                text.push('\n');
+            }
         }
-        let io = |source| CredentialsError::Io {
+        text
+    }
+
+    /// Replaces `path` with these credentials (mode 0600, written to a temporary file
+    /// and renamed, so a reader never sees half a file).
+    pub fn write(&self, path: &Path) -> Result<(), CredentialsError> {
+        write_private(path, &self.to_text())
+    }
+
+    /// New credentials: [`REMOTE_USER`] with a fresh random password, no TLS part.
+    pub fn generate() -> Result<Credentials, CredentialsError> {
+        let password = random_password().map_err(|source| CredentialsError::Io {
+            path: PathBuf::from("/dev/urandom"),
+            source,
+        })?;
+        Ok(Credentials {
+            user: REMOTE_USER.to_string(),
+            password,
+            tls: None,
+        })
+    }
+}
+
+fn temporary_beside(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(format!(".tmp-{}", std::process::id()));
+    path.with_file_name(name)
+}
+
+fn write_temporary(path: &Path, text: &str) -> Result<PathBuf, CredentialsError> {
+    let temporary = temporary_beside(path);
+    let io = |source| CredentialsError::Io {
+        path: temporary.clone(),
+        source,
+    };
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create(true).truncate(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.mode(0o600);
+    }
+    let mut file = options.open(&temporary).map_err(io)?;
+    file.write_all(text.as_bytes()).map_err(io)?;
+    file.sync_all().map_err(io)?;
+    Ok(temporary)
+}
+
+/// Writes `text` to `path` (mode 0600) through a temporary file and a rename.
+pub(crate) fn write_private(path: &Path, text: &str) -> Result<(), CredentialsError> {
+    let temporary = write_temporary(path, text)?;
+    std::fs::rename(&temporary, path).map_err(|source| CredentialsError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Creates `path` with `text` (mode 0600) unless it exists; false when another
+/// process had created it (its content is then left as it is).
+pub(crate) fn create_private(path: &Path, text: &str) -> Result<bool, CredentialsError> {
+    let temporary = write_temporary(path, text)?;
+    let linked = std::fs::hard_link(&temporary, path);
+    let _ = std::fs::remove_file(&temporary);
+    match linked {
+        Ok(()) => Ok(true),
+        Err(error) if error.kind() == std::io::ErrorKind::AlreadyExists => Ok(false),
+        Err(source) => Err(CredentialsError::Io {
             path: path.to_path_buf(),
             source,
-        };
-        let credentials = Credentials {
-            user: REMOTE_USER.to_string(),
-            password: random_password().map_err(io)?,
-        };
-        let mut options = std::fs::OpenOptions::new();
-        options.write(true).create_new(true);
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::OpenOptionsExt;
-            options.mode(0o600);
-        }
-        match options.open(path) {
-            Ok(mut file) => {
-                writeln!(file, "{}:{}", credentials.user, credentials.password).map_err(io)?;
-                file.sync_all().map_err(io)?;
-                Ok(credentials)
-            }
-            // Another process created it first: use theirs.
-            Err(error) if error.kind() == std::io::ErrorKind::AlreadyExists => {
-                Credentials::read(path)
-            }
-            Err(error) => Err(io(error)),
-        }
+        }),
     }
 }
 
@@ -147,14 +270,13 @@ mod tests {
     #[test]
     fn created_credentials_are_random_private_and_read_back() {
         let dir = temp_dir("create");
-        let a = Credentials::read_or_create(&dir.join("a")).unwrap();
-        let b = Credentials::read_or_create(&dir.join("b")).unwrap();
+        let a = Credentials::generate().unwrap();
+        let b = Credentials::generate().unwrap();
+        a.write(&dir.join("a")).unwrap();
         assert_eq!(a.user, REMOTE_USER);
         assert_eq!(a.password.len(), 2 * PASSWORD_BYTES);
         assert_ne!(a.password, b.password);
         assert_eq!(Credentials::read(&dir.join("a")).unwrap(), a);
-        // Kept across restarts.
-        assert_eq!(Credentials::read_or_create(&dir.join("a")).unwrap(), a);
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;
@@ -165,6 +287,45 @@ mod tests {
             assert_eq!(mode & 0o777, 0o600);
         }
         assert!(!format!("{a:?}").contains(&a.password));
+        // create_private never replaces what another process created.
+        assert!(!create_private(&dir.join("a"), "x:y\n").unwrap());
+        assert_eq!(Credentials::read(&dir.join("a")).unwrap(), a);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_tls_bundle_is_made_once_read_back_whole_and_kept_across_listens() {
+        let dir = temp_dir("tls");
+        let files = crate::ListenerFiles {
+            credentials: dir.join("remote-credentials"),
+            dictionary: dir.join("remote-dictionary"),
+            tls_authority: dir.join("remote-tls-authority.pem"),
+        };
+        let (first, secrets) = files.prepare("tls/127.0.0.1:7447", "run-a").unwrap();
+        let tls = first.tls.clone().expect("a tls/ bundle has its TLS part");
+        assert!(tls.client.private_key.contains("PRIVATE KEY"));
+        assert!(!format!("{first:?}").contains(&tls.client.private_key));
+        assert_eq!(Credentials::read(&files.credentials).unwrap(), first);
+        assert_eq!(
+            std::fs::read_to_string(&files.dictionary).unwrap(),
+            format!("{}:{}\n", first.user, first.password)
+        );
+        assert!(secrets.tls.is_some());
+        // A restart keeps the bundle (actors hold copies) and issues a new server
+        // certificate from the same authority.
+        let (again, secrets_again) = files.prepare("tls/127.0.0.1:7447", "run-a").unwrap();
+        assert_eq!(again, first);
+        assert_ne!(
+            secrets_again.tls.unwrap().server.certificate,
+            secrets.tls.unwrap().server.certificate
+        );
+        // A tcp/ run's bundle has no TLS part.
+        let tcp = crate::ListenerFiles {
+            credentials: dir.join("tcp-credentials"),
+            ..files.clone()
+        };
+        let (plain, plain_secrets) = tcp.prepare("tcp/127.0.0.1:7447", "run-b").unwrap();
+        assert!(plain.tls.is_none() && plain_secrets.tls.is_none());
         std::fs::remove_dir_all(dir).unwrap();
     }
 
@@ -175,7 +336,15 @@ mod tests {
             ("", "empty"),
             ("nocolon\n", "no ':'"),
             (":pw\n", "empty user"),
-            ("a:b\nc:d\n", "more than one line"),
+            ("a:b\nc:d\n", "not part of a PEM block"),
+            (
+                "a:b\n-----BEGIN CERTIFICATE-----\nAAAA\n",
+                "without its END line",
+            ),
+            (
+                "a:b\n-----BEGIN CERTIFICATE-----\nAAAA\n-----END CERTIFICATE-----\n",
+                "the TLS part",
+            ),
         ] {
             let path = dir.join("c");
             std::fs::write(&path, text).unwrap();

@@ -18,7 +18,7 @@
 //! own backpressure makes the actors' blocking puts wait.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use runtime::transport::WeightsHeader;
@@ -30,8 +30,12 @@ use zenoh::query::Queryable;
 use zenoh::sample::Sample;
 
 use crate::RemoteError;
-use crate::credentials::Credentials;
-use crate::session::{ACKS_KEY, CONFIG_KEY, TRAJECTORIES_KEY, WEIGHTS_KEY, open_listening};
+use crate::credentials::{ActorTls, Credentials, write_private};
+use crate::session::{
+    ACKS_KEY, CONFIG_KEY, LearnerTls, ListenerSecrets, TRAJECTORIES_KEY, Transport, WEIGHTS_KEY,
+    endpoint_parts, open_listening,
+};
+use crate::tls::{RunAuthority, learner_names};
 use crate::wire::{RemoteTrajectory, WireError, decode_trajectory, encode_acks, encode_weights};
 
 /// Trajectories queued at the learner before remote senders wait.
@@ -96,18 +100,83 @@ impl std::fmt::Debug for LearnerGateway {
     }
 }
 
+/// The run-directory files the learner listens with (their names are `RunDir`'s).
+#[derive(Clone, Debug)]
+pub struct ListenerFiles {
+    /// `remote-credentials`: the bundle remote actors are given.
+    pub credentials: PathBuf,
+    /// `remote-dictionary`: its `user:password` line, which Zenoh reads.
+    pub dictionary: PathBuf,
+    /// `remote-tls-authority.pem`: the run authority's private key (`tls/` only).
+    pub tls_authority: PathBuf,
+}
+
+impl ListenerFiles {
+    /// Makes what listening on `endpoint` needs, idempotently: the credentials bundle
+    /// (created with a fresh password when missing), Zenoh's dictionary, and for
+    /// `tls/` the run's authority (created when missing; a new one re-issues the
+    /// actors' certificate in the bundle) and a fresh server certificate for the
+    /// learner's names. Returns the credentials actors hold and what the learner
+    /// listens with.
+    pub fn prepare(
+        &self,
+        endpoint: &str,
+        run_id: &str,
+    ) -> Result<(Credentials, ListenerSecrets), RemoteError> {
+        let (transport, host) = endpoint_parts(endpoint)?;
+        // The bundle appears complete or not at all (written whole, then renamed), so
+        // a user or an actor never copies one without its TLS part.
+        let (mut credentials, mut changed) = if self.credentials.exists() {
+            (Credentials::read(&self.credentials)?, false)
+        } else {
+            (Credentials::generate()?, true)
+        };
+        let tls = match transport {
+            Transport::Tcp => None,
+            Transport::Tls => {
+                let new_authority = !self.tls_authority.exists();
+                let authority = RunAuthority::read_or_create(&self.tls_authority, run_id)?;
+                let authority_pem = authority.certificate()?;
+                if credentials.tls.is_none() || new_authority {
+                    credentials.tls = Some(ActorTls {
+                        authority: authority_pem.clone(),
+                        client: authority.issue_actor()?,
+                    });
+                    changed = true;
+                }
+                Some(LearnerTls {
+                    authority: authority_pem,
+                    server: authority.issue_learner(&learner_names(host))?,
+                })
+            }
+        };
+        if changed {
+            credentials.write(&self.credentials)?;
+        }
+        write_private(
+            &self.dictionary,
+            &format!("{}:{}\n", credentials.user, credentials.password),
+        )?;
+        let secrets = ListenerSecrets {
+            dictionary: self.dictionary.clone(),
+            tls,
+        };
+        Ok((credentials, secrets))
+    }
+}
+
 impl LearnerGateway {
     /// Listens on `endpoint` for the actors of `run_id` that authenticate with the
-    /// credentials in `credentials_file` (created when missing), and answers their
-    /// configuration query with `config_json`.
+    /// run's credentials (made by [`ListenerFiles::prepare`] when missing), and answers
+    /// their configuration query with `config_json`.
     pub fn listen(
         endpoint: &str,
         run_id: &str,
-        credentials_file: &Path,
+        files: &ListenerFiles,
         config_json: &str,
     ) -> Result<LearnerGateway, RemoteError> {
-        Credentials::read_or_create(credentials_file)?;
-        let session = open_listening(endpoint, credentials_file)?;
+        let (_, secrets) = files.prepare(endpoint, run_id)?;
+        let session = open_listening(endpoint, &secrets)?;
         let declare = |what: &'static str| {
             move |error: zenoh::Error| RemoteError::Declare {
                 what,

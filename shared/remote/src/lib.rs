@@ -1,12 +1,13 @@
 //! Remote actors over Zenoh: actors on other hosts join a training run through an
-//! authenticated TCP session with the learner, while local actors stay on iceoryx2
+//! authenticated session with the learner, over TLS with certificates on both sides
+//! (`tls/`) or plain TCP (`tcp/`, unencrypted), while local actors stay on iceoryx2
 //! shared memory.
 //!
 //! ```text
-//!   host B: actor --connect tcp/A:7447 ──┐  Zenoh client, user + password of the run
-//!   host C: actor --connect tcp/A:7447 ──┤
+//!   host B: actor --connect tls/A:7447 ──┐  Zenoh client: user + password and the
+//!   host C: actor --connect tls/A:7447 ──┤  run's certificates (the credentials bundle)
 //!                                        v
-//!   host A: learner serve ── LearnerGateway (Zenoh peer listening on tcp/A:7447)
+//!   host A: learner serve ── LearnerGateway (Zenoh peer listening on tls/A:7447)
 //!                        └── iceoryx2 services ── local actors
 //! ```
 //!
@@ -17,7 +18,8 @@
 //! Plumbing only: nothing here computes a number of the learning.
 //!
 //! - [`wire`]: the byte layout of both messages, decoding with named errors.
-//! - [`credentials`]: the run's user and password file (also Zenoh's dictionary).
+//! - [`credentials`]: the run's credentials bundle (user, password, TLS material).
+//! - [`tls`]: the run's certificate authority and the certificates it issues.
 //! - [`session`]: Zenoh configurations (listening peer, client), key expressions.
 //! - [`gateway`]: the learner's end. [`link`]: the actor's end.
 
@@ -25,20 +27,22 @@ pub mod credentials;
 pub mod gateway;
 pub mod link;
 pub mod session;
+pub mod tls;
 pub mod wire;
 
-pub use credentials::{Credentials, CredentialsError};
-pub use gateway::{GatewayCounters, LearnerGateway};
+pub use credentials::{ActorTls, Credentials, CredentialsError};
+pub use gateway::{GatewayCounters, LearnerGateway, ListenerFiles};
 pub use link::{
     RemoteLink, RemoteLoan, RemoteSession, RemoteTrajectoryPublisher, RemoteWeightsSubscriber,
     WeightsRejection,
 };
+pub use session::Transport;
 pub use wire::{RemoteTrajectory, WireError};
 
 /// Everything that can go wrong on the remote path.
 #[derive(Debug, thiserror::Error)]
 pub enum RemoteError {
-    /// The address is not a usable `tcp/HOST:PORT`.
+    /// The address is not a usable `tcp/HOST:PORT` or `tls/HOST:PORT`.
     #[error("invalid endpoint {endpoint:?}: {reason}")]
     Endpoint {
         /// What was given.
@@ -87,4 +91,7 @@ pub enum RemoteError {
     /// The credentials file.
     #[error(transparent)]
     Credentials(#[from] CredentialsError),
+    /// A TLS certificate could not be made or read.
+    #[error(transparent)]
+    Tls(#[from] tls::TlsError),
 }

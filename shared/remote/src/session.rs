@@ -1,6 +1,7 @@
 //! Zenoh sessions as priornav uses them: the learner's listening peer and the actor's
 //! client, each with multicast scouting and gossip off (nobody joins by discovery, only
-//! by address) and user-password authentication on.
+//! by address) and user-password authentication on; on `tls/` endpoints, Zenoh's TLS
+//! transport with a certificate on each side ([`crate::tls`]).
 //!
 //! Key expressions (one learner per listening address, so they need no run id; the
 //! run id travels in every message's preamble and is checked by the receiver):
@@ -12,12 +13,11 @@
 //! | [`ACKS_KEY`] | learner → actors | newest sequence taken per actor (flow control) |
 //! | [`CONFIG_KEY`] | learner, queried by an actor | `run_id` line + `config.json` |
 
-use std::path::Path;
-
 use zenoh::Wait;
 
 use crate::RemoteError;
 use crate::credentials::Credentials;
+use crate::tls::CertifiedKey;
 
 /// Trajectories, remote actors → learner.
 pub const TRAJECTORIES_KEY: &str = "priornav/trajectories";
@@ -29,71 +29,180 @@ pub const ACKS_KEY: &str = "priornav/acks";
 /// The run's id and configuration, answered by the learner.
 pub const CONFIG_KEY: &str = "priornav/config";
 
-/// Checks that `endpoint` is a Zenoh TCP locator (`tcp/HOST:PORT`), the only transport
-/// built in.
-pub fn check_endpoint(endpoint: &str) -> Result<(), RemoteError> {
+/// How a remote endpoint carries its traffic.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Transport {
+    /// `tcp/HOST:PORT`: plain TCP. Authenticated (user and password), not encrypted:
+    /// anyone on the path can read the weights and trajectories, and alter them.
+    Tcp,
+    /// `tls/HOST:PORT`: Zenoh's TLS transport with certificates on both sides
+    /// ([`crate::tls`]): encrypted, and only holders of the run's bundle get in.
+    Tls,
+}
+
+impl Transport {
+    /// How the progress lines describe it.
+    pub fn description(self) -> &'static str {
+        match self {
+            Transport::Tcp => {
+                "unencrypted TCP: anyone on the path can read and alter the traffic; use tls/ on a network you do not trust"
+            }
+            Transport::Tls => "TLS, certificates checked on both sides",
+        }
+    }
+}
+
+/// Checks that `endpoint` is a Zenoh TCP or TLS locator (`tcp/HOST:PORT`,
+/// `tls/HOST:PORT`), the transports built in, and says which.
+pub fn check_endpoint(endpoint: &str) -> Result<Transport, RemoteError> {
+    endpoint_parts(endpoint).map(|(transport, _)| transport)
+}
+
+/// The transport and host of a checked endpoint.
+pub fn endpoint_parts(endpoint: &str) -> Result<(Transport, &str), RemoteError> {
     let bad = |reason: &'static str| RemoteError::Endpoint {
         endpoint: endpoint.to_string(),
         reason,
     };
-    let address = endpoint
-        .strip_prefix("tcp/")
-        .ok_or_else(|| bad("must start with tcp/ (the only transport built in)"))?;
+    let (transport, address) = if let Some(address) = endpoint.strip_prefix("tcp/") {
+        (Transport::Tcp, address)
+    } else if let Some(address) = endpoint.strip_prefix("tls/") {
+        (Transport::Tls, address)
+    } else {
+        return Err(bad(
+            "must start with tcp/ or tls/ (the transports built in)",
+        ));
+    };
     let (host, port) = address
         .rsplit_once(':')
-        .ok_or_else(|| bad("must be tcp/HOST:PORT"))?;
+        .ok_or_else(|| bad("must be tcp/HOST:PORT or tls/HOST:PORT"))?;
     if host.is_empty() {
         return Err(bad(
             "has no host (use 0.0.0.0 to listen on every interface)",
         ));
     }
     match port.parse::<u16>() {
-        Ok(_) => Ok(()),
+        Ok(_) => Ok((transport, host)),
         Err(_) => Err(bad("has no valid port (0-65535)")),
     }
 }
 
 fn json_string(text: &str) -> String {
-    // Config values are paths, locators and hex passwords; escaping quotes and
+    // Config values are paths, locators, hex passwords and base64; escaping quotes and
     // backslashes is all JSON5 needs of them.
     format!("\"{}\"", text.replace('\\', "\\\\").replace('"', "\\\""))
 }
 
+fn base64(text: &str) -> String {
+    use base64::Engine;
+    json_string(&base64::engine::general_purpose::STANDARD.encode(text))
+}
+
+/// What the learner listens with: Zenoh's user-password dictionary file and, on a
+/// `tls/` endpoint, its certificate and the authority it accepts actors from.
+#[derive(Debug)]
+pub struct ListenerSecrets {
+    /// The `user:password` dictionary Zenoh reads.
+    pub dictionary: std::path::PathBuf,
+    /// For `tls/`: the run authority's certificate and the learner's own.
+    pub tls: Option<LearnerTls>,
+}
+
+/// The learner's side of a `tls/` endpoint.
+#[derive(Debug)]
+pub struct LearnerTls {
+    /// The run authority's certificate (PEM): actors' certificates must chain to it.
+    pub authority: String,
+    /// The learner's server certificate and key.
+    pub server: CertifiedKey,
+}
+
+/// The `transport.link.tls` section of a Zenoh configuration, or nothing for TCP.
+fn tls_section(tls: Option<(&str, &CertifiedKey)>, side: &str) -> String {
+    let Some((authority, own)) = tls else {
+        return String::new();
+    };
+    format!(
+        r#"link: {{ tls: {{
+                root_ca_certificate_base64: {authority},
+                {side}_certificate_base64: {certificate},
+                {side}_private_key_base64: {key},
+                enable_mtls: true,
+                verify_name_on_connect: true,
+            }} }},"#,
+        authority = base64(authority),
+        certificate = base64(&own.certificate),
+        key = base64(&own.private_key),
+    )
+}
+
 /// The learner's session: a peer listening on `endpoint`, accepting only sessions that
-/// authenticate with a user and password from `dictionary` (the run's credentials
-/// file).
-pub fn open_listening(endpoint: &str, dictionary: &Path) -> Result<zenoh::Session, RemoteError> {
-    check_endpoint(endpoint)?;
+/// authenticate with a user and password of the dictionary (the run's credentials)
+/// and, on `tls/`, present a certificate of the run's authority.
+pub fn open_listening(
+    endpoint: &str,
+    secrets: &ListenerSecrets,
+) -> Result<zenoh::Session, RemoteError> {
+    let transport = check_endpoint(endpoint)?;
+    let tls = match (transport, &secrets.tls) {
+        (Transport::Tcp, _) => None,
+        (Transport::Tls, Some(tls)) => Some((tls.authority.as_str(), &tls.server)),
+        (Transport::Tls, None) => {
+            return Err(RemoteError::Endpoint {
+                endpoint: endpoint.to_string(),
+                reason: "is tls/ but the learner has no certificate for it",
+            });
+        }
+    };
     let config = format!(
         r#"{{
             mode: "peer",
             listen: {{ endpoints: [{endpoint}] }},
             connect: {{ endpoints: [] }},
             scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
-            transport: {{ auth: {{ usrpwd: {{ dictionary_file: {dictionary} }} }} }},
+            transport: {{
+                {tls}
+                auth: {{ usrpwd: {{ dictionary_file: {dictionary} }} }},
+            }},
         }}"#,
         endpoint = json_string(endpoint),
-        dictionary = json_string(&dictionary.to_string_lossy()),
+        tls = tls_section(tls, "listen"),
+        dictionary = json_string(&secrets.dictionary.to_string_lossy()),
     );
     open(endpoint, &config)
 }
 
 /// An actor's session: a client of the learner at `endpoint`. Fails when the learner
-/// cannot be reached (or refuses the credentials) within Zenoh's connect attempt;
-/// once open, Zenoh reconnects by itself whenever the link drops (a learner restart).
+/// cannot be reached, refuses the credentials or (on `tls/`) the certificate, or
+/// presents one that does not verify, within Zenoh's connect attempt; once open, Zenoh
+/// reconnects by itself whenever the link drops (a learner restart).
 pub fn open_client(
     endpoint: &str,
     credentials: &Credentials,
 ) -> Result<zenoh::Session, RemoteError> {
-    check_endpoint(endpoint)?;
+    let transport = check_endpoint(endpoint)?;
+    let tls = match (transport, &credentials.tls) {
+        (Transport::Tcp, _) => None,
+        (Transport::Tls, Some(tls)) => Some((tls.authority.as_str(), &tls.client)),
+        (Transport::Tls, None) => {
+            return Err(RemoteError::Endpoint {
+                endpoint: endpoint.to_string(),
+                reason: "is tls/ but the credentials file has no TLS part (copy the run's remote-credentials again after its learner has listened on tls/)",
+            });
+        }
+    };
     let config = format!(
         r#"{{
             mode: "client",
             connect: {{ endpoints: [{endpoint}], exit_on_failure: true }},
             scouting: {{ multicast: {{ enabled: false }} }},
-            transport: {{ auth: {{ usrpwd: {{ user: {user}, password: {password} }} }} }},
+            transport: {{
+                {tls}
+                auth: {{ usrpwd: {{ user: {user}, password: {password} }} }},
+            }},
         }}"#,
         endpoint = json_string(endpoint),
+        tls = tls_section(tls, "connect"),
         user = json_string(&credentials.user),
         password = json_string(&credentials.password),
     );
@@ -115,11 +224,23 @@ mod tests {
 
     #[test]
     fn endpoints_are_checked_with_a_reason() {
-        check_endpoint("tcp/127.0.0.1:7447").unwrap();
-        check_endpoint("tcp/learner.lab:7447").unwrap();
+        assert_eq!(
+            check_endpoint("tcp/127.0.0.1:7447").unwrap(),
+            Transport::Tcp
+        );
+        assert_eq!(
+            check_endpoint("tcp/learner.lab:7447").unwrap(),
+            Transport::Tcp
+        );
+        assert_eq!(
+            check_endpoint("tls/learner.lab:7447").unwrap(),
+            Transport::Tls
+        );
+        assert_eq!(endpoint_parts("tls/10.0.0.7:7447").unwrap().1, "10.0.0.7");
         for (bad, why) in [
             ("127.0.0.1:7447", "tcp/"),
-            ("udp/127.0.0.1:7447", "tcp/"),
+            ("udp/127.0.0.1:7447", "tls/"),
+            ("tls/127.0.0.1", "HOST:PORT"),
             ("tcp/127.0.0.1", "HOST:PORT"),
             ("tcp/:7447", "no host"),
             ("tcp/127.0.0.1:99999", "port"),

@@ -10,7 +10,10 @@
 //!   logs/                           the supervised processes' output (learner train)
 //!   timing/<process>.json           where each training process's time went
 //!   eval.json                       learner eval's report
-//!   remote-credentials              user:password of remote actors (with --listen)
+//!   remote-credentials              the remote actors' bundle: user:password, and for
+//!                                   tls/ the run's certificates (with --listen)
+//!   remote-dictionary               its user:password line, which Zenoh reads
+//!   remote-tls-authority.pem        the run's certificate authority key (tls/ only)
 //! ```
 //!
 //! `checkpoints/` holds the last few periodic checkpoints (resume reads the newest);
@@ -86,10 +89,23 @@ impl RunDir {
         self.timing_dir().join(format!("{process}.json"))
     }
 
-    /// `remote-credentials`: the user and password remote actors of this run
-    /// authenticate with (written by the learner the first time it listens).
+    /// `remote-credentials`: the bundle remote actors of this run authenticate with,
+    /// user and password and for `tls/` the run's certificates (written by the learner
+    /// the first time it listens).
     pub fn remote_credentials_path(&self) -> PathBuf {
         self.path.join("remote-credentials")
+    }
+
+    /// `remote-dictionary`: the bundle's `user:password` line, in the file format
+    /// Zenoh's user-password authentication reads.
+    pub fn remote_dictionary_path(&self) -> PathBuf {
+        self.path.join("remote-dictionary")
+    }
+
+    /// `remote-tls-authority.pem`: the private key of the run's certificate authority
+    /// (`tls/` endpoints; never leaves the learner's host).
+    pub fn remote_tls_authority_path(&self) -> PathBuf {
+        self.path.join("remote-tls-authority.pem")
     }
 
     /// `checkpoints/`: the last few periodic checkpoints.

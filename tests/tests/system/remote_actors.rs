@@ -1,7 +1,9 @@
 //! Remote actors over Zenoh on the loopback interface: a remote actor trains beside a
 //! local one and survives its own SIGKILL and the learner's; wrong credentials never
 //! get in; a rogue publisher with the right credentials has every bad message counted
-//! and dropped while training goes on.
+//! and dropped while training goes on; over TLS, an actor with the run's bundle trains
+//! while one with another run's certificates, or none, or speaking plain TCP, is
+//! refused.
 //!
 //! Each test listens on its own free port of 127.0.0.1 and names the run directory in
 //! every process's arguments (the remote actor through `--credentials <run>/...`), so
@@ -17,11 +19,16 @@ use zenoh::Wait;
 /// Upper bound for any one step (start-up, a reconnect, a restart).
 const STEP: Duration = Duration::from_secs(90);
 
-/// A supervised run of one local actor that listens on a free loopback port; returns
-/// the run, the supervisor and the endpoint.
+/// A supervised run of one local actor that listens on a free loopback port over TCP;
+/// returns the run, the supervisor and the endpoint.
 fn start_listening(name: &str) -> (TestRun, Proc, String) {
+    start_listening_on(name, "tcp")
+}
+
+/// As [`start_listening`], over `transport` (`tcp` or `tls`).
+fn start_listening_on(name: &str, transport: &str) -> (TestRun, Proc, String) {
     let mut run = TestRun::new(name);
-    let endpoint = format!("tcp/127.0.0.1:{}", free_local_port());
+    let endpoint = format!("{transport}/127.0.0.1:{}", free_local_port());
     run.config.runtime.actors = 1;
     run.config.runtime.messages_per_update = 2;
     run.config.runtime.listen = Some(endpoint.clone());
@@ -296,4 +303,97 @@ fn wrong_credentials_never_get_in_and_a_rogue_publishers_messages_even_finite_po
     drop(publisher);
     let _ = session.close().wait();
     stop(&mut run, supervisor, &[]);
+}
+
+/// Waits for `label`'s remote actor to give up (exit 3 after its idle limit) without
+/// ever getting weights.
+fn expect_refused(run: &mut TestRun, actor: Proc, why: &str) {
+    let status = run.wait_exit(actor, STEP);
+    let log = run.log(actor);
+    assert_eq!(
+        status.and_then(|s| s.code()),
+        Some(3),
+        "{why}: the actor should give up with exit code 3:\n{log}"
+    );
+    assert!(
+        log.contains("cannot open a Zenoh session") && !log.contains("got weights"),
+        "{why}:\n{log}"
+    );
+}
+
+#[test]
+fn over_tls_the_runs_bundle_trains_and_another_runs_certificates_no_certificate_or_plain_tcp_are_refused()
+ {
+    let (mut run, supervisor, endpoint) = start_listening_on("remote-tls", "tls");
+    let bundle = run.run_dir.join("remote-credentials");
+    let credentials = remote::Credentials::read(&bundle).unwrap();
+    assert!(
+        credentials.tls.is_some(),
+        "a tls/ run's bundle carries its certificates"
+    );
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        for file in [
+            "remote-credentials",
+            "remote-dictionary",
+            "remote-tls-authority.pem",
+        ] {
+            let mode = std::fs::metadata(run.run_dir.join(file))
+                .unwrap()
+                .permissions()
+                .mode();
+            assert_eq!(mode & 0o777, 0o600, "{file}");
+        }
+    }
+    let honest = spawn_remote_actor(&mut run, "remote-tls", &endpoint, 7, &bundle, "60");
+    wait_for_remote_messages(&run, 0, 5);
+    assert!(
+        learner_log(&run).contains("TLS, certificates checked on both sides"),
+        "the progress line names the transport:\n{}",
+        learner_log(&run)
+    );
+
+    // The right user and password with another run's certificates: the learner's
+    // certificate does not chain to that authority and the actor's is not this run's.
+    let other = remote::ListenerFiles {
+        credentials: run.root.join("other-credentials"),
+        dictionary: run.root.join("other-dictionary"),
+        tls_authority: run.root.join("other-authority.pem"),
+    };
+    let (others, _) = other.prepare("tls/127.0.0.1:1", "another-run").unwrap();
+    let forged = remote::Credentials {
+        tls: others.tls,
+        ..credentials.clone()
+    };
+    let forged_file = run.root.join("forged-credentials");
+    forged.write(&forged_file).unwrap();
+    let intruder = spawn_remote_actor(&mut run, "other-certs", &endpoint, 8, &forged_file, "5");
+    expect_refused(&mut run, intruder, "another run's certificates");
+
+    // Plain TCP to the TLS port, with the run's own credentials: no session.
+    let plain = endpoint.replacen("tls/", "tcp/", 1);
+    let intruder = spawn_remote_actor(&mut run, "plain-tcp", &plain, 9, &bundle, "5");
+    expect_refused(&mut run, intruder, "plain TCP to a tls/ learner");
+
+    // The user and password alone on tls/: a named error at once, nothing sent.
+    let bare = run.root.join("bare-credentials");
+    remote::Credentials {
+        tls: None,
+        ..credentials.clone()
+    }
+    .write(&bare)
+    .unwrap();
+    let intruder = spawn_remote_actor(&mut run, "no-certs", &endpoint, 10, &bare, "5");
+    let status = run.wait_exit(intruder, STEP);
+    let log = run.log(intruder);
+    assert!(
+        status.is_some_and(|s| !s.success()) && log.contains("no TLS part"),
+        "{log}"
+    );
+
+    // The honest actor kept training through all of it.
+    let sent_before = wait_for_remote_messages(&run, 0, 5);
+    wait_for_remote_messages(&run, 0, sent_before);
+    stop(&mut run, supervisor, &[honest]);
 }
