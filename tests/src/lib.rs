@@ -30,10 +30,11 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::ServiceName;
 use iceoryx2::service::Service as _;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
-use iceoryx2::service::service_hash::ServiceHash;
 use learning::loss::ReturnMode;
 use learning::model::ModelKind;
 use runtime::run_config::{Preset, RunConfig, RuntimeConfig};
+use runtime::transport::shared_memory;
+pub use runtime::transport::shared_memory::shm_entries;
 use runtime::transport::{Ipc, ServiceNames};
 use sim::RoomType;
 use sim::graph::GraphVariant;
@@ -196,17 +197,6 @@ pub fn processes_mentioning(all_of: &[&str]) -> Vec<u32> {
     found
 }
 
-/// Names of the iceoryx2 files in `/dev/shm` (prefix `iox2`).
-pub fn shm_entries() -> BTreeSet<String> {
-    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
-        return BTreeSet::new();
-    };
-    entries
-        .filter_map(|entry| entry.ok()?.file_name().into_string().ok())
-        .filter(|name| name.starts_with("iox2"))
-        .collect()
-}
-
 /// What identifies one run's iceoryx2 resources on disk. iceoryx2 names a service's
 /// shared memory after the hash of its name (not the name itself), so the markers are
 /// the hashes of `priornav/<run_id>/trajectories` and `.../weights`, computed exactly
@@ -224,18 +214,7 @@ impl RunMarkers {
     /// The markers of `run_id`'s two publish-subscribe services.
     pub fn for_run(run_id: &str) -> RunMarkers {
         let names = ServiceNames::for_run(run_id).expect("valid run id");
-        let hashes = [&names.trajectories, &names.weights]
-            .into_iter()
-            .map(|name| {
-                let service = ServiceName::new(name).expect("valid service name");
-                ServiceHash::new::<<Ipc as iceoryx2::service::Service>::ServiceNameHasher>(
-                    &service,
-                    MessagingPattern::PublishSubscribe,
-                )
-                .as_str()
-                .to_string()
-            })
-            .collect();
+        let hashes = shared_memory::service_hashes(&names);
         RunMarkers { names, hashes }
     }
 
@@ -303,16 +282,7 @@ impl RunMarkers {
 
     /// Which of the run's services iceoryx2 still reports as existing (by name).
     pub fn existing_services(&self) -> Vec<String> {
-        let config = iceoryx2::config::Config::global_config();
-        [&self.names.trajectories, &self.names.weights]
-            .into_iter()
-            .filter(|name| {
-                let service = ServiceName::new(name).expect("valid service name");
-                Ipc::does_exist(&service, config, MessagingPattern::PublishSubscribe)
-                    .unwrap_or(false)
-            })
-            .cloned()
-            .collect()
+        shared_memory::existing_services(&self.names)
     }
 }
 

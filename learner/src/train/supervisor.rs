@@ -22,12 +22,10 @@
 use crate::eval::{DEFAULT_BATCH, DEFAULT_EPISODES, DEFAULT_EVAL_SEED, EvalArgs, ProtocolArgs};
 use crate::train::flags::TrainArgs;
 use anyhow::{Context, Result, bail};
-use iceoryx2::prelude::{MessagingPattern, ServiceName};
-use iceoryx2::service::Service as _;
-use iceoryx2::service::service_hash::ServiceHash;
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
-use runtime::transport::{Ipc, ServiceNames, ShutdownFlag, cleanup_dead_nodes};
+use runtime::transport::shared_memory::{self, Leftovers, shm_entries};
+use runtime::transport::{ServiceNames, ShutdownFlag, cleanup_dead_nodes};
 use std::collections::BTreeSet;
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
@@ -365,138 +363,14 @@ fn prepare_run(args: &TrainArgs, options: &SupervisorOptions) -> Result<RunConfi
     }
     cfg.check().map_err(anyhow::Error::msg)?;
     ServiceNames::for_run(&cfg.runtime.run_id)?;
-    if let Some(free) = free_bytes(Path::new(SHARED_MEMORY_DIR)) {
-        let needed = shared_memory_bytes(&cfg)?;
-        if let Some(problem) = shared_memory_shortfall(&needed, free) {
-            bail!("{problem}");
-        }
+    if let Some(problem) = shared_memory::shared_memory_problem(&cfg)? {
+        bail!("{problem}");
     }
     let run_dir = RunDir::new(&cfg.run_dir);
     run_dir.create_with_config(&cfg)?;
     std::fs::create_dir_all(run_dir.logs_dir())
         .with_context(|| format!("cannot create {}", run_dir.logs_dir().display()))?;
     Ok(cfg)
-}
-
-/// Where iceoryx2 keeps its shared memory on Linux.
-const SHARED_MEMORY_DIR: &str = "/dev/shm";
-
-/// The shared memory a run's services map, by part (iceoryx2 preallocates every
-/// sample a port may ever hold; `runtime::transport::TransportConfig`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct SharedMemoryNeed {
-    /// Actor processes, each with a trajectory publisher.
-    pub actors: usize,
-    /// One actor's trajectory queues, bytes.
-    pub per_actor: u64,
-    /// The learner's weights publisher, bytes.
-    pub weights: u64,
-}
-
-impl SharedMemoryNeed {
-    pub fn total(&self) -> u64 {
-        self.actors as u64 * self.per_actor + self.weights
-    }
-}
-
-/// What `cfg`'s services will map in shared memory.
-pub fn shared_memory_bytes(cfg: &RunConfig) -> Result<SharedMemoryNeed> {
-    let model = runtime::setup::model_for_run(cfg)?;
-    let dims = model.dims();
-    let layout = runtime::transport::TrajectoryLayout::new(
-        cfg.rollout,
-        cfg.envs,
-        dims.visual_len,
-        dims.detections_len(),
-    )?;
-    let transport = cfg.runtime.transport_config();
-    Ok(SharedMemoryNeed {
-        actors: cfg.runtime.actors,
-        per_actor: transport.trajectory_memory_bytes(&layout) as u64,
-        weights: transport.weights_memory_bytes(model.layout().len()) as u64,
-    })
-}
-
-/// The error to stop with when `need` does not fit in `free` bytes of shared memory
-/// (tmpfs maps the segments sparsely, so an oversized run would start and then die
-/// of SIGBUS at its first write past the limit); `None` when it fits.
-pub fn shared_memory_shortfall(need: &SharedMemoryNeed, free: u64) -> Option<String> {
-    const MIB: f64 = 1024.0 * 1024.0;
-    (need.total() > free).then(|| {
-        format!(
-            "the run's shared memory needs {:.0} MiB ({} actor(s) x {:.1} MiB of trajectory \
-             queues + {:.1} MiB of weights), but {SHARED_MEMORY_DIR} has {:.0} MiB free: \
-             enlarge it (in Docker `--shm-size=1g`; else `mount -o remount,size=1G \
-             {SHARED_MEMORY_DIR}`), or train with fewer --actors or --envs",
-            need.total() as f64 / MIB,
-            need.actors,
-            need.per_actor as f64 / MIB,
-            need.weights as f64 / MIB,
-            free as f64 / MIB
-        )
-    })
-}
-
-/// Bytes an unprivileged process may still allocate on the filesystem at `path`, or
-/// `None` when it cannot be asked (no such directory).
-fn free_bytes(path: &Path) -> Option<u64> {
-    use std::os::unix::ffi::OsStrExt;
-    let c_path = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
-    let mut stats = std::mem::MaybeUninit::<libc::statvfs>::uninit();
-    // SAFETY: `c_path` is a valid NUL-terminated string and `stats` is writable
-    // memory of the right type; statvfs fills it completely when it returns 0.
-    let status = unsafe { libc::statvfs(c_path.as_ptr(), stats.as_mut_ptr()) };
-    if status != 0 {
-        return None;
-    }
-    // SAFETY: statvfs returned 0, so `stats` is initialised.
-    let stats = unsafe { stats.assume_init() };
-    // The field types differ between targets (u32 on 32-bit ones).
-    #[allow(clippy::unnecessary_cast)]
-    Some(stats.f_bavail as u64 * stats.f_frsize as u64)
-}
-
-/// The `/dev/shm` entries iceoryx2 created (`iox2*`).
-fn shm_entries() -> BTreeSet<String> {
-    std::fs::read_dir("/dev/shm")
-        .map(|entries| {
-            entries
-                .filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|name| name.starts_with("iox2"))
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
-/// This run's services that iceoryx2 still reports, and the `/dev/shm` entries that
-/// carry their service hashes (iceoryx2 names shared memory after the hash of the
-/// service name, not the name).
-fn leftovers(names: &ServiceNames) -> (Vec<String>, Vec<String>) {
-    let config = iceoryx2::config::Config::global_config();
-    let mut services = Vec::new();
-    let mut hashes = Vec::new();
-    for name in [&names.trajectories, &names.weights] {
-        let Ok(service) = ServiceName::new(name) else {
-            continue;
-        };
-        if Ipc::does_exist(&service, config, MessagingPattern::PublishSubscribe).unwrap_or(false) {
-            services.push(name.clone());
-        }
-        hashes.push(
-            ServiceHash::new::<<Ipc as iceoryx2::service::Service>::ServiceNameHasher>(
-                &service,
-                MessagingPattern::PublishSubscribe,
-            )
-            .as_str()
-            .to_string(),
-        );
-    }
-    let files = shm_entries()
-        .into_iter()
-        .filter(|entry| hashes.iter().any(|hash| entry.contains(hash.as_str())))
-        .collect();
-    (services, files)
 }
 
 fn note(message: &str) {
@@ -811,16 +685,16 @@ fn check_shared_memory(
     shm_before: &BTreeSet<String>,
 ) -> Result<(Vec<String>, Vec<String>)> {
     let cleaned = cleanup_dead_nodes(CLEANUP_TIMEOUT)?;
-    let (leftover_services, leftover_shm) = leftovers(names);
+    let Leftovers { services, files } = shared_memory::leftovers(names);
     let new_entries = shm_entries().difference(shm_before).count();
     note(&format!(
         "shared memory: {} dead node(s) cleaned; services of this run left: {}; /dev/shm entries of this run left: {}; new /dev/shm/iox2* entries since the start (any run): {}",
         cleaned.cleaned,
-        leftover_services.len(),
-        leftover_shm.len(),
+        services.len(),
+        files.len(),
         new_entries
     ));
-    Ok((leftover_services, leftover_shm))
+    Ok((services, files))
 }
 
 /// `learner eval` of a finished run with the protocol's defaults and the random

@@ -3,9 +3,9 @@
 
 use learner::train::supervisor::{
     BACKOFF_INITIAL, BACKOFF_MAX, BACKOFF_RESET_AFTER, RestartBackoff, make_run_id,
-    shared_memory_bytes, shared_memory_shortfall,
 };
 use runtime::transport::ServiceNames;
+use runtime::transport::shared_memory::{shared_memory_bytes, shared_memory_shortfall};
 use std::path::Path;
 use std::time::Duration;
 

@@ -50,12 +50,15 @@
 //! - [`batch_mapping`]: message <-> batch, both directions (collect into a loaned
 //!   message; copy a validated message into its slot of the update batch).
 //! - [`services`]: names, the wiring function, the four port types, dead-node cleanup.
+//! - [`shared_memory`]: what a run's services will map in `/dev/shm` (checked before
+//!   a run starts) and what a stopped run left there.
 //! - [`shutdown`]: `ShutdownFlag` (SIGINT/SIGTERM through signal-hook).
 
 pub mod batch_mapping;
 pub mod domain;
 pub mod messages;
 pub mod services;
+pub mod shared_memory;
 pub mod shutdown;
 
 pub use batch_mapping::{BatchCopyError, copy_message_into_batch};
