@@ -1,6 +1,7 @@
-//! The actor process's plumbing: iceoryx2 ports, waiting for the learner, the
-//! loan → rollout in place → send loop, status lines and the idle clock. The stepping
-//! itself is [`Actor`]'s.
+//! The actor process's plumbing: waiting for the learner, the loan → rollout in place
+//! → send loop, status lines and the idle clock, written once against
+//! [`ActorLink`] (iceoryx2 shared memory for a local actor, Zenoh for a remote one).
+//! The stepping itself is [`Actor`]'s.
 //!
 //! # Protocol ([`run_actor`])
 //! 1. Open the run's node and services (names from `runtime.run_id`, sizes from
@@ -27,15 +28,12 @@
 
 use std::time::{Duration, Instant};
 
-use remote::{RemoteError, RemoteLink, RemoteLoan};
+use remote::RemoteError;
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
 use runtime::timing::Stopwatch;
-use runtime::transport::{
-    EpisodeSummary, MessageError, ServiceNames, ShutdownFlag, TrajectoryLoan, TrajectoryPublisher,
-    TrajectoryRegionsMut, TransportError, TransportNode, WeightsSubscriber, WeightsView,
-    open_services,
-};
+use runtime::transport::actor_link::{ActorLink, LocalActorLink, OutgoingTrajectory};
+use runtime::transport::{ShutdownFlag, TransportError};
 
 use crate::stepping::{Actor, ActorError, episode_summary};
 
@@ -53,9 +51,6 @@ pub const DEFAULT_STATUS_EVERY: Duration = Duration::from_secs(10);
 /// Shortest interval between two dead-node cleanups while sends reach nobody: often
 /// enough to free a killed learner's port quickly, rare enough to cost nothing.
 const CLEANUP_EVERY: Duration = Duration::from_secs(1);
-
-/// How long one dead-node cleanup may wait on a node another process is cleaning.
-const CLEANUP_TIMEOUT: Duration = Duration::from_millis(50);
 
 /// Settings of the process loop (the run's settings are in its `RunConfig`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -144,161 +139,10 @@ pub enum ProcessError {
     Remote(#[from] RemoteError),
 }
 
-/// The ports of one actor, opened by [`open_ports`] (all wiring in one place).
-struct Ports {
-    /// Dropped last: the node owns the ports' resources.
-    node: TransportNode,
-    trajectories: TrajectoryPublisher,
-    weights: WeightsSubscriber,
-}
-
-/// Opens actor `actor`'s node and the run's services, with a trajectory publisher for
-/// its message layout and a weights subscriber expecting its model.
-fn open_ports(cfg: &RunConfig, actor: &Actor) -> Result<Ports, TransportError> {
-    let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
-    let node = TransportNode::create(&format!("priornav-actor-{}", actor.id()))?;
-    let services = open_services(&node, &names, &cfg.runtime.transport_config())?;
-    let trajectories = services.trajectory_publisher(
-        actor.id(),
-        actor.trajectory_layout(),
-        actor.layout_hash(),
-        actor.num_actions(),
-    )?;
-    let weights = services.weights_subscriber(actor.weights_expectation())?;
-    Ok(Ports {
-        node,
-        trajectories,
-        weights,
-    })
-}
-
-/// How an actor reaches its learner: iceoryx2 shared memory on the same host, or a
-/// Zenoh session with a learner on another one. Both carry the same messages and
-/// offer the same loan → write in place → send shape, so the loop below is one.
-enum Link {
-    /// Shared memory (`actor --run-dir`).
-    Local(Box<Ports>),
-    /// The network (`actor --connect`).
-    Remote(Box<RemoteLink>),
-}
-
-/// A message being written, on either link.
-enum Loan<'a> {
-    Local(TrajectoryLoan<'a>),
-    Remote(RemoteLoan<'a>),
-}
-
-impl Loan<'_> {
-    fn regions(&mut self) -> TrajectoryRegionsMut<'_> {
-        match self {
-            Loan::Local(loan) => loan.regions(),
-            Loan::Remote(loan) => loan.regions(),
-        }
-    }
-
-    fn push_episode(&mut self, summary: EpisodeSummary) -> Result<(), MessageError> {
-        match self {
-            Loan::Local(loan) => loan.push_episode(summary),
-            Loan::Remote(loan) => loan.push_episode(summary),
-        }
-    }
-
-    /// Learners that got it (0: nobody).
-    fn send(self) -> Result<usize, ProcessError> {
-        Ok(match self {
-            Loan::Local(loan) => loan.send()?,
-            Loan::Remote(loan) => loan.send()?,
-        })
-    }
-}
-
-/// Poll interval of the remote link's waits (Zenoh has no wait on a node).
-const REMOTE_POLL: Duration = Duration::from_millis(10);
-
-impl Link {
-    fn latest_weights(&mut self) -> Result<Option<WeightsView<'_>>, ProcessError> {
-        Ok(match self {
-            Link::Local(ports) => ports.weights.latest()?,
-            Link::Remote(link) => link.weights.latest()?,
-        })
-    }
-
-    fn weights_rejected(&self) -> u64 {
-        match self {
-            Link::Local(ports) => ports.weights.rejected(),
-            Link::Remote(link) => link.weights.rejected(),
-        }
-    }
-
-    fn last_weights_rejection(&self) -> Option<String> {
-        match self {
-            Link::Local(ports) => ports.weights.last_rejection().map(ToString::to_string),
-            Link::Remote(link) => link.weights.last_rejection().map(ToString::to_string),
-        }
-    }
-
-    fn loan(&mut self, policy_version: u64) -> Result<Loan<'_>, ProcessError> {
-        Ok(match self {
-            Link::Local(ports) => Loan::Local(ports.trajectories.loan(policy_version)?),
-            Link::Remote(link) => Loan::Remote(link.trajectories.loan(policy_version)),
-        })
-    }
-
-    /// Whether a learner takes trajectories now.
-    fn learner_present(&self) -> bool {
-        match self {
-            Link::Local(ports) => ports.trajectories.subscriber_count() > 0,
-            Link::Remote(link) => link.trajectories.learner_present(),
-        }
-    }
-
-    /// Waits at most `timeout` for a learner to take trajectories.
-    fn wait_for_learner(
-        &self,
-        timeout: Duration,
-        shutdown: &ShutdownFlag,
-    ) -> Result<bool, ProcessError> {
-        match self {
-            Link::Local(ports) => {
-                Ok(ports
-                    .trajectories
-                    .wait_for_subscriber(&ports.node, timeout, Some(shutdown))?)
-            }
-            Link::Remote(link) => {
-                let start = Instant::now();
-                loop {
-                    if link.trajectories.learner_present() {
-                        return Ok(true);
-                    }
-                    if shutdown.requested() || start.elapsed() >= timeout {
-                        return Ok(false);
-                    }
-                    std::thread::sleep(REMOTE_POLL);
-                }
-            }
-        }
-    }
-
-    /// Frees a killed local learner's ports (the remote session needs no cleaning).
-    fn cleanup_dead_nodes(&self) {
-        if let Link::Local(ports) = self {
-            ports.node.cleanup_dead_nodes(CLEANUP_TIMEOUT);
-        }
-    }
-
-    /// Sleeps at most `cycle` (a signal ends a local wait early).
-    fn wait(&self, cycle: Duration) {
-        match self {
-            Link::Local(ports) => ports.node.wait(cycle),
-            Link::Remote(_) => std::thread::sleep(cycle.min(REMOTE_POLL * 10)),
-        }
-    }
-}
-
 /// The process loop's state: the actor, its link, counters and clocks.
-struct ActorProcess<'a> {
+struct ActorProcess<'a, L: ActorLink> {
     actor: Actor,
-    link: Link,
+    link: L,
     options: &'a ActorOptions,
     shutdown: &'a ShutdownFlag,
     counters: ActorCounters,
@@ -322,7 +166,10 @@ struct ActorProcess<'a> {
     progress_path: Option<std::path::PathBuf>,
 }
 
-impl ActorProcess<'_> {
+impl<L: ActorLink> ActorProcess<'_, L>
+where
+    ProcessError: From<L::Error>,
+{
     fn log(&self, line: &str) {
         eprintln!("actor {}: {line}", self.actor.id());
     }
@@ -574,7 +421,11 @@ pub fn run_actor(
     // Start-up (scene compilation, model) counts as "starting".
     let watch = Stopwatch::start(&format!("actor-{id}"), "starting");
     let actor = Actor::new(cfg, id)?;
-    let link = Link::Local(Box::new(open_ports(cfg, &actor)?));
+    let link = LocalActorLink::open(
+        &cfg.runtime.run_id,
+        &cfg.runtime.transport_config(),
+        &actor.messages(),
+    )?;
     let timing_path = RunDir::new(&cfg.run_dir).timing_path(&format!("actor-{id}"));
     run_on_link(
         cfg,
@@ -671,14 +522,7 @@ pub fn run_remote_actor(
         cfg.run_dir = dir.clone();
     }
     let actor = Actor::new(&cfg, id)?;
-    let link = session.into_link(
-        &target.run_id,
-        id,
-        actor.trajectory_layout(),
-        actor.layout_hash(),
-        actor.num_actions(),
-        actor.weights_expectation(),
-    )?;
+    let link = session.into_link(&target.run_id, &actor.messages())?;
     let timing_path = target
         .local_dir
         .as_ref()
@@ -687,22 +531,25 @@ pub fn run_remote_actor(
     run_on_link(
         &cfg,
         actor,
-        Link::Remote(Box::new(link)),
+        link,
         (watch, timing_path, start),
         options,
         shutdown,
     )
 }
 
-/// The protocol on either link, from waiting for weights to the exit line.
-fn run_on_link(
+/// The protocol on any link, from waiting for weights to the exit line.
+fn run_on_link<L: ActorLink>(
     cfg: &RunConfig,
     actor: Actor,
-    link: Link,
+    link: L,
     (watch, timing_path, start): (Stopwatch, Option<std::path::PathBuf>, Instant),
     options: &ActorOptions,
     shutdown: &ShutdownFlag,
-) -> Result<ActorReport, ProcessError> {
+) -> Result<ActorReport, ProcessError>
+where
+    ProcessError: From<L::Error>,
+{
     let id = actor.id();
     let layout = actor.trajectory_layout();
     eprintln!(
@@ -718,7 +565,8 @@ fn run_on_link(
         start.elapsed().as_secs_f64(),
         options.max_idle.as_secs_f64(),
     );
-    let progress_path = matches!(link, Link::Local(_))
+    let progress_path = link
+        .is_local()
         .then(|| RunDir::new(&cfg.run_dir).progress_path(&format!("actor-{id}")));
     let mut process = ActorProcess {
         actor,

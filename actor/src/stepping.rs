@@ -14,6 +14,7 @@ use runtime::rollout::{CollectError, RolloutCollector, RolloutSink};
 use runtime::run_config::RunConfig;
 use runtime::setup;
 use runtime::timing::Stopwatch;
+use runtime::transport::actor_link::ActorMessages;
 use runtime::transport::{EpisodeSummary, MessageError, TrajectoryLayout, WeightsExpectation};
 use sim::metrics::EpisodeRecord;
 
@@ -152,6 +153,17 @@ impl Actor {
     /// P, the model's parameter count.
     pub fn num_params(&self) -> usize {
         self.params.len()
+    }
+
+    /// What this actor's link carries: its trajectory layout and expected weights.
+    pub fn messages(&self) -> ActorMessages {
+        ActorMessages {
+            actor_id: self.id(),
+            layout: self.trajectory_layout(),
+            layout_hash: self.layout_hash(),
+            num_actions: self.num_actions(),
+            weights: self.weights_expectation(),
+        }
     }
 
     /// What a weights message for this actor's model must look like.

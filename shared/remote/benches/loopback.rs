@@ -17,6 +17,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use remote::{Credentials, LearnerGateway, ListenerFiles, RemoteSession};
+use runtime::transport::actor_link::ActorMessages;
 use runtime::transport::{
     Expectation, ServiceNames, TrajectoryLayout, TransportConfig, TransportNode, ValueDomain,
     WeightsExpectation, encode_index, open_services,
@@ -165,7 +166,16 @@ fn main() {
         };
         let session = RemoteSession::connect(&endpoint, &credentials).expect("connect");
         let mut link = session
-            .into_link(&run, ACTOR_ID, layout, LAYOUT_HASH, NUM_ACTIONS, weights)
+            .into_link(
+                &run,
+                &ActorMessages {
+                    actor_id: ACTOR_ID,
+                    layout,
+                    layout_hash: LAYOUT_HASH,
+                    num_actions: NUM_ACTIONS,
+                    weights,
+                },
+            )
             .expect("link");
         spin_until("the learner's subscriber", || {
             link.trajectories.learner_present()

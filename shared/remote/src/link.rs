@@ -1,12 +1,13 @@
 //! The remote actor's end: the run's configuration from the learner, then weights in
 //! and trajectories out, with the same loan → write in place → send shape as the
-//! shared-memory [`TrajectoryPublisher`](runtime::transport::TrajectoryPublisher), so
-//! the actor's loop does not care which one it holds.
+//! shared-memory [`TrajectoryPublisher`](runtime::transport::TrajectoryPublisher):
+//! [`RemoteLink`] implements [`ActorLink`], so the actor's loop does not care which
+//! one it holds.
 //!
 //! ```text
 //!   RemoteSession::connect(endpoint, credentials)     authenticated Zenoh client
 //!     .fetch_config(run_id, timeout) -> config.json   from the learner's queryable
-//!     .into_link(run_id, actor_id, layout, ...)      trajectory publisher + weights subscriber
+//!     .into_link(run_id, &actor_messages)            trajectory publisher + weights subscriber
 //! ```
 //!
 //! Once open, the session survives the learner: Zenoh reconnects to the address by
@@ -14,9 +15,10 @@
 
 use std::time::{Duration, Instant};
 
+use runtime::transport::actor_link::{ActorLink, ActorMessages, OutgoingTrajectory};
 use runtime::transport::{
-    EpisodeSummary, MessageError, TrajectoryHeader, TrajectoryLayout, TrajectoryRegionsMut,
-    WeightsExpectation, WeightsView,
+    EpisodeSummary, MessageError, ShutdownFlag, TrajectoryHeader, TrajectoryLayout,
+    TrajectoryRegionsMut, WeightsExpectation, WeightsView,
 };
 use zenoh::Wait;
 use zenoh::handlers::{RingChannel, RingChannelHandler};
@@ -109,12 +111,15 @@ impl RemoteSession {
     pub fn into_link(
         self,
         run_id: &str,
-        actor_id: u32,
-        layout: TrajectoryLayout,
-        layout_hash: u64,
-        num_actions: u32,
-        weights: WeightsExpectation,
+        messages: &ActorMessages,
     ) -> Result<RemoteLink, RemoteError> {
+        let ActorMessages {
+            actor_id,
+            layout,
+            layout_hash,
+            num_actions,
+            weights,
+        } = *messages;
         let declare = |what: &'static str| {
             move |error: zenoh::Error| RemoteError::Declare {
                 what,
@@ -392,5 +397,76 @@ impl RemoteWeightsSubscriber {
     /// Why the last invalid message was dropped.
     pub fn last_rejection(&self) -> Option<&WeightsRejection> {
         self.last_rejection.as_ref()
+    }
+}
+
+/// Poll interval of the remote link's waits (Zenoh has no wait on a node).
+const POLL: Duration = Duration::from_millis(10);
+
+impl OutgoingTrajectory for RemoteLoan<'_> {
+    type Error = RemoteError;
+
+    fn regions(&mut self) -> TrajectoryRegionsMut<'_> {
+        RemoteLoan::regions(self)
+    }
+
+    fn push_episode(&mut self, summary: EpisodeSummary) -> Result<(), MessageError> {
+        RemoteLoan::push_episode(self, summary)
+    }
+
+    fn send(self) -> Result<usize, RemoteError> {
+        RemoteLoan::send(self)
+    }
+}
+
+impl ActorLink for RemoteLink {
+    type Error = RemoteError;
+    type Loan<'a> = RemoteLoan<'a>;
+
+    fn latest_weights(&mut self) -> Result<Option<WeightsView<'_>>, RemoteError> {
+        self.weights.latest()
+    }
+
+    fn weights_rejected(&self) -> u64 {
+        self.weights.rejected()
+    }
+
+    fn last_weights_rejection(&self) -> Option<String> {
+        self.weights.last_rejection().map(ToString::to_string)
+    }
+
+    fn loan(&mut self, policy_version: u64) -> Result<RemoteLoan<'_>, RemoteError> {
+        Ok(self.trajectories.loan(policy_version))
+    }
+
+    fn learner_present(&self) -> bool {
+        self.trajectories.learner_present()
+    }
+
+    fn wait_for_learner(
+        &self,
+        timeout: Duration,
+        shutdown: &ShutdownFlag,
+    ) -> Result<bool, RemoteError> {
+        let start = Instant::now();
+        loop {
+            if self.trajectories.learner_present() {
+                return Ok(true);
+            }
+            if shutdown.requested() || start.elapsed() >= timeout {
+                return Ok(false);
+            }
+            std::thread::sleep(POLL);
+        }
+    }
+
+    // The session needs no cleaning: Zenoh drops a dead peer's declarations itself.
+
+    fn wait(&self, cycle: Duration) {
+        std::thread::sleep(cycle.min(POLL * 10));
+    }
+
+    fn is_local(&self) -> bool {
+        false
     }
 }

@@ -46,6 +46,8 @@
 //!   SIGTERM kills without cleanup: nodes disable it and [`ShutdownFlag`] owns both.
 //!
 //! # Layout
+//! - [`actor_link`]: the actor's side of any transport ([`actor_link::ActorLink`]), and
+//!   its shared-memory implementation.
 //! - [`messages`]: headers, payload layout, `TrajectoryView`, validation, `MessageError`.
 //! - [`batch_mapping`]: message <-> batch, both directions (collect into a loaned
 //!   message; copy a validated message into its slot of the update batch).
@@ -54,6 +56,7 @@
 //!   a run starts) and what a stopped run left there.
 //! - [`shutdown`]: `ShutdownFlag` (SIGINT/SIGTERM through signal-hook).
 
+pub mod actor_link;
 pub mod batch_mapping;
 pub mod domain;
 pub mod messages;
