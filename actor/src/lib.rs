@@ -24,4 +24,4 @@ pub use process::{
     ActorCounters, ActorExit, ActorOptions, ActorReport, CYCLE, DEFAULT_MAX_IDLE,
     DEFAULT_STATUS_EVERY, ProcessError, RemoteTarget, run_actor, run_remote_actor,
 };
-pub use stepping::{Actor, ActorError, episode_summary};
+pub use stepping::{Actor, ActorError};

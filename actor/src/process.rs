@@ -23,7 +23,7 @@
 //!    for `max_idle` ([`ActorExit::LearnerAbsent`], exit code 3). Ports and node are
 //!    dropped on return, which removes this process's shared memory.
 //!
-//! Every wait is a [`TransportNode::wait`] of at most [`CYCLE`], so the shutdown flag is
+//! Every wait is an [`ActorLink::wait`] of at most [`CYCLE`], so the shutdown flag is
 //! checked at least every 100 ms and no wait outlives a dead peer.
 
 use std::time::{Duration, Instant};
@@ -33,9 +33,9 @@ use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
 use runtime::timing::Stopwatch;
 use runtime::transport::actor_link::{ActorLink, LocalActorLink, OutgoingTrajectory};
-use runtime::transport::{ShutdownFlag, TransportError};
+use runtime::transport::{EpisodeSummary, ShutdownFlag, TransportError};
 
-use crate::stepping::{Actor, ActorError, episode_summary};
+use crate::stepping::{Actor, ActorError};
 
 /// Longest single wait: the shutdown flag is checked at least this often.
 pub const CYCLE: Duration = Duration::from_millis(100);
@@ -305,7 +305,8 @@ where
         };
         for record in finished {
             self.counters.episodes += 1;
-            let pushed = episode_summary(record).is_some_and(|s| loan.push_episode(s).is_ok());
+            let pushed =
+                EpisodeSummary::of_record(record).is_some_and(|s| loan.push_episode(s).is_ok());
             if !pushed {
                 self.counters.summaries_dropped += 1;
             }

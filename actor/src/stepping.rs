@@ -15,7 +15,7 @@ use runtime::run_config::RunConfig;
 use runtime::setup;
 use runtime::timing::Stopwatch;
 use runtime::transport::actor_link::ActorMessages;
-use runtime::transport::{EpisodeSummary, MessageError, TrajectoryLayout, WeightsExpectation};
+use runtime::transport::{MessageError, TrajectoryLayout, WeightsExpectation};
 use sim::metrics::EpisodeRecord;
 
 /// Why the actor's stepping logic failed.
@@ -234,23 +234,4 @@ impl Actor {
         self.frames += self.frames_per_rollout();
         Ok(&self.finished)
     }
-}
-
-/// The summary of a finished episode as a trajectory header carries it, or `None` when
-/// the record could never pass the learner's validation (0 actions or a 0 shortest
-/// path: impossible for episodes started out of sight of the target), so that one odd
-/// record cannot get a whole trajectory refused.
-pub fn episode_summary(record: &EpisodeRecord) -> Option<EpisodeSummary> {
-    let summary = EpisodeSummary {
-        success: u32::from(record.success),
-        actions: record.actions,
-        shortest: record.shortest,
-        // At most 53 categories.
-        target: record.target.index() as u32,
-        scene_index: record.scene_index,
-    };
-    let consistent = summary.actions >= 1
-        && summary.shortest >= 1
-        && !(record.success && summary.shortest > summary.actions);
-    consistent.then_some(summary)
 }

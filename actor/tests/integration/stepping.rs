@@ -5,10 +5,10 @@
 use crate::common;
 
 use crate::common::TestRun;
-use actor::{Actor, ActorError, episode_summary};
+use actor::{Actor, ActorError};
 use learning::model::ModelKind;
 use runtime::rollout::RolloutCollector;
-use runtime::transport::{TrajectoryHeader, validate};
+use runtime::transport::{EpisodeSummary, TrajectoryHeader, validate};
 use sim::metrics::EpisodeRecord;
 use sim::seeds::actor_stream_seed as actor_seed;
 
@@ -116,7 +116,7 @@ fn finished_episodes_become_summaries_the_learner_accepts() {
     // Kitchen episodes end within 100 steps, so 2 envs x 60 rollouts x 5 steps end some.
     for _ in 0..60 {
         for record in actor.rollout(&mut batch, &mut watch()).unwrap() {
-            let summary = episode_summary(record).expect("a consistent record");
+            let summary = EpisodeSummary::of_record(record).expect("a consistent record");
             assert_eq!(summary.success, u32::from(record.success));
             assert_eq!(summary.target as usize, record.target.index());
             assert!(summary.actions <= 100);
@@ -156,22 +156,25 @@ fn inconsistent_episode_records_are_not_summarised() {
         target: sim::catalog::names::Mug,
         scene_index: 3,
     };
-    let good = episode_summary(&record(true, 9, 4)).unwrap();
+    let good = EpisodeSummary::of_record(&record(true, 9, 4)).unwrap();
     assert_eq!(
         (good.success, good.actions, good.shortest, good.scene_index),
         (1, 9, 4, 3)
     );
-    assert!(episode_summary(&record(false, 0, 4)).is_none(), "0 actions");
     assert!(
-        episode_summary(&record(false, 5, 0)).is_none(),
+        EpisodeSummary::of_record(&record(false, 0, 4)).is_none(),
+        "0 actions"
+    );
+    assert!(
+        EpisodeSummary::of_record(&record(false, 5, 0)).is_none(),
         "0 shortest"
     );
     assert!(
-        episode_summary(&record(true, 3, 4)).is_none(),
+        EpisodeSummary::of_record(&record(true, 3, 4)).is_none(),
         "success shorter than the shortest path"
     );
     assert!(
-        episode_summary(&record(false, 3, 4)).is_some(),
+        EpisodeSummary::of_record(&record(false, 3, 4)).is_some(),
         "a failure may be short"
     );
 }

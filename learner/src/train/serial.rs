@@ -1,10 +1,10 @@
 //! The serial trainer: actor and learner logic in one process. E environments are
-//! stepped in lockstep by [`RolloutCollector`], every T steps the batch goes straight
-//! into [`Learner::update_reusing`] (V-trace actor-critic, RMSProp), and the new
-//! weights act at once, so the policy lag is always 0. Because the update starts from
-//! the weights the rollout acted with, it reuses the rollout's forward activations
-//! (`learning::model::RolloutActivations`) and only runs the bootstrap forward and the
-//! backward pass. It is the correctness reference for the
+//! stepped in lockstep by [`runtime::rollout::RolloutCollector`], every T steps the
+//! batch goes straight into [`Learner::update_reusing`] (V-trace actor-critic,
+//! RMSProp), and the new weights act at once, so the policy lag is always 0. Because
+//! the update starts from the weights the rollout acted with, it reuses the rollout's
+//! forward activations (`learning::model::RolloutActivations`) and only runs the
+//! bootstrap forward and the backward pass. It is the correctness reference for the
 //! multi-process system and the baseline that system must beat.
 //!
 //! Plumbing (run directory, clock, progress lines, CSV) lives in [`train_serial`];

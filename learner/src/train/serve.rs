@@ -16,17 +16,20 @@
 //!   every checkpoint_every_s: atomic checkpoint, prune to keep_checkpoints
 //! ```
 //!
-//! Remote actors (`runtime.listen`, `learner train --listen tcp/HOST:PORT`): a
-//! [`LearnerGateway`] takes their trajectories from Zenoh into the same round, where
-//! they are validated and copied exactly like shared-memory ones (a message that does
-//! not decode, or belongs to another run, is counted as `malformed` / `wrong-run`),
-//! and it broadcasts the weights to them (at most ten times a second).
+//! Every transport is a [`LearnerLink`]: shared memory always
+//! ([`LocalLearnerLink`]), and for remote actors (`runtime.listen`, `learner train
+//! --listen tls/HOST:PORT`) a [`RemoteLearnerLink`] around the Zenoh
+//! [`LearnerGateway`]. Their messages join one round, where they are validated and
+//! copied alike (a network message that does not decode, or belongs to another run,
+//! is counted as `malformed` / `wrong-run`); every link publishes the weights (the
+//! network at most ten times a second).
 //!
 //! Shutdown protocol: the loop ends when the frame budget is reached or SIGINT/SIGTERM
 //! sets the [`ShutdownFlag`] (checked every cycle; an idle cycle sleeps at most
-//! [`RECEIVE_CYCLE`] in `node.wait`, which a signal interrupts). A partly filled batch
-//! is discarded, a final checkpoint is written, `final: updates N frames F` is printed,
-//! and the ports are dropped (removing this process's shared memory). Exit code 0.
+//! [`RECEIVE_CYCLE`] in the local link's `wait`, which a signal interrupts). A partly
+//! filled batch is discarded, a final checkpoint is written, `final: updates N frames
+//! F` is printed, and every link is closed (removing this process's shared memory).
+//! Exit code 0.
 //!
 //! Resume: the newest checkpoint that reads cleanly is restored (weights, optimizer,
 //! counters: the update count and policy version continue from it). Newer checkpoints
@@ -40,20 +43,21 @@ use anyhow::{Context, Result};
 use learning::model::ModelDims;
 use learning::trajectory::TrajectoryBatch;
 use learning::update::{Learner, UpdateStats};
-use remote::{LearnerGateway, RemoteTrajectory, WireError};
+use remote::{LearnerGateway, RemoteLearnerLink};
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
 use runtime::setup;
 use runtime::timing::Stopwatch;
-use runtime::transport::{
-    EpisodeSummary, Expectation, MessageError, ReceivedTrajectory, ServiceNames, ShutdownFlag,
-    TrajectoryLayout, TransportNode, ValueDomain, WeightsExpectation, copy_message_into_batch,
-    open_services,
+use runtime::transport::learner_link::{DropCounts, DropReason, SequenceGaps};
+use runtime::transport::learner_link::{
+    LearnerLink, LinkActors, LocalLearnerLink, ReceivedMessage, Round, describe_actors,
 };
-use sim::catalog::Class;
-use sim::metrics::EpisodeRecord;
+use runtime::transport::{
+    Expectation, ShutdownFlag, TrajectoryLayout, ValueDomain, WeightsExpectation,
+    copy_message_into_batch,
+};
 use sim::metrics::EpisodeWindow;
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -74,185 +78,12 @@ pub struct ServeArgs {
     pub run_dir: PathBuf,
 }
 
-/// Why the learner dropped a message: the coarse class of its [`MessageError`] (or of
-/// a failure after validation). Counted per class and shown in the progress line.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum DropReason {
-    /// Not a trajectory (wrong magic).
-    Magic,
-    /// Written by an incompatible message version.
-    Version,
-    /// Another model or observation layout (layout hash).
-    Layout,
-    /// T, E, V, C or |A| differ, or are out of bounds, or the batch refused the shape.
-    Shape,
-    /// Payload length differs from the header's dimensions.
-    Length,
-    /// The episode table is too long or holds an impossible episode.
-    Episodes,
-    /// NaN or infinity in the payload.
-    NonFinite,
-    /// An action, target, done flag or log-probability outside its range.
-    OutOfRange,
-    /// A finite value outside the task's domain: a reward that is not one of the
-    /// world's, an observation beyond its bound, a log-prob below the sampler's floor.
-    OutOfDomain,
-    /// The update refused the batch the message was part of (counted per message).
-    UpdateRejected,
-    /// A remote message that does not decode (not priornav's, cut, padded).
-    Malformed,
-    /// A remote message of another run.
-    WrongRun,
-}
-
-impl DropReason {
-    /// Every reason, in display order.
-    pub const ALL: [DropReason; 12] = [
-        DropReason::Magic,
-        DropReason::Version,
-        DropReason::Layout,
-        DropReason::Shape,
-        DropReason::Length,
-        DropReason::Episodes,
-        DropReason::NonFinite,
-        DropReason::OutOfRange,
-        DropReason::OutOfDomain,
-        DropReason::UpdateRejected,
-        DropReason::Malformed,
-        DropReason::WrongRun,
-    ];
-
-    /// The class of a validation failure.
-    pub fn of(error: &MessageError) -> DropReason {
-        match error {
-            MessageError::WrongMagic { .. } => DropReason::Magic,
-            MessageError::WrongVersion { .. } => DropReason::Version,
-            MessageError::LayoutHashMismatch { .. } => DropReason::Layout,
-            MessageError::DimensionMismatch { .. } | MessageError::DimensionOutOfBounds { .. } => {
-                DropReason::Shape
-            }
-            MessageError::PayloadLength { .. } => DropReason::Length,
-            MessageError::TooManyEpisodes { .. } | MessageError::BadEpisode { .. } => {
-                DropReason::Episodes
-            }
-            MessageError::NonFinite { .. } => DropReason::NonFinite,
-            MessageError::ActionOutOfRange { .. }
-            | MessageError::TargetOutOfRange { .. }
-            | MessageError::BadDone { .. }
-            | MessageError::PositiveLogProb { .. } => DropReason::OutOfRange,
-            MessageError::OutOfDomain { .. } => DropReason::OutOfDomain,
-        }
-    }
-
-    /// The class of a remote message that did not decode.
-    pub fn of_wire(error: &WireError) -> DropReason {
-        if error.is_wrong_run() {
-            DropReason::WrongRun
-        } else {
-            DropReason::Malformed
-        }
-    }
-
-    /// Short name for the progress line.
-    pub fn name(self) -> &'static str {
-        match self {
-            DropReason::Magic => "magic",
-            DropReason::Version => "version",
-            DropReason::Layout => "layout",
-            DropReason::Shape => "shape",
-            DropReason::Length => "length",
-            DropReason::Episodes => "episodes",
-            DropReason::NonFinite => "non-finite",
-            DropReason::OutOfRange => "out-of-range",
-            DropReason::OutOfDomain => "out-of-domain",
-            DropReason::UpdateRejected => "update-rejected",
-            DropReason::Malformed => "malformed",
-            DropReason::WrongRun => "wrong-run",
-        }
-    }
-}
-
-/// Dropped messages, counted by [`DropReason`].
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct DropCounts {
-    counts: [u64; DropReason::ALL.len()],
-}
-
-impl DropCounts {
-    /// Counts one dropped message.
-    pub fn count(&mut self, reason: DropReason) {
-        self.counts[reason as usize] += 1;
-    }
-
-    /// Messages dropped for `reason`.
-    pub fn get(&self, reason: DropReason) -> u64 {
-        self.counts[reason as usize]
-    }
-
-    /// Messages dropped in all.
-    pub fn total(&self) -> u64 {
-        self.counts.iter().sum()
-    }
-
-    /// `"layout 2, non-finite 1"`: the non-zero counts; empty when nothing was dropped.
-    pub fn breakdown(&self) -> String {
-        DropReason::ALL
-            .iter()
-            .filter(|&&reason| self.get(reason) > 0)
-            .map(|&reason| format!("{} {}", reason.name(), self.get(reason)))
-            .collect::<Vec<_>>()
-            .join(", ")
-    }
-}
-
-/// Detects lost messages from each actor's sequence numbers (the actor's send reached
-/// nobody, e.g. while the learner was down, or the queue stayed full).
-#[derive(Clone, Debug, Default)]
-pub struct SequenceGaps {
-    /// actor id -> the sequence number expected next.
-    next: BTreeMap<u32, u64>,
-    /// Messages missing in the sequences seen so far.
-    lost: u64,
-}
-
-impl SequenceGaps {
-    /// Records a received message; returns how many of this actor's messages were
-    /// skipped before it. A sequence number below the expected one means the actor
-    /// restarted (its counter began again at 0) and is not a loss.
-    pub fn observe(&mut self, actor_id: u32, sequence: u64) -> u64 {
-        let gap = match self.next.get(&actor_id) {
-            Some(&expected) if sequence > expected => sequence - expected,
-            _ => 0,
-        };
-        self.next.insert(actor_id, sequence + 1);
-        self.lost += gap;
-        gap
-    }
-
-    /// Messages lost so far.
-    pub fn lost(&self) -> u64 {
-        self.lost
-    }
-}
-
-/// An episode summary from a message header as the metrics window records it.
 /// The run-directory files the learner listens for remote actors with.
 pub fn listener_files(run_dir: &RunDir) -> remote::ListenerFiles {
     remote::ListenerFiles {
         credentials: run_dir.remote_credentials_path(),
         dictionary: run_dir.remote_dictionary_path(),
         tls_authority: run_dir.remote_tls_authority_path(),
-    }
-}
-
-pub fn episode_record(summary: &EpisodeSummary) -> EpisodeRecord {
-    EpisodeRecord {
-        success: summary.success == 1,
-        actions: summary.actions,
-        shortest: summary.shortest,
-        // Validation guarantees target < 53, so it fits a u8.
-        target: Class(summary.target.min(u32::from(u8::MAX)) as u8),
-        scene_index: summary.scene_index,
     }
 }
 
@@ -282,39 +113,13 @@ pub struct ServeSummary {
     pub checkpoint: PathBuf,
 }
 
-/// Actors feeding the learner: local ones (iceoryx2 publishers) and, when it
-/// listens, remote ones (ids heard from within the last 10 s) with the remote
-/// messages this learner process decoded.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ActorCount {
-    /// Connected local actors.
-    pub local: usize,
-    /// (recently heard remote actors, remote messages decoded); `None` when the
-    /// learner does not listen.
-    pub remote: Option<(usize, u64)>,
-}
-
-impl std::fmt::Display for ActorCount {
-    /// `2`, or `2 local + 1 remote (57 messages)`.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.remote {
-            None => write!(f, "{}", self.local),
-            Some((actors, messages)) => write!(
-                f,
-                "{} local + {actors} remote ({messages} messages)",
-                self.local
-            ),
-        }
-    }
-}
-
 /// The serial trainer's progress line plus the multi-process counters.
 fn serve_progress_line(
     row: &MetricsRow,
     budget: u64,
     dropped: &DropCounts,
     gaps: &SequenceGaps,
-    actors: ActorCount,
+    actors: &str,
 ) -> String {
     let breakdown = dropped.breakdown();
     format!(
@@ -338,14 +143,6 @@ fn save_timing(watch: &Stopwatch, frames: u64, run_dir: &RunDir) {
     if let Err(error) = watch.breakdown(frames).save(&path) {
         eprintln!("cannot write {}: {error}", path.display());
     }
-}
-
-/// A trajectory waiting in the learner's round: from shared memory or from the network.
-enum Incoming {
-    /// A local actor's sample, read in place.
-    Local(ReceivedTrajectory),
-    /// A remote actor's message, decoded.
-    Remote(RemoteTrajectory),
 }
 
 /// The learner's intake: validated messages copied into the next update's batch,
@@ -380,16 +177,12 @@ impl Intake {
     /// copies it into the next free slot (or counts why it was dropped); a local sample
     /// is released at once. True when the batch is full (and the next message starts a
     /// new one).
-    fn take(&mut self, received: Incoming, expectation: &Expectation) -> bool {
-        let view = match &received {
-            Incoming::Local(sample) => sample.view(),
-            Incoming::Remote(message) => message.view(expectation),
-        };
-        let copied = match view {
+    fn take(&mut self, received: Box<dyn ReceivedMessage>, expectation: &Expectation) -> bool {
+        let copied = match received.view(expectation) {
             Ok(view) => {
                 self.gaps.observe(view.actor_id(), view.sequence());
                 for summary in view.episodes() {
-                    self.window.push(episode_record(summary));
+                    self.window.push(summary.record());
                 }
                 copy_message_into_batch(&view, self.filled, &mut self.batch)
                     .map_err(|_| DropReason::Shape)
@@ -420,7 +213,7 @@ fn log_if_due(
     cfg: &RunConfig,
     stats: &UpdateStats,
     intake: &Intake,
-    actors: ActorCount,
+    actors: &str,
 ) -> Result<bool> {
     let Some(mut row) = log.row_if_due((cfg.log_every_s, cfg.frames), stats, &intake.window) else {
         return Ok(false);
@@ -464,10 +257,8 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let mut checkpoints =
         CheckpointSchedule::start(writer, cfg.frames, &learner, cfg.runtime.checkpoint_every_s)?;
 
-    // Transport: one node, the run's two services, our two ports.
-    let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
-    let node = TransportNode::create("learner")?;
-    let services = open_services(&node, &names, &cfg.runtime.transport_config())?;
+    // Transport: shared memory always (one node, the run's two services, our two
+    // ports), the network when the run listens; every link is handled alike below.
     let layout = TrajectoryLayout::new(
         cfg.rollout,
         cfg.envs,
@@ -480,25 +271,24 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         num_actions: dims.num_actions as u32,
         domain: ValueDomain::navigation(dims.num_actions as usize),
     };
-    let trajectories = services.trajectory_subscriber(expectation)?;
-    let mut weights = services.weights_publisher(WeightsExpectation {
-        layout_hash,
-        len: learner.params().len(),
-    })?;
-    weights.publish(learner.counters().policy_version, learner.params())?;
-    let mut gateway = match &cfg.runtime.listen {
-        Some(endpoint) => Some(
-            LearnerGateway::listen(
-                endpoint,
-                &cfg.runtime.run_id,
-                &listener_files(run_dir),
-                &config_json,
-            )
-            .with_context(|| format!("cannot listen for remote actors on {endpoint}"))?,
-        ),
-        None => None,
-    };
-    if let Some(gateway) = &gateway {
+    let local = LocalLearnerLink::open(
+        &cfg.runtime.run_id,
+        &cfg.runtime.transport_config(),
+        expectation,
+        WeightsExpectation {
+            layout_hash,
+            len: learner.params().len(),
+        },
+    )?;
+    let mut links: Vec<Box<dyn LearnerLink>> = vec![Box::new(local)];
+    if let Some(endpoint) = &cfg.runtime.listen {
+        let gateway = LearnerGateway::listen(
+            endpoint,
+            &cfg.runtime.run_id,
+            &listener_files(run_dir),
+            &config_json,
+        )
+        .with_context(|| format!("cannot listen for remote actors on {endpoint}"))?;
         let transport = remote::session::check_endpoint(gateway.endpoint())?;
         say!(
             "listening for remote actors on {} ({}): actor --connect {} --run-id {} --credentials {} --id K",
@@ -508,12 +298,14 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             cfg.runtime.run_id,
             run_dir.remote_credentials_path().display()
         );
+        links.push(Box::new(RemoteLearnerLink::new(gateway, layout_hash)));
     }
-    let actor_count = |local: usize, gateway: &Option<LearnerGateway>| ActorCount {
-        local,
-        remote: gateway
-            .as_ref()
-            .map(|gateway| (gateway.actors_connected(), gateway.counters().decoded)),
+    for link in &mut links {
+        link.publish_weights(learner.counters().policy_version, learner.params())?;
+    }
+    let actors = |links: &[Box<dyn LearnerLink>]| {
+        let each: Vec<LinkActors> = links.iter().map(|link| link.actors()).collect();
+        describe_actors(&each)
     };
 
     // Buffers, reused for the whole run.
@@ -540,8 +332,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let start_updates = learner.counters().updates;
     let start_frames = learner.counters().frames;
     let mut last: Option<UpdateStats> = None;
-    let mut pending = VecDeque::new();
-    let mut local_round = VecDeque::new();
+    let mut pending: Round = VecDeque::new();
 
     let stop = loop {
         if shutdown.requested() {
@@ -550,15 +341,10 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         if learner.counters().frames >= cfg.frames {
             break StopReason::BudgetReached;
         }
-        // A (re)started actor gets the latest weights from history at once; a remote
-        // one from the next broadcast (repeated every second while nothing changes).
-        weights.update_connections()?;
-        if let Some(gateway) = &mut gateway {
-            gateway.publish_weights(
-                layout_hash,
-                learner.counters().policy_version,
-                learner.params(),
-            )?;
+        // A (re)started actor gets the latest weights: a local one from history at
+        // once, a remote one from the next broadcast (repeated every second).
+        for link in &mut links {
+            link.keep_weights_current(learner.counters().policy_version, learner.params())?;
         }
 
         // Drain the queue until a batch is complete.
@@ -566,17 +352,11 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         // borrowed until worked off, also across an update.
         if pending.is_empty() {
             watch.switch("receiving");
-            trajectories.receive_round(&mut local_round)?;
-            pending.extend(local_round.drain(..).map(Incoming::Local));
-            if let Some(gateway) = &mut gateway {
-                let dropped = &mut intake.dropped;
-                // What one update needs: the rest waits unacknowledged, so remote
-                // actors keep few messages in flight (their policy lag stays low).
-                gateway.receive(
-                    messages_per_update,
-                    |message| pending.push_back(Incoming::Remote(message)),
-                    |error| dropped.count(DropReason::of_wire(error)),
-                )?;
+            // At most what one update needs from a link with flow control: the rest
+            // waits unacknowledged, so remote actors keep few messages in flight
+            // (their policy lag stays low).
+            for link in &mut links {
+                link.receive(messages_per_update, &mut pending, &mut intake.dropped)?;
             }
         }
         let received_any = !pending.is_empty();
@@ -599,13 +379,8 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
                         }
                         last = Some(stats);
                         watch.switch("publishing weights");
-                        weights.publish(stats.counters.policy_version, learner.params())?;
-                        if let Some(gateway) = &mut gateway {
-                            gateway.publish_weights(
-                                layout_hash,
-                                stats.counters.policy_version,
-                                learner.params(),
-                            )?;
+                        for link in &mut links {
+                            link.publish_weights(stats.counters.policy_version, learner.params())?;
                         }
                         if checkpoints.snapshot_due(&learner) {
                             watch.switch("checkpointing");
@@ -626,15 +401,14 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         let counters = learner.counters();
         if let Some(stats) = &last {
             watch.switch("logging");
-            let actors = actor_count(trajectories.publisher_count(), &gateway);
-            if log_if_due(&mut progress, &cfg, stats, &intake, actors)? {
+            if log_if_due(&mut progress, &cfg, stats, &intake, &actors(&links))? {
                 save_timing(&watch, counters.frames - start_frames, run_dir);
             }
         }
         if intake.last_message.elapsed().as_secs_f64() >= WAITING_NOTICE_S {
             say!(
                 "waiting for trajectories: {} actor(s) connected, dropped {}",
-                actor_count(trajectories.publisher_count(), &gateway),
+                actors(&links),
                 intake.dropped.total()
             );
             intake.last_message = Instant::now();
@@ -648,7 +422,8 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
 
         if !received_any {
             watch.switch("waiting for trajectories");
-            node.wait(RECEIVE_CYCLE);
+            // The first link (shared memory) waits: a signal ends it early.
+            links[0].wait(RECEIVE_CYCLE);
         }
     };
 
@@ -671,17 +446,10 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         counters.updates,
         counters.frames
     );
-    if let Some(gateway) = gateway {
-        let c = gateway.counters();
-        say!(
-            "remote: {} messages decoded from {} actor(s), {} malformed, {} of another run, {} weights broadcasts",
-            c.decoded,
-            gateway.actors_seen(),
-            c.malformed,
-            c.wrong_run,
-            c.weights_sent
-        );
-        gateway.close();
+    for link in links {
+        if let Some(line) = link.close() {
+            say!("{line}");
+        }
     }
     Ok(ServeSummary {
         stop,

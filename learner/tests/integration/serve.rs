@@ -2,9 +2,11 @@
 //! validated messages whose every value names its position), drop reasons, sequence
 //! gaps, episode records.
 
-use learner::train::serve::{DropCounts, DropReason, SequenceGaps, episode_record};
 use learning::model::{DETECTION_FIELDS, ModelDims};
 use learning::trajectory::TrajectoryBatch;
+use runtime::transport::learner_link::{
+    DropCounts, DropReason, LinkActors, SequenceGaps, describe_actors,
+};
 use runtime::transport::{
     BatchCopyError, EpisodeSummary, Expectation, MessageError, TrajectoryHeader, TrajectoryLayout,
     ValueDomain, copy_message_into_batch, encode_index, validate,
@@ -229,24 +231,32 @@ fn undecodable_remote_messages_are_counted_apart_from_other_runs_messages() {
         decode_trajectory(&bytes[..bytes.len() - 1], "run-b").unwrap_err(),
         decode_trajectory(b"garbage", "run-b").unwrap_err(),
     ] {
-        counts.count(DropReason::of_wire(&error));
+        counts.count(error.drop_reason());
     }
     assert_eq!(counts.breakdown(), "malformed 2, wrong-run 1");
 }
 
 #[test]
 fn the_actor_count_shows_remote_actors_only_when_the_learner_listens() {
-    use learner::train::serve::ActorCount;
-    let local = ActorCount {
-        local: 2,
-        remote: None,
+    let local = LinkActors {
+        label: "local",
+        connected: 2,
+        decoded: None,
     };
-    assert_eq!(local.to_string(), "2");
-    let both = ActorCount {
-        local: 1,
-        remote: Some((2, 57)),
+    assert_eq!(describe_actors(&[local]), "2");
+    let local = LinkActors {
+        connected: 1,
+        ..local
     };
-    assert_eq!(both.to_string(), "1 local + 2 remote (57 messages)");
+    let remote = LinkActors {
+        label: "remote",
+        connected: 2,
+        decoded: Some(57),
+    };
+    assert_eq!(
+        describe_actors(&[local, remote]),
+        "1 local + 2 remote (57 messages)"
+    );
 }
 
 #[test]
@@ -267,13 +277,14 @@ fn sequence_gaps_count_lost_messages_not_restarts() {
 
 #[test]
 fn episode_summaries_become_records() {
-    let record = episode_record(&EpisodeSummary {
+    let record = EpisodeSummary {
         success: 1,
         actions: 8,
         shortest: 4,
         target: 12,
         scene_index: 3,
-    });
+    }
+    .record();
     assert!(record.success);
     assert_eq!(
         (record.actions, record.shortest, record.scene_index),

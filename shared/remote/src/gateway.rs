@@ -22,6 +22,9 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use runtime::transport::WeightsHeader;
+use runtime::transport::learner_link::{
+    DropCounts, LearnerLink, LinkActors, ReceivedMessage, Round,
+};
 use zenoh::Wait;
 use zenoh::handlers::{FifoChannel, FifoChannelHandler};
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -358,5 +361,92 @@ impl LearnerGateway {
     /// Closes the session (remote actors see the learner go and wait for the next).
     pub fn close(self) {
         let _ = self.session.close().wait();
+    }
+}
+
+/// The gateway as one of the learner's links ([`LearnerLink`]): weights of the run's
+/// model (`layout_hash`), rate-limited; at most `limit` messages a round, the rest left
+/// unacknowledged (flow control).
+#[derive(Debug)]
+pub struct RemoteLearnerLink {
+    gateway: LearnerGateway,
+    layout_hash: u64,
+}
+
+impl RemoteLearnerLink {
+    /// The gateway, publishing weights of the model with `layout_hash`.
+    pub fn new(gateway: LearnerGateway, layout_hash: u64) -> RemoteLearnerLink {
+        RemoteLearnerLink {
+            gateway,
+            layout_hash,
+        }
+    }
+
+    /// The gateway itself (its address and counters).
+    pub fn gateway(&self) -> &LearnerGateway {
+        &self.gateway
+    }
+}
+
+impl LearnerLink for RemoteLearnerLink {
+    fn keep_weights_current(&mut self, policy_version: u64, params: &[f32]) -> anyhow::Result<()> {
+        // Repeated every WEIGHTS_REPEAT, so an actor that joins while nothing changes
+        // still gets them.
+        self.publish_weights(policy_version, params)
+    }
+
+    fn publish_weights(&mut self, policy_version: u64, params: &[f32]) -> anyhow::Result<()> {
+        self.gateway
+            .publish_weights(self.layout_hash, policy_version, params)?;
+        Ok(())
+    }
+
+    fn receive(
+        &mut self,
+        limit: usize,
+        round: &mut Round,
+        dropped: &mut DropCounts,
+    ) -> anyhow::Result<()> {
+        self.gateway.receive(
+            limit,
+            |message| round.push_back(Box::new(message)),
+            |error| dropped.count(error.drop_reason()),
+        )?;
+        Ok(())
+    }
+
+    fn actors(&self) -> LinkActors {
+        LinkActors {
+            label: "remote",
+            connected: self.gateway.actors_connected(),
+            decoded: Some(self.gateway.counters().decoded),
+        }
+    }
+
+    fn wait(&self, cycle: Duration) {
+        std::thread::sleep(cycle);
+    }
+
+    fn close(self: Box<Self>) -> Option<String> {
+        let c = self.gateway.counters().clone();
+        let line = format!(
+            "remote: {} messages decoded from {} actor(s), {} malformed, {} of another run, {} weights broadcasts",
+            c.decoded,
+            self.gateway.actors_seen(),
+            c.malformed,
+            c.wrong_run,
+            c.weights_sent
+        );
+        self.gateway.close();
+        Some(line)
+    }
+}
+
+impl ReceivedMessage for RemoteTrajectory {
+    fn view(
+        &self,
+        expectation: &runtime::transport::Expectation,
+    ) -> Result<runtime::transport::TrajectoryView<'_>, runtime::transport::MessageError> {
+        RemoteTrajectory::view(self, expectation)
     }
 }

@@ -31,7 +31,7 @@ pub mod tls;
 pub mod wire;
 
 pub use credentials::{ActorTls, Credentials, CredentialsError};
-pub use gateway::{GatewayCounters, LearnerGateway, ListenerFiles};
+pub use gateway::{GatewayCounters, LearnerGateway, ListenerFiles, RemoteLearnerLink};
 pub use link::{
     RemoteLink, RemoteLoan, RemoteSession, RemoteTrajectoryPublisher, RemoteWeightsSubscriber,
     WeightsRejection,

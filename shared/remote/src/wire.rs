@@ -112,6 +112,16 @@ impl WireError {
     pub fn is_wrong_run(&self) -> bool {
         matches!(self, WireError::WrongRun { .. })
     }
+
+    /// How the learner counts a message refused for this.
+    pub fn drop_reason(&self) -> runtime::transport::learner_link::DropReason {
+        use runtime::transport::learner_link::DropReason;
+        if self.is_wrong_run() {
+            DropReason::WrongRun
+        } else {
+            DropReason::Malformed
+        }
+    }
 }
 
 /// A trajectory as it arrived from the network, owned (the header is boxed: its

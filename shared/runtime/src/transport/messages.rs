@@ -50,8 +50,9 @@
 
 use super::domain::ValueDomain;
 use iceoryx2::prelude::ZeroCopySend;
-use sim::catalog::NUM_CATEGORIES;
 use sim::catalog::RoomType;
+use sim::catalog::{Class, NUM_CATEGORIES};
+use sim::metrics::EpisodeRecord;
 use std::ops::Range;
 
 /// "PNAVTRAJ" as little-endian bytes: rejects anything that is not a trajectory.
@@ -99,6 +100,39 @@ pub struct EpisodeSummary {
     pub target: u32,
     /// Index of the scene within the actor's room type.
     pub scene_index: u32,
+}
+
+impl EpisodeSummary {
+    /// The summary of a finished episode as a trajectory header carries it; `None`
+    /// for an inconsistent record (no action, no shortest path, or a success shorter
+    /// than the shortest path), which validation would refuse.
+    pub fn of_record(record: &EpisodeRecord) -> Option<EpisodeSummary> {
+        let summary = EpisodeSummary {
+            success: u32::from(record.success),
+            actions: record.actions,
+            shortest: record.shortest,
+            // At most 53 categories.
+            target: record.target.index() as u32,
+            scene_index: record.scene_index,
+        };
+        let consistent = summary.actions >= 1
+            && summary.shortest >= 1
+            && !(record.success && summary.shortest > summary.actions);
+        consistent.then_some(summary)
+    }
+
+    /// The episode as the metrics window records it (the inverse of
+    /// [`EpisodeSummary::of_record`] on a validated summary).
+    pub fn record(&self) -> EpisodeRecord {
+        EpisodeRecord {
+            success: self.success == 1,
+            actions: self.actions,
+            shortest: self.shortest,
+            // Validation guarantees target < 53, so it fits a u8.
+            target: Class(self.target.min(u32::from(u8::MAX)) as u8),
+            scene_index: self.scene_index,
+        }
+    }
 }
 
 /// The fixed user header of a trajectory message (see the module table).

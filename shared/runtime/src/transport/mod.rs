@@ -48,6 +48,8 @@
 //! # Layout
 //! - [`actor_link`]: the actor's side of any transport ([`actor_link::ActorLink`]), and
 //!   its shared-memory implementation.
+//! - [`learner_link`]: the learner's side of any transport ([`learner_link::LearnerLink`]),
+//!   drop reasons and sequence gaps, and its shared-memory implementation.
 //! - [`messages`]: headers, payload layout, `TrajectoryView`, validation, `MessageError`.
 //! - [`batch_mapping`]: message <-> batch, both directions (collect into a loaned
 //!   message; copy a validated message into its slot of the update batch).
@@ -59,6 +61,7 @@
 pub mod actor_link;
 pub mod batch_mapping;
 pub mod domain;
+pub mod learner_link;
 pub mod messages;
 pub mod services;
 pub mod shared_memory;
