@@ -15,7 +15,7 @@
 
 use std::time::{Duration, Instant};
 
-use runtime::transport::actor_link::{ActorLink, ActorMessages, OutgoingTrajectory};
+use runtime::transport::actor_link::{ActorLink, ActorMessages, NewestWeights, OutgoingTrajectory};
 use runtime::transport::{
     EpisodeSummary, MessageError, ShutdownFlag, TrajectoryHeader, TrajectoryLayout,
     TrajectoryRegionsMut, WeightsExpectation, WeightsView,
@@ -165,10 +165,7 @@ impl RemoteSession {
                 subscriber,
                 run_id: run_id.to_string(),
                 expectation: weights,
-                params: vec![0.0; weights.len],
-                policy_version: None,
-                rejected: 0,
-                last_rejection: None,
+                newest: NewestWeights::new(weights.len),
             },
             endpoint: self.endpoint,
             session: self.session,
@@ -344,17 +341,13 @@ pub struct RemoteWeightsSubscriber {
     subscriber: Subscriber<RingChannelHandler<Sample>>,
     run_id: String,
     expectation: WeightsExpectation,
-    params: Vec<f32>,
-    policy_version: Option<u64>,
-    rejected: u64,
-    last_rejection: Option<WeightsRejection>,
+    newest: NewestWeights<WeightsRejection>,
 }
 
 impl RemoteWeightsSubscriber {
     /// The newest valid weights if any arrived since the last call; invalid ones are
     /// counted ([`Self::rejected`]).
     pub fn latest(&mut self) -> Result<Option<WeightsView<'_>>, RemoteError> {
-        let mut updated = false;
         loop {
             let sample = self
                 .subscriber
@@ -362,41 +355,25 @@ impl RemoteWeightsSubscriber {
                 .map_err(|error| RemoteError::Receive(error.to_string()))?;
             let Some(sample) = sample else { break };
             let bytes = sample.payload().to_bytes();
-            let checked = decode_weights(&bytes, &self.run_id)
-                .map_err(WeightsRejection::from)
-                .and_then(|weights| {
-                    let view = weights.view(&self.expectation)?;
-                    self.params.copy_from_slice(view.params);
-                    Ok(view.policy_version)
-                });
-            match checked {
-                Ok(version) => {
-                    self.policy_version = Some(version);
-                    updated = true;
-                }
-                Err(rejection) => {
-                    self.rejected += 1;
-                    self.last_rejection = Some(rejection);
-                }
+            match decode_weights(&bytes, &self.run_id) {
+                Ok(weights) => match weights.view(&self.expectation) {
+                    Ok(view) => self.newest.accept(view),
+                    Err(error) => self.newest.reject(error.into()),
+                },
+                Err(error) => self.newest.reject(error.into()),
             }
         }
-        Ok(match (updated, self.policy_version) {
-            (true, Some(policy_version)) => Some(WeightsView {
-                policy_version,
-                params: &self.params,
-            }),
-            _ => None,
-        })
+        Ok(self.newest.take_update())
     }
 
     /// Invalid weights messages dropped so far.
     pub fn rejected(&self) -> u64 {
-        self.rejected
+        self.newest.rejected()
     }
 
     /// Why the last invalid message was dropped.
     pub fn last_rejection(&self) -> Option<&WeightsRejection> {
-        self.last_rejection.as_ref()
+        self.newest.last_rejection()
     }
 }
 

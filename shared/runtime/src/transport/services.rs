@@ -21,6 +21,7 @@ use iceoryx2::service::ipc_threadsafe;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use super::TransportError;
+use super::actor_link::NewestWeights;
 use super::messages::{
     EpisodeSummary, Expectation, MESSAGE_VERSION, MessageError, TRAJECTORY_MAGIC, TrajectoryHeader,
     TrajectoryLayout, TrajectoryRegionsMut, TrajectoryView, WeightsExpectation, WeightsHeader,
@@ -444,10 +445,7 @@ impl Services {
             subscriber,
             services: self.clone(),
             expectation,
-            params: vec![0.0; expectation.len],
-            policy_version: None,
-            rejected: 0,
-            last_rejection: None,
+            newest: NewestWeights::new(expectation.len),
         })
     }
 
@@ -491,7 +489,7 @@ fn waited_until(
 ///
 /// Trap (iceoryx2 0.10): a publisher only connects to a subscriber when it sends or
 /// updates its connections, so a send made before the learner's subscriber exists, or
-/// racing its creation, reaches 0 subscribers and the sample is gone. [`Self::send`]'s
+/// racing its creation, reaches 0 subscribers and the sample is gone. [`TrajectoryLoan::send`]'s
 /// count says so; before streaming, call [`Self::wait_for_subscriber`] (the handshake),
 /// and treat a 0 count as "not delivered" (wait and retry, or count the loss).
 #[derive(Debug)]
@@ -806,11 +804,7 @@ pub struct WeightsSubscriber {
     subscriber: Subscriber<Ipc, [f32], WeightsHeader>,
     services: Services,
     expectation: WeightsExpectation,
-    /// [P] the newest valid weights received.
-    params: Vec<f32>,
-    policy_version: Option<u64>,
-    rejected: u64,
-    last_rejection: Option<MessageError>,
+    newest: NewestWeights<MessageError>,
 }
 
 impl WeightsSubscriber {
@@ -818,7 +812,6 @@ impl WeightsSubscriber {
     /// subscriber's buffer (the last one wins) and counts invalid ones. Returns the
     /// newest weights if any valid message arrived since the last call.
     pub fn latest(&mut self) -> Result<Option<WeightsView<'_>>, TransportError> {
-        let mut updated = false;
         loop {
             let received = self
                 .subscriber
@@ -829,32 +822,16 @@ impl WeightsSubscriber {
                 })?;
             let Some(sample) = received else { break };
             match validate_weights(sample.user_header(), sample.payload(), &self.expectation) {
-                Ok(view) => {
-                    self.params.copy_from_slice(view.params);
-                    self.policy_version = Some(view.policy_version);
-                    updated = true;
-                }
-                Err(error) => {
-                    self.rejected += 1;
-                    self.last_rejection = Some(error);
-                }
+                Ok(weights) => self.newest.accept(weights),
+                Err(error) => self.newest.reject(error),
             }
         }
-        Ok(match (updated, self.policy_version) {
-            (true, Some(policy_version)) => Some(WeightsView {
-                policy_version,
-                params: &self.params,
-            }),
-            _ => None,
-        })
+        Ok(self.newest.take_update())
     }
 
     /// The newest valid weights received so far, if any.
     pub fn current(&self) -> Option<WeightsView<'_>> {
-        self.policy_version.map(|policy_version| WeightsView {
-            policy_version,
-            params: &self.params,
-        })
+        self.newest.current()
     }
 
     /// Drains the queue and, until this subscriber holds weights, keeps waiting (at most
@@ -867,7 +844,7 @@ impl WeightsSubscriber {
     ) -> Result<Option<WeightsView<'_>>, TransportError> {
         let mut failure = None;
         waited_until(node, timeout, shutdown, || match self.latest() {
-            Ok(_) => self.policy_version.is_some(),
+            Ok(_) => self.newest.current().is_some(),
             Err(error) => {
                 failure = Some(error);
                 true
@@ -881,11 +858,11 @@ impl WeightsSubscriber {
 
     /// Invalid weights messages dropped so far.
     pub fn rejected(&self) -> u64 {
-        self.rejected
+        self.newest.rejected()
     }
 
     /// Why the last invalid message was dropped.
     pub fn last_rejection(&self) -> Option<&MessageError> {
-        self.last_rejection.as_ref()
+        self.newest.last_rejection()
     }
 }
