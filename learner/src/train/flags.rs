@@ -17,47 +17,63 @@ pub use runtime::run_config::{Preset, RunConfig};
 /// The loss's and RMSProp's constants; each flag left out keeps A3C's / the paper's
 /// value (`runtime::run_config::Hyperparameters::default`), and config.json records
 /// them all.
-#[derive(clap::Args, Clone, Debug, Default)]
+#[derive(clap::Args, Clone, Debug)]
 pub struct HyperparameterArgs {
-    /// Discount γ [default: 0.99].
-    #[arg(long)]
-    pub gamma: Option<f64>,
-    /// Entropy bonus coefficient [default: 0.01].
-    #[arg(long)]
-    pub entropy_coef: Option<f64>,
-    /// Value loss coefficient [default: 0.5].
-    #[arg(long)]
-    pub value_coef: Option<f64>,
-    /// V-trace ρ̄ [default: 1].
-    #[arg(long)]
-    pub rho_bar: Option<f64>,
-    /// V-trace c̄ [default: 1].
-    #[arg(long)]
-    pub c_bar: Option<f64>,
-    /// RMSProp decay α [default: 0.99].
-    #[arg(long)]
-    pub rmsprop_alpha: Option<f64>,
-    /// RMSProp ε, added to sqrt(v) [default: 0.1].
-    #[arg(long)]
-    pub rmsprop_eps: Option<f64>,
-    /// Global gradient-norm clip [default: 40].
-    #[arg(long)]
-    pub max_grad_norm: Option<f64>,
+    /// Discount γ.
+    #[arg(long, default_value_t = Hyperparameters::default().gamma)]
+    pub gamma: f64,
+    /// Entropy bonus coefficient.
+    #[arg(long, default_value_t = Hyperparameters::default().entropy_coef)]
+    pub entropy_coef: f64,
+    /// Value loss coefficient.
+    #[arg(long, default_value_t = Hyperparameters::default().value_coef)]
+    pub value_coef: f64,
+    /// V-trace ρ̄.
+    #[arg(long, default_value_t = Hyperparameters::default().rho_bar)]
+    pub rho_bar: f64,
+    /// V-trace c̄.
+    #[arg(long, default_value_t = Hyperparameters::default().c_bar)]
+    pub c_bar: f64,
+    /// RMSProp decay α.
+    #[arg(long, default_value_t = Hyperparameters::default().rmsprop_alpha)]
+    pub rmsprop_alpha: f64,
+    /// RMSProp ε, added to sqrt(v).
+    #[arg(long, default_value_t = Hyperparameters::default().rmsprop_eps)]
+    pub rmsprop_eps: f64,
+    /// Global gradient-norm clip.
+    #[arg(long, default_value_t = Hyperparameters::default().max_grad_norm)]
+    pub max_grad_norm: f64,
+}
+
+impl Default for HyperparameterArgs {
+    /// The flags' defaults, as if none were given.
+    fn default() -> Self {
+        let h = Hyperparameters::default();
+        Self {
+            gamma: h.gamma,
+            entropy_coef: h.entropy_coef,
+            value_coef: h.value_coef,
+            rho_bar: h.rho_bar,
+            c_bar: h.c_bar,
+            rmsprop_alpha: h.rmsprop_alpha,
+            rmsprop_eps: h.rmsprop_eps,
+            max_grad_norm: h.max_grad_norm,
+        }
+    }
 }
 
 impl HyperparameterArgs {
-    /// The defaults with the flags given applied, checked.
+    /// The flags' values (each defaulting to [`Hyperparameters::default`]'s), checked.
     pub fn resolve(&self) -> Result<Hyperparameters, String> {
-        let d = Hyperparameters::default();
         let h = Hyperparameters {
-            gamma: self.gamma.unwrap_or(d.gamma),
-            entropy_coef: self.entropy_coef.unwrap_or(d.entropy_coef),
-            value_coef: self.value_coef.unwrap_or(d.value_coef),
-            rho_bar: self.rho_bar.unwrap_or(d.rho_bar),
-            c_bar: self.c_bar.unwrap_or(d.c_bar),
-            rmsprop_alpha: self.rmsprop_alpha.unwrap_or(d.rmsprop_alpha),
-            rmsprop_eps: self.rmsprop_eps.unwrap_or(d.rmsprop_eps),
-            max_grad_norm: self.max_grad_norm.unwrap_or(d.max_grad_norm),
+            gamma: self.gamma,
+            entropy_coef: self.entropy_coef,
+            value_coef: self.value_coef,
+            rho_bar: self.rho_bar,
+            c_bar: self.c_bar,
+            rmsprop_alpha: self.rmsprop_alpha,
+            rmsprop_eps: self.rmsprop_eps,
+            max_grad_norm: self.max_grad_norm,
         };
         h.check()?;
         Ok(h)
@@ -149,8 +165,8 @@ pub struct TrainArgs {
     /// ranges, start distances or appearances.
     #[arg(long, conflicts_with = "world")]
     pub world_file: Option<PathBuf>,
-    /// Initial RMSProp learning rate, decayed linearly to 0 over the run (paper: 7e-4).
-    #[arg(long, default_value_t = 7e-4)]
+    /// Initial RMSProp learning rate, decayed linearly to 0 over the run (the paper's).
+    #[arg(long, default_value_t = learning::optim::RmsPropConfig::paper(0).learning_rate)]
     pub lr: f64,
     /// Start-distance curriculum: for this many frames training episodes may start
     /// closer to the target than the world's minimum (from 1 action, raised in equal
@@ -521,6 +537,36 @@ mod tests {
             .map_err(|e| e.to_string())?
             .train
             .resolve()
+    }
+
+    #[test]
+    fn the_help_shows_each_default_from_the_value_training_uses() {
+        use clap::CommandFactory;
+        let help = Cli::command().render_long_help().to_string();
+        let h = Hyperparameters::default();
+        for (flag, value) in [
+            ("--gamma", h.gamma),
+            ("--rmsprop-eps", h.rmsprop_eps),
+            ("--max-grad-norm", h.max_grad_norm),
+            (
+                "--lr",
+                learning::optim::RmsPropConfig::paper(0).learning_rate,
+            ),
+        ] {
+            let entry = help
+                .split("\n\n")
+                .find(|entry| entry.trim_start().starts_with(&format!("{flag} <")))
+                .unwrap_or_else(|| panic!("{flag} is not in the help:\n{help}"));
+            assert!(
+                entry.contains(&format!("[default: {value}]")),
+                "{flag}'s help does not show {value}: {entry}"
+            );
+        }
+        let defaults = HyperparameterArgs::default().resolve().unwrap();
+        assert_eq!(
+            defaults, h,
+            "the programmatic default is the flags' default"
+        );
     }
 
     #[test]
