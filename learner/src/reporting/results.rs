@@ -361,42 +361,62 @@ fn format_duration(seconds: f64) -> String {
 }
 
 /// Budgets and compute: distinct frame budgets per (method, stop) and total wall.
+/// The Budgets table: per method, Stop setting and budget, the evaluated runs and
+/// their mean training wall time (a run still training is counted apart, and its
+/// partial wall time is left out of the mean).
 fn budget_summary(runs: &[RunRecord]) -> String {
+    struct Group {
+        method: String,
+        stop: bool,
+        frames: u64,
+        finished_walls: Vec<f64>,
+        unfinished: usize,
+    }
     let mut out = String::new();
-    let mut groups: Vec<(String, bool, u64, Vec<f64>)> = Vec::new();
+    let mut groups: Vec<Group> = Vec::new();
     for run in runs {
-        let key = (
-            canonical_method(&run.method()),
-            run.config.with_stop,
-            run.config.frames,
-        );
+        let method = canonical_method(&run.method());
+        let (stop, frames) = (run.config.with_stop, run.config.frames);
         let index = match groups
             .iter()
-            .position(|(m, s, f, _)| (m.clone(), *s, *f) == key)
+            .position(|g| (&g.method, g.stop, g.frames) == (&method, stop, frames))
         {
             Some(index) => index,
             None => {
-                groups.push((key.0, key.1, key.2, Vec::new()));
+                groups.push(Group {
+                    method,
+                    stop,
+                    frames,
+                    finished_walls: Vec::new(),
+                    unfinished: 0,
+                });
                 groups.len() - 1
             }
         };
-        if let Some(wall) = run.wall_s {
-            groups[index].3.push(wall);
+        let group = &mut groups[index];
+        match (run.report.is_some(), run.wall_s) {
+            (true, Some(wall)) => group.finished_walls.push(wall),
+            (true, None) => {}
+            (false, _) => group.unfinished += 1,
         }
     }
     out.push_str("| Method | Stop | Budget (frames) | Runs | Mean training wall time |\n|---|---|---|---|---|\n");
-    for (method, stop, frames, walls) in &groups {
-        let mean = walls.iter().sum::<f64>() / walls.len().max(1) as f64;
+    for group in &groups {
+        let walls = &group.finished_walls;
+        let runs = match group.unfinished {
+            0 => walls.len().to_string(),
+            unfinished => format!("{} (+{unfinished} unfinished)", walls.len()),
+        };
         let _ = writeln!(
             out,
-            "| {method} | {} | {} | {} | {} |",
-            if *stop { "yes" } else { "no" },
-            format_frames(*frames),
-            walls.len(),
+            "| {} | {} | {} | {runs} | {} |",
+            group.method,
+            if group.stop { "yes" } else { "no" },
+            format_frames(group.frames),
             if walls.is_empty() {
                 "-".into()
             } else {
-                format_duration(mean)
+                format_duration(walls.iter().sum::<f64>() / walls.len() as f64)
             }
         );
     }
@@ -827,6 +847,52 @@ mod tests {
             text.contains("| kitchen-a3c-s1 | kitchen | A3C | no | 1 | 1k | unfinished |"),
             "{text}"
         );
+    }
+
+    #[test]
+    fn budgets_count_a_run_still_training_apart_from_the_mean_wall_time() {
+        let tmp =
+            TempDir(std::env::temp_dir().join(format!("results-budget-{}", std::process::id())));
+        let results = tmp.0.as_path();
+        for seed in ["1", "2"] {
+            let report = report("GCN", Some(seed.parse().unwrap()), 4);
+            let name = format!("kitchen-gcn-s{seed}");
+            write_run(
+                results,
+                &name,
+                &["--model", "gcn", "--seed", seed],
+                Some(&report),
+            );
+        }
+        // Seed 3 is still training: 30 s so far, no evaluation.
+        write_run(
+            results,
+            "kitchen-gcn-s3",
+            &["--model", "gcn", "--seed", "3"],
+            None,
+        );
+        let partial = crate::metrics_csv::MetricsRow {
+            wall_s: 30.0,
+            frames: 300,
+            updates: 7,
+            entropy: 1.0,
+            ..Default::default()
+        };
+        std::fs::write(
+            results.join("runs/kitchen-gcn-s3/metrics.csv"),
+            format!(
+                "{}\n{}\n",
+                crate::metrics_csv::csv_header(),
+                partial.csv_line()
+            ),
+        )
+        .unwrap();
+        let table = budget_summary(&read_runs(results).unwrap());
+        assert!(
+            table.contains("| GCN | no | 1k | 2 (+1 unfinished) | 1m30s |"),
+            "{table}"
+        );
+        assert!(table.contains("3 runs, 2 evaluated"), "{table}");
     }
 
     #[test]
