@@ -3,7 +3,7 @@
 //! SIGINT/SIGTERM (exit 0) or until no learner took one for `--max-idle-s` (exit 3);
 //! any error exits 1 with the message on stderr.
 //!
-//! `actor --connect tcp/HOST:PORT --run-id ID --credentials FILE --id K [--run-dir DIR]`:
+//! `actor --connect tls/HOST:PORT --run-id ID --credentials FILE --id K [--run-dir DIR]`:
 //! the same, as a remote actor of a learner on another host (started with
 //! `learner train --listen`); the configuration comes from that learner, DIR (optional)
 //! only receives this actor's time breakdown.
@@ -28,8 +28,9 @@ struct Args {
     #[arg(long, required_unless_present = "connect")]
     run_dir: Option<PathBuf>,
     /// Join a learner on another host over the network instead (its `learner train
-    /// --listen` address, e.g. tcp/10.0.0.5:7447).
-    #[arg(long, value_name = "tcp/HOST:PORT", requires_all = ["run_id", "credentials"])]
+    /// --listen` address, e.g. tls/10.0.0.5:7447; tcp/ for a learner listening
+    /// unencrypted).
+    #[arg(long, value_name = "tls/HOST:PORT", requires_all = ["run_id", "credentials"])]
     connect: Option<String>,
     /// With --connect: the run the learner must be training (printed by `learner train
     /// --listen`).

@@ -99,11 +99,12 @@ pub struct TrainCommand {
     /// are then ignored); the learner resumes from its newest valid checkpoint.
     #[arg(long, conflicts_with = "config")]
     pub resume: Option<std::path::PathBuf>,
-    /// Also let remote actors join over the network, on this Zenoh TCP address (for
-    /// example tcp/0.0.0.0:7447); they authenticate with the run's
-    /// `remote-credentials` file. With --resume: changes the run's address (none keeps
-    /// the run's own).
-    #[arg(long, conflicts_with = "serial", value_name = "tcp/HOST:PORT")]
+    /// Also let remote actors join over the network, on this Zenoh address:
+    /// tls/HOST:PORT (encrypted, certificates on both sides; for example
+    /// tls/0.0.0.0:7447) or tcp/HOST:PORT (unencrypted). They authenticate with the
+    /// run's `remote-credentials` file. With --resume: changes the run's address (none
+    /// keeps the run's own).
+    #[arg(long, conflicts_with = "serial", value_name = "tls/HOST:PORT")]
     pub listen: Option<String>,
     /// Skip the evaluation on the paper's protocol at the end of a finished run.
     #[arg(long, conflicts_with = "serial")]
@@ -201,7 +202,8 @@ pub struct TrainArgs {
     /// records the manifest and a checksum of the scenes.
     #[arg(long)]
     pub scenes: Option<PathBuf>,
-    /// Run directory (config.json, metrics.csv, checkpoints/); default runs/<room>-<model>-s<seed>.
+    /// Run directory (config.json, metrics.csv, checkpoints/); default
+    /// runs/<room>-<model>[-stop]-s<seed> (-stop with --stop).
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Seconds between progress lines and metrics.csv rows (0: after every update).

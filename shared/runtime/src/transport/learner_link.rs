@@ -2,7 +2,7 @@
 //! counters every transport shares (why a message was dropped, which were lost). The
 //! learner's serve loop (learner/src/train/serve.rs) holds a list of
 //! [`LearnerLink`]s, shared memory first ([`LocalLearnerLink`], iceoryx2) and the
-//! network when it listens (`remote::LearnerGateway`, Zenoh), and treats every message
+//! network when it listens (`remote::RemoteLearnerLink`, Zenoh), and treats every message
 //! alike: the same validation, the same copy into the batch, the same counters.
 //!
 //! ```text
