@@ -287,6 +287,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             &cfg.runtime.run_id,
             &listener_files(run_dir),
             &config_json,
+            layout.total_len(),
         )
         .with_context(|| format!("cannot listen for remote actors on {endpoint}"))?;
         let transport = remote::session::check_endpoint(gateway.endpoint())?;

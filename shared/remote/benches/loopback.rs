@@ -154,7 +154,8 @@ fn main() {
         dictionary: dir.join("remote-dictionary"),
         tls_authority: dir.join("remote-tls-authority.pem"),
     };
-    let mut gateway = LearnerGateway::listen(&endpoint, &run, &files, "{}").expect("listen");
+    let mut gateway =
+        LearnerGateway::listen(&endpoint, &run, &files, "{}", layout.total_len()).expect("listen");
     let credentials = Credentials::read(&credentials_file).expect("credentials");
     let sizes = [("compact GCN", 262_533usize), ("paper GCN", 3_540_997)];
     let mut remote_trajectory = Duration::ZERO;

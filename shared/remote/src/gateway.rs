@@ -39,7 +39,10 @@ use crate::session::{
     endpoint_parts, open_listening,
 };
 use crate::tls::{RunAuthority, learner_names};
-use crate::wire::{RemoteTrajectory, WireError, decode_trajectory, encode_acks, encode_weights};
+use crate::wire::{
+    RemoteTrajectory, WireError, decode_trajectory, encode_acks, encode_weights,
+    max_trajectory_bytes,
+};
 
 /// Trajectories queued at the learner before remote senders wait.
 pub const QUEUED_TRAJECTORIES: usize = 16;
@@ -171,15 +174,19 @@ impl ListenerFiles {
 impl LearnerGateway {
     /// Listens on `endpoint` for the actors of `run_id` that authenticate with the
     /// run's credentials (made by [`ListenerFiles::prepare`] when missing), and answers
-    /// their configuration query with `config_json`.
+    /// their configuration query with `config_json`. `payload_len` is the float count
+    /// of the run's trajectory messages: a larger message is dropped as it arrives
+    /// (see [`open_listening`]), so the queue holds at most [`QUEUED_TRAJECTORIES`]
+    /// messages of the run's own size.
     pub fn listen(
         endpoint: &str,
         run_id: &str,
         files: &ListenerFiles,
         config_json: &str,
+        payload_len: usize,
     ) -> Result<LearnerGateway, RemoteError> {
         let (_, secrets) = files.prepare(endpoint, run_id)?;
-        let session = open_listening(endpoint, &secrets)?;
+        let session = open_listening(endpoint, &secrets, max_trajectory_bytes(payload_len))?;
         let declare = |what: &'static str| {
             move |error: zenoh::Error| RemoteError::Declare {
                 what,
@@ -448,5 +455,97 @@ impl ReceivedMessage for RemoteTrajectory {
         expectation: &runtime::transport::Expectation,
     ) -> Result<runtime::transport::TrajectoryView<'_>, runtime::transport::MessageError> {
         RemoteTrajectory::view(self, expectation)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::session::open_client;
+    use runtime::transport::{EpisodeSummary, TrajectoryHeader, TrajectoryLayout};
+
+    /// How long any one wait on the other session may take on a loaded machine.
+    const PATIENCE: Duration = Duration::from_secs(60);
+
+    fn free_port() -> u16 {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|listener| listener.local_addr())
+            .expect("a free loopback port")
+            .port()
+    }
+
+    /// A gateway that accepts trajectories of `payload_len` floats, its run id and
+    /// the credentials an actor would be given.
+    fn listening(name: &str, payload_len: usize) -> (LearnerGateway, String, Credentials) {
+        let dir =
+            std::env::temp_dir().join(format!("priornav-gateway-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let files = ListenerFiles {
+            credentials: dir.join("remote-credentials"),
+            dictionary: dir.join("remote-dictionary"),
+            tls_authority: dir.join("remote-tls-authority.pem"),
+        };
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let run_id = format!("gateway-{name}");
+        let gateway =
+            LearnerGateway::listen(&endpoint, &run_id, &files, "{}", payload_len).expect("listen");
+        let credentials = Credentials::read(&files.credentials).unwrap();
+        (gateway, run_id, credentials)
+    }
+
+    /// Sends `first` and then a well-formed message of the run through one publisher
+    /// (delivered in order), and takes messages until the well-formed one decoded.
+    fn send_then_a_good_one(
+        gateway: &mut LearnerGateway,
+        run_id: &str,
+        credentials: &Credentials,
+        first: Vec<u8>,
+    ) {
+        let session = open_client(gateway.endpoint(), credentials).expect("the client gets in");
+        let publisher = session.declare_publisher(TRAJECTORIES_KEY).wait().unwrap();
+        let deadline = Instant::now() + PATIENCE;
+        while !publisher
+            .matching_status()
+            .wait()
+            .is_ok_and(|status| status.matching())
+        {
+            assert!(Instant::now() < deadline, "the publisher never matched");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let layout = TrajectoryLayout::new(2, 2, 3, 2).unwrap();
+        let mut header = TrajectoryHeader::new(&layout, 1, 0, 5);
+        header.push_episode(EpisodeSummary::default()).unwrap();
+        let mut good = Vec::new();
+        crate::wire::encode_trajectory(&mut good, run_id, &header, &vec![0.0; layout.total_len()]);
+        publisher.put(first).wait().unwrap();
+        publisher.put(good).wait().unwrap();
+        while gateway.counters().decoded == 0 {
+            assert!(Instant::now() < deadline, "the good message never arrived");
+            gateway.receive(16, |_| {}, |_| {}).unwrap();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        drop(publisher);
+        let _ = session.close().wait();
+    }
+
+    #[test]
+    fn a_message_larger_than_the_runs_largest_is_dropped_before_it_is_queued() {
+        // 2 MB of bytes that are no priornav message, from a sender holding the run's
+        // credentials: far over the limit of a run whose trajectories have 100 floats.
+        let oversized = vec![0xab_u8; 2 << 20];
+        let (mut small, run_id, credentials) = listening("small", 100);
+        send_then_a_good_one(&mut small, &run_id, &credentials, oversized.clone());
+        assert_eq!(small.counters().malformed, 0, "{:?}", small.counters());
+        assert_eq!(small.counters().decoded, 1);
+        small.close();
+
+        // The control: a run whose trajectories are that large takes the same bytes
+        // into its queue and counts them as malformed.
+        let (mut large, run_id, credentials) = listening("large", 1 << 20);
+        send_then_a_good_one(&mut large, &run_id, &credentials, oversized);
+        assert_eq!(large.counters().malformed, 1, "{:?}", large.counters());
+        assert_eq!(large.counters().decoded, 1);
+        large.close();
     }
 }

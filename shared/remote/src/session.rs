@@ -117,31 +117,41 @@ pub struct LearnerTls {
     pub server: CertifiedKey,
 }
 
-/// The `transport.link.tls` section of a Zenoh configuration, or nothing for TCP.
+/// The `tls` entry of a Zenoh configuration's `transport.link`, or nothing for TCP.
 fn tls_section(tls: Option<(&str, &CertifiedKey)>, side: &str) -> String {
     let Some((authority, own)) = tls else {
         return String::new();
     };
     format!(
-        r#"link: {{ tls: {{
+        r#"tls: {{
                 root_ca_certificate_base64: {authority},
                 {side}_certificate_base64: {certificate},
                 {side}_private_key_base64: {key},
                 enable_mtls: true,
                 verify_name_on_connect: true,
-            }} }},"#,
+            }},"#,
         authority = base64(authority),
         certificate = base64(&own.certificate),
         key = base64(&own.private_key),
     )
 }
 
+/// Bytes a Zenoh network message adds to the value it carries (key expression,
+/// encoding, timestamp, framing), with room to spare: the receive limit is the largest
+/// priornav message plus this.
+pub const ZENOH_MESSAGE_OVERHEAD: usize = 4096;
+
 /// The learner's session: a peer listening on `endpoint`, accepting only sessions that
 /// authenticate with a user and password of the dictionary (the run's credentials)
-/// and, on `tls/`, present a certificate of the run's authority.
+/// and, on `tls/`, present a certificate of the run's authority. A message larger than
+/// `max_message_bytes` (plus [`ZENOH_MESSAGE_OVERHEAD`]) is dropped by Zenoh while it
+/// arrives, before it is reassembled or queued (Zenoh's own limit is 1 GiB), so no
+/// sender, not even one holding the run's credentials, can make the learner buffer
+/// more than that per message.
 pub fn open_listening(
     endpoint: &str,
     secrets: &ListenerSecrets,
+    max_message_bytes: usize,
 ) -> Result<zenoh::Session, RemoteError> {
     let transport = check_endpoint(endpoint)?;
     let tls = match (transport, &secrets.tls) {
@@ -161,12 +171,16 @@ pub fn open_listening(
             connect: {{ endpoints: [] }},
             scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
             transport: {{
-                {tls}
+                link: {{
+                    {tls}
+                    rx: {{ max_message_size: {max_message_size} }},
+                }},
                 auth: {{ usrpwd: {{ dictionary_file: {dictionary} }} }},
             }},
         }}"#,
         endpoint = json_string(endpoint),
         tls = tls_section(tls, "listen"),
+        max_message_size = max_message_bytes.saturating_add(ZENOH_MESSAGE_OVERHEAD),
         dictionary = json_string(&secrets.dictionary.to_string_lossy()),
     );
     open(endpoint, &config)
@@ -197,7 +211,7 @@ pub fn open_client(
             connect: {{ endpoints: [{endpoint}], exit_on_failure: true }},
             scouting: {{ multicast: {{ enabled: false }} }},
             transport: {{
-                {tls}
+                link: {{ {tls} }},
                 auth: {{ usrpwd: {{ user: {user}, password: {password} }} }},
             }},
         }}"#,

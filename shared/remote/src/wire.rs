@@ -178,6 +178,20 @@ fn write_floats(out: &mut Vec<u8>, values: &[f32]) {
     }
 }
 
+/// The most bytes a trajectory message with `payload_len` floats can take: the
+/// preamble with the longest run id, the header, every episode entry a message may
+/// hold, and the payload. The learner's session refuses anything larger while it
+/// arrives (see [`open_listening`](crate::session::open_listening)).
+pub const fn max_trajectory_bytes(payload_len: usize) -> usize {
+    // magic, version, kind, run id length, run id.
+    const PREAMBLE: usize = 8 + 2 + 1 + 1 + MAX_RUN_ID_LEN;
+    // magic, version, layout hash, actor id, sequence, policy version, five u32
+    // dimensions, episode count.
+    const HEADER: usize = 8 + 4 + 8 + 4 + 8 + 8 + 5 * 4 + 4;
+    const EPISODE: usize = 5 * 4;
+    PREAMBLE + HEADER + MAX_EPISODES_PER_MESSAGE * EPISODE + 8 + payload_len * 4
+}
+
 /// The bytes of a trajectory message of `run_id` (`out` is cleared first, so one
 /// buffer serves every send).
 pub fn encode_trajectory(
@@ -525,6 +539,24 @@ mod tests {
             decode_trajectory(&bytes, RUN).unwrap_err(),
             WireError::TrailingBytes(1)
         );
+    }
+
+    #[test]
+    fn the_largest_trajectory_message_is_exactly_the_bound_the_learner_accepts() {
+        let layout = layout();
+        let mut header = TrajectoryHeader::new(&layout, 0xfeed, 7, 6);
+        for _ in 0..MAX_EPISODES_PER_MESSAGE {
+            header.push_episode(EpisodeSummary::default()).unwrap();
+        }
+        let longest_run_id = "r".repeat(MAX_RUN_ID_LEN);
+        let payload = vec![0.0f32; layout.total_len()];
+        let mut bytes = Vec::new();
+        encode_trajectory(&mut bytes, &longest_run_id, &header, &payload);
+        assert_eq!(bytes.len(), max_trajectory_bytes(layout.total_len()));
+        // A message with fewer episodes and a shorter id stays under it.
+        let (header, payload) = sample();
+        encode_trajectory(&mut bytes, RUN, &header, &payload);
+        assert!(bytes.len() < max_trajectory_bytes(layout.total_len()));
     }
 
     #[test]
