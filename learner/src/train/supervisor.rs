@@ -162,7 +162,7 @@ pub struct SupervisorSummary {
     pub wall_s: f64,
     /// Restarts per child name.
     pub restarts: Vec<(String, u32)>,
-    /// iceoryx2 services of this run still existing after the cleanup (should be none).
+    /// Shared-memory services of this run still existing after the cleanup (should be none).
     pub leftover_services: Vec<String>,
     /// `/dev/shm` entries carrying this run's service hashes after the cleanup.
     pub leftover_shm: Vec<String>,
