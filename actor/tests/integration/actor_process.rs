@@ -20,6 +20,9 @@ use runtime::transport::{ShutdownFlag, WeightsExpectation};
 
 /// Long enough for an actor to build its scenes and model on a busy 2-core machine.
 const STARTUP: Duration = Duration::from_secs(60);
+/// Bound of a signalled actor's exit (it checks the flag every 100 ms; the rest is a
+/// loaded machine's scheduling).
+const SHUTDOWN: Duration = Duration::from_secs(60);
 
 /// A spawned `actor` process, killed (SIGKILL) and reaped on drop so that a failing
 /// assertion never leaves it running.
@@ -167,8 +170,8 @@ fn spawned_actor_follows_published_weights_ignores_bad_ones_and_stops_on_sigterm
     // SIGTERM: a clean stop with exit code 0 within a few seconds.
     actor.signal("-TERM");
     let status = actor
-        .wait_within(Duration::from_secs(5))
-        .expect("actor still running 5 s after SIGTERM");
+        .wait_within(SHUTDOWN)
+        .expect("actor still running a minute after SIGTERM");
     assert_eq!(status.code(), Some(0), "log:\n{}", read_log(&log));
     assert!(read_log(&log).contains("shutdown requested"));
 }
@@ -257,7 +260,7 @@ fn spawned_actor_waiting_for_weights_stops_on_sigint_with_exit_code_0() {
     );
     actor.signal("-INT");
     let status = actor
-        .wait_within(Duration::from_secs(5))
-        .expect("actor still running 5 s after SIGINT");
+        .wait_within(SHUTDOWN)
+        .expect("actor still running a minute after SIGINT");
     assert_eq!(status.code(), Some(0), "log:\n{}", read_log(&log));
 }

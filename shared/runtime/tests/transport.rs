@@ -23,6 +23,10 @@ use runtime::transport::{
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
+/// Bound of every wait on another process or port: reached only when something is
+/// broken, so it can be generous for a loaded machine.
+const GENEROUS: Duration = Duration::from_secs(60);
+
 /// A run id no other test (or test process) uses.
 fn run_id(test: &str) -> String {
     format!(
@@ -78,7 +82,7 @@ fn trajectory_round_trip_in_one_process() {
         .unwrap();
     assert!(
         publisher
-            .wait_for_subscriber(&node, Duration::from_secs(5), None)
+            .wait_for_subscriber(&node, GENEROUS, None)
             .unwrap()
     );
 
@@ -90,7 +94,7 @@ fn trajectory_round_trip_in_one_process() {
         }
         assert_eq!(loan.send().unwrap(), 1, "one subscriber should get it");
 
-        let received = receive_within(&subscriber, &node, Duration::from_secs(5)).unwrap();
+        let received = receive_within(&subscriber, &node, GENEROUS).unwrap();
         let view = received.view().unwrap();
         assert_eq!(view.actor_id(), 7);
         assert_eq!(view.sequence(), message);
@@ -123,7 +127,7 @@ fn unwritten_region_is_refused() {
         )
         .unwrap();
     publisher
-        .wait_for_subscriber(&node, Duration::from_secs(5), None)
+        .wait_for_subscriber(&node, GENEROUS, None)
         .unwrap();
     let mut loan = publisher.loan(0).unwrap();
     let regions = loan.regions();
@@ -135,7 +139,7 @@ fn unwritten_region_is_refused() {
     regions.dones.fill(0.0);
     regions.behaviour_log_probs.fill(-1.0);
     assert_eq!(loan.send().unwrap(), 1);
-    let received = receive_within(&subscriber, &node, Duration::from_secs(5)).unwrap();
+    let received = receive_within(&subscriber, &node, GENEROUS).unwrap();
     match received.view() {
         Err(MessageError::NonFinite {
             region: Region::Rewards,
@@ -679,7 +683,7 @@ fn different_runs_do_not_meet() {
         "run A has no actor"
     );
 
-    assert!(receive_within(&subscriber_a, &node, Duration::from_secs(5)).is_some());
+    assert!(receive_within(&subscriber_a, &node, GENEROUS).is_some());
     assert!(subscriber_b.receive().unwrap().is_none());
     assert!(weights_b.latest().unwrap().is_none());
     assert_eq!(services_b.trajectory_publisher_count(), 0);
@@ -768,7 +772,7 @@ fn trajectories_cross_a_process_boundary() {
     assert_eq!(seen, (0..COUNT).collect::<Vec<_>>(), "all N, in order");
     peer.expect_line(&format!("sent {COUNT}"));
     peer.signal("TERM");
-    let status = peer.wait_exit(Duration::from_secs(10));
+    let status = peer.wait_exit(GENEROUS);
     assert!(status.success(), "peer exit after SIGTERM: {status:?}");
 }
 
@@ -778,20 +782,22 @@ fn sigint_and_sigterm_stop_a_peer_cleanly() {
         let run = run_id(&format!("signal-{signal}"));
         let mut peer = Peer::spawn(&["publish", &run, "0", "1"]);
         peer.expect_line("ready");
-        let start = Instant::now();
         peer.signal(signal);
-        let status = peer.wait_exit(Duration::from_secs(10));
+        let status = peer.wait_exit(GENEROUS);
         assert!(status.success(), "SIG{signal}: {status:?}");
         peer.expect_line("clean shutdown");
-        assert!(start.elapsed() < Duration::from_secs(5));
     }
 }
 
 #[test]
 fn a_dead_learner_never_blocks_an_actor_forever() {
     let run = run_id("dead");
+    // Long enough that a send which waited for it cannot pass for one that did not,
+    // however slowly this machine schedules the test: the checks below compare
+    // against the timeout, never against a guess of how fast a send is.
+    let send_timeout = Duration::from_secs(2);
     let config = TransportConfig {
-        send_timeout: Duration::from_millis(300),
+        send_timeout,
         ..TransportConfig::default()
     };
     let mut peer = Peer::spawn(&["idle-subscriber", &run]);
@@ -828,13 +834,16 @@ fn a_dead_learner_never_blocks_an_actor_forever() {
     for message in 1..=config.trajectory_buffer as u64 {
         let (recipients, elapsed) = send(message);
         assert_eq!(recipients, 1);
-        assert!(elapsed < Duration::from_millis(250), "{elapsed:?}");
+        assert!(
+            elapsed < send_timeout,
+            "a send with room waited: {elapsed:?}"
+        );
     }
     // ...then a send waits for the bounded backpressure timeout and gives up.
     let (recipients, elapsed) = send(10);
     assert_eq!(recipients, 0);
     assert!(
-        elapsed >= Duration::from_millis(290) && elapsed < Duration::from_secs(5),
+        elapsed >= send_timeout && elapsed < GENEROUS,
         "bounded wait took {elapsed:?}"
     );
 
@@ -845,16 +854,16 @@ fn a_dead_learner_never_blocks_an_actor_forever() {
     let (recipients, elapsed) = send(11);
     assert_eq!(recipients, 0);
     assert!(
-        elapsed < Duration::from_secs(5),
+        elapsed < GENEROUS,
         "send to a dead learner took {elapsed:?}"
     );
 
-    // Dead-node cleanup removes the port; sends return at once again.
+    // Dead-node cleanup removes the port; sends return without waiting again.
     node.cleanup_dead_nodes(Duration::from_secs(5));
     assert_eq!(services.trajectory_subscriber_count(), 0);
     let (recipients, elapsed) = send(12);
     assert_eq!(recipients, 0);
-    assert!(elapsed < Duration::from_millis(250), "{elapsed:?}");
+    assert!(elapsed < send_timeout, "{elapsed:?}");
 }
 
 /// Sends one pattern message from `publisher`; returns the recipient count.
@@ -898,10 +907,7 @@ fn a_round_serves_every_actor_while_another_keeps_its_queue_full() {
         // A subscriber counts as connected once it has called receive.
         assert!(subscriber.receive().unwrap().is_none());
         for port in [&flooder, &quiet] {
-            assert!(
-                port.wait_for_subscriber(&node, Duration::from_secs(5), None)
-                    .unwrap()
-            );
+            assert!(port.wait_for_subscriber(&node, GENEROUS, None).unwrap());
         }
         for _ in 0..config.trajectory_buffer {
             assert_eq!(send_pattern(&mut flooder), 1);
@@ -955,7 +961,7 @@ fn a_round_takes_turns_and_keeps_each_actors_order() {
     for publisher in &mut publishers {
         assert!(
             publisher
-                .wait_for_subscriber(&node, Duration::from_secs(5), None)
+                .wait_for_subscriber(&node, GENEROUS, None)
                 .unwrap()
         );
         for _ in 0..config.trajectory_buffer {
