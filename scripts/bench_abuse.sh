@@ -5,11 +5,11 @@
 # connected over that endpoint (so both transports feed the learner), then three
 # phases of the same run:
 #   calm   --window seconds undisturbed;
-#   burst  the abuse bench (shared/remote/benches/abuse.rs) for --window seconds, in
-#          rounds: --connections TCP connections of random bytes, then --oversized
-#          messages of --oversized-mb MB put with the run's own credentials (larger
-#          than any trajectory of the run, so the learner's session drops them as
-#          they arrive);
+#   burst  the abuse bench (shared/remote/benches/abuse.rs) for --burst-seconds (default
+#          --window; 0: one round), in rounds: --connections TCP connections of
+#          random bytes, then --oversized messages of --oversized-mb MB put with the
+#          run's own credentials (larger than any trajectory of the run, so the
+#          learner's session drops them as they arrive);
 #   after  --window seconds undisturbed again.
 # Prints each phase's frames/s (from metrics.csv), the burst's frames/s as a ratio of
 # the calm one's, the learner process's resident memory (VmRSS: at the start, highest
@@ -17,13 +17,15 @@
 # counters. The machine's cores are shared with the burst tool, whose CPU time is
 # printed too.
 #
-# usage: scripts/bench_abuse.sh [--transport tcp|tls] [--window S] [--connections N]
-#                               [--oversized M] [--oversized-mb MB] [--room R] [--model M]
+# usage: scripts/bench_abuse.sh [--transport tcp|tls] [--window S] [--burst-seconds S]
+#                               [--connections N] [--oversized M] [--oversized-mb MB]
+#                               [--room R] [--model M]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 TRANSPORT=tcp
 WINDOW=30
+BURST_SECONDS=
 CONNECTIONS=1000
 OVERSIZED=20
 OVERSIZED_MB=32
@@ -33,18 +35,20 @@ while [[ $# -gt 0 ]]; do
     case "$1" in
         --transport) TRANSPORT="$2"; shift 2 ;;
         --window) WINDOW="$2"; shift 2 ;;
+        --burst-seconds) BURST_SECONDS="$2"; shift 2 ;;
         --connections) CONNECTIONS="$2"; shift 2 ;;
         --oversized) OVERSIZED="$2"; shift 2 ;;
         --oversized-mb) OVERSIZED_MB="$2"; shift 2 ;;
         --room) ROOM="$2"; shift 2 ;;
         --model) MODEL="$2"; shift 2 ;;
-        -h|--help) sed -n '2,19p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
         *) echo "bench_abuse.sh: unknown option '$1'" >&2; exit 2 ;;
     esac
 done
 die() { echo "bench_abuse.sh: $*" >&2; exit 2; }
 [[ "$TRANSPORT" == tcp || "$TRANSPORT" == tls ]] || die "--transport is tcp or tls, got '$TRANSPORT'"
-for value in "$WINDOW" "$CONNECTIONS" "$OVERSIZED" "$OVERSIZED_MB"; do
+BURST_SECONDS=${BURST_SECONDS:-$WINDOW}
+for value in "$WINDOW" "$BURST_SECONDS" "$CONNECTIONS" "$OVERSIZED" "$OVERSIZED_MB"; do
     [[ "$value" =~ ^[0-9]+$ ]] || die "numbers must be whole, got '$value'"
 done
 
@@ -120,7 +124,7 @@ sleep "$WINDOW"
 t_burst=$(date +%s.%N)
 TIMEFORMAT='burst tool: %R s wall, %U s user, %S s system'
 { time "$ABUSE" --endpoint "$endpoint" --credentials "$run/remote-credentials" \
-    --connections "$CONNECTIONS" --oversized "$OVERSIZED" --oversized-mb "$OVERSIZED_MB" --seconds "$WINDOW" \
+    --connections "$CONNECTIONS" --oversized "$OVERSIZED" --oversized-mb "$OVERSIZED_MB" --seconds "$BURST_SECONDS" \
     >"$work/abuse.log" 2>&1; } 2>"$work/abuse.time" || echo "the burst tool failed: $(cat "$work/abuse.log")"
 t_after=$(date +%s.%N)
 sleep "$WINDOW"
