@@ -1,6 +1,7 @@
 //! Reporting: what runs and evaluations produced, as tables, figures and pictures.
 //!
 //! - [`results`]: `learner results`, RESULTS.md regenerated from a results directory.
+//! - [`ablations`]: its Table 3, the knowledge-graph ablations.
 //! - [`comparisons`]: its method-against-method tables and the novel targets one by one.
 //! - [`plots`]: learning curves (SR and SPL vs frames, mean +- std over seeds) as PNG.
 //! - [`episode_picture`]: one episode traced and drawn top-down.
@@ -9,6 +10,7 @@
 //! - [`model_info`]: `model-info`, parameter count and FLOPs per frame.
 //! - [`scaling`]: `scaling`, the multi-process trainer's throughput model against runs.
 
+pub mod ablations;
 pub mod comparisons;
 pub mod episode_picture;
 pub mod inference;

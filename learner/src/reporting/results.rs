@@ -17,18 +17,14 @@
 //! the kitchen "Unseen scenes, Novel objects" SPL of its Table 2). A run that has no
 //! `eval.json` yet is listed as unfinished and counted nowhere else.
 
-use crate::eval::command::{Selection, config_method_name, run_method_name};
+use crate::eval::command::{Selection, config_method_name};
 use crate::eval::tables::PAPER_SEEDS;
 use crate::eval::{
-    EvalReport, EvalSetting, MeanStd, SceneSplit, aggregate, canonical_method, is_table_method,
-    markdown_table,
+    EvalReport, EvalSetting, MeanStd, aggregate, canonical_method, is_table_method, markdown_table,
 };
 use anyhow::{Context, Result};
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
-use sim::RoomType;
-use sim::env::ObjectSplit;
-use sim::graph::GraphVariant;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -161,21 +157,6 @@ fn read_baselines(results: &Path) -> Result<Vec<EvalReport>> {
     Ok(reports)
 }
 
-/// The kitchen no-stop graph variants of Table 3, in its layout.
-const DROP_FRACTIONS: [f32; 4] = [0.2, 0.4, 0.6, 0.8];
-
-/// The setting Table 3 reports (the paper's 38.5 is kitchen unseen/novel SPL).
-const ABLATION_SETTING: EvalSetting = EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel);
-
-/// Kitchen, no-stop reports of one method name.
-fn kitchen_reports<'a>(runs: &'a [RunRecord], method: &str) -> Vec<&'a EvalReport> {
-    runs.iter()
-        .filter(|r| r.config.room == RoomType::Kitchen && !r.config.with_stop)
-        .filter(|r| canonical_method(&r.method()) == canonical_method(method))
-        .filter_map(|r| r.report.as_ref())
-        .collect()
-}
-
 /// Mean ± std (percent) of one metric of one setting over reports; `None` when empty.
 pub(super) fn setting_stats(
     reports: &[&EvalReport],
@@ -196,107 +177,6 @@ pub(super) fn stats_text(stats: Option<MeanStd>) -> String {
         Some(s) if s.n == 1 => format!("{:.1}", s.mean),
         Some(s) => format!("{:.1} ± {:.1} (n={})", s.mean, s.std, s.n),
     }
-}
-
-/// Table 3: kitchen, no stop, SPL on unseen scenes / novel objects, for dropped
-/// nodes and edges, plus the fully connected and random graphs.
-pub fn ablation_table(runs: &[RunRecord]) -> String {
-    let spl =
-        |method: &str| setting_stats(&kitchen_reports(runs, method), ABLATION_SETTING, |s| s.spl);
-    let mut out = String::from(
-        "Table 3: knowledge-graph ablations, kitchen without stop. SPL (%) on unseen \
-         scenes with novel objects (the paper's Table 3 and its 38.5 for the full graph \
-         use this setting), one seed per cell unless n says otherwise; 0% is the mined \
-         graph (Table 2's GCN kitchen runs).\n\n",
-    );
-    out.push_str("| Drop % | 0% | 20% | 40% | 60% | 80% |\n|---|---|---|---|---|---|\n");
-    for (label, make) in [
-        (
-            "Objects",
-            GraphVariant::DropNodes as fn(f32) -> GraphVariant,
-        ),
-        (
-            "Relations",
-            GraphVariant::DropEdges as fn(f32) -> GraphVariant,
-        ),
-    ] {
-        let mut row = format!("| {label} | {} |", stats_text(spl("GCN")));
-        for fraction in DROP_FRACTIONS {
-            let method = run_method_name(learning::model::ModelKind::Gcn, &make(fraction));
-            let _ = write!(row, " {} |", stats_text(spl(&method)));
-        }
-        out.push_str(&row);
-        out.push('\n');
-    }
-    let random: Vec<&EvalReport> = runs
-        .iter()
-        .filter(|r| r.config.room == RoomType::Kitchen && !r.config.with_stop)
-        .filter(|r| matches!(r.config.graph, GraphVariant::Random { .. }))
-        .filter(|r| r.config.model == learning::model::ModelKind::Gcn)
-        .filter_map(|r| r.report.as_ref())
-        .collect();
-    // The single-seed ablations are seed 1: the mined graph's seed-1 run is their
-    // like-for-like reference.
-    let mined_seed_1: Vec<&EvalReport> = kitchen_reports(runs, "GCN")
-        .into_iter()
-        .filter(|r| r.seed == Some(1))
-        .collect();
-    let _ = write!(
-        out,
-        "\nMined graph, seed 1 alone (the seed of the single-seed ablations): SPL {}.\n",
-        stats_text(setting_stats(&mined_seed_1, ABLATION_SETTING, |s| s.spl))
-    );
-    let _ = write!(
-        out,
-        "\nFully connected graph: SPL {}. Random graph: SPL {} (paper: 32.5 and 30.1 ± 0.6 \
-         against 38.5 for its knowledge graph).\n",
-        stats_text(spl(&run_method_name(
-            learning::model::ModelKind::Gcn,
-            &GraphVariant::FullyConnected
-        ))),
-        stats_text(setting_stats(&random, ABLATION_SETTING, |s| s.spl)),
-    );
-
-    // All four settings per variant, SPL / SR.
-    out.push_str(
-        "\nEvery ablation run on the four settings, SPL / SR (%), mean over its seeds:\n\n\
-         | Graph | Seeds | Seen, known | Seen, novel | Unseen, known | Unseen, novel |\n\
-         |---|---|---|---|---|---|\n",
-    );
-    let mut groups: Vec<(String, Vec<&EvalReport>)> =
-        vec![("mined".into(), kitchen_reports(runs, "GCN"))];
-    for make in [GraphVariant::DropNodes, GraphVariant::DropEdges] {
-        for fraction in DROP_FRACTIONS {
-            let variant = make(fraction);
-            let method = run_method_name(learning::model::ModelKind::Gcn, &variant);
-            groups.push((variant.to_string(), kitchen_reports(runs, &method)));
-        }
-    }
-    let full = GraphVariant::FullyConnected;
-    groups.push((
-        full.to_string(),
-        kitchen_reports(
-            runs,
-            &run_method_name(learning::model::ModelKind::Gcn, &full),
-        ),
-    ));
-    groups.push(("random (seed = run seed)".into(), random));
-    for (label, reports) in groups {
-        let mut row = format!("| {label} | {} |", reports.len());
-        for setting in EvalSetting::PAPER {
-            let spl = setting_stats(&reports, setting, |s| s.spl);
-            let sr = setting_stats(&reports, setting, |s| s.success_rate);
-            match (spl, sr) {
-                (Some(spl), Some(sr)) => {
-                    let _ = write!(row, " {:.1} / {:.1} |", spl.mean, sr.mean);
-                }
-                _ => row.push_str(" not run |"),
-            }
-        }
-        out.push_str(&row);
-        out.push('\n');
-    }
-    out
 }
 
 /// The per-run appendix: budget, selected checkpoint, wall time, and the share of
@@ -604,7 +484,7 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
     }
 
     out.push_str("## Knowledge-graph ablations\n\n");
-    out.push_str(&ablation_table(&runs));
+    out.push_str(&super::ablations::ablation_table(&runs));
     out.push('\n');
 
     out.push_str("## Learning curves\n\n");
@@ -686,6 +566,7 @@ mod tests {
     use super::super::comparisons::{claim_table, novel_target_table};
     use super::*;
     use crate::eval::SettingResult;
+    use sim::RoomType;
     use sim::catalog::names;
     use sim::metrics::EpisodeRecord;
 
