@@ -6,8 +6,8 @@
 # phases of the same run:
 #   calm   --window seconds undisturbed;
 #   burst  the abuse bench (shared/remote/benches/abuse.rs) for --burst-seconds (default
-#          --window; 0: one round), in rounds: --connections TCP connections of
-#          random bytes, then --oversized messages of --oversized-mb MB put with the
+#          --window; 0: one round), in rounds: --connections connections of
+#          random bytes (TCP on tcp/, UDP datagrams on quic/), then --oversized messages of --oversized-mb MB put with the
 #          run's own credentials (larger than any trajectory of the run, so the
 #          learner's session drops them as they arrive);
 #   after  --window seconds undisturbed again.
@@ -17,7 +17,7 @@
 # counters. The machine's cores are shared with the burst tool, whose CPU time is
 # printed too.
 #
-# usage: scripts/bench_abuse.sh [--transport tcp|tls] [--window S] [--burst-seconds S]
+# usage: scripts/bench_abuse.sh [--transport tcp|quic] [--window S] [--burst-seconds S]
 #                               [--connections N] [--oversized M] [--oversized-mb MB]
 #                               [--room R] [--model M]
 set -euo pipefail
@@ -46,7 +46,7 @@ while [[ $# -gt 0 ]]; do
     esac
 done
 die() { echo "bench_abuse.sh: $*" >&2; exit 2; }
-[[ "$TRANSPORT" == tcp || "$TRANSPORT" == tls ]] || die "--transport is tcp or tls, got '$TRANSPORT'"
+[[ "$TRANSPORT" == tcp || "$TRANSPORT" == quic ]] || die "--transport is tcp or quic, got '$TRANSPORT'"
 BURST_SECONDS=${BURST_SECONDS:-$WINDOW}
 for value in "$WINDOW" "$BURST_SECONDS" "$CONNECTIONS" "$OVERSIZED" "$OVERSIZED_MB"; do
     [[ "$value" =~ ^[0-9]+$ ]] || die "numbers must be whole, got '$value'"
@@ -78,8 +78,9 @@ cleanup() {
     rm -rf "$work"
 }
 trap cleanup EXIT
-free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
-endpoint="$TRANSPORT/127.0.0.1:$(free_port)"
+# A free port of the transport's protocol: TCP for tcp/, UDP for quic/.
+free_port() { python3 -c 'import socket,sys; s=socket.socket(type=socket.SOCK_DGRAM if sys.argv[1] == "quic" else socket.SOCK_STREAM); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])' "$1"; }
+endpoint="$TRANSPORT/127.0.0.1:$(free_port "$TRANSPORT")"
 run="$work/run"
 
 "$LEARNER" train --actors 1 --listen "$endpoint" --room "$ROOM" --model "$MODEL" \

@@ -3,7 +3,7 @@
 //! SIGINT/SIGTERM (exit 0) or until no learner took one for `--max-idle-s` (exit 3);
 //! any error exits 1 with the message on stderr.
 //!
-//! `actor --connect tls/HOST:PORT --run-id ID --credentials FILE --id K [--run-dir DIR]`:
+//! `actor --connect quic/HOST:PORT --run-id ID --credentials FILE --id K [--run-dir DIR]`:
 //! the same, as a remote actor of a learner on another host (started with
 //! `learner train --listen`); the configuration comes from that learner, DIR (optional)
 //! only receives this actor's time breakdown.
@@ -28,16 +28,16 @@ struct Args {
     #[arg(long, required_unless_present = "connect")]
     run_dir: Option<PathBuf>,
     /// Join a learner on another host over the network instead (its `learner train
-    /// --listen` address, e.g. tls/10.0.0.5:7447; tcp/ for a learner listening
+    /// --listen` address, e.g. quic/10.0.0.5:7447; tcp/ for a learner listening
     /// unencrypted).
-    #[arg(long, value_name = "tls/HOST:PORT", requires_all = ["run_id", "credentials"])]
+    #[arg(long, value_name = "quic/HOST:PORT", requires_all = ["run_id", "credentials"])]
     connect: Option<String>,
     /// With --connect: the run the learner must be training (printed by `learner train
     /// --listen`).
     #[arg(long, requires = "connect")]
     run_id: Option<String>,
-    /// With --connect: a copy of the run's `remote-credentials` file (for a tls/ run,
-    /// copied after its learner has listened on tls/: it then carries the run's
+    /// With --connect: a copy of the run's `remote-credentials` file (for a quic/ run,
+    /// copied after its learner has listened on quic/: it then carries the run's
     /// certificates).
     #[arg(long, requires = "connect")]
     credentials: Option<PathBuf>,
@@ -73,9 +73,9 @@ fn run(args: &Args) -> Result<u8> {
             let transport = remote::session::check_endpoint(endpoint)?;
             let credentials_file = credentials;
             let credentials = remote::Credentials::read(credentials_file)?;
-            if transport == remote::Transport::Tls && credentials.tls.is_none() {
+            if transport == remote::Transport::Quic && credentials.tls.is_none() {
                 bail!(
-                    "{endpoint} is tls/ but {} has no TLS part: copy the run's remote-credentials again after its learner has listened on tls/",
+                    "{endpoint} is quic/ but {} has no TLS part: copy the run's remote-credentials again after its learner has listened on quic/",
                     credentials_file.display()
                 );
             }

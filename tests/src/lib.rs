@@ -381,6 +381,14 @@ pub fn free_local_port() -> u16 {
         .unwrap_or_else(|error| panic!("no free port on 127.0.0.1: {error}"))
 }
 
+/// A UDP port of 127.0.0.1 that was free a moment ago (for a `quic/` endpoint).
+pub fn free_local_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|socket| socket.local_addr())
+        .map(|address| address.port())
+        .unwrap_or_else(|error| panic!("no free UDP port on 127.0.0.1: {error}"))
+}
+
 /// A process this test started.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Proc(usize);

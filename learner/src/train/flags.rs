@@ -100,11 +100,11 @@ pub struct TrainCommand {
     #[arg(long, conflicts_with = "config")]
     pub resume: Option<std::path::PathBuf>,
     /// Also let remote actors join over the network, on this Zenoh address:
-    /// tls/HOST:PORT (encrypted, certificates on both sides; for example
-    /// tls/0.0.0.0:7447) or tcp/HOST:PORT (unencrypted). They authenticate with the
+    /// quic/HOST:PORT (encrypted, certificates on both sides; for example
+    /// quic/0.0.0.0:7447) or tcp/HOST:PORT (unencrypted). They authenticate with the
     /// run's `remote-credentials` file. With --resume: changes the run's address (none
     /// keeps the run's own).
-    #[arg(long, conflicts_with = "serial", value_name = "tls/HOST:PORT")]
+    #[arg(long, conflicts_with = "serial", value_name = "quic/HOST:PORT")]
     pub listen: Option<String>,
     /// Skip the evaluation on the paper's protocol at the end of a finished run.
     #[arg(long, conflicts_with = "serial")]

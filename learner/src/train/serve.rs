@@ -18,7 +18,7 @@
 //!
 //! Every transport is a [`LearnerLink`]: shared memory always
 //! ([`LocalLearnerLink`]), and for remote actors (`runtime.listen`, `learner train
-//! --listen tls/HOST:PORT`) a [`RemoteLearnerLink`] around the Zenoh
+//! --listen quic/HOST:PORT`) a [`RemoteLearnerLink`] around the Zenoh
 //! [`LearnerGateway`]. Their messages join one round, where they are validated and
 //! copied alike (a network message that does not decode, or belongs to another run,
 //! is counted as `malformed` / `wrong-run`); every link publishes the weights (the

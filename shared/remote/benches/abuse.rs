@@ -4,9 +4,11 @@
 //!
 //! Rounds of two kinds of traffic, one after the other, repeated until `--seconds`
 //! have passed (at least one round):
-//! - `--connections N` TCP connections (at most `--concurrency` open at once), each
-//!   sending between 0 and 64 KiB of random bytes and closing: no handshake ever
-//!   completes (on `tls/` they are not even a TLS hello);
+//! - `--connections N` connections (at most `--concurrency` open at once), each
+//!   sending between 0 and 64 KiB of random bytes and closing: TCP connections on
+//!   `tcp/`, UDP sockets sending the bytes as datagrams of at most 1,400 bytes on
+//!   `quic/`. No handshake ever completes (on `quic/` they are not even a QUIC
+//!   Initial packet);
 //! - `--oversized M` messages of `--oversized-mb` MB of bytes that are no priornav
 //!   message, put on the trajectories key through a session that holds the run's
 //!   credentials (the worst sender short of the learner's own code): the learner's
@@ -19,12 +21,13 @@
 //! tcp/127.0.0.1:PORT --credentials RUN_DIR/remote-credentials`.
 
 use std::io::Write;
-use std::net::TcpStream;
+use std::net::{TcpStream, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use remote::Credentials;
+use remote::Transport;
 use remote::session::{CONFIG_KEY, TRAJECTORIES_KEY, check_endpoint, open_client};
 use zenoh::Wait;
 use zenoh::qos::CongestionControl;
@@ -86,9 +89,49 @@ fn next_random(state: &mut u64) -> u64 {
     state.wrapping_mul(0x2545_f491_4f6c_dd1d)
 }
 
+/// The largest garbage datagram: under a typical path MTU, as a QUIC packet is.
+const GARBAGE_DATAGRAM: usize = 1400;
+
+/// Sends `bytes` to `address` over `transport`: a TCP connection that writes them and
+/// closes, or a UDP socket that sends them as datagrams. False when no connection
+/// could be made (TCP refused; UDP cannot tell).
+fn send_garbage(transport: Transport, address: &str, bytes: &[u8]) -> bool {
+    match transport {
+        Transport::Tcp => match TcpStream::connect(address) {
+            Ok(mut stream) => {
+                let _ = stream.set_write_timeout(Some(Duration::from_secs(5)));
+                // The learner may close first: that is the point.
+                let _ = stream.write_all(bytes);
+                true
+            }
+            Err(_) => false,
+        },
+        Transport::Quic => {
+            let Ok(socket) =
+                UdpSocket::bind("127.0.0.1:0").or_else(|_| UdpSocket::bind("0.0.0.0:0"))
+            else {
+                return false;
+            };
+            if socket.connect(address).is_err() {
+                return false;
+            }
+            for datagram in bytes.chunks(GARBAGE_DATAGRAM) {
+                // A refused datagram (ICMP unreachable) is the point, too.
+                let _ = socket.send(datagram);
+            }
+            true
+        }
+    }
+}
+
 /// Opens `count` connections to `address`, `concurrency` at a time, each sending
 /// random bytes and closing. Returns (connected, refused or reset).
-fn garbage_connections(address: &str, count: usize, concurrency: usize) -> (u64, u64) {
+fn garbage_connections(
+    transport: Transport,
+    address: &str,
+    count: usize,
+    concurrency: usize,
+) -> (u64, u64) {
     let mut noise = vec![0u8; 64 << 10];
     let mut state = 0x9e37_79b9_7f4a_7c15;
     for chunk in noise.chunks_mut(8) {
@@ -105,16 +148,10 @@ fn garbage_connections(address: &str, count: usize, concurrency: usize) -> (u64,
                 let mut state = 0x51_7cc1_b727_220a ^ (worker as u64 + 1);
                 while next.fetch_add(1, Ordering::Relaxed) < count {
                     let len = (next_random(&mut state) % noise.len() as u64) as usize;
-                    match TcpStream::connect(address) {
-                        Ok(mut stream) => {
-                            connected.fetch_add(1, Ordering::Relaxed);
-                            let _ = stream.set_write_timeout(Some(Duration::from_secs(5)));
-                            // The learner may close first: that is the point.
-                            let _ = stream.write_all(&noise[..len]);
-                        }
-                        Err(_) => {
-                            failed.fetch_add(1, Ordering::Relaxed);
-                        }
+                    if send_garbage(transport, address, &noise[..len]) {
+                        connected.fetch_add(1, Ordering::Relaxed);
+                    } else {
+                        failed.fetch_add(1, Ordering::Relaxed);
                     }
                 }
             });
@@ -130,9 +167,12 @@ fn fail(code: i32, message: impl std::fmt::Display) -> ! {
 
 fn main() {
     let options = parse_options().unwrap_or_else(|message| fail(2, message));
-    check_endpoint(&options.endpoint).unwrap_or_else(|error| fail(2, error));
+    let transport = check_endpoint(&options.endpoint).unwrap_or_else(|error| fail(2, error));
     // A checked endpoint is TRANSPORT/HOST:PORT; the garbage goes to HOST:PORT.
-    let address = &options.endpoint[4..];
+    let address = options
+        .endpoint
+        .split_once('/')
+        .map_or(options.endpoint.as_str(), |(_, address)| address);
     let session = (options.oversized > 0).then(|| {
         let credentials =
             Credentials::read(&options.credentials).unwrap_or_else(|error| fail(2, error));
@@ -152,7 +192,8 @@ fn main() {
         (0u64, 0u64, 0u64, 0u64, 0.0f64, 0.0f64);
     loop {
         let round = Instant::now();
-        let (ok, failed) = garbage_connections(address, options.connections, options.concurrency);
+        let (ok, failed) =
+            garbage_connections(transport, address, options.connections, options.concurrency);
         connected += ok;
         refused += failed;
         garbage_s += round.elapsed().as_secs_f64();

@@ -1,5 +1,5 @@
 //! A run's remote-actor credentials bundle, `remote-credentials` (mode 0600): one
-//! `user:password` line and, once the learner has listened on a `tls/` endpoint, the
+//! `user:password` line and, once the learner has listened on a `quic/` endpoint, the
 //! run's TLS material for actors in PEM after it (the run authority's certificate, the
 //! actors' client certificate and its key; `crate::tls`).
 //!
@@ -36,7 +36,7 @@ pub enum CredentialsError {
     /// The file is not one `user:password` line, optionally followed by the run's TLS
     /// material.
     #[error(
-        "{path}: {reason} (expected one line `user:password`, then for a tls/ run three PEM blocks: the run's authority certificate, the actors' certificate, its private key; as the learner writes it)"
+        "{path}: {reason} (expected one line `user:password`, then for a quic/ run three PEM blocks: the run's authority certificate, the actors' certificate, its private key; as the learner writes it)"
     )]
     Malformed {
         /// The file.
@@ -46,7 +46,7 @@ pub enum CredentialsError {
     },
 }
 
-/// One user and password, and for `tls/` endpoints what an actor needs to trust the
+/// One user and password, and for `quic/` endpoints what an actor needs to trust the
 /// learner and be trusted by it.
 #[derive(Clone, PartialEq, Eq)]
 pub struct Credentials {
@@ -54,11 +54,11 @@ pub struct Credentials {
     pub user: String,
     /// The password.
     pub password: String,
-    /// The run's TLS material for actors, once the learner has listened on `tls/`.
+    /// The run's TLS material for actors, once the learner has listened on `quic/`.
     pub tls: Option<ActorTls>,
 }
 
-/// What a remote actor of a `tls/` run holds: the run authority's certificate (the
+/// What a remote actor of a `quic/` run holds: the run authority's certificate (the
 /// trust anchor for the learner's certificate) and its own client certificate.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ActorTls {
@@ -301,8 +301,8 @@ mod tests {
             dictionary: dir.join("remote-dictionary"),
             tls_authority: dir.join("remote-tls-authority.pem"),
         };
-        let (first, secrets) = files.prepare("tls/127.0.0.1:7447", "run-a").unwrap();
-        let tls = first.tls.clone().expect("a tls/ bundle has its TLS part");
+        let (first, secrets) = files.prepare("quic/127.0.0.1:7447", "run-a").unwrap();
+        let tls = first.tls.clone().expect("a quic/ bundle has its TLS part");
         assert!(tls.client.private_key.contains("PRIVATE KEY"));
         assert!(!format!("{first:?}").contains(&tls.client.private_key));
         assert_eq!(Credentials::read(&files.credentials).unwrap(), first);
@@ -313,7 +313,7 @@ mod tests {
         assert!(secrets.tls.is_some());
         // A restart keeps the bundle (actors hold copies) and issues a new server
         // certificate from the same authority.
-        let (again, secrets_again) = files.prepare("tls/127.0.0.1:7447", "run-a").unwrap();
+        let (again, secrets_again) = files.prepare("quic/127.0.0.1:7447", "run-a").unwrap();
         assert_eq!(again, first);
         assert_ne!(
             secrets_again.tls.unwrap().server.certificate,

@@ -113,14 +113,14 @@ pub struct ListenerFiles {
     pub credentials: PathBuf,
     /// `remote-dictionary`: its `user:password` line, which Zenoh reads.
     pub dictionary: PathBuf,
-    /// `remote-tls-authority.pem`: the run authority's private key (`tls/` only).
+    /// `remote-tls-authority.pem`: the run authority's private key (`quic/` only).
     pub tls_authority: PathBuf,
 }
 
 impl ListenerFiles {
     /// Makes what listening on `endpoint` needs, idempotently: the credentials bundle
     /// (created with a fresh password when missing), Zenoh's dictionary, and for
-    /// `tls/` the run's authority (created when missing; a new one re-issues the
+    /// `quic/` the run's authority (created when missing; a new one re-issues the
     /// actors' certificate in the bundle) and a fresh server certificate for the
     /// learner's names. Returns the credentials actors hold and what the learner
     /// listens with.
@@ -139,7 +139,7 @@ impl ListenerFiles {
         };
         let tls = match transport {
             Transport::Tcp => None,
-            Transport::Tls => {
+            Transport::Quic => {
                 let new_authority = !self.tls_authority.exists();
                 let authority = RunAuthority::read_or_create(&self.tls_authority, run_id)?;
                 let authority_pem = authority.certificate()?;

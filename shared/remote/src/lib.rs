@@ -1,13 +1,13 @@
 //! Remote actors over Zenoh: actors on other hosts join a training run through an
 //! authenticated session with the learner, over TLS with certificates on both sides
-//! (`tls/`) or plain TCP (`tcp/`, unencrypted), while local actors stay on iceoryx2
+//! (`quic/`) or plain TCP (`tcp/`, unencrypted), while local actors stay on iceoryx2
 //! shared memory.
 //!
 //! ```text
-//!   host B: actor --connect tls/A:7447 ──┐  Zenoh client: user + password and the
-//!   host C: actor --connect tls/A:7447 ──┤  run's certificates (the credentials bundle)
+//!   host B: actor --connect quic/A:7447 ──┐  Zenoh client: user + password and the
+//!   host C: actor --connect quic/A:7447 ──┤  run's certificates (the credentials bundle)
 //!                                        v
-//!   host A: learner serve ── LearnerGateway (Zenoh peer listening on tls/A:7447)
+//!   host A: learner serve ── LearnerGateway (Zenoh peer listening on quic/A:7447)
 //!                        └── iceoryx2 services ── local actors
 //! ```
 //!
@@ -42,7 +42,7 @@ pub use wire::{RemoteTrajectory, WireError};
 /// Everything that can go wrong on the remote path.
 #[derive(Debug, thiserror::Error)]
 pub enum RemoteError {
-    /// The address is not a usable `tcp/HOST:PORT` or `tls/HOST:PORT`.
+    /// The address is not a usable `tcp/HOST:PORT` or `quic/HOST:PORT`.
     #[error("invalid endpoint {endpoint:?}: {reason}")]
     Endpoint {
         /// What was given.

@@ -1,7 +1,13 @@
 //! Zenoh sessions as priornav uses them: the learner's listening peer and the actor's
 //! client, each with multicast scouting and gossip off (nobody joins by discovery, only
-//! by address) and user-password authentication on; on `tls/` endpoints, Zenoh's TLS
-//! transport with a certificate on each side ([`crate::tls`]).
+//! by address) and user-password authentication on; on `quic/` endpoints, Zenoh's QUIC
+//! transport (TLS 1.3) with a certificate on each side ([`crate::tls`]).
+//!
+//! Zenoh's `tls/` (TLS over TCP) is refused with its reason: in Zenoh 1.10.2 that link
+//! reads and writes one rustls connection from two tasks at once through an
+//! `UnsafeCell` (eclipse-zenoh/zenoh#2557), and that data race corrupted a remote
+//! actor's memory in our CI. QUIC gives the sending and the receiving task a stream
+//! each, so it carries the same certificates without the race.
 //!
 //! Key expressions (one learner per listening address, so they need no run id; the
 //! run id travels in every message's preamble and is checked by the receiver):
@@ -35,9 +41,10 @@ pub enum Transport {
     /// `tcp/HOST:PORT`: plain TCP. Authenticated (user and password), not encrypted:
     /// anyone on the path can read the weights and trajectories, and alter them.
     Tcp,
-    /// `tls/HOST:PORT`: Zenoh's TLS transport with certificates on both sides
-    /// ([`crate::tls`]): encrypted, and only holders of the run's bundle get in.
-    Tls,
+    /// `quic/HOST:PORT` (UDP): Zenoh's QUIC transport, TLS 1.3 with certificates on
+    /// both sides ([`crate::tls`]): encrypted, and only holders of the run's bundle
+    /// get in.
+    Quic,
 }
 
 impl Transport {
@@ -45,15 +52,15 @@ impl Transport {
     pub fn description(self) -> &'static str {
         match self {
             Transport::Tcp => {
-                "unencrypted TCP: anyone on the path can read and alter the traffic; use tls/ on a network you do not trust"
+                "unencrypted TCP: anyone on the path can read and alter the traffic; use quic/ on a network you do not trust"
             }
-            Transport::Tls => "TLS, certificates checked on both sides",
+            Transport::Quic => "QUIC (TLS 1.3), certificates checked on both sides",
         }
     }
 }
 
-/// Checks that `endpoint` is a Zenoh TCP or TLS locator (`tcp/HOST:PORT`,
-/// `tls/HOST:PORT`), the transports built in, and says which.
+/// Checks that `endpoint` is a Zenoh TCP or QUIC locator (`tcp/HOST:PORT`,
+/// `quic/HOST:PORT`), the transports built in, and says which.
 pub fn check_endpoint(endpoint: &str) -> Result<Transport, RemoteError> {
     endpoint_parts(endpoint).map(|(transport, _)| transport)
 }
@@ -66,16 +73,20 @@ pub fn endpoint_parts(endpoint: &str) -> Result<(Transport, &str), RemoteError> 
     };
     let (transport, address) = if let Some(address) = endpoint.strip_prefix("tcp/") {
         (Transport::Tcp, address)
-    } else if let Some(address) = endpoint.strip_prefix("tls/") {
-        (Transport::Tls, address)
+    } else if let Some(address) = endpoint.strip_prefix("quic/") {
+        (Transport::Quic, address)
+    } else if endpoint.starts_with("tls/") {
+        return Err(bad(
+            "uses tls/, which priornav does not offer: Zenoh 1.10.2's TLS link shares one rustls connection between two tasks without a lock (eclipse-zenoh/zenoh#2557) and can corrupt memory; use quic/HOST:PORT, encrypted with the same certificates",
+        ));
     } else {
         return Err(bad(
-            "must start with tcp/ or tls/ (the transports built in)",
+            "must start with tcp/ or quic/ (the transports built in)",
         ));
     };
     let (host, port) = address
         .rsplit_once(':')
-        .ok_or_else(|| bad("must be tcp/HOST:PORT or tls/HOST:PORT"))?;
+        .ok_or_else(|| bad("must be tcp/HOST:PORT or quic/HOST:PORT"))?;
     if host.is_empty() {
         return Err(bad(
             "has no host (use 0.0.0.0 to listen on every interface)",
@@ -99,16 +110,16 @@ fn base64(text: &str) -> String {
 }
 
 /// What the learner listens with: Zenoh's user-password dictionary file and, on a
-/// `tls/` endpoint, its certificate and the authority it accepts actors from.
+/// `quic/` endpoint, its certificate and the authority it accepts actors from.
 #[derive(Debug)]
 pub struct ListenerSecrets {
     /// The `user:password` dictionary Zenoh reads.
     pub dictionary: std::path::PathBuf,
-    /// For `tls/`: the run authority's certificate and the learner's own.
+    /// For `quic/`: the run authority's certificate and the learner's own.
     pub tls: Option<LearnerTls>,
 }
 
-/// The learner's side of a `tls/` endpoint.
+/// The learner's side of a `quic/` endpoint.
 #[derive(Debug)]
 pub struct LearnerTls {
     /// The run authority's certificate (PEM): actors' certificates must chain to it.
@@ -117,7 +128,8 @@ pub struct LearnerTls {
     pub server: CertifiedKey,
 }
 
-/// The `tls` entry of a Zenoh configuration's `transport.link`, or nothing for TCP.
+/// The `tls` entry of a Zenoh configuration's `transport.link` (QUIC's TLS 1.3 reads
+/// it), or nothing for TCP.
 fn tls_section(tls: Option<(&str, &CertifiedKey)>, side: &str) -> String {
     let Some((authority, own)) = tls else {
         return String::new();
@@ -143,7 +155,7 @@ pub const ZENOH_MESSAGE_OVERHEAD: usize = 4096;
 
 /// The learner's session: a peer listening on `endpoint`, accepting only sessions that
 /// authenticate with a user and password of the dictionary (the run's credentials)
-/// and, on `tls/`, present a certificate of the run's authority. A message larger than
+/// and, on `quic/`, present a certificate of the run's authority. A message larger than
 /// `max_message_bytes` (plus [`ZENOH_MESSAGE_OVERHEAD`]) is dropped by Zenoh while it
 /// arrives, before it is reassembled or queued (Zenoh's own limit is 1 GiB), so no
 /// sender, not even one holding the run's credentials, can make the learner buffer
@@ -156,11 +168,11 @@ pub fn open_listening(
     let transport = check_endpoint(endpoint)?;
     let tls = match (transport, &secrets.tls) {
         (Transport::Tcp, _) => None,
-        (Transport::Tls, Some(tls)) => Some((tls.authority.as_str(), &tls.server)),
-        (Transport::Tls, None) => {
+        (Transport::Quic, Some(tls)) => Some((tls.authority.as_str(), &tls.server)),
+        (Transport::Quic, None) => {
             return Err(RemoteError::Endpoint {
                 endpoint: endpoint.to_string(),
-                reason: "is tls/ but the learner has no certificate for it",
+                reason: "is quic/ but the learner has no certificate for it",
             });
         }
     };
@@ -187,7 +199,7 @@ pub fn open_listening(
 }
 
 /// An actor's session: a client of the learner at `endpoint`. Fails when the learner
-/// cannot be reached, refuses the credentials or (on `tls/`) the certificate, or
+/// cannot be reached, refuses the credentials or (on `quic/`) the certificate, or
 /// presents one that does not verify, within Zenoh's connect attempt; once open, Zenoh
 /// reconnects by itself whenever the link drops (a learner restart).
 pub fn open_client(
@@ -197,11 +209,11 @@ pub fn open_client(
     let transport = check_endpoint(endpoint)?;
     let tls = match (transport, &credentials.tls) {
         (Transport::Tcp, _) => None,
-        (Transport::Tls, Some(tls)) => Some((tls.authority.as_str(), &tls.client)),
-        (Transport::Tls, None) => {
+        (Transport::Quic, Some(tls)) => Some((tls.authority.as_str(), &tls.client)),
+        (Transport::Quic, None) => {
             return Err(RemoteError::Endpoint {
                 endpoint: endpoint.to_string(),
-                reason: "is tls/ but the credentials file has no TLS part (copy the run's remote-credentials again after its learner has listened on tls/)",
+                reason: "is quic/ but the credentials file has no TLS part (copy the run's remote-credentials again after its learner has listened on quic/)",
             });
         }
     };
@@ -247,14 +259,15 @@ mod tests {
             Transport::Tcp
         );
         assert_eq!(
-            check_endpoint("tls/learner.lab:7447").unwrap(),
-            Transport::Tls
+            check_endpoint("quic/learner.lab:7447").unwrap(),
+            Transport::Quic
         );
-        assert_eq!(endpoint_parts("tls/10.0.0.7:7447").unwrap().1, "10.0.0.7");
+        assert_eq!(endpoint_parts("quic/10.0.0.7:7447").unwrap().1, "10.0.0.7");
         for (bad, why) in [
             ("127.0.0.1:7447", "tcp/"),
-            ("udp/127.0.0.1:7447", "tls/"),
-            ("tls/127.0.0.1", "HOST:PORT"),
+            ("udp/127.0.0.1:7447", "quic/"),
+            ("tls/127.0.0.1:7447", "eclipse-zenoh/zenoh#2557"),
+            ("quic/127.0.0.1", "HOST:PORT"),
             ("tcp/127.0.0.1", "HOST:PORT"),
             ("tcp/:7447", "no host"),
             ("tcp/127.0.0.1:99999", "port"),

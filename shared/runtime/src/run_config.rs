@@ -340,7 +340,7 @@ pub struct RuntimeConfig {
     pub keep_checkpoints: usize,
     /// Most actors that may ever be attached at once (sizes the shared memory).
     pub max_actors: usize,
-    /// Where the learner listens for remote actors (`tls/HOST:PORT` or `tcp/HOST:PORT`,
+    /// Where the learner listens for remote actors (`quic/HOST:PORT` or `tcp/HOST:PORT`,
     /// over Zenoh);
     /// `None`: local actors only. Absent in older config files.
     #[serde(default)]

@@ -11,9 +11,9 @@
 //!   timing/<process>.json           where each training process's time went
 //!   eval.json                       learner eval's report
 //!   remote-credentials              the remote actors' bundle: user:password, and for
-//!                                   tls/ the run's certificates (with --listen)
+//!                                   quic/ the run's certificates (with --listen)
 //!   remote-dictionary               its user:password line, which Zenoh reads
-//!   remote-tls-authority.pem        the run's certificate authority key (tls/ only)
+//!   remote-tls-authority.pem        the run's certificate authority key (quic/ only)
 //! ```
 //!
 //! `checkpoints/` holds the last few periodic checkpoints (resume reads the newest);
@@ -90,7 +90,7 @@ impl RunDir {
     }
 
     /// `remote-credentials`: the bundle remote actors of this run authenticate with,
-    /// user and password and for `tls/` the run's certificates (written by the learner
+    /// user and password and for `quic/` the run's certificates (written by the learner
     /// the first time it listens).
     pub fn remote_credentials_path(&self) -> PathBuf {
         self.path.join("remote-credentials")
@@ -103,7 +103,7 @@ impl RunDir {
     }
 
     /// `remote-tls-authority.pem`: the private key of the run's certificate authority
-    /// (`tls/` endpoints; never leaves the learner's host).
+    /// (`quic/` endpoints; never leaves the learner's host).
     pub fn remote_tls_authority_path(&self) -> PathBuf {
         self.path.join("remote-tls-authority.pem")
     }

@@ -1,11 +1,11 @@
 //! Remote actors over Zenoh on the loopback interface: a remote actor trains beside a
 //! local one and survives its own SIGKILL and the learner's; wrong credentials never
 //! get in; a rogue publisher with the right credentials has every bad message counted
-//! and dropped while training goes on; over TLS, an actor with the run's bundle trains
-//! while one with another run's certificates, or none, or speaking plain TCP, is
-//! refused.
+//! and dropped while training goes on; over QUIC (TLS 1.3), an actor with the run's
+//! bundle trains while one with another run's certificates, or none, or speaking plain
+//! TCP, is refused.
 //!
-//! Each test listens on its own free port of 127.0.0.1 and names the run directory in
+//! Each test listens on its own free port of 127.0.0.1 (TCP, or UDP for QUIC) and names the run directory in
 //! every process's arguments (the remote actor through `--credentials <run>/...`), so
 //! the harness kills whatever outlives a failing test.
 
@@ -13,7 +13,9 @@ use std::time::Duration;
 
 use remote::session::{TRAJECTORIES_KEY, open_client};
 use runtime::transport::{EpisodeSummary, TrajectoryHeader, TrajectoryLayout, encode_index};
-use system_tests::{Proc, TestRun, binaries, free_local_port, processes_mentioning, wait_until};
+use system_tests::{
+    Proc, TestRun, binaries, free_local_port, free_local_udp_port, processes_mentioning, wait_until,
+};
 use zenoh::Wait;
 
 /// Upper bound for any one step (start-up, a reconnect, a restart).
@@ -25,10 +27,14 @@ fn start_listening(name: &str) -> (TestRun, Proc, String) {
     start_listening_on(name, "tcp")
 }
 
-/// As [`start_listening`], over `transport` (`tcp` or `tls`).
+/// As [`start_listening`], over `transport` (`tcp` or `quic`).
 fn start_listening_on(name: &str, transport: &str) -> (TestRun, Proc, String) {
     let mut run = TestRun::new(name);
-    let endpoint = format!("{transport}/127.0.0.1:{}", free_local_port());
+    let port = match transport {
+        "quic" => free_local_udp_port(),
+        _ => free_local_port(),
+    };
+    let endpoint = format!("{transport}/127.0.0.1:{port}");
     run.config.runtime.actors = 1;
     run.config.runtime.messages_per_update = 2;
     run.config.runtime.listen = Some(endpoint.clone());
@@ -322,14 +328,14 @@ fn expect_refused(run: &mut TestRun, actor: Proc, why: &str) {
 }
 
 #[test]
-fn over_tls_the_runs_bundle_trains_and_another_runs_certificates_no_certificate_or_plain_tcp_are_refused()
+fn over_quic_the_runs_bundle_trains_and_another_runs_certificates_no_certificate_or_plain_tcp_are_refused()
  {
-    let (mut run, supervisor, endpoint) = start_listening_on("remote-tls", "tls");
+    let (mut run, supervisor, endpoint) = start_listening_on("remote-quic", "quic");
     let bundle = run.run_dir.join("remote-credentials");
     let credentials = remote::Credentials::read(&bundle).unwrap();
     assert!(
         credentials.tls.is_some(),
-        "a tls/ run's bundle carries its certificates"
+        "a quic/ run's bundle carries its certificates"
     );
     #[cfg(unix)]
     {
@@ -346,10 +352,10 @@ fn over_tls_the_runs_bundle_trains_and_another_runs_certificates_no_certificate_
             assert_eq!(mode & 0o777, 0o600, "{file}");
         }
     }
-    let honest = spawn_remote_actor(&mut run, "remote-tls", &endpoint, 7, &bundle, "60");
+    let honest = spawn_remote_actor(&mut run, "remote-quic", &endpoint, 7, &bundle, "60");
     wait_for_remote_messages(&run, 0, 5);
     assert!(
-        learner_log(&run).contains("TLS, certificates checked on both sides"),
+        learner_log(&run).contains("QUIC (TLS 1.3), certificates checked on both sides"),
         "the progress line names the transport:\n{}",
         learner_log(&run)
     );
@@ -361,7 +367,7 @@ fn over_tls_the_runs_bundle_trains_and_another_runs_certificates_no_certificate_
         dictionary: run.root.join("other-dictionary"),
         tls_authority: run.root.join("other-authority.pem"),
     };
-    let (others, _) = other.prepare("tls/127.0.0.1:1", "another-run").unwrap();
+    let (others, _) = other.prepare("quic/127.0.0.1:1", "another-run").unwrap();
     let forged = remote::Credentials {
         tls: others.tls,
         ..credentials.clone()
@@ -371,12 +377,12 @@ fn over_tls_the_runs_bundle_trains_and_another_runs_certificates_no_certificate_
     let intruder = spawn_remote_actor(&mut run, "other-certs", &endpoint, 8, &forged_file, "5");
     expect_refused(&mut run, intruder, "another run's certificates");
 
-    // Plain TCP to the TLS port, with the run's own credentials: no session.
-    let plain = endpoint.replacen("tls/", "tcp/", 1);
+    // Plain TCP to the QUIC port, with the run's own credentials: no session.
+    let plain = endpoint.replacen("quic/", "tcp/", 1);
     let intruder = spawn_remote_actor(&mut run, "plain-tcp", &plain, 9, &bundle, "5");
-    expect_refused(&mut run, intruder, "plain TCP to a tls/ learner");
+    expect_refused(&mut run, intruder, "plain TCP to a quic/ learner");
 
-    // The user and password alone on tls/: a named error at once, nothing sent.
+    // The user and password alone on quic/: a named error at once, nothing sent.
     let bare = run.root.join("bare-credentials");
     remote::Credentials {
         tls: None,
