@@ -30,6 +30,28 @@ pub struct TimeBreakdown {
     /// before it was recorded.
     #[serde(default)]
     pub cores: usize,
+    /// CPU seconds per part of the one thread that ran the stopwatch (the actor's or
+    /// the serial trainer's loop; the learner's main thread, not its update pool).
+    /// Beside a part's wall seconds, it tells work from waiting for a core: a part
+    /// whose wall time is twice its CPU time spent half of it descheduled. Empty in
+    /// breakdowns written before it was recorded.
+    #[serde(default)]
+    pub thread_cpu_parts: BTreeMap<String, f64>,
+}
+
+/// CPU time the calling thread has used so far (user + system), seconds; 0 if the
+/// system cannot tell.
+pub fn thread_cpu_s() -> f64 {
+    let mut time = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `time` is a valid, writable timespec; clock_gettime only writes it.
+    let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut time) };
+    if status != 0 {
+        return 0.0;
+    }
+    time.tv_sec as f64 + time.tv_nsec as f64 * 1e-9
 }
 
 /// CPU time this process has used so far (user + system, every thread), seconds; 0
@@ -58,7 +80,16 @@ impl TimeBreakdown {
         let shown: Vec<String> = parts
             .iter()
             .filter(|(_, s)| **s > 0.0)
-            .map(|(name, s)| format!("{name} {s:.1} s ({:.0}%)", 100.0 * **s / wall))
+            .map(|(name, s)| {
+                let share = 100.0 * **s / wall;
+                match self.thread_cpu_parts.get(*name) {
+                    // Only where the thread waited for a core a noticeable part of it.
+                    Some(cpu) if **s > 0.1 && *cpu < 0.9 * **s => {
+                        format!("{name} {s:.1} s ({share:.0}%, on a core {cpu:.1} s)")
+                    }
+                    _ => format!("{name} {s:.1} s ({share:.0}%)"),
+                }
+            })
             .collect();
         format!(
             "{} {:.1} s, {:.0} frames/s: {}",
@@ -89,15 +120,18 @@ impl TimeBreakdown {
     }
 }
 
-/// Adds wall time to named parts: exactly one part runs at any moment, from
-/// [`Stopwatch::start`] on.
+/// Adds wall time, and the CPU time of the thread that drives it, to named parts:
+/// exactly one part runs at any moment, from [`Stopwatch::start`] on. Use it from one
+/// thread only (its CPU clock is that thread's).
 #[derive(Debug)]
 pub struct Stopwatch {
     process: String,
     started: Instant,
     current: &'static str,
     since: Instant,
+    cpu_since: f64,
     parts: BTreeMap<&'static str, Duration>,
+    cpu_parts: BTreeMap<&'static str, f64>,
 }
 
 impl Stopwatch {
@@ -109,16 +143,21 @@ impl Stopwatch {
             started: now,
             current: first,
             since: now,
+            cpu_since: thread_cpu_s(),
             parts: BTreeMap::new(),
+            cpu_parts: BTreeMap::new(),
         }
     }
 
     /// Ends the running part and starts `part`.
     pub fn switch(&mut self, part: &'static str) {
         let now = Instant::now();
+        let cpu = thread_cpu_s();
         *self.parts.entry(self.current).or_default() += now - self.since;
+        *self.cpu_parts.entry(self.current).or_default() += (cpu - self.cpu_since).max(0.0);
         self.current = part;
         self.since = now;
+        self.cpu_since = cpu;
     }
 
     /// The breakdown so far (the running part counted up to now), with `frames`.
@@ -130,6 +169,14 @@ impl Stopwatch {
             .map(|(name, d)| (name.to_string(), d.as_secs_f64()))
             .collect();
         *parts.entry(self.current.to_string()).or_default() += (now - self.since).as_secs_f64();
+        let mut thread_cpu_parts: BTreeMap<String, f64> = self
+            .cpu_parts
+            .iter()
+            .map(|(name, s)| (name.to_string(), *s))
+            .collect();
+        *thread_cpu_parts
+            .entry(self.current.to_string())
+            .or_default() += (thread_cpu_s() - self.cpu_since).max(0.0);
         TimeBreakdown {
             process: self.process.clone(),
             wall_s: (now - self.started).as_secs_f64(),
@@ -137,6 +184,7 @@ impl Stopwatch {
             parts,
             cpu_s: process_cpu_s(),
             cores: std::thread::available_parallelism().map_or(0, |n| n.get()),
+            thread_cpu_parts,
         }
     }
 }
@@ -194,6 +242,41 @@ mod tests {
     }
 
     #[test]
+    fn each_part_has_the_cpu_time_of_its_thread_and_the_line_names_time_spent_off_a_core() {
+        let mut watch = Stopwatch::start("actor-0", "waiting");
+        std::thread::sleep(Duration::from_millis(150));
+        watch.switch("inference");
+        let spin_from = thread_cpu_s();
+        let mut x = 0u64;
+        let spin = Instant::now();
+        // Work until this thread has used 20 ms of CPU (however busy the machine).
+        while thread_cpu_s() < spin_from + 0.02 && spin.elapsed() < Duration::from_secs(60) {
+            for _ in 0..100_000 {
+                x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+            }
+        }
+        let breakdown = watch.breakdown(1);
+        let cpu = &breakdown.thread_cpu_parts;
+        assert!(cpu["inference"] >= 0.02, "{breakdown:?}");
+        assert!(
+            cpu["inference"] <= breakdown.parts["inference"] + 1e-3,
+            "{breakdown:?}"
+        );
+        // Asleep, the thread used (almost) no CPU.
+        assert!(cpu["waiting"] < 0.05, "{breakdown:?}");
+        let line = breakdown.line();
+        assert!(
+            line.contains("waiting 0.") && line.contains(", on a core 0.0 s)"),
+            "{line}"
+        );
+        // Written before thread_cpu_parts existed: reads empty.
+        let old: TimeBreakdown =
+            serde_json::from_str(r#"{"process":"actor-0","wall_s":1.0,"frames":2,"parts":{}}"#)
+                .unwrap();
+        assert!(old.thread_cpu_parts.is_empty());
+    }
+
+    #[test]
     fn a_saved_breakdown_reads_back() {
         let dir = std::env::temp_dir().join(format!("timing-{}", std::process::id()));
         let path = dir.join("timing").join("actor-0.json");
@@ -208,6 +291,7 @@ mod tests {
             .into(),
             cpu_s: 1.25,
             cores: 2,
+            thread_cpu_parts: [("inference".to_string(), 1.0)].into(),
         };
         breakdown.save(&path).unwrap();
         assert_eq!(TimeBreakdown::load(&path).unwrap(), breakdown);
