@@ -151,8 +151,12 @@ impl Stopwatch {
 
     /// Ends the running part and starts `part`.
     pub fn switch(&mut self, part: &'static str) {
-        let now = Instant::now();
+        // The CPU clock is a system call, and a preemption that came due during the
+        // ending part takes effect as it returns: read the wall clock after it, so
+        // the wait for a core is charged to the part that used up the time slice,
+        // not to the one starting here.
         let cpu = thread_cpu_s();
+        let now = Instant::now();
         *self.parts.entry(self.current).or_default() += now - self.since;
         *self.cpu_parts.entry(self.current).or_default() += (cpu - self.cpu_since).max(0.0);
         self.current = part;
