@@ -224,18 +224,24 @@ mod tests {
         );
     }
 
-    #[test]
-    fn the_breakdown_carries_the_cpu_time_spent() {
-        let watch = Stopwatch::start("serial", "working");
-        let before = process_cpu_s();
-        // Work until this process has used 20 ms more CPU (however busy the machine).
+    /// Works until `clock` reads `seconds` more than it did (however busy the machine,
+    /// within a minute of wall time).
+    fn spin_for_cpu(clock: fn() -> f64, seconds: f64) {
+        let from = clock();
         let mut x = 0u64;
         let spin = Instant::now();
-        while process_cpu_s() < before + 0.02 && spin.elapsed() < Duration::from_secs(60) {
+        while clock() < from + seconds && spin.elapsed() < Duration::from_secs(60) {
             for _ in 0..100_000 {
                 x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
             }
         }
+    }
+
+    #[test]
+    fn the_breakdown_carries_the_cpu_time_spent() {
+        let watch = Stopwatch::start("serial", "working");
+        let before = process_cpu_s();
+        spin_for_cpu(process_cpu_s, 0.02);
         let breakdown = watch.breakdown(1);
         assert!(breakdown.cpu_s >= before + 0.02, "{breakdown:?}, {before}");
         // Written before cpu_s existed: reads 0.
@@ -250,15 +256,7 @@ mod tests {
         let mut watch = Stopwatch::start("actor-0", "waiting");
         std::thread::sleep(Duration::from_millis(150));
         watch.switch("inference");
-        let spin_from = thread_cpu_s();
-        let mut x = 0u64;
-        let spin = Instant::now();
-        // Work until this thread has used 20 ms of CPU (however busy the machine).
-        while thread_cpu_s() < spin_from + 0.02 && spin.elapsed() < Duration::from_secs(60) {
-            for _ in 0..100_000 {
-                x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
-            }
-        }
+        spin_for_cpu(thread_cpu_s, 0.02);
         let breakdown = watch.breakdown(1);
         let cpu = &breakdown.thread_cpu_parts;
         assert!(cpu["inference"] >= 0.02, "{breakdown:?}");
