@@ -107,9 +107,7 @@ fn send_garbage(transport: Transport, address: &str, bytes: &[u8]) -> bool {
             Err(_) => false,
         },
         Transport::Quic => {
-            let Ok(socket) =
-                UdpSocket::bind("127.0.0.1:0").or_else(|_| UdpSocket::bind("0.0.0.0:0"))
-            else {
+            let Ok(socket) = UdpSocket::bind("0.0.0.0:0") else {
                 return false;
             };
             if socket.connect(address).is_err() {
