@@ -14,7 +14,8 @@
 #   without stop: ROOMS x METHODS x SEEDS                      (--no-stop-rooms)
 #   with stop:    STOP_ROOMS x METHODS x SEEDS                 (--stop-rooms)
 #   ablations:    kitchen, no stop, GCN: drop 20/40/60/80% of the nodes or of the
-#                 edges, fully connected graph (seed 1), random graph (seeds 1-3)
+#                 edges, fully connected graph (seed 1), random graph (seeds 1-3);
+#                 --ablation-* choose another model, room, Stop, graphs and seeds
 #
 # The trainer (`--trainer auto`, the default) is the one that finishes the protocol
 # soonest on this machine, from docs/PERFORMANCE.md's measurements on 2 cores: while
@@ -42,7 +43,16 @@ usage: scripts/reproduce.sh [options]
   --stop-curriculum N    start-distance curriculum of the with-Stop runs, in frames
                          (`learner train --start-curriculum-frames`; default 3/8 of
                          --frames, as world v2's calibration used: 3M of 8M; 0: off)
-  --ablations yes|no     the kitchen graph ablations (default yes)
+  --ablations yes|no     the graph ablations (default yes): the paper's Table 3 unless
+                         the --ablation-* options below say otherwise
+  --ablation-model SLUG  the model of the ablations (default gcn)
+  --ablation-room ROOM   their room (default kitchen)
+  --ablation-stop yes|no trained with Stop, like --stop-rooms' runs (default no)
+  --ablation-graphs LIST their graphs (default drop-nodes:0.2,0.4,0.6,0.8 as
+                         drop-nodes:F entries, the same for drop-edges, full, random;
+                         random trains on random:SEED, SEED the run's seed)
+  --ablation-seeds LIST  the seeds of every ablation graph (default: 1, and 1,2,3
+                         for random, the paper's)
   --jobs N               runs trained at once (default: chosen with the trainer)
   --trainer auto|serial|multi
                          the serial trainer, the multi-process `learner train`, or
@@ -53,6 +63,8 @@ usage: scripts/reproduce.sh [options]
   --episodes N           evaluation episodes per scene per setting (default 250, the paper's)
   --picture-tries N      action seeds tried per room for a success and a failure picture (default 40)
   --report-only          skip training and evaluation; redraw figures and RESULTS.md
+  --plan                 print the runs (name, train flags; "done" for an evaluated one)
+                         and exit without training
   -h, --help             this text
 
 Environment: LEARNER=path uses that learner binary instead of building one.
@@ -68,6 +80,11 @@ SEEDS="1,2,3"
 FRAMES=1000000
 STOP_CURRICULUM=
 ABLATIONS=yes
+ABLATION_MODEL=gcn
+ABLATION_ROOM=kitchen
+ABLATION_STOP=no
+ABLATION_GRAPHS="drop-nodes:0.2,drop-nodes:0.4,drop-nodes:0.6,drop-nodes:0.8,drop-edges:0.2,drop-edges:0.4,drop-edges:0.6,drop-edges:0.8,full,random"
+ABLATION_SEEDS=
 JOBS=
 TRAINER=auto
 RESULTS=results
@@ -75,6 +92,7 @@ RESULTS_MD=
 EPISODES=250
 PICTURE_TRIES=40
 REPORT_ONLY=no
+PLAN_ONLY=no
 
 while [[ $# -gt 0 ]]; do
     case "$1" in
@@ -87,6 +105,11 @@ while [[ $# -gt 0 ]]; do
         --frames) FRAMES="$2"; shift 2 ;;
         --stop-curriculum) STOP_CURRICULUM="$2"; shift 2 ;;
         --ablations) ABLATIONS="$2"; shift 2 ;;
+        --ablation-model) ABLATION_MODEL="$2"; shift 2 ;;
+        --ablation-room) ABLATION_ROOM="$2"; shift 2 ;;
+        --ablation-stop) ABLATION_STOP="$2"; shift 2 ;;
+        --ablation-graphs) ABLATION_GRAPHS="$2"; shift 2 ;;
+        --ablation-seeds) ABLATION_SEEDS="$2"; shift 2 ;;
         --jobs) JOBS="$2"; shift 2 ;;
         --trainer) TRAINER="$2"; shift 2 ;;
         --results) RESULTS="$2"; shift 2 ;;
@@ -94,6 +117,7 @@ while [[ $# -gt 0 ]]; do
         --episodes) EPISODES="$2"; shift 2 ;;
         --picture-tries) PICTURE_TRIES="$2"; shift 2 ;;
         --report-only) REPORT_ONLY=yes; shift ;;
+        --plan) PLAN_ONLY=yes; shift ;;
         -h|--help) usage; exit 0 ;;
         *) echo "reproduce.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
     esac
@@ -112,6 +136,11 @@ fi
 [[ "$EPISODES" =~ ^[1-9][0-9]*$ ]] || die "--episodes must be a positive integer, got '$EPISODES'"
 [[ "$PICTURE_TRIES" =~ ^[1-9][0-9]*$ ]] || die "--picture-tries must be a positive integer, got '$PICTURE_TRIES'"
 [[ "$ABLATIONS" == yes || "$ABLATIONS" == no ]] || die "--ablations must be yes or no"
+[[ "$ABLATION_STOP" == yes || "$ABLATION_STOP" == no ]] || die "--ablation-stop must be yes or no"
+for graph in ${ABLATION_GRAPHS//,/ }; do
+    [[ "$graph" =~ ^(drop-nodes|drop-edges):(0(\.[0-9]+)?|1(\.0+)?)$ || "$graph" == full || "$graph" == random ]] ||
+        die "--ablation-graphs: '$graph' is not drop-nodes:F, drop-edges:F (F in [0, 1]), full or random"
+done
 [[ "$TRAINER" == auto || "$TRAINER" == serial || "$TRAINER" == multi ]] || die "--trainer must be auto, serial or multi"
 case "$WORLD" in
     v1|v2|anchor|anchor-spread) ;;
@@ -124,10 +153,10 @@ else
     WORLD_ARGS=(--world "$WORLD")
 fi
 split() { tr ',' ' ' <<<"$1"; }
-for room in $(split "$NO_STOP_ROOMS") $(split "$STOP_ROOMS"); do
+for room in $(split "$NO_STOP_ROOMS") $(split "$STOP_ROOMS") "$ABLATION_ROOM"; do
     case "$room" in kitchen|living_room|bedroom|bathroom) ;; *) die "unknown room '$room'" ;; esac
 done
-for seed in $(split "$SEEDS"); do
+for seed in $(split "$SEEDS") $(split "$ABLATION_SEEDS"); do
     [[ "$seed" =~ ^[0-9]+$ ]] || die "seeds must be integers, got '$seed'"
 done
 
@@ -138,7 +167,7 @@ if [[ -z "${LEARNER:-}" ]]; then
 fi
 # Methods are the model registry's slugs; the learner knows them (model-info refuses
 # any other name with the list of valid ones).
-for method in $(split "$METHODS"); do
+for method in $(split "$METHODS") $([[ "$ABLATIONS" == yes ]] && echo "$ABLATION_MODEL"); do
     "$LEARNER" model-info --model "${method%-identity}" >/dev/null || die "unknown method '$method'"
 done
 # The train flags of a method: its model, and for <model>-identity (tc-gcn-identity,
@@ -149,7 +178,7 @@ method_flags() {
         *) echo "--model $1" ;;
     esac
 }
-mkdir -p "$RESULTS/runs" "$RESULTS/reports" "$RESULTS/figures"
+[[ "$PLAN_ONLY" == yes ]] || mkdir -p "$RESULTS/runs" "$RESULTS/reports" "$RESULTS/figures"
 RUNS="$RESULTS/runs"
 
 # --- The plan: one line per run, "name<TAB>train flags". -----------------------------
@@ -170,16 +199,34 @@ plan() {
         done
     done
     if [[ "$ABLATIONS" == yes ]]; then
-        local variant
-        for variant in drop-nodes:0.2 drop-nodes:0.4 drop-nodes:0.6 drop-nodes:0.8 \
-            drop-edges:0.2 drop-edges:0.4 drop-edges:0.6 drop-edges:0.8 full; do
-            printf '%s\t%s\n' "kitchen-gcn-${variant/:/-}-s1" "--room kitchen --model gcn --seed 1 --graph $variant"
-        done
-        for seed in 1 2 3; do
-            printf '%s\t%s\n' "kitchen-gcn-random-s$seed" "--room kitchen --model gcn --seed $seed --graph random:$seed"
+        # Names as the other runs': ROOM-MODEL-GRAPH[-stop]-sSEED (kitchen-gcn-drop-nodes-0.2-s1).
+        local variant seeds graph stop_name="" stop_flags=""
+        if [[ "$ABLATION_STOP" == yes ]]; then
+            stop_name="-stop"
+            stop_flags=" --stop --start-curriculum-frames $STOP_CURRICULUM"
+        fi
+        for variant in $(split "$ABLATION_GRAPHS"); do
+            seeds="$ABLATION_SEEDS"
+            [[ -z "$seeds" && "$variant" == random ]] && seeds="1,2,3"
+            [[ -z "$seeds" ]] && seeds=1
+            for seed in $(split "$seeds"); do
+                graph="$variant"
+                [[ "$variant" == random ]] && graph="random:$seed"
+                printf '%s\t%s\n' "$ABLATION_ROOM-$ABLATION_MODEL-${variant/:/-}$stop_name-s$seed" \
+                    "--room $ABLATION_ROOM --model $ABLATION_MODEL --seed $seed --graph $graph$stop_flags"
+            done
         done
     fi
 }
+
+if [[ "$PLAN_ONLY" == yes ]]; then
+    while IFS=$'\t' read -r name flags; do
+        state=todo
+        [[ -f "$RUNS/$name/eval.json" ]] && state=done
+        printf '%s\t%s\t%s\n' "$state" "$name" "$flags"
+    done < <(plan)
+    exit 0
+fi
 
 # --- One run: train (or resume), then evaluate with model selection. ------------------
 run_one() {

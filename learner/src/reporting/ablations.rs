@@ -126,3 +126,112 @@ pub fn ablation_table(runs: &[RunRecord]) -> String {
     }
     out
 }
+
+/// Where a graph variant's row goes in [`graph_variant_tables`]: the mined graph, its
+/// identity control, dropped nodes then dropped edges by fraction, the fully
+/// connected graph, the random graphs.
+fn variant_order(variant: &GraphVariant) -> (u8, u32) {
+    match *variant {
+        GraphVariant::Mined => (0, 0),
+        GraphVariant::Identity => (1, 0),
+        GraphVariant::DropNodes(fraction) => (2, (fraction * 1000.0).round() as u32),
+        GraphVariant::DropEdges(fraction) => (3, (fraction * 1000.0).round() as u32),
+        GraphVariant::FullyConnected => (4, 0),
+        GraphVariant::Random { .. } => (5, 0),
+    }
+}
+
+/// A variant's row label; the random graphs (one per run seed) share one row.
+fn variant_label(variant: &GraphVariant) -> String {
+    match variant {
+        GraphVariant::Random { .. } => "random (seed = run seed)".into(),
+        other => other.to_string(),
+    }
+}
+
+/// Every graph model's ablations with the statistics of the comparisons: for each
+/// model, room and Stop setting with evaluated runs on a graph other than the mined
+/// one and its identity control, one row per graph (the random graphs pooled) with
+/// its seeds, its unseen/novel and unseen/known SPL and SR, and its difference from
+/// the mined graph on unseen/novel (95% paired hierarchical bootstrap intervals,
+/// Welch's p over seed means). Runs on a user's graph file are left out (their
+/// "mined" graph is another graph).
+pub fn graph_variant_tables(runs: &[RunRecord]) -> String {
+    let novel = ABLATION_SETTING;
+    let known = EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Known);
+    type Key = (learning::model::ModelKind, RoomType, bool);
+    let mut groups: Vec<(Key, Vec<(String, (u8, u32), Vec<&EvalReport>)>)> = Vec::new();
+    for run in runs {
+        let config = &run.config;
+        let Some(report) = run.report.as_ref() else {
+            continue;
+        };
+        if !config.model.uses_graph() || config.graph_file.is_some() {
+            continue;
+        }
+        let key = (config.model, config.room, config.with_stop);
+        let rows = match groups.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, rows)) => rows,
+            None => {
+                groups.push((key, Vec::new()));
+                &mut groups.last_mut().expect("just pushed").1
+            }
+        };
+        let label = variant_label(&config.graph);
+        match rows.iter_mut().find(|(l, _, _)| *l == label) {
+            Some((_, _, reports)) => reports.push(report),
+            None => rows.push((label, variant_order(&config.graph), vec![report])),
+        }
+    }
+    let mut out = String::new();
+    for ((model, room, with_stop), mut rows) in groups {
+        // Only the mined graph and its identity control: the comparisons above hold it.
+        if rows.iter().all(|(_, order, _)| order.0 <= 1) {
+            continue;
+        }
+        rows.sort_by_key(|(_, order, _)| *order);
+        let mined: Vec<&EvalReport> = rows
+            .iter()
+            .find(|(_, order, _)| order.0 == 0)
+            .map(|(_, _, reports)| reports.clone())
+            .unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "**{}, {room}, {}**: SPL / SR (%) mean ± std over seeds; the differences are \
+             unseen/novel, this graph minus the mined graph.\n\n\
+             | graph | seeds | unseen/novel SPL | unseen/novel SR | unseen/known SPL | \
+             SPL vs mined [95% CI] | SR vs mined [95% CI] | Welch p (SPL) |\n\
+             |---|---|---|---|---|---|---|---|",
+            model.label(),
+            if with_stop {
+                "with Stop"
+            } else {
+                "without Stop"
+            },
+        );
+        for (label, order, reports) in &rows {
+            let (difference_spl, difference_sr, p) = if order.0 == 0 {
+                ("reference".to_string(), String::new(), String::new())
+            } else {
+                match super::comparisons::compare_setting(reports, &mined, novel) {
+                    Some((spl, sr)) => (
+                        super::comparisons::difference_text(&spl),
+                        super::comparisons::difference_text(&sr),
+                        super::comparisons::p_text(&spl),
+                    ),
+                    None => ("-".into(), "-".into(), "-".into()),
+                }
+            };
+            let _ = writeln!(
+                out,
+                "| {label} | {} | {} | {} | {} | {difference_spl} | {difference_sr} | {p} |",
+                reports.len(),
+                stats_text(setting_stats(reports, novel, |s| s.spl)),
+                stats_text(setting_stats(reports, novel, |s| s.success_rate)),
+                stats_text(setting_stats(reports, known, |s| s.spl)),
+            );
+        }
+        out.push('\n');
+    }
+    out
+}

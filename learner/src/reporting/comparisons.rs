@@ -21,8 +21,34 @@ fn seed_episodes(
         .collect()
 }
 
+/// Reports `a` against reports `b` on one setting: the SPL and the SR comparisons
+/// (`inference::compare`); `None` where either has no seed of it or their episode
+/// lists differ.
+pub(super) fn compare_setting(
+    a: &[&EvalReport],
+    b: &[&EvalReport],
+    setting: EvalSetting,
+) -> Option<(
+    crate::reporting::inference::Comparison,
+    crate::reporting::inference::Comparison,
+)> {
+    let spl_terms = |r: &[&EvalReport]| seed_episodes(r, setting, |e| e.spl_term());
+    let successes =
+        |r: &[&EvalReport]| seed_episodes(r, setting, |e| f64::from(u8::from(e.success)));
+    Some((
+        crate::reporting::inference::compare(&spl_terms(a), &spl_terms(b))?,
+        crate::reporting::inference::compare(&successes(a), &successes(b))?,
+    ))
+}
+
+/// Welch's p with three decimals, `-` where it is undefined.
+pub(super) fn p_text(c: &crate::reporting::inference::Comparison) -> String {
+    c.welch_p
+        .map_or_else(|| "-".to_string(), |p| format!("{p:.3}"))
+}
+
 /// A difference in points with its bootstrap interval: `+25.0 [+12.5, +37.5]`.
-fn difference_text(c: &crate::reporting::inference::Comparison) -> String {
+pub(super) fn difference_text(c: &crate::reporting::inference::Comparison) -> String {
     format!(
         "{:+.1} [{:+.1}, {:+.1}]",
         100.0 * c.difference,
@@ -98,19 +124,10 @@ pub fn comparison_table(runs: &[RunRecord], a: &str, b: &str) -> String {
                 let (Some(sa), Some(sb)) = (spl(&ra), spl(&rb)) else {
                     continue;
                 };
-                let spl_terms = |r: &[&EvalReport]| seed_episodes(r, setting, |e| e.spl_term());
-                let successes = |r: &[&EvalReport]| {
-                    seed_episodes(r, setting, |e| f64::from(u8::from(e.success)))
-                };
-                let (Some(spl_cmp), Some(sr_cmp)) = (
-                    crate::reporting::inference::compare(&spl_terms(&ra), &spl_terms(&rb)),
-                    crate::reporting::inference::compare(&successes(&ra), &successes(&rb)),
-                ) else {
+                let Some((spl_cmp, sr_cmp)) = compare_setting(&ra, &rb, setting) else {
                     continue;
                 };
-                let p = spl_cmp
-                    .welch_p
-                    .map_or_else(|| "-".to_string(), |p| format!("{p:.3}"));
+                let p = p_text(&spl_cmp);
                 let _ = writeln!(
                     out,
                     "| {room} | {} | {name} | {} | {} | {} | {} | {p} | {} vs {} | {} |",

@@ -154,3 +154,132 @@ fn the_protocol_script_rejects_bad_options_with_a_message() {
     assert_eq!(output.status.code(), Some(2));
     assert!(text(&output).contains("unknown room 'garage'"));
 }
+
+/// `--plan`'s lines: state, run name, train flags.
+fn plan(args: &[&str]) -> Vec<(String, String, String)> {
+    let output = Command::new("bash")
+        .arg(workspace_root().join("scripts/reproduce.sh"))
+        .arg("--plan")
+        .args(args)
+        .env("LEARNER", &binaries().learner)
+        .output()
+        .expect("bash runs");
+    assert!(output.status.success(), "{}", text(&output));
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .map(|line| {
+            let mut fields = line.splitn(3, '\t').map(str::to_string);
+            let mut next = || fields.next().unwrap_or_default();
+            (next(), next(), next())
+        })
+        .collect()
+}
+
+#[test]
+fn the_plan_lists_the_paper_ablations_by_default_and_any_models_on_request() {
+    let root = TempDir(
+        std::env::temp_dir().join(format!("priornav-reproduce-plan-{}", std::process::id())),
+    );
+    let results = root.0.join("results");
+    let results_arg = results.display().to_string();
+    let no_runs = [
+        "--no-stop-rooms",
+        "",
+        "--stop-rooms",
+        "",
+        "--results",
+        &results_arg,
+    ];
+
+    // The paper's Table 3: GCN, kitchen without Stop, seed 1, random graphs 1-3.
+    let default = plan(&no_runs);
+    let names: Vec<&str> = default.iter().map(|(_, name, _)| name.as_str()).collect();
+    assert_eq!(names.len(), 12, "{names:?}");
+    assert_eq!(names[0], "kitchen-gcn-drop-nodes-0.2-s1");
+    assert_eq!(names[8], "kitchen-gcn-full-s1");
+    assert_eq!(names[11], "kitchen-gcn-random-s3");
+    assert_eq!(
+        default[11].2,
+        "--room kitchen --model gcn --seed 3 --graph random:3"
+    );
+    assert!(!results.exists(), "--plan wrote {}", results.display());
+
+    // Another model's ablations with Stop, every graph on the seeds asked for.
+    let mut args = no_runs.to_vec();
+    args.extend([
+        "--frames",
+        "8000",
+        "--ablation-model",
+        "tc-gcn-self",
+        "--ablation-room",
+        "bathroom",
+        "--ablation-stop",
+        "yes",
+        "--ablation-graphs",
+        "random,drop-edges:0.4",
+        "--ablation-seeds",
+        "2,5",
+    ]);
+    let asked = plan(&args);
+    let lines: Vec<(&str, &str)> = asked
+        .iter()
+        .map(|(_, name, flags)| (name.as_str(), flags.as_str()))
+        .collect();
+    assert_eq!(
+        lines,
+        [
+            (
+                "bathroom-tc-gcn-self-random-stop-s2",
+                "--room bathroom --model tc-gcn-self --seed 2 --graph random:2 --stop --start-curriculum-frames 3000"
+            ),
+            (
+                "bathroom-tc-gcn-self-random-stop-s5",
+                "--room bathroom --model tc-gcn-self --seed 5 --graph random:5 --stop --start-curriculum-frames 3000"
+            ),
+            (
+                "bathroom-tc-gcn-self-drop-edges-0.4-stop-s2",
+                "--room bathroom --model tc-gcn-self --seed 2 --graph drop-edges:0.4 --stop --start-curriculum-frames 3000"
+            ),
+            (
+                "bathroom-tc-gcn-self-drop-edges-0.4-stop-s5",
+                "--room bathroom --model tc-gcn-self --seed 5 --graph drop-edges:0.4 --stop --start-curriculum-frames 3000"
+            ),
+        ]
+    );
+    assert!(asked.iter().all(|(state, _, _)| state == "todo"));
+
+    // An evaluated run is marked done.
+    let done = results.join("runs/bathroom-tc-gcn-self-random-stop-s5");
+    std::fs::create_dir_all(&done).unwrap();
+    std::fs::write(done.join("eval.json"), "{}").unwrap();
+    let states: Vec<String> = plan(&args).into_iter().map(|(state, _, _)| state).collect();
+    assert_eq!(states, ["todo", "done", "todo", "todo"]);
+}
+
+#[test]
+fn the_protocol_script_rejects_a_bad_ablation_option_with_a_message() {
+    for (args, message) in [
+        (
+            ["--ablation-graphs", "drop-edges:1.5"],
+            "--ablation-graphs: 'drop-edges:1.5' is not",
+        ),
+        (
+            ["--ablation-stop", "maybe"],
+            "--ablation-stop must be yes or no",
+        ),
+        (["--ablation-room", "garage"], "unknown room 'garage'"),
+        (
+            ["--ablation-seeds", "one"],
+            "seeds must be integers, got 'one'",
+        ),
+    ] {
+        let output = Command::new("bash")
+            .arg(workspace_root().join("scripts/reproduce.sh"))
+            .args(args)
+            .env("LEARNER", "/nonexistent/learner")
+            .output()
+            .unwrap();
+        assert_eq!(output.status.code(), Some(2), "{}", text(&output));
+        assert!(text(&output).contains(message), "{}", text(&output));
+    }
+}
