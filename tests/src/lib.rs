@@ -75,6 +75,38 @@ pub fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
 }
 
+/// Whether `name` is one of the variables cargo sets for a test process about its
+/// package (`CARGO_MANIFEST_DIR`, `CARGO_PKG_*`, `CARGO_CRATE_NAME`, ...), as opposed to
+/// the user's configuration (`CARGO_HOME`, `CARGO_TARGET_DIR`, `CARGO_PROFILE_*`, ...),
+/// which the inner build must see as the outer one did.
+pub fn is_test_process_variable(name: &str) -> bool {
+    const SET_FOR_TESTS: [&str; 7] = [
+        "CARGO_MANIFEST_DIR",
+        "CARGO_MANIFEST_PATH",
+        "CARGO_CRATE_NAME",
+        "CARGO_BIN_NAME",
+        "CARGO_PRIMARY_PACKAGE",
+        "CARGO_TARGET_TMPDIR",
+        "CARGO_RUSTC_CURRENT_DIR",
+    ];
+    SET_FOR_TESTS.contains(&name)
+        || name.starts_with("CARGO_PKG_")
+        || name.starts_with("CARGO_BIN_EXE_")
+}
+
+/// The cargo command [`binaries`] runs, `cargo` + [`BUILD_ARGS`] in the workspace root,
+/// without the test process's package variables.
+pub fn build_command() -> Command {
+    let mut cargo = Command::new(env!("CARGO"));
+    for (name, _) in std::env::vars_os() {
+        if name.to_str().is_some_and(is_test_process_variable) {
+            cargo.env_remove(&name);
+        }
+    }
+    cargo.args(BUILD_ARGS).current_dir(workspace_root());
+    cargo
+}
+
 /// The cargo command [`binaries`] runs (see there for why it is this one).
 const BUILD_ARGS: [&str; 4] = ["test", "--workspace", "--release", "--no-run"];
 
@@ -88,12 +120,17 @@ const BUILD_ARGS: [&str; 4] = ["test", "--workspace", "--release", "--no-run"];
 /// A plain `cargo build -p learner -p actor` would resolve features without the
 /// dev-dependencies (criterion turns on `zerocopy/derive`, under `rand_chacha`), so it
 /// rebuilt sim, shared, learner and actor on every clean run: ~3 minutes of the suite.
+///
+/// The variables cargo sets for the test process describe this package
+/// ([`is_test_process_variable`]); they are removed before the inner cargo runs, since
+/// a build script that tracks one of them sees it change: ring's tracks
+/// `CARGO_MANIFEST_DIR`, so with it set to `tests/` the inner build rebuilt ring and
+/// everything above it (rustls, quinn, Zenoh, remote, learner, actor), minutes of every
+/// clean run.
 pub fn binaries() -> &'static Binaries {
     static BUILT: OnceLock<Result<Binaries, String>> = OnceLock::new();
     let built = BUILT.get_or_init(|| {
-        let output = Command::new(env!("CARGO"))
-            .args(BUILD_ARGS)
-            .current_dir(workspace_root())
+        let output = build_command()
             .stdin(Stdio::null())
             .output()
             .map_err(|error| format!("cannot run cargo: {error}"))?;

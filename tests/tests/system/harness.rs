@@ -52,3 +52,50 @@ fn markers_name_the_shared_memory_of_a_live_service() {
     assert!(markers.existing_services().is_empty());
     assert!(live.leftovers().is_empty(), "{:?}", live.leftovers());
 }
+
+#[test]
+fn the_inner_build_drops_the_variables_cargo_sets_for_the_test_process_and_keeps_the_users() {
+    for name in [
+        "CARGO_MANIFEST_DIR",
+        "CARGO_MANIFEST_PATH",
+        "CARGO_PKG_NAME",
+        "CARGO_PKG_VERSION",
+        "CARGO_CRATE_NAME",
+        "CARGO_BIN_EXE_learner",
+        "CARGO_TARGET_TMPDIR",
+        "CARGO_PRIMARY_PACKAGE",
+    ] {
+        assert!(system_tests::is_test_process_variable(name), "{name}");
+    }
+    for name in [
+        "CARGO",
+        "CARGO_HOME",
+        "CARGO_TARGET_DIR",
+        "CARGO_BUILD_JOBS",
+        "CARGO_PROFILE_RELEASE_OPT_LEVEL",
+        "RUSTFLAGS",
+        "RUSTC_WORKSPACE_WRAPPER",
+    ] {
+        assert!(!system_tests::is_test_process_variable(name), "{name}");
+    }
+    // Under `cargo test` this process has CARGO_MANIFEST_DIR (ring's build script
+    // tracks it) and the other package variables: the inner build's command removes
+    // every one of them and nothing else.
+    let command = system_tests::build_command();
+    let removed: Vec<String> = command
+        .get_envs()
+        .filter(|(_, value)| value.is_none())
+        .map(|(name, _)| name.to_string_lossy().into_owned())
+        .collect();
+    let mut expected: Vec<String> = std::env::vars_os()
+        .filter_map(|(name, _)| name.into_string().ok())
+        .filter(|name| system_tests::is_test_process_variable(name))
+        .collect();
+    expected.sort();
+    let mut removed_sorted = removed.clone();
+    removed_sorted.sort();
+    assert_eq!(removed_sorted, expected);
+    if std::env::var_os("CARGO_MANIFEST_DIR").is_some() {
+        assert!(removed.iter().any(|name| name == "CARGO_MANIFEST_DIR"));
+    }
+}
