@@ -198,7 +198,8 @@ pub fn graph_variant_tables(runs: &[RunRecord]) -> String {
         let _ = writeln!(
             out,
             "**{}, {room}, {}**: SPL / SR (%) mean ± std over seeds; the differences are \
-             unseen/novel, this graph minus the mined graph.\n\n\
+             unseen/novel, this graph minus the mined graph (for a graph with one seed \
+             the interval holds only the episodes' noise, not the seeds').\n\n\
              | graph | seeds | unseen/novel SPL | unseen/novel SR | unseen/known SPL | \
              SPL vs mined [95% CI] | SR vs mined [95% CI] | Welch p (SPL) |\n\
              |---|---|---|---|---|---|---|---|",
