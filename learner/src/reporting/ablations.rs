@@ -149,6 +149,10 @@ fn variant_label(variant: &GraphVariant) -> String {
     }
 }
 
+/// One row of [`graph_variant_tables`]: a graph's label, its place in the table
+/// ([`variant_order`]) and its runs' reports.
+type GraphRow<'a> = (String, (u8, u32), Vec<&'a EvalReport>);
+
 /// Every graph model's ablations with the statistics of the comparisons: for each
 /// model, room and Stop setting with evaluated runs on a graph other than the mined
 /// one and its identity control, one row per graph (the random graphs pooled) with
@@ -160,7 +164,7 @@ pub fn graph_variant_tables(runs: &[RunRecord]) -> String {
     let novel = ABLATION_SETTING;
     let known = EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Known);
     type Key = (learning::model::ModelKind, RoomType, bool);
-    let mut groups: Vec<(Key, Vec<(String, (u8, u32), Vec<&EvalReport>)>)> = Vec::new();
+    let mut groups: Vec<(Key, Vec<GraphRow>)> = Vec::new();
     for run in runs {
         let config = &run.config;
         let Some(report) = run.report.as_ref() else {
