@@ -240,3 +240,90 @@ pub fn graph_variant_tables(runs: &[RunRecord]) -> String {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_runs::{TempDir, report, write_run};
+    use super::*;
+
+    #[test]
+    fn every_graph_models_ablations_are_compared_with_its_mined_graph_with_intervals() {
+        let tmp =
+            TempDir(std::env::temp_dir().join(format!("results-variants-{}", std::process::id())));
+        let results = tmp.0.as_path();
+        let model = ["--model", "tc-gcn-self", "--stop"];
+        for (seed, mined, random) in [(1, 4, 1), (2, 3, 2)] {
+            let seed_text = seed.to_string();
+            let mut flags = model.to_vec();
+            flags.extend(["--seed", &seed_text]);
+            write_run(
+                results,
+                &format!("kitchen-tc-gcn-self-stop-s{seed}"),
+                &flags,
+                Some(&report("TC-GCN-self", Some(seed), mined)),
+            );
+            let graph = format!("random:{seed}");
+            flags.extend(["--graph", &graph]);
+            write_run(
+                results,
+                &format!("kitchen-tc-gcn-self-random-stop-s{seed}"),
+                &flags,
+                Some(&report("TC-GCN-self random", Some(seed), random)),
+            );
+        }
+        let mut flags = model.to_vec();
+        flags.extend(["--seed", "1", "--graph", "full"]);
+        write_run(
+            results,
+            "kitchen-tc-gcn-self-full-stop-s1",
+            &flags,
+            Some(&report("TC-GCN-self full", Some(1), 2)),
+        );
+        // Only the mined graph and its identity control: no ablation table.
+        let mut flags = vec!["--model", "tc-gcn", "--stop", "--graph", "identity"];
+        write_run(
+            results,
+            "kitchen-tc-gcn-identity-stop-s1",
+            &flags,
+            Some(&report("TC-GCN identity", Some(1), 2)),
+        );
+        flags.truncate(3);
+        write_run(
+            results,
+            "kitchen-tc-gcn-stop-s1",
+            &flags,
+            Some(&report("TC-GCN", Some(1), 4)),
+        );
+
+        let table = graph_variant_tables(&crate::reporting::results::read_runs(results).unwrap());
+        assert!(
+            table.contains("**TC-GCN-self, kitchen, with Stop**"),
+            "{table}"
+        );
+        assert!(!table.contains("**TC-GCN, kitchen"), "{table}");
+        // The mined graph: SPL 50 and 37.5, SR 100 and 75; the random graphs pooled
+        // over their two seeds (SPL 12.5 and 25), 25 points behind; Welch's p is that
+        // of the claim table's test (the same numbers the other way round).
+        assert!(
+            table.contains(
+                "| mined | 2 | 43.8 ± 8.8 (n=2) | 87.5 ± 17.7 (n=2) | 43.8 ± 8.8 (n=2) | reference |  |  |"
+            ),
+            "{table}"
+        );
+        let random = table
+            .lines()
+            .find(|l| l.starts_with("| random (seed = run seed) | 2 | 18.8 ± 8.8 (n=2) |"))
+            .unwrap_or_else(|| panic!("{table}"));
+        assert!(random.contains("| -25.0 ["), "{random}");
+        assert!(random.contains("| -50.0 ["), "{random}");
+        assert!(random.ends_with("| 0.106 |"), "{random}");
+        // One seed of the full graph: its row, Welch undefined; rows in graph order.
+        assert!(
+            table.contains("| full | 1 | 25.0 | 50.0 | 25.0 | -18.8 ["),
+            "{table}"
+        );
+        assert!(table.find("| mined").unwrap() < table.find("| full").unwrap());
+        assert!(table.find("| full").unwrap() < table.find("| random").unwrap());
+        assert!(graph_variant_tables(&[]).is_empty());
+    }
+}

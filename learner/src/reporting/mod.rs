@@ -19,3 +19,5 @@ pub mod plots;
 pub mod render_command;
 pub mod results;
 pub mod scaling;
+#[cfg(test)]
+mod test_runs;

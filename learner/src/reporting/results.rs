@@ -575,83 +575,10 @@ mod tests {
     use super::super::comparisons::{claim_table, novel_target_table};
     use super::*;
     use crate::eval::SettingResult;
-    use sim::RoomType;
     use sim::catalog::names;
     use sim::metrics::EpisodeRecord;
 
-    /// A results directory removed when the guard drops.
-    struct TempDir(PathBuf);
-
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
-
-    /// A report whose every setting has `successes` successes out of 4 episodes, each
-    /// success in twice the shortest path (so SPL = SR / 2).
-    fn report(method: &str, seed: Option<u64>, successes: usize) -> EvalReport {
-        let settings = EvalSetting::PAPER
-            .iter()
-            .map(|&setting| {
-                let records = (0..4)
-                    .map(|i| EpisodeRecord {
-                        success: i < successes,
-                        actions: 10,
-                        shortest: 5,
-                        target: names::Mug,
-                        scene_index: 26,
-                    })
-                    .collect();
-                SettingResult::from_records(setting, records)
-            })
-            .collect();
-        EvalReport {
-            room: RoomType::Kitchen,
-            method: method.to_string(),
-            seed,
-            with_stop: false,
-            frames_trained: seed.map(|_| 1000),
-            eval_seed: 1,
-            action_seed: 1,
-            world_seed: 1,
-            scene_files: None,
-            settings,
-        }
-    }
-
-    fn write_run(results: &Path, name: &str, flags: &[&str], report: Option<&EvalReport>) {
-        let dir = results.join("runs").join(name);
-        std::fs::create_dir_all(&dir).unwrap();
-        let run_dir = dir.display().to_string();
-        let mut argv = vec!["train", "--run-dir", run_dir.as_str(), "--frames", "1000"];
-        argv.extend_from_slice(flags);
-        let cfg = crate::test_support::run_config(&argv);
-        std::fs::write(
-            dir.join("config.json"),
-            serde_json::to_string_pretty(&cfg).unwrap(),
-        )
-        .unwrap();
-        std::fs::write(
-            dir.join("metrics.csv"),
-            format!(
-                "{}\n{}\n",
-                crate::metrics_csv::csv_header(),
-                crate::metrics_csv::MetricsRow {
-                    wall_s: 90.0,
-                    frames: 1000,
-                    updates: 25,
-                    entropy: 1.0,
-                    ..Default::default()
-                }
-                .csv_line()
-            ),
-        )
-        .unwrap();
-        if let Some(report) = report {
-            report.save(&dir.join("eval.json")).unwrap();
-        }
-    }
+    use super::super::test_runs::{TempDir, report, write_run};
 
     #[test]
     fn the_collapsed_share_counts_the_frames_of_rows_with_entropy_near_zero() {
@@ -907,87 +834,6 @@ mod tests {
         assert!(table.contains("fewer than 2 seeds: no verdict"), "{table}");
         std::fs::remove_dir_all(results.join("runs")).unwrap();
         assert!(claim_table(&[]).starts_with("No room has"));
-    }
-
-    #[test]
-    fn every_graph_models_ablations_are_compared_with_its_mined_graph_with_intervals() {
-        let tmp =
-            TempDir(std::env::temp_dir().join(format!("results-variants-{}", std::process::id())));
-        let results = tmp.0.as_path();
-        let model = ["--model", "tc-gcn-self", "--stop"];
-        for (seed, mined, random) in [(1, 4, 1), (2, 3, 2)] {
-            let seed_text = seed.to_string();
-            let mut flags = model.to_vec();
-            flags.extend(["--seed", &seed_text]);
-            write_run(
-                results,
-                &format!("kitchen-tc-gcn-self-stop-s{seed}"),
-                &flags,
-                Some(&report("TC-GCN-self", Some(seed), mined)),
-            );
-            let graph = format!("random:{seed}");
-            flags.extend(["--graph", &graph]);
-            write_run(
-                results,
-                &format!("kitchen-tc-gcn-self-random-stop-s{seed}"),
-                &flags,
-                Some(&report("TC-GCN-self random", Some(seed), random)),
-            );
-        }
-        let mut flags = model.to_vec();
-        flags.extend(["--seed", "1", "--graph", "full"]);
-        write_run(
-            results,
-            "kitchen-tc-gcn-self-full-stop-s1",
-            &flags,
-            Some(&report("TC-GCN-self full", Some(1), 2)),
-        );
-        // Only the mined graph and its identity control: no ablation table.
-        let mut flags = vec!["--model", "tc-gcn", "--stop", "--graph", "identity"];
-        write_run(
-            results,
-            "kitchen-tc-gcn-identity-stop-s1",
-            &flags,
-            Some(&report("TC-GCN identity", Some(1), 2)),
-        );
-        flags.truncate(3);
-        write_run(
-            results,
-            "kitchen-tc-gcn-stop-s1",
-            &flags,
-            Some(&report("TC-GCN", Some(1), 4)),
-        );
-
-        let table = super::super::ablations::graph_variant_tables(&read_runs(results).unwrap());
-        assert!(
-            table.contains("**TC-GCN-self, kitchen, with Stop**"),
-            "{table}"
-        );
-        assert!(!table.contains("**TC-GCN, kitchen"), "{table}");
-        // The mined graph: SPL 50 and 37.5, SR 100 and 75; the random graphs pooled
-        // over their two seeds (SPL 12.5 and 25), 25 points behind; Welch's p is that
-        // of the claim table's test (the same numbers the other way round).
-        assert!(
-            table.contains(
-                "| mined | 2 | 43.8 ± 8.8 (n=2) | 87.5 ± 17.7 (n=2) | 43.8 ± 8.8 (n=2) | reference |  |  |"
-            ),
-            "{table}"
-        );
-        let random = table
-            .lines()
-            .find(|l| l.starts_with("| random (seed = run seed) | 2 | 18.8 ± 8.8 (n=2) |"))
-            .unwrap_or_else(|| panic!("{table}"));
-        assert!(random.contains("| -25.0 ["), "{random}");
-        assert!(random.contains("| -50.0 ["), "{random}");
-        assert!(random.ends_with("| 0.106 |"), "{random}");
-        // One seed of the full graph: its row, Welch undefined; rows in graph order.
-        assert!(
-            table.contains("| full | 1 | 25.0 | 50.0 | 25.0 | -18.8 ["),
-            "{table}"
-        );
-        assert!(table.find("| mined").unwrap() < table.find("| full").unwrap());
-        assert!(table.find("| full").unwrap() < table.find("| random").unwrap());
-        assert!(super::super::ablations::graph_variant_tables(&[]).is_empty());
     }
 
     #[test]
