@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand};
 use serde::Serialize;
 use sim::catalog::{Class, NUM_CATEGORIES, RoomType};
 use sim::generator::{DEFAULT_WORLD_SEED, Split, generate_scene_in, split_scenes_in};
-use sim::graph::KnowledgeGraph;
+use sim::graph::{GraphVariant, KnowledgeGraph};
 use sim::render::{ScenePicture, render_graph_png, render_scene_png};
 use sim::scene_library::{SceneLibrary, write_library};
 use sim::validate::{load_scene, save_scene};
@@ -94,6 +94,11 @@ enum Command {
         /// Mark the novel (test) categories of this room type; default: all rooms' novel categories.
         #[arg(long)]
         room: Option<RoomType>,
+        /// The graph a run trains on with `learner train --graph VARIANT`, made from
+        /// the mined (or Visual Genome) graph: mined (default), drop-nodes:F,
+        /// drop-edges:F, full, random[:SEED] or identity (the ablations of Table 3).
+        #[arg(long, default_value = "mined")]
+        variant: GraphVariant,
     },
     /// Print the built-in synonym table (object names -> categories) in the format
     /// `sim graph --synonyms FILE` reads, as an example to extend.
@@ -203,11 +208,15 @@ fn run(cli: Cli) -> Result<()> {
             threshold,
             synonyms,
             room,
+            variant,
         } => {
-            let graph = match &visual_genome {
+            let base = match &visual_genome {
                 Some(path) => graph_from_visual_genome(path, synonyms.as_deref(), threshold)?,
                 None => KnowledgeGraph::builtin_in(world_config.layout, cli.world_seed),
             };
+            let graph = variant
+                .apply(&base)
+                .with_context(|| format!("building the {variant} graph"))?;
             write_graph(&graph, room, dot, json, &out)
         }
         Command::Synonyms => {

@@ -260,6 +260,59 @@ fn a_world_file_replaces_the_preset_and_a_bad_one_is_named() {
 }
 
 #[test]
+fn graph_variant_writes_the_graph_a_run_trains_on_and_names_a_bad_one() {
+    use sim::graph::{GraphVariant, KnowledgeGraph};
+    let dir = TempDir::new("graph-variant");
+    let mined = KnowledgeGraph::builtin(sim::generator::DEFAULT_WORLD_SEED);
+    for variant in [
+        "random:2",
+        "drop-edges:0.4",
+        "drop-nodes:0.4",
+        "full",
+        "identity",
+    ] {
+        let path = dir.path(&format!("{}.json", variant.replace(':', "-")));
+        let out = sim(&[
+            "graph",
+            "--variant",
+            variant,
+            "--out",
+            path.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{variant}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let expected = variant
+            .parse::<GraphVariant>()
+            .unwrap()
+            .apply(&mined)
+            .unwrap();
+        let written = KnowledgeGraph::load_json(&path).unwrap();
+        assert_eq!(written, expected, "{variant}");
+        assert_ne!(written, mined, "{variant} differs from the mined graph");
+    }
+    // The default is the mined graph itself.
+    let path = dir.path("default.json");
+    let out = sim(&["graph", "--out", path.to_str().unwrap()]);
+    assert!(out.status.success());
+    assert_eq!(KnowledgeGraph::load_json(&path).unwrap(), mined);
+
+    let out = sim(&[
+        "graph",
+        "--variant",
+        "drop-edges:1.5",
+        "--out",
+        path.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("drop-edges:1.5"), "{stderr}");
+    assert!(stderr.contains("[0, 1]"), "{stderr}");
+}
+
+#[test]
 fn graph_json_and_a_visual_genome_graph_are_written_for_training() {
     let dir = TempDir::new("graph-json");
     let mined = dir.path("mined.json");
