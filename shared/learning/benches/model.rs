@@ -2,6 +2,9 @@
 //! sizes 1, 8, 64 and 160, each next to the bound implied by its FLOP count and a faer
 //! GEMM of comparable shape measured in the same run.
 //!
+//! The TC-GCN-self rows `adjacency` compare its products with Â dense and sparse
+//! (`learning::model::AdjacencyProducts`) at batches 16, 32 and 640 in the same run.
+//!
 //! Run: `cargo bench -p learning --bench model` (all; ~2-3 minutes), or with a filter,
 //! e.g. `cargo bench -p learning --bench model -- compact`. Each case runs single-threaded
 //! (`Par::Seq`), like an actor's inference or a one-core learner. The table printed at
@@ -22,6 +25,7 @@ use std::time::{Duration, Instant};
 use criterion::{BenchmarkId, Criterion, Throughput};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
+use learning::model::AdjacencyProducts;
 use learning::{
     Model, ModelConstants, ModelDims, ModelInputs, ModelKind, ModelOutputs, ModelSizes, Workspace,
     flops_per_call, flops_per_frame,
@@ -231,6 +235,122 @@ fn bench_models(c: &mut Criterion) {
     }
 }
 
+/// Batches of the adjacency comparison: an actor's inference (16), the serial trainer's
+/// (32), and an update's T x E rows (20 x 32).
+const ADJACENCY_BATCHES: [usize; 3] = [16, 32, 640];
+
+fn adjacency_id(products: AdjacencyProducts, batch: usize) -> String {
+    format!("tc-gcn-self-compact/{products:?} adjacency fwd+bwd/{batch}")
+}
+
+/// TC-GCN-self (compact) forward + backward with its products with Â dense and sparse,
+/// side by side in one run, on a graph of the mined graph's density (71 edges of 1378
+/// pairs; [`constants`]' 10% would be denser than any mined graph).
+fn bench_adjacency_products(c: &mut Criterion) {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut constants = constants(&mut rng);
+    let nodes = DIMS.num_nodes;
+    let mut adj = vec![0.0f32; nodes * nodes];
+    let mut edges = 0;
+    for a in 0..nodes {
+        adj[a * nodes + a] = 1.0;
+    }
+    while edges < 71 {
+        let (a, b) = (rng.random_range(0..nodes), rng.random_range(0..nodes));
+        if a != b && adj[a * nodes + b] == 0.0 {
+            adj[a * nodes + b] = 1.0;
+            adj[b * nodes + a] = 1.0;
+            edges += 1;
+        }
+    }
+    let degree: Vec<f32> = adj.chunks(nodes).map(|row| row.iter().sum()).collect();
+    for a in 0..nodes {
+        for b in 0..nodes {
+            adj[a * nodes + b] /= (degree[a] * degree[b]).sqrt();
+        }
+    }
+    constants.adj_norm = adj;
+    let mut model = Model::new(ModelKind::TcGcnSelf, DIMS, ModelSizes::COMPACT, constants).unwrap();
+    let params = model.initial_params(1);
+    let mut group = c.benchmark_group("tc-gcn-self-compact-adjacency");
+    for batch in ADJACENCY_BATCHES {
+        let visual: Vec<f32> = (0..batch * DIMS.visual_len).map(|_| rng.random()).collect();
+        let scores: Vec<f32> = (0..batch * DIMS.detections_len())
+            .map(|_| rng.random())
+            .collect();
+        let targets: Vec<u32> = (0..batch).map(|i| (i % nodes) as u32).collect();
+        let inputs = ModelInputs {
+            batch,
+            visual: &visual,
+            scores: &scores,
+            targets: &targets,
+        };
+        let (mut logits, mut values) = (vec![0.0; batch * DIMS.num_actions], vec![0.0; batch]);
+        let (d_logits, d_values) = (vec![0.01; logits.len()], vec![0.01; batch]);
+        let mut grads = vec![0.0; params.len()];
+        let mut workspace = Workspace::new();
+        group.throughput(Throughput::Elements(batch as u64));
+        for products in [AdjacencyProducts::Dense, AdjacencyProducts::Sparse] {
+            model.set_adjacency_products(products);
+            let id = adjacency_id(products, batch);
+            group.bench_function(BenchmarkId::new(format!("{products:?}"), batch), |b| {
+                b.iter_custom(|iters| {
+                    let start = Instant::now();
+                    for _ in 0..iters {
+                        let outputs = ModelOutputs {
+                            logits: &mut logits,
+                            values: &mut values,
+                        };
+                        model
+                            .forward(&params, &mut workspace, inputs, outputs)
+                            .unwrap();
+                        model
+                            .backward(
+                                &params,
+                                &mut workspace,
+                                inputs,
+                                (&d_logits, &d_values),
+                                &mut grads,
+                            )
+                            .unwrap();
+                        black_box(&grads);
+                    }
+                    let elapsed = start.elapsed();
+                    record(&id, iters, elapsed);
+                    elapsed
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+fn print_adjacency_table() {
+    println!(
+        "
+TC-GCN-self compact forward+backward, products with Â dense or sparse (71 edges):"
+    );
+    println!(
+        "{:>5} {:>14} {:>14} {:>8}",
+        "batch", "dense frames/s", "sparse frames/s", "sparse/dense"
+    );
+    for batch in ADJACENCY_BATCHES {
+        let (Some(dense), Some(sparse)) = (
+            seconds_per_iter(&adjacency_id(AdjacencyProducts::Dense, batch)),
+            seconds_per_iter(&adjacency_id(AdjacencyProducts::Sparse, batch)),
+        ) else {
+            continue;
+        };
+        println!(
+            "{:>5} {:>14.0} {:>14.0} {:>7.2}x",
+            batch,
+            batch as f64 / dense,
+            batch as f64 / sparse,
+            dense / sparse
+        );
+    }
+}
+
 /// The reference GEMM shape (m, k, n) for a case.
 fn reference_shape(kind: ModelKind, sizes: &ModelSizes, batch: usize) -> (usize, usize, usize) {
     match kind {
@@ -369,6 +489,8 @@ fn main() {
         .configure_from_args();
     bench_gemms(&mut criterion);
     bench_models(&mut criterion);
+    bench_adjacency_products(&mut criterion);
     criterion.final_summary();
     print_table();
+    print_adjacency_table();
 }

@@ -56,6 +56,7 @@ pub mod target_graph;
 
 pub use kind::{ModelInfo, ModelKind, NodeUpdate, UnknownModel};
 pub use reuse::{ActingWeights, RolloutActivations};
+pub use target_graph::AdjacencyProducts;
 
 use target_graph::{TargetGraphBranch, TargetGraphWork};
 
@@ -310,6 +311,8 @@ pub struct Model<T> {
     node_words: Vec<T>,
     /// [N, N]
     adj_norm: Vec<T>,
+    /// `adj_norm` by rows when it is sparse (TC-GCN's products over the edges only).
+    adj_sparse: Option<target_graph::SparseAdjacency<T>>,
     /// [N]
     adj_row_sums: Vec<T>,
     /// [N]: each node's detector (TC-GCN only; empty otherwise).
@@ -516,6 +519,10 @@ impl<T: Real> Model<T> {
             policy,
             value,
             node_words: constants.node_words,
+            adj_sparse: target_graph::SparseAdjacency::if_sparse(
+                &constants.adj_norm,
+                dims.num_nodes,
+            ),
             adj_norm: constants.adj_norm,
             adj_row_sums,
             node_detectors,

@@ -18,7 +18,8 @@ use learning::layers::{
     GraphInputScratch, GraphInputs, NodeMajor, RowMajor, RowMajorMut,
 };
 use learning::model::{
-    Model, ModelConstants, ModelDims, ModelInputs, ModelKind, ModelOutputs, ModelSizes, Workspace,
+    AdjacencyProducts, Model, ModelConstants, ModelDims, ModelInputs, ModelKind, ModelOutputs,
+    ModelSizes, Workspace,
 };
 use learning::params::{ParamInit, ParamLayout};
 use rand::{RngExt, SeedableRng};
@@ -409,6 +410,11 @@ fn tiny_dims() -> ModelDims {
 }
 
 fn tiny_problem(kind: ModelKind, seed: u64) -> TinyProblem {
+    tiny_problem_on(kind, seed, kipf_adjacency(tiny_dims().num_nodes, &EDGES))
+}
+
+/// [`tiny_problem`] with another normalised adjacency `[N, N]`.
+fn tiny_problem_on(kind: ModelKind, seed: u64, adj_norm: Vec<f64>) -> TinyProblem {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let dims = tiny_dims();
     let sizes = ModelSizes {
@@ -419,7 +425,7 @@ fn tiny_problem(kind: ModelKind, seed: u64) -> TinyProblem {
     };
     let constants = ModelConstants {
         node_words: random_vec(&mut rng, dims.num_nodes * dims.word_dim, 1.0),
-        adj_norm: kipf_adjacency(dims.num_nodes, &EDGES),
+        adj_norm,
         node_detectors: TINY_NODE_DETECTORS.to_vec(),
     };
     let (node_words, adj_norm) = (constants.node_words.clone(), constants.adj_norm.clone());
@@ -507,7 +513,11 @@ fn whole_model_check(kind: ModelKind) {
 /// [`whole_model_check`], where the entries named in `zero_gradient` may (must) have an
 /// identically zero gradient.
 fn whole_model_check_except(kind: ModelKind, zero_gradient: &[&str]) {
-    let problem = tiny_problem(kind, 21);
+    whole_model_check_with(tiny_problem(kind, 21), zero_gradient);
+}
+
+/// The whole-model check on a given problem.
+fn whole_model_check_with(problem: TinyProblem, zero_gradient: &[&str]) {
     let mut rng = ChaCha8Rng::seed_from_u64(22);
     // Random values everywhere (biases too), so every bias gradient is exercised.
     let params = random_vec(&mut rng, problem.model.layout().len(), 0.7);
@@ -604,6 +614,116 @@ fn permuted(problem: &TinyProblem, order: &[usize]) -> TinyProblem {
 #[test]
 fn whole_tc_gcn_self_model_including_the_self_path_matches_finite_differences_on_every_parameter() {
     whole_model_check(ModelKind::TcGcnSelf);
+}
+
+#[test]
+fn the_target_graph_checks_with_its_sparse_adjacency_products_too() {
+    // The tiny graph's Â is too dense for the default to take the sparse path (a
+    // 53-node mined graph's is not; next test), so it is forced here.
+    for kind in [ModelKind::TcGcn, ModelKind::TcGcnSelf] {
+        let mut problem = tiny_problem(kind, 21);
+        assert!(
+            !problem.model.sparse_adjacency(),
+            "{kind:?}: the tiny Â is dense"
+        );
+        problem
+            .model
+            .set_adjacency_products(AdjacencyProducts::Sparse);
+        assert!(problem.model.sparse_adjacency());
+        whole_model_check_with(problem, &[]);
+    }
+}
+
+#[test]
+fn sparse_and_dense_adjacency_products_give_the_same_outputs_and_gradients() {
+    // Kipf's Â is symmetric; an asymmetric one (some entries zero) also tells Â from
+    // Âᵀ in the backward pass.
+    let mut rng = ChaCha8Rng::seed_from_u64(30);
+    let nodes = tiny_dims().num_nodes;
+    let asymmetric: Vec<f64> = (0..nodes * nodes)
+        .map(|i| if i % 3 == 1 { 0.0 } else { rng.random::<f64>() })
+        .collect();
+    let problems = [ModelKind::TcGcn, ModelKind::TcGcnSelf]
+        .into_iter()
+        .flat_map(|kind| {
+            [
+                tiny_problem(kind, 31),
+                tiny_problem_on(kind, 31, asymmetric.clone()),
+            ]
+        });
+    for mut problem in problems {
+        let kind = problem.model.kind();
+        let mut rng = ChaCha8Rng::seed_from_u64(32);
+        let params = random_vec(&mut rng, problem.model.layout().len(), 0.7);
+        let mut results = Vec::new();
+        for products in [AdjacencyProducts::Dense, AdjacencyProducts::Sparse] {
+            problem.model.set_adjacency_products(products);
+            let mut workspace = Workspace::new();
+            let outputs = problem.outputs(&params, &mut workspace, problem.inputs());
+            let mut grads = vec![0.0; params.len()];
+            problem.backward_into(&params, &mut workspace, &mut grads);
+            results.push((outputs, grads));
+        }
+        let ((dense_out, dense_grads), (sparse_out, sparse_grads)) = (&results[0], &results[1]);
+        let pairs = dense_out
+            .0
+            .iter()
+            .chain(&dense_out.1)
+            .chain(dense_grads)
+            .zip(sparse_out.0.iter().chain(&sparse_out.1).chain(sparse_grads));
+        let mut compared = 0;
+        for (index, (dense, sparse)) in pairs.enumerate() {
+            assert!(
+                (dense - sparse).abs() <= 1e-12 * (1.0 + dense.abs()),
+                "{kind:?} entry {index}: dense {dense} sparse {sparse}"
+            );
+            compared += 1;
+        }
+        assert!(
+            compared > params.len(),
+            "outputs and every gradient compared"
+        );
+        assert!(dense_grads.iter().any(|g| *g != 0.0));
+    }
+}
+
+#[test]
+fn the_default_adjacency_products_are_sparse_for_a_mined_sized_graph_and_dense_for_a_full_one() {
+    let dims = ModelDims {
+        visual_len: 7,
+        scores_len: 4,
+        word_dim: 3,
+        num_nodes: 53,
+        num_actions: 5,
+    };
+    let sizes = ModelSizes {
+        embed: 3,
+        gcn_hidden: 4,
+        joint_hidden: 6,
+        node_hidden: 4,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    // 71 edges like the mined kitchen graph: a ring plus chords.
+    let sparse_edges: Vec<(usize, usize)> = (0..53)
+        .map(|i| (i, (i + 1) % 53))
+        .chain((0..18).map(|i| (i, i + 20)))
+        .collect();
+    let full_edges: Vec<(usize, usize)> = (0..53)
+        .flat_map(|i| (i + 1..53).map(move |j| (i, j)))
+        .collect();
+    for (edges, sparse) in [(sparse_edges, true), (full_edges, false)] {
+        let constants = ModelConstants {
+            node_words: random_vec(&mut rng, 53 * 3, 1.0),
+            adj_norm: kipf_adjacency(53, &edges),
+            node_detectors: (0..53).map(|n| (n < 4).then_some(n)).collect(),
+        };
+        let mut model = Model::new(ModelKind::TcGcnSelf, dims, sizes, constants).unwrap();
+        assert_eq!(model.sparse_adjacency(), sparse, "{} edges", edges.len());
+        model.set_adjacency_products(AdjacencyProducts::Dense);
+        assert!(!model.sparse_adjacency());
+        model.set_adjacency_products(AdjacencyProducts::Auto);
+        assert_eq!(model.sparse_adjacency(), sparse);
+    }
 }
 
 #[test]
