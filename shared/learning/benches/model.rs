@@ -74,12 +74,7 @@ fn constants(rng: &mut ChaCha8Rng) -> ModelConstants<f32> {
             }
         }
     }
-    let degree: Vec<f32> = adj.chunks(nodes).map(|row| row.iter().sum()).collect();
-    for a in 0..nodes {
-        for b in 0..nodes {
-            adj[a * nodes + b] /= (degree[a] * degree[b]).sqrt();
-        }
-    }
+    kipf_normalise(&mut adj, nodes);
     ModelConstants {
         node_words: (0..nodes * DIMS.word_dim)
             .map(|_| rng.random::<f32>() - 0.5)
@@ -90,6 +85,61 @@ fn constants(rng: &mut ChaCha8Rng) -> ModelConstants<f32> {
             .map(|n| (n % 2 == 0).then_some((n / 2) % DIMS.scores_len))
             .collect(),
     }
+}
+
+/// `D^-1/2 A D^-1/2` in place, for an `A` with its self-loops already set.
+fn kipf_normalise(adj: &mut [f32], nodes: usize) {
+    let degree: Vec<f32> = adj.chunks(nodes).map(|row| row.iter().sum()).collect();
+    for a in 0..nodes {
+        for b in 0..nodes {
+            adj[a * nodes + b] /= (degree[a] * degree[b]).sqrt();
+        }
+    }
+}
+
+/// What one forward + backward case needs besides the model: the inputs, the output
+/// and gradient buffers, the output gradients, and the workspace.
+struct TrainingStep<'a> {
+    params: &'a [f32],
+    inputs: ModelInputs<'a, f32>,
+    logits: &'a mut [f32],
+    values: &'a mut [f32],
+    d_logits: &'a [f32],
+    d_values: &'a [f32],
+    grads: &'a mut [f32],
+    workspace: &'a mut Workspace<f32>,
+}
+
+/// Times `iters` forward + backward passes of `model` and records them under `id`.
+fn time_forward_backward(
+    model: &Model<f32>,
+    step: &mut TrainingStep<'_>,
+    id: &str,
+    iters: u64,
+) -> Duration {
+    let start = Instant::now();
+    for _ in 0..iters {
+        let outputs = ModelOutputs {
+            logits: step.logits,
+            values: step.values,
+        };
+        model
+            .forward(step.params, step.workspace, step.inputs, outputs)
+            .unwrap();
+        model
+            .backward(
+                step.params,
+                step.workspace,
+                step.inputs,
+                (step.d_logits, step.d_values),
+                step.grads,
+            )
+            .unwrap();
+        black_box(&step.grads);
+    }
+    let elapsed = start.elapsed();
+    record(id, iters, elapsed);
+    elapsed
 }
 
 fn preset_name(sizes: &ModelSizes) -> &'static str {
@@ -154,29 +204,17 @@ fn bench_models(c: &mut Criterion) {
                 let id = model_id(kind, &sizes, "forward+backward", batch);
                 group.bench_function(BenchmarkId::new("forward+backward", batch), |b| {
                     b.iter_custom(|iters| {
-                        let start = Instant::now();
-                        for _ in 0..iters {
-                            let outputs = ModelOutputs {
-                                logits: &mut logits,
-                                values: &mut values,
-                            };
-                            model
-                                .forward(&params, &mut workspace, inputs, outputs)
-                                .unwrap();
-                            model
-                                .backward(
-                                    &params,
-                                    &mut workspace,
-                                    inputs,
-                                    (&d_logits, &d_values),
-                                    &mut grads,
-                                )
-                                .unwrap();
-                            black_box(&grads);
-                        }
-                        let elapsed = start.elapsed();
-                        record(&id, iters, elapsed);
-                        elapsed
+                        let mut step = TrainingStep {
+                            params: &params,
+                            inputs,
+                            logits: &mut logits,
+                            values: &mut values,
+                            d_logits: &d_logits,
+                            d_values: &d_values,
+                            grads: &mut grads,
+                            workspace: &mut workspace,
+                        };
+                        time_forward_backward(&model, &mut step, &id, iters)
                     })
                 });
             }
@@ -204,29 +242,17 @@ fn bench_models(c: &mut Criterion) {
                 group.throughput(Throughput::Elements(batch as u64));
                 group.bench_function(BenchmarkId::new("forward+backward-2-threads", batch), |b| {
                     b.iter_custom(|iters| {
-                        let start = Instant::now();
-                        for _ in 0..iters {
-                            let outputs = ModelOutputs {
-                                logits: &mut logits,
-                                values: &mut values,
-                            };
-                            parallel
-                                .forward(&params, &mut workspace, inputs, outputs)
-                                .unwrap();
-                            parallel
-                                .backward(
-                                    &params,
-                                    &mut workspace,
-                                    inputs,
-                                    (&d_logits, &d_values),
-                                    &mut grads,
-                                )
-                                .unwrap();
-                            black_box(&grads);
-                        }
-                        let elapsed = start.elapsed();
-                        record(&id, iters, elapsed);
-                        elapsed
+                        let mut step = TrainingStep {
+                            params: &params,
+                            inputs,
+                            logits: &mut logits,
+                            values: &mut values,
+                            d_logits: &d_logits,
+                            d_values: &d_values,
+                            grads: &mut grads,
+                            workspace: &mut workspace,
+                        };
+                        time_forward_backward(&parallel, &mut step, &id, iters)
                     })
                 });
             }
@@ -263,12 +289,7 @@ fn bench_adjacency_products(c: &mut Criterion) {
             edges += 1;
         }
     }
-    let degree: Vec<f32> = adj.chunks(nodes).map(|row| row.iter().sum()).collect();
-    for a in 0..nodes {
-        for b in 0..nodes {
-            adj[a * nodes + b] /= (degree[a] * degree[b]).sqrt();
-        }
-    }
+    kipf_normalise(&mut adj, nodes);
     constants.adj_norm = adj;
     let mut model = Model::new(ModelKind::TcGcnSelf, DIMS, ModelSizes::COMPACT, constants).unwrap();
     let params = model.initial_params(1);
@@ -295,29 +316,17 @@ fn bench_adjacency_products(c: &mut Criterion) {
             let id = adjacency_id(products, batch);
             group.bench_function(BenchmarkId::new(format!("{products:?}"), batch), |b| {
                 b.iter_custom(|iters| {
-                    let start = Instant::now();
-                    for _ in 0..iters {
-                        let outputs = ModelOutputs {
-                            logits: &mut logits,
-                            values: &mut values,
-                        };
-                        model
-                            .forward(&params, &mut workspace, inputs, outputs)
-                            .unwrap();
-                        model
-                            .backward(
-                                &params,
-                                &mut workspace,
-                                inputs,
-                                (&d_logits, &d_values),
-                                &mut grads,
-                            )
-                            .unwrap();
-                        black_box(&grads);
-                    }
-                    let elapsed = start.elapsed();
-                    record(&id, iters, elapsed);
-                    elapsed
+                    let mut step = TrainingStep {
+                        params: &params,
+                        inputs,
+                        logits: &mut logits,
+                        values: &mut values,
+                        d_logits: &d_logits,
+                        d_values: &d_values,
+                        grads: &mut grads,
+                        workspace: &mut workspace,
+                    };
+                    time_forward_backward(&model, &mut step, &id, iters)
                 })
             });
         }
