@@ -14,7 +14,10 @@
 //!    0.10: sends right after a publisher is created can reach nobody).
 //! 4. Loop: take the newest weights if any (non-blocking), loan a sample stamped with
 //!    the acting policy version, run the rollout straight into the sample's regions
-//!    (zero copy), add the finished episodes' summaries, send. A send that reaches 0
+//!    (zero copy), add the finished episodes' summaries, send. In an actor-gradients
+//!    run (`runtime.actor_gradients`) the rollout goes into the actor's own batch
+//!    instead, the actor takes its gradient (reusing the rollout's forward pass) and
+//!    sends that, with the loss terms and the episodes, in a gradient message. A send that reaches 0
 //!    learners (learner gone, restarting, or stuck with a full queue) is counted; the
 //!    actor cleans dead nodes (a killed learner's port) and waits for a learner to
 //!    subscribe again, then carries on with whatever weights the new learner publishes.
@@ -32,8 +35,12 @@ use remote::RemoteError;
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
 use runtime::timing::Stopwatch;
-use runtime::transport::actor_link::{ActorLink, LocalActorLink, OutgoingTrajectory};
-use runtime::transport::{EpisodeSummary, ShutdownFlag, TransportError};
+use runtime::transport::actor_link::{
+    ActorLink, LocalActorLink, OutgoingGradient, OutgoingTrajectory,
+};
+use runtime::transport::{
+    EpisodeSummary, LOSS_TERMS, ShutdownFlag, TransportError, encode_loss_terms,
+};
 
 use crate::stepping::{Actor, ActorError};
 
@@ -326,6 +333,40 @@ where
         }
     }
 
+    /// An actor-gradients run's step: one rollout into the actor's own batch, its
+    /// gradient, and a gradient message (loss terms, gradient, the episodes) sent
+    /// in its place.
+    fn send_gradient(&mut self) -> Result<usize, ProcessError> {
+        let version = self.actor.policy_version().ok_or(ActorError::NoWeights)?;
+        let loss = self.actor.rollout_gradient(&mut self.watch)?;
+        self.watch.switch("loan");
+        let mut loan = self.link.loan_gradient(version)?;
+        {
+            let payload = loan.payload_mut();
+            let (terms, gradient) = payload.split_at_mut(LOSS_TERMS);
+            terms.copy_from_slice(&encode_loss_terms(&loss));
+            gradient.copy_from_slice(self.actor.gradient());
+        }
+        for record in self.actor.finished() {
+            self.counters.episodes += 1;
+            let pushed =
+                EpisodeSummary::of_record(record).is_some_and(|s| loan.push_episode(s).is_ok());
+            if !pushed {
+                self.counters.summaries_dropped += 1;
+            }
+        }
+        self.counters.frames = self.actor.frames();
+        self.watch.switch("send");
+        match loan.send() {
+            Ok(recipients) => Ok(recipients),
+            // As for a trajectory (see `send_rollout`).
+            Err(error) => {
+                self.log(&format!("send failed, counted as undelivered: {error}"));
+                Ok(0)
+            }
+        }
+    }
+
     fn print_status_if_due(&mut self) {
         let elapsed = self.last_status.elapsed();
         if elapsed < self.options.status_every {
@@ -390,7 +431,12 @@ where
         while !self.shutdown.requested() {
             self.watch.switch("taking weights");
             self.take_weights()?;
-            if self.send_rollout()? > 0 {
+            let recipients = if self.actor.sends_gradients() {
+                self.send_gradient()?
+            } else {
+                self.send_rollout()?
+            };
+            if recipients > 0 {
                 self.counters.delivered += 1;
                 self.last_contact = Instant::now();
                 if self.counters.delivered == 1 {

@@ -9,7 +9,10 @@
 //! [`crate::process`]; keeping the two apart lets tests drive an `Actor` into a plain
 //! `TrajectoryBatch`.
 
-use learning::model::Policy;
+use learning::TrajectoryBatch;
+use learning::loss::LossStats;
+use learning::model::{ActingWeights, Model, Policy, RolloutActivations};
+use learning::update::{RolloutGradient, UpdateError};
 use runtime::rollout::{CollectError, RolloutCollector, RolloutSink};
 use runtime::run_config::RunConfig;
 use runtime::setup;
@@ -62,6 +65,12 @@ pub enum ActorError {
     /// The environments or the policy failed while stepping.
     #[error(transparent)]
     Collect(#[from] CollectError),
+    /// The rollout's gradient could not be computed (an actor-gradients run).
+    #[error("cannot compute the rollout's gradient: {0}")]
+    Gradient(#[from] UpdateError),
+    /// A gradient was asked of an actor whose run sends trajectories.
+    #[error("this run's actors send trajectories, not gradients (runtime.actor_gradients is off)")]
+    NotAGradientRun,
 }
 
 /// E environments, the policy and its weights (see the module doc).
@@ -83,6 +92,21 @@ pub struct Actor {
     /// Learner frames per update (all actors' messages of one update), to tell the
     /// start curriculum where training stands from the weights' version.
     learner_frames_per_update: u64,
+    /// +1 whenever `params` change, so that a rollout's activations are only reused
+    /// for the weights they were computed with.
+    weights_generation: u64,
+    /// What an actor of an actor-gradients run keeps to take its rollouts' gradients;
+    /// `None` when it sends trajectories.
+    gradients: Option<GradientState>,
+}
+
+/// An actor-gradients actor's rollout (its own batch, not shared memory: the gradient
+/// needs it after the rollout), the rollout's forward activations and the gradient.
+#[derive(Debug)]
+struct GradientState {
+    batch: TrajectoryBatch,
+    activations: RolloutActivations<f32>,
+    gradient: RolloutGradient,
 }
 
 impl Actor {
@@ -112,6 +136,11 @@ impl Actor {
         })?;
         let layout_hash = model.layout().layout_hash();
         let params = vec![0.0; model.layout().len()];
+        let gradients = cfg.runtime.actor_gradients.then(|| GradientState {
+            batch: collector.batch(cfg.rollout),
+            activations: RolloutActivations::new(),
+            gradient: RolloutGradient::new(&model, setup::learner_config(cfg).loss),
+        });
         Ok(Actor {
             id,
             collector,
@@ -125,6 +154,8 @@ impl Actor {
             frames: 0,
             learner_frames_per_update: cfg.frames_per_update()
                 * cfg.runtime.messages_per_update as u64,
+            weights_generation: 0,
+            gradients,
         })
     }
 
@@ -163,7 +194,14 @@ impl Actor {
             layout_hash: self.layout_hash(),
             num_actions: self.num_actions(),
             weights: self.weights_expectation(),
+            sends_gradients: self.sends_gradients(),
         }
+    }
+
+    /// Whether it sends its rollouts' gradients (an actor-gradients run) rather than
+    /// the trajectories.
+    pub fn sends_gradients(&self) -> bool {
+        self.gradients.is_some()
     }
 
     /// What a weights message for this actor's model must look like.
@@ -204,6 +242,7 @@ impl Actor {
         }
         self.params.copy_from_slice(params);
         self.policy_version = Some(policy_version);
+        self.weights_generation += 1;
         Ok(())
     }
 
@@ -233,5 +272,54 @@ impl Actor {
             .collect(&self.policy, &self.params, sink, &mut self.finished, watch)?;
         self.frames += self.frames_per_rollout();
         Ok(&self.finished)
+    }
+
+    /// An actor-gradients run's step: runs T lockstep steps with the current weights
+    /// into the actor's own batch, keeping their forward activations, then takes the
+    /// gradient of the rollout's loss at those weights (the backward pass on the kept
+    /// activations, as the serial trainer's update does), into [`Actor::gradient`].
+    /// Returns the loss terms; the episodes that ended are [`Actor::finished`].
+    pub fn rollout_gradient(&mut self, watch: &mut Stopwatch) -> Result<LossStats, ActorError> {
+        let version = self.policy_version.ok_or(ActorError::NoWeights)?;
+        let state = self.gradients.as_mut().ok_or(ActorError::NotAGradientRun)?;
+        let Policy::Network(model) = &self.policy else {
+            return Err(ActorError::NotAGradientRun);
+        };
+        let model: &Model<f32> = model;
+        self.finished.clear();
+        self.collector
+            .set_learner_frames(version.saturating_mul(self.learner_frames_per_update));
+        state.batch.policy_versions.fill(version);
+        let acting = ActingWeights::of(self.weights_generation, &self.params);
+        self.collector.collect_keeping(
+            &self.policy,
+            &self.params,
+            &mut state.batch,
+            &mut self.finished,
+            watch,
+            (&mut state.activations, acting),
+        )?;
+        let stats = state.gradient.compute(
+            model,
+            (&self.params, acting),
+            &state.batch,
+            &mut state.activations,
+            watch,
+        )?;
+        self.frames += self.frames_per_rollout();
+        Ok(stats.loss)
+    }
+
+    /// The episodes that ended in the last rollout.
+    pub fn finished(&self) -> &[EpisodeRecord] {
+        &self.finished
+    }
+
+    /// The gradient of the last [`Actor::rollout_gradient`] (empty in a run whose
+    /// actors send trajectories).
+    pub fn gradient(&self) -> &[f32] {
+        self.gradients
+            .as_ref()
+            .map_or(&[], |state| state.gradient.gradient())
     }
 }

@@ -473,6 +473,7 @@ pub fn tiny_config(run_dir: &Path, run_id: &str) -> RunConfig {
             keep_checkpoints: 5,
             max_actors: 4,
             listen: None,
+            actor_gradients: false,
         },
     }
 }

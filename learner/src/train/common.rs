@@ -3,36 +3,10 @@
 //! hyperparameters from a run config, and the progress line.
 
 use crate::metrics_csv::MetricsRow;
-use learning::loss::LossConfig;
-use learning::optim::RmsPropConfig;
-use learning::update::LearnerConfig;
-use runtime::run_config::RunConfig;
+pub use runtime::setup::learner_config;
 
 /// Finished episodes the rolling success rate and SPL average over.
 pub const EPISODE_WINDOW: usize = 200;
-
-/// The learner's hyperparameters for a run, all from its config: the constants of
-/// `cfg.hyperparameters`, the learning rate decaying over `cfg.frames`, the return mode.
-pub fn learner_config(cfg: &RunConfig) -> LearnerConfig {
-    let h = &cfg.hyperparameters;
-    LearnerConfig {
-        loss: LossConfig {
-            gamma: h.gamma,
-            entropy_coef: h.entropy_coef,
-            value_coef: h.value_coef,
-            return_mode: cfg.return_mode,
-            rho_bar: h.rho_bar,
-            c_bar: h.c_bar,
-        },
-        optimizer: RmsPropConfig {
-            learning_rate: cfg.learning_rate,
-            alpha: h.rmsprop_alpha,
-            eps: h.rmsprop_eps,
-            max_grad_norm: h.max_grad_norm,
-            total_frames: cfg.frames,
-        },
-    }
-}
 
 /// "37% of 1.50M, ETA 2m05s": the share of the budget done and the time left at
 /// `frames_per_s` (the rate since the previous line); no ETA before a rate exists.

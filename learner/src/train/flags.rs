@@ -106,6 +106,12 @@ pub struct TrainCommand {
     /// keeps the run's own).
     #[arg(long, conflicts_with = "serial", value_name = "quic/HOST:PORT")]
     pub listen: Option<String>,
+    /// The actors compute their rollouts' gradients (reusing each rollout's forward
+    /// pass) and send those instead of the trajectories, as the paper's A3C workers
+    /// do; the learner only makes the RMSProp steps. Local actors only (not with
+    /// --listen). With --resume: the run's own.
+    #[arg(long, conflicts_with_all = ["serial", "listen"])]
+    pub actor_gradients: bool,
     /// Skip the evaluation on the paper's protocol at the end of a finished run.
     #[arg(long, conflicts_with = "serial")]
     pub skip_eval: bool,

@@ -47,6 +47,7 @@ pub fn train_command(train: &flags::TrainCommand) -> anyhow::Result<()> {
     let options = supervisor::SupervisorOptions {
         actors: train.actors,
         listen: train.listen.clone(),
+        actor_gradients: train.actor_gradients,
         resume: train.resume.clone(),
         skip_eval: train.skip_eval,
     };

@@ -11,6 +11,9 @@
 //!        │ M slots filled
 //!        v
 //!   Learner::update(batch) ──> publish weights (version = policy_version)
+//!
+//!   actor-gradients run: each message is a rollout's gradient (validated, summed,
+//!   weighted by environments); M of them ──> Learner::apply_gradient ──> publish
 //!        │
 //!   every log_every_s: progress line + metrics.csv row
 //!   every checkpoint_every_s: atomic checkpoint, prune to keep_checkpoints
@@ -40,6 +43,7 @@ use crate::metrics_csv::{MetricsCsv, MetricsLog, MetricsRow};
 use crate::train::common::{EPISODE_WINDOW, learner_config, progress_line};
 use crate::train::persistence::{CheckpointSchedule, CheckpointWriter, resume};
 use anyhow::{Context, Result};
+use learning::loss::LossStats;
 use learning::model::ModelDims;
 use learning::trajectory::TrajectoryBatch;
 use learning::update::{Learner, UpdateStats};
@@ -53,8 +57,8 @@ use runtime::transport::learner_link::{
     LearnerLink, LinkActors, LocalLearnerLink, ReceivedMessage, Round, describe_actors,
 };
 use runtime::transport::{
-    Expectation, ShutdownFlag, TrajectoryLayout, ValueDomain, WeightsExpectation,
-    copy_message_into_batch,
+    Expectation, GradientExpectation, GradientView, ShutdownFlag, TrajectoryLayout, ValueDomain,
+    WeightsExpectation, copy_message_into_batch,
 };
 use sim::metrics::EpisodeWindow;
 use std::collections::VecDeque;
@@ -145,11 +149,100 @@ fn save_timing(watch: &Stopwatch, frames: u64, run_dir: &RunDir) {
     }
 }
 
-/// The learner's intake: validated messages copied into the next update's batch,
-/// with the episode window and the drop and gap counters they feed.
-struct Intake {
+/// An actor-gradients run's next update, gathered from the gradient messages: the
+/// sum of their gradients and loss terms, each weighted by its environments (divided
+/// by all of them when the update is made: the loss averages over environments, so
+/// that is the gradient of all the rollouts at once), their frames, and the policy
+/// version each environment acted with.
+struct GradientSum {
+    gradient: Vec<f32>,
+    loss: LossStats,
+    envs: usize,
+    frames: u64,
+    policy_versions: Vec<u64>,
+}
+
+impl GradientSum {
+    fn new(num_params: usize) -> GradientSum {
+        GradientSum {
+            gradient: vec![0.0; num_params],
+            loss: LossStats::default(),
+            envs: 0,
+            frames: 0,
+            policy_versions: Vec::new(),
+        }
+    }
+
+    fn add(&mut self, view: &GradientView<'_>) {
+        let envs = view.envs();
+        let weight = envs as f32;
+        for (sum, g) in self.gradient.iter_mut().zip(view.gradient()) {
+            *sum += weight * g;
+        }
+        let loss = view.loss();
+        let weight = envs as f64;
+        let terms = [
+            (&mut self.loss.total, loss.total),
+            (&mut self.loss.policy_loss, loss.policy_loss),
+            (&mut self.loss.value_loss, loss.value_loss),
+            (&mut self.loss.entropy, loss.entropy),
+            (&mut self.loss.mean_entropy, loss.mean_entropy),
+            (&mut self.loss.mean_advantage, loss.mean_advantage),
+            (&mut self.loss.mean_rho, loss.mean_rho),
+        ];
+        for (sum, term) in terms {
+            *sum += weight * term;
+        }
+        self.envs += envs;
+        self.frames += view.frames();
+        self.policy_versions
+            .extend(std::iter::repeat_n(view.policy_version(), envs));
+    }
+
+    /// Turns the weighted sums into weighted means (once every message is in).
+    fn finish(&mut self) {
+        let envs = self.envs.max(1);
+        let share = 1.0 / envs as f32;
+        for g in &mut self.gradient {
+            *g *= share;
+        }
+        let share = 1.0 / envs as f64;
+        for term in [
+            &mut self.loss.total,
+            &mut self.loss.policy_loss,
+            &mut self.loss.value_loss,
+            &mut self.loss.entropy,
+            &mut self.loss.mean_entropy,
+            &mut self.loss.mean_advantage,
+            &mut self.loss.mean_rho,
+        ] {
+            *term *= share;
+        }
+    }
+
+    fn clear(&mut self) {
+        self.gradient.fill(0.0);
+        self.loss = LossStats::default();
+        self.envs = 0;
+        self.frames = 0;
+        self.policy_versions.clear();
+    }
+}
+
+/// What the learner takes from its actors: trajectories, copied into the update's
+/// batch, or (an actor-gradients run) the gradients of them, summed.
+enum Incoming {
     /// The update batch: `messages_per_update` slots of E columns.
-    batch: TrajectoryBatch,
+    Trajectories(TrajectoryBatch),
+    /// What every gradient message is checked against, and the update's sum so far.
+    Gradients(GradientExpectation, GradientSum),
+}
+
+/// The learner's intake: validated messages copied into the next update's batch (or
+/// summed into its gradient), with the episode window and the drop and gap counters
+/// they feed.
+struct Intake {
+    incoming: Incoming,
     /// Slots of `batch` filled so far.
     filled: usize,
     messages_per_update: usize,
@@ -161,9 +254,24 @@ struct Intake {
 }
 
 impl Intake {
-    fn new(cfg: &RunConfig, dims: &ModelDims, messages_per_update: usize) -> Intake {
+    fn new(
+        cfg: &RunConfig,
+        dims: &ModelDims,
+        messages_per_update: usize,
+        gradients: Option<GradientExpectation>,
+    ) -> Intake {
+        let incoming = match gradients {
+            Some(expectation) => {
+                Incoming::Gradients(expectation, GradientSum::new(expectation.num_params))
+            }
+            None => Incoming::Trajectories(TrajectoryBatch::zeros(
+                cfg.rollout,
+                messages_per_update * cfg.envs,
+                dims,
+            )),
+        };
         Intake {
-            batch: TrajectoryBatch::zeros(cfg.rollout, messages_per_update * cfg.envs, dims),
+            incoming,
             filled: 0,
             messages_per_update,
             window: EpisodeWindow::new(EPISODE_WINDOW),
@@ -178,16 +286,29 @@ impl Intake {
     /// is released at once. True when the batch is full (and the next message starts a
     /// new one).
     fn take(&mut self, received: Box<dyn ReceivedMessage>, expectation: &Expectation) -> bool {
-        let copied = match received.view(expectation) {
-            Ok(view) => {
-                self.gaps.observe(view.actor_id(), view.sequence());
-                for summary in view.episodes() {
-                    self.window.push(summary.record());
+        let copied = match &mut self.incoming {
+            Incoming::Trajectories(batch) => match received.view(expectation) {
+                Ok(view) => {
+                    self.gaps.observe(view.actor_id(), view.sequence());
+                    for summary in view.episodes() {
+                        self.window.push(summary.record());
+                    }
+                    copy_message_into_batch(&view, self.filled, batch)
+                        .map_err(|_| DropReason::Shape)
                 }
-                copy_message_into_batch(&view, self.filled, &mut self.batch)
-                    .map_err(|_| DropReason::Shape)
-            }
-            Err(error) => Err(DropReason::of(&error)),
+                Err(error) => Err(DropReason::of(&error)),
+            },
+            Incoming::Gradients(expectation, sum) => match received.gradient_view(expectation) {
+                Ok(view) => {
+                    self.gaps.observe(view.actor_id(), view.sequence());
+                    for summary in view.episodes() {
+                        self.window.push(summary.record());
+                    }
+                    sum.add(&view);
+                    Ok(())
+                }
+                Err(error) => Err(DropReason::of(&error)),
+            },
         };
         drop(received);
         match copied {
@@ -244,7 +365,13 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let dims = *model.dims();
     let layout_hash = model.layout().layout_hash();
     let mut learner = Learner::new(model, learner_config(&cfg), cfg.seed);
-    learner.set_threads(cfg.update_threads(true));
+    // With the actors' gradients the learner makes only the optimizer step.
+    let update_threads = if cfg.runtime.actor_gradients {
+        1
+    } else {
+        cfg.update_threads(true)
+    };
+    learner.set_threads(update_threads);
     // The learner process draws no random numbers: the state is carried unchanged
     // from checkpoint to checkpoint.
     let rng = resume(&mut learner, run_dir, cfg.seed)?;
@@ -311,13 +438,19 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
 
     // Buffers, reused for the whole run.
     let messages_per_update = cfg.runtime.messages_per_update.max(1);
-    let mut intake = Intake::new(&cfg, &dims, messages_per_update);
+    let gradients = cfg.runtime.actor_gradients.then(|| GradientExpectation {
+        layout_hash,
+        layout,
+        num_actions: dims.num_actions as u32,
+        num_params: learner.params().len(),
+    });
+    let mut intake = Intake::new(&cfg, &dims, messages_per_update, gradients);
     let (csv, wall_offset_s) =
         MetricsCsv::open_resumed(&run_dir.metrics_path(), learner.counters().frames)?;
     let mut progress = MetricsLog::new((csv, wall_offset_s), learner.counters());
 
     say!(
-        "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {} update thread(s), {} frames; run {}",
+        "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {}, {} frames; run {}",
         cfg.room,
         cfg.model.slug(),
         cfg.preset,
@@ -325,7 +458,11 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         messages_per_update,
         cfg.envs,
         cfg.rollout,
-        cfg.update_threads(true),
+        if cfg.runtime.actor_gradients {
+            "gradients computed by the actors".to_string()
+        } else {
+            format!("{update_threads} update thread(s)")
+        },
         cfg.frames,
         cfg.runtime.run_id
     );
@@ -365,7 +502,21 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             watch.switch("validating and copying");
             let batch_full = intake.take(received, &expectation);
             if batch_full {
-                match learner.update_marked(&intake.batch, &mut watch) {
+                let update = match &mut intake.incoming {
+                    Incoming::Trajectories(batch) => learner.update_marked(batch, &mut watch),
+                    Incoming::Gradients(_, sum) => {
+                        sum.finish();
+                        let update = learner.apply_gradient(
+                            &sum.gradient,
+                            (sum.frames, sum.loss),
+                            &sum.policy_versions,
+                            &mut watch,
+                        );
+                        sum.clear();
+                        update
+                    }
+                };
+                match update {
                     Ok(stats) => {
                         if last.is_none() {
                             // The first update of this process: the supervisor counts

@@ -139,6 +139,9 @@ pub struct SupervisorOptions {
     /// Listen for remote actors on this address; `None`: the run's config (none for a
     /// new run).
     pub listen: Option<String>,
+    /// The actors send their rollouts' gradients (`runtime.actor_gradients`); a
+    /// resumed run keeps its own setting.
+    pub actor_gradients: bool,
     /// Continue this run directory with its own config.json.
     pub resume: Option<PathBuf>,
     /// Do not evaluate at the end.
@@ -355,6 +358,9 @@ fn prepare_run(args: &TrainArgs, options: &SupervisorOptions) -> Result<RunConfi
     }
     if let Some(endpoint) = &options.listen {
         cfg.runtime.listen = Some(endpoint.clone());
+    }
+    if options.actor_gradients && options.resume.is_none() {
+        cfg.runtime.actor_gradients = true;
     }
     if let Some(endpoint) = &cfg.runtime.listen {
         // Here rather than in the learner: a bad address must stop the run once, not

@@ -355,6 +355,73 @@ fn acting_inputs(
     }
 }
 
+/// The gradient of one rollout's loss, computed where the rollout was collected: the
+/// actors of an actor-gradients run (the paper's A3C workers) compute it and ship it,
+/// the learner only applies it ([`Learner::apply_gradient`]). Same math as the
+/// learner's own update (bootstrap forward, loss, backward), reusing the rollout's
+/// forward activations when they hold the weights the gradient is taken at.
+#[derive(Debug)]
+pub struct RolloutGradient {
+    worker: GradientWorker,
+    loss: LossConfig,
+}
+
+/// What [`RolloutGradient::compute`] did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RolloutGradientStats {
+    /// The loss terms of the rollout.
+    pub loss: LossStats,
+    /// The acting observations' forward pass was the rollout's, not recomputed.
+    pub forward_reused: bool,
+}
+
+impl RolloutGradient {
+    /// Buffers for `model`'s gradient under the loss settings `loss`.
+    pub fn new(model: &Model<f32>, loss: LossConfig) -> Self {
+        RolloutGradient {
+            worker: GradientWorker::new(model.layout().len()),
+            loss,
+        }
+    }
+
+    /// dL/dparams of `batch` at `params` into [`RolloutGradient::gradient`]. `acting`
+    /// names `params` as their owner does ([`ActingWeights::of`]); when `activations`
+    /// hold exactly those weights and this batch's shape, the acting forward pass is
+    /// taken from them, otherwise it is recomputed (same gradient up to float
+    /// rounding). `activations` is cleared either way. A malformed batch is an error
+    /// and leaves the previous gradient's buffer in an unspecified state.
+    pub fn compute(
+        &mut self,
+        model: &Model<f32>,
+        (params, acting): (&[f32], ActingWeights),
+        batch: &TrajectoryBatch,
+        activations: &mut RolloutActivations<f32>,
+        marks: &mut impl PhaseMarks,
+    ) -> Result<RolloutGradientStats, UpdateError> {
+        marks.enter(UpdatePhase::Forward);
+        batch.validate(model.dims())?;
+        let reusable = ActingWeights::of(acting.generation, params) == acting
+            && activations.holds(acting, batch.steps, batch.envs);
+        let loss = if reusable {
+            self.worker
+                .gradient_reusing(model, params, &self.loss, batch, activations, marks)
+        } else {
+            self.worker
+                .gradient(model, params, &self.loss, batch, marks)
+        };
+        activations.clear();
+        Ok(RolloutGradientStats {
+            loss: loss?,
+            forward_reused: reusable,
+        })
+    }
+
+    /// The last computed gradient, in the parameters' layout.
+    pub fn gradient(&self) -> &[f32] {
+        &self.worker.grads
+    }
+}
+
 /// The part of an update's gradient after the forward passes: the loss and its
 /// gradients, then the backward pass on the workspace holding the acting forward.
 struct GradientTail<'a> {
@@ -571,7 +638,7 @@ impl Learner {
         let step = self
             .optimizer
             .step(&mut self.params, grads, self.counters.frames)?;
-        Ok(self.count_update(batch, loss, step, false))
+        Ok(self.count_update((batch.frames(), &batch.policy_versions), loss, step, false))
     }
 
     /// [`Learner::update_marked`] taking the acting observations' forward pass from
@@ -613,7 +680,28 @@ impl Learner {
         let step = self
             .optimizer
             .step(&mut self.params, &worker.grads, self.counters.frames)?;
-        Ok(self.count_update(batch, loss, step, true))
+        Ok(self.count_update((batch.frames(), &batch.policy_versions), loss, step, true))
+    }
+
+    /// One optimizer step with a gradient computed elsewhere: the sum, weighted by
+    /// each rollout's share of the environments, of the gradients the actors of an
+    /// actor-gradients run computed ([`RolloutGradient`]) on `frames` frames, with
+    /// their combined `loss` and the policy versions they were taken at (one per
+    /// environment, for the lag). Clipping and RMSProp as in [`Learner::update`]; a
+    /// gradient of the wrong length or with a non-finite entry is refused and changes
+    /// nothing.
+    pub fn apply_gradient(
+        &mut self,
+        gradient: &[f32],
+        (frames, loss): (u64, LossStats),
+        policy_versions: &[u64],
+        marks: &mut impl PhaseMarks,
+    ) -> Result<UpdateStats, UpdateError> {
+        marks.enter(UpdatePhase::Optimizer);
+        let step = self
+            .optimizer
+            .step(&mut self.params, gradient, self.counters.frames)?;
+        Ok(self.count_update((frames, policy_versions), loss, step, false))
     }
 
     /// The weights' generation: changes whenever [`Learner::params`] change.
@@ -624,14 +712,14 @@ impl Learner {
     /// Counters and stats after a successful optimizer step.
     fn count_update(
         &mut self,
-        batch: &TrajectoryBatch,
+        (frames, policy_versions): (u64, &[u64]),
         loss: LossStats,
         step: crate::optim::StepStats,
         forward_reused: bool,
     ) -> UpdateStats {
-        let policy_lag = self.policy_lag(&batch.policy_versions);
+        let policy_lag = self.policy_lag(policy_versions);
         self.counters.updates += 1;
-        self.counters.frames += batch.frames();
+        self.counters.frames += frames;
         self.counters.policy_version += 1;
         self.weights_generation += 1;
         UpdateStats {
@@ -639,7 +727,7 @@ impl Learner {
             grad_norm: step.grad_norm,
             clip_scale: step.clip_scale,
             learning_rate: step.learning_rate,
-            frames: batch.frames(),
+            frames,
             counters: self.counters,
             policy_lag,
             forward_reused,

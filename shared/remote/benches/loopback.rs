@@ -175,6 +175,7 @@ fn main() {
                     layout_hash: LAYOUT_HASH,
                     num_actions: NUM_ACTIONS,
                     weights,
+                    sends_gradients: false,
                 },
             )
             .expect("link");

@@ -15,7 +15,9 @@
 
 use std::time::{Duration, Instant};
 
-use runtime::transport::actor_link::{ActorLink, ActorMessages, NewestWeights, OutgoingTrajectory};
+use runtime::transport::actor_link::{
+    ActorLink, ActorMessages, NewestWeights, NoGradients, OutgoingTrajectory,
+};
 use runtime::transport::{
     EpisodeSummary, MessageError, ShutdownFlag, TrajectoryHeader, TrajectoryLayout,
     TrajectoryRegionsMut, WeightsExpectation, WeightsView,
@@ -119,6 +121,7 @@ impl RemoteSession {
             layout_hash,
             num_actions,
             weights,
+            sends_gradients: _,
         } = *messages;
         let declare = |what: &'static str| {
             move |error: zenoh::Error| RemoteError::Declare {
@@ -399,6 +402,7 @@ impl OutgoingTrajectory for RemoteLoan<'_> {
 impl ActorLink for RemoteLink {
     type Error = RemoteError;
     type Loan<'a> = RemoteLoan<'a>;
+    type GradientLoan<'a> = NoGradients<RemoteError>;
 
     fn latest_weights(&mut self) -> Result<Option<WeightsView<'_>>, RemoteError> {
         self.weights.latest()
@@ -414,6 +418,17 @@ impl ActorLink for RemoteLink {
 
     fn loan(&mut self, policy_version: u64) -> Result<RemoteLoan<'_>, RemoteError> {
         Ok(self.trajectories.loan(policy_version))
+    }
+
+    /// Gradients are not carried over the network (a run with remote actors cannot
+    /// be an actor-gradients run: `RunConfig::check` refuses it).
+    fn loan_gradient(
+        &mut self,
+        _policy_version: u64,
+    ) -> Result<NoGradients<RemoteError>, RemoteError> {
+        Err(RemoteError::Protocol(
+            "remote actors send trajectories: gradients are not carried over the network".into(),
+        ))
     }
 
     fn learner_present(&self) -> bool {

@@ -345,6 +345,14 @@ pub struct RuntimeConfig {
     /// `None`: local actors only. Absent in older config files.
     #[serde(default)]
     pub listen: Option<String>,
+    /// Each actor computes its rollout's gradient (with the rollout's forward pass
+    /// reused, as the serial trainer does) and sends it instead of the trajectory, as
+    /// the paper's A3C workers do; the learner sums `messages_per_update` of them
+    /// (weighted by environments) and makes one RMSProp step. `learner train
+    /// --actor-gradients`; local actors only. Absent in older config files (false:
+    /// the learner computes the gradients from the trajectories).
+    #[serde(default)]
+    pub actor_gradients: bool,
 }
 
 impl Default for RuntimeConfig {
@@ -361,6 +369,7 @@ impl Default for RuntimeConfig {
             keep_checkpoints: 3,
             max_actors: 8,
             listen: None,
+            actor_gradients: false,
         }
     }
 }
@@ -464,6 +473,13 @@ impl RunConfig {
             runtime.actors,
             fewest_actors..=runtime.max_actors,
         )?;
+        if runtime.actor_gradients && runtime.listen.is_some() {
+            return Err(
+                "runtime.actor_gradients (--actor-gradients) works with local actors only: \
+                 remote actors (--listen) send trajectories, so train them without it"
+                    .into(),
+            );
+        }
         count(
             "runtime.messages_per_update",
             "",

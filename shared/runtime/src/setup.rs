@@ -183,3 +183,27 @@ pub fn training_collector(cfg: &RunConfig, stream_seed: u64) -> Result<RolloutCo
     collector.set_curriculum(cfg.start_curriculum());
     Ok(collector)
 }
+
+/// The learner's hyperparameters for a run, all from its config: the constants of
+/// `cfg.hyperparameters`, the learning rate decaying over `cfg.frames`, the return
+/// mode. (The actors of an actor-gradients run take their loss settings from it too.)
+pub fn learner_config(cfg: &RunConfig) -> learning::update::LearnerConfig {
+    let h = &cfg.hyperparameters;
+    learning::update::LearnerConfig {
+        loss: learning::loss::LossConfig {
+            gamma: h.gamma,
+            entropy_coef: h.entropy_coef,
+            value_coef: h.value_coef,
+            return_mode: cfg.return_mode,
+            rho_bar: h.rho_bar,
+            c_bar: h.c_bar,
+        },
+        optimizer: learning::optim::RmsPropConfig {
+            learning_rate: cfg.learning_rate,
+            alpha: h.rmsprop_alpha,
+            eps: h.rmsprop_eps,
+            max_grad_norm: h.max_grad_norm,
+            total_frames: cfg.frames,
+        },
+    }
+}

@@ -538,3 +538,89 @@ fn activations_of_other_weights_are_never_reused() {
         assert!(!b.forward_reused);
     }
 }
+
+/// The actor-gradients split of an update: the gradient taken where the rollout was
+/// collected (with its activations, or recomputed) and the learner's optimizer step on
+/// it give the update the learner would have made itself, for every model kind.
+#[test]
+fn a_rollout_gradient_applied_by_the_learner_equals_the_learners_own_update() {
+    use learning::update::RolloutGradient;
+    for kind in ModelKind::ALL {
+        let mut own = Learner::new(model(kind), config(), 7);
+        let mut applying = Learner::new(model(kind), config(), 7);
+        let mut gradient = RolloutGradient::new(applying.model(), config().loss);
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        for update in 0..3 {
+            let mut batch = bandit_batch(&own, &mut rng);
+            for (i, done) in batch.dones.iter_mut().enumerate() {
+                *done = (i + update) % 4 == 0;
+            }
+            // An actor's copy of the weights, under the actor's own generation.
+            let actor_params = applying.params().to_vec();
+            let acting = ActingWeights::of(100 + update as u64, &actor_params);
+            let mut activations = rollout_activations(&applying, &batch, acting);
+            // Reuse when the activations hold these weights, recompute otherwise.
+            let reuse = update != 1;
+            if !reuse {
+                activations.clear();
+            }
+            let stats = gradient
+                .compute(
+                    applying.model(),
+                    (&actor_params, acting),
+                    &batch,
+                    &mut activations,
+                    &mut (),
+                )
+                .unwrap();
+            assert_eq!(stats.forward_reused, reuse, "{kind:?} update {update}");
+            assert!(!activations.holds(acting, batch.steps, batch.envs));
+            let b = applying
+                .apply_gradient(
+                    gradient.gradient(),
+                    (batch.frames(), stats.loss),
+                    &batch.policy_versions,
+                    &mut (),
+                )
+                .unwrap();
+            let a = own.update(&batch).unwrap();
+            assert_same_update(
+                &format!("{kind:?} update {update}"),
+                (&a, &b),
+                (&own, &applying),
+            );
+        }
+    }
+}
+
+#[test]
+fn a_shipped_gradient_of_the_wrong_length_or_not_finite_changes_nothing() {
+    let mut learner = Learner::new(model(ModelKind::TcGcn), config(), 7);
+    let before = learner.params().to_vec();
+    let counters = learner.counters();
+    let len = learner.params().len();
+    let short = vec![0.1f32; len - 1];
+    assert!(matches!(
+        learner.apply_gradient(&short, (80, Default::default()), &[0; 16], &mut ()),
+        Err(UpdateError::Optimizer(_))
+    ));
+    let mut poisoned = vec![0.1f32; len];
+    poisoned[len / 2] = f32::INFINITY;
+    assert!(matches!(
+        learner.apply_gradient(&poisoned, (80, Default::default()), &[0; 16], &mut ()),
+        Err(UpdateError::Optimizer(_))
+    ));
+    assert_eq!(learner.params(), &before[..]);
+    assert_eq!(learner.counters(), counters);
+    // A good one moves the weights and counts its frames.
+    let stats = learner
+        .apply_gradient(
+            &vec![0.1f32; len],
+            (80, Default::default()),
+            &[0; 16],
+            &mut (),
+        )
+        .unwrap();
+    assert_eq!(stats.counters.frames, counters.frames + 80);
+    assert_ne!(learner.params(), &before[..]);
+}

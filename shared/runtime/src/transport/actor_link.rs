@@ -15,7 +15,9 @@
 
 use std::time::Duration;
 
-use super::services::{TrajectoryLoan, TrajectoryPublisher, TransportNode, WeightsSubscriber};
+use super::services::{
+    GradientLoan, TrajectoryLoan, TrajectoryPublisher, TransportNode, WeightsSubscriber,
+};
 use super::{
     EpisodeSummary, MessageError, ServiceNames, ShutdownFlag, TrajectoryLayout,
     TrajectoryRegionsMut, TransportConfig, TransportError, WeightsExpectation, WeightsView,
@@ -37,8 +39,48 @@ pub trait OutgoingTrajectory {
     fn send(self) -> Result<usize, Self::Error>;
 }
 
-/// How an actor reaches its learner: weights in, trajectories out, and whether a
-/// learner is there.
+/// One gradient message being written in place (an actor-gradients run; see
+/// [`super::gradient_message`]).
+pub trait OutgoingGradient {
+    /// What a failed send reports.
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// The payload: the loss terms, then the gradient.
+    fn payload_mut(&mut self) -> &mut [f32];
+
+    /// Adds the summary of an episode that ended in the rollout.
+    fn push_episode(&mut self, summary: EpisodeSummary) -> Result<(), MessageError>;
+
+    /// Sends it; returns how many learners got it (0: nobody).
+    fn send(self) -> Result<usize, Self::Error>;
+}
+
+/// The gradient message of a transport that carries none (the network: remote actors
+/// send trajectories); no value of it exists.
+#[derive(Debug)]
+pub struct NoGradients<E> {
+    never: std::convert::Infallible,
+    error: std::marker::PhantomData<E>,
+}
+
+impl<E: std::error::Error + Send + Sync + 'static> OutgoingGradient for NoGradients<E> {
+    type Error = E;
+
+    fn payload_mut(&mut self) -> &mut [f32] {
+        match self.never {}
+    }
+
+    fn push_episode(&mut self, _summary: EpisodeSummary) -> Result<(), MessageError> {
+        match self.never {}
+    }
+
+    fn send(self) -> Result<usize, E> {
+        match self.never {}
+    }
+}
+
+/// How an actor reaches its learner: weights in, trajectories (or their gradients)
+/// out, and whether a learner is there.
 pub trait ActorLink {
     /// What the transport's failures are.
     type Error: std::error::Error + Send + Sync + 'static;
@@ -58,8 +100,19 @@ pub trait ActorLink {
     /// Why the last one was skipped.
     fn last_weights_rejection(&self) -> Option<String>;
 
+    /// A gradient message being written (borrowing the link).
+    type GradientLoan<'a>: OutgoingGradient<Error = Self::Error>
+    where
+        Self: 'a;
+
     /// A message to write the next rollout into, stamped with the acting policy version.
     fn loan(&mut self, policy_version: u64) -> Result<Self::Loan<'_>, Self::Error>;
+
+    /// A message to write the next rollout's gradient into (an actor-gradients run),
+    /// stamped with the policy version it was taken at. A transport that carries no
+    /// gradients refuses.
+    fn loan_gradient(&mut self, policy_version: u64)
+    -> Result<Self::GradientLoan<'_>, Self::Error>;
 
     /// Whether a learner takes trajectories now.
     fn learner_present(&self) -> bool;
@@ -113,6 +166,8 @@ pub struct ActorMessages {
     pub num_actions: u32,
     /// What valid weights look like for its model.
     pub weights: WeightsExpectation,
+    /// It sends its rollouts' gradients (an actor-gradients run), not the trajectories.
+    pub sends_gradients: bool,
 }
 
 impl LocalActorLink {
@@ -126,12 +181,21 @@ impl LocalActorLink {
         let names = ServiceNames::for_run(run_id)?;
         let node = TransportNode::create(&format!("priornav-actor-{}", messages.actor_id))?;
         let services = open_services(&node, &names, config)?;
-        let trajectories = services.trajectory_publisher(
-            messages.actor_id,
-            messages.layout,
-            messages.layout_hash,
-            messages.num_actions,
-        )?;
+        let trajectories = if messages.sends_gradients {
+            services.gradient_publisher(
+                messages.actor_id,
+                messages.layout,
+                (messages.layout_hash, messages.num_actions),
+                messages.weights.len,
+            )?
+        } else {
+            services.trajectory_publisher(
+                messages.actor_id,
+                messages.layout,
+                messages.layout_hash,
+                messages.num_actions,
+            )?
+        };
         let weights = services.weights_subscriber(messages.weights)?;
         Ok(LocalActorLink {
             trajectories,
@@ -157,9 +221,26 @@ impl OutgoingTrajectory for TrajectoryLoan<'_> {
     }
 }
 
+impl OutgoingGradient for GradientLoan<'_> {
+    type Error = TransportError;
+
+    fn payload_mut(&mut self) -> &mut [f32] {
+        GradientLoan::payload_mut(self)
+    }
+
+    fn push_episode(&mut self, summary: EpisodeSummary) -> Result<(), MessageError> {
+        GradientLoan::push_episode(self, summary)
+    }
+
+    fn send(self) -> Result<usize, TransportError> {
+        GradientLoan::send(self)
+    }
+}
+
 impl ActorLink for LocalActorLink {
     type Error = TransportError;
     type Loan<'a> = TrajectoryLoan<'a>;
+    type GradientLoan<'a> = GradientLoan<'a>;
 
     fn latest_weights(&mut self) -> Result<Option<WeightsView<'_>>, TransportError> {
         self.weights.latest()
@@ -175,6 +256,10 @@ impl ActorLink for LocalActorLink {
 
     fn loan(&mut self, policy_version: u64) -> Result<TrajectoryLoan<'_>, TransportError> {
         self.trajectories.loan(policy_version)
+    }
+
+    fn loan_gradient(&mut self, policy_version: u64) -> Result<GradientLoan<'_>, TransportError> {
+        self.trajectories.loan_gradient(policy_version)
     }
 
     fn learner_present(&self) -> bool {

@@ -20,7 +20,8 @@ use std::time::Duration;
 
 use super::services::{TrajectorySubscriber, TransportNode, WeightsPublisher};
 use super::{
-    Expectation, MessageError, ReceivedTrajectory, ServiceNames, TrajectoryView, TransportConfig,
+    Expectation, GRADIENT_MAGIC, GradientExpectation, GradientView, MessageError,
+    ReceivedTrajectory, ServiceNames, TRAJECTORY_MAGIC, TrajectoryView, TransportConfig,
     TransportError, WeightsExpectation, open_services,
 };
 
@@ -29,7 +30,8 @@ use super::{
 /// line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum DropReason {
-    /// Not a trajectory (wrong magic).
+    /// Not the kind of message the run expects (wrong magic: not a trajectory, or in
+    /// an actor-gradients run not a gradient).
     Magic,
     /// Written by an incompatible message version.
     Version,
@@ -183,6 +185,19 @@ impl SequenceGaps {
 pub trait ReceivedMessage {
     /// Validates the message against `expectation` and returns a view that reads it.
     fn view(&self, expectation: &Expectation) -> Result<TrajectoryView<'_>, MessageError>;
+
+    /// Validates the message as a gradient message (an actor-gradients run) and
+    /// returns a view that reads it. A transport that carries only trajectories (the
+    /// network) keeps this default: what it received is not a gradient.
+    fn gradient_view(
+        &self,
+        _expectation: &GradientExpectation,
+    ) -> Result<GradientView<'_>, MessageError> {
+        Err(MessageError::WrongMagic {
+            expected: GRADIENT_MAGIC,
+            got: TRAJECTORY_MAGIC,
+        })
+    }
 }
 
 /// A round of received messages, from every link, in the order they are worked off.
@@ -235,6 +250,13 @@ impl ReceivedMessage for ReceivedTrajectory {
     /// Its own expectation is the subscriber's, the same the learner passes.
     fn view(&self, _expectation: &Expectation) -> Result<TrajectoryView<'_>, MessageError> {
         ReceivedTrajectory::view(self)
+    }
+
+    fn gradient_view(
+        &self,
+        expectation: &GradientExpectation,
+    ) -> Result<GradientView<'_>, MessageError> {
+        ReceivedTrajectory::gradient_view(self, expectation)
     }
 }
 

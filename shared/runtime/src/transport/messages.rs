@@ -308,6 +308,10 @@ pub enum Region {
     BehaviourLogProbs,
     /// [P] flat weights.
     Weights,
+    /// The loss terms of a gradient message.
+    LossTerms,
+    /// [P] a gradient message's gradient.
+    Gradient,
 }
 
 impl std::fmt::Display for Region {
@@ -321,6 +325,8 @@ impl std::fmt::Display for Region {
             Region::Dones => "dones",
             Region::BehaviourLogProbs => "behaviour log-probs",
             Region::Weights => "weights",
+            Region::LossTerms => "loss terms",
+            Region::Gradient => "gradient",
         })
     }
 }
@@ -721,7 +727,7 @@ fn expect_eq(field: &'static str, expected: u64, got: u64) -> Result<(), Message
     Ok(())
 }
 
-fn check_finite(region: Region, values: &[f32]) -> Result<(), MessageError> {
+pub(super) fn check_finite(region: Region, values: &[f32]) -> Result<(), MessageError> {
     // Fast path: one branch-free pass; the slow search only runs on a bad message.
     if values.iter().all(|v| v.is_finite()) {
         return Ok(());
@@ -789,7 +795,7 @@ fn check_episode(
 
 /// The checks every message starts with: magic (what kind of message), format version,
 /// and layout hash (which model and observation layout it belongs to).
-fn check_identity(
+pub(super) fn check_identity(
     (magic, expected_magic): (u64, u64),
     version: u32,
     (layout_hash, expected_hash): (u64, u64),
@@ -815,6 +821,48 @@ fn check_identity(
     Ok(())
 }
 
+/// The header checks a trajectory and the gradient of one share, after its identity:
+/// T, E, V, C and |A| against what the receiver expects, their bounds, and the episode
+/// table (count and every summary). Returns the header's layout.
+pub(super) fn check_rollout_header(
+    header: &TrajectoryHeader,
+    want: &TrajectoryLayout,
+    num_actions: u32,
+) -> Result<TrajectoryLayout, MessageError> {
+    expect_eq("steps", want.steps as u64, header.steps as u64)?;
+    expect_eq("envs", want.envs as u64, header.envs as u64)?;
+    expect_eq(
+        "visual_len",
+        want.visual_len as u64,
+        header.visual_len as u64,
+    )?;
+    expect_eq(
+        "scores_len",
+        want.scores_len as u64,
+        header.scores_len as u64,
+    )?;
+    expect_eq("num_actions", num_actions as u64, header.num_actions as u64)?;
+    // Re-check the bounds: the expectation itself may have been built by hand.
+    let layout = TrajectoryLayout::new(
+        header.steps as usize,
+        header.envs as usize,
+        header.visual_len as usize,
+        header.scores_len as usize,
+    )?;
+    let max_episodes = layout.step_rows().min(MAX_EPISODES_PER_MESSAGE);
+    if header.episode_count as usize > max_episodes {
+        return Err(MessageError::TooManyEpisodes {
+            count: header.episode_count as usize,
+            max: max_episodes,
+        });
+    }
+    let max_actions = max_episode_actions();
+    for (index, episode) in header.episodes().iter().enumerate() {
+        check_episode(index, episode, max_actions)?;
+    }
+    Ok(layout)
+}
+
 /// Checks a received trajectory and returns a view of it. Checks, in order: magic,
 /// version, layout hash, T/E/V/C/|A| against `expected`, bounds, payload length,
 /// episode table, then every payload value (finite floats, actions < |A|, targets < 53,
@@ -829,47 +877,12 @@ pub fn validate<'a>(
         header.version,
         (header.layout_hash, expected.layout_hash),
     )?;
-    let want = &expected.layout;
-    expect_eq("steps", want.steps as u64, header.steps as u64)?;
-    expect_eq("envs", want.envs as u64, header.envs as u64)?;
-    expect_eq(
-        "visual_len",
-        want.visual_len as u64,
-        header.visual_len as u64,
-    )?;
-    expect_eq(
-        "scores_len",
-        want.scores_len as u64,
-        header.scores_len as u64,
-    )?;
-    expect_eq(
-        "num_actions",
-        expected.num_actions as u64,
-        header.num_actions as u64,
-    )?;
-    // Re-check the bounds: the expectation itself may have been built by hand.
-    let layout = TrajectoryLayout::new(
-        header.steps as usize,
-        header.envs as usize,
-        header.visual_len as usize,
-        header.scores_len as usize,
-    )?;
+    let layout = check_rollout_header(header, &expected.layout, expected.num_actions)?;
     if payload.len() != layout.total_len() {
         return Err(MessageError::PayloadLength {
             expected: layout.total_len(),
             got: payload.len(),
         });
-    }
-    let max_episodes = layout.step_rows().min(MAX_EPISODES_PER_MESSAGE);
-    if header.episode_count as usize > max_episodes {
-        return Err(MessageError::TooManyEpisodes {
-            count: header.episode_count as usize,
-            max: max_episodes,
-        });
-    }
-    let max_actions = max_episode_actions();
-    for (index, episode) in header.episodes().iter().enumerate() {
-        check_episode(index, episode, max_actions)?;
     }
 
     let regions = layout.split(payload);

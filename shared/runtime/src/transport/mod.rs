@@ -51,6 +51,8 @@
 //! - [`learner_link`]: the learner's side of any transport ([`learner_link::LearnerLink`]),
 //!   drop reasons and sequence gaps, and its shared-memory implementation.
 //! - [`messages`]: headers, payload layout, `TrajectoryView`, validation, `MessageError`.
+//! - [`gradient_message`]: what an actor of an actor-gradients run sends instead of
+//!   its trajectory (the rollout's gradient, on the trajectory service), its validation.
 //! - [`batch_mapping`]: message <-> batch, both directions (collect into a loaned
 //!   message; copy a validated message into its slot of the update batch).
 //! - [`services`]: names, the wiring function, the four port types, dead-node cleanup.
@@ -61,6 +63,7 @@
 pub mod actor_link;
 pub mod batch_mapping;
 pub mod domain;
+pub mod gradient_message;
 pub mod learner_link;
 pub mod messages;
 pub mod services;
@@ -69,6 +72,10 @@ pub mod shutdown;
 
 pub use batch_mapping::{BatchCopyError, copy_message_into_batch};
 pub use domain::ValueDomain;
+pub use gradient_message::{
+    GRADIENT_MAGIC, GradientExpectation, GradientView, LOSS_TERMS, encode_loss_terms,
+    gradient_payload_len, validate_gradient,
+};
 pub use messages::{
     EpisodeSummary, Expectation, MAX_ENV_STEPS_PER_MESSAGE, MAX_EPISODES_PER_MESSAGE,
     MESSAGE_VERSION, MessageError, Region, TRAJECTORY_MAGIC, TrajectoryHeader, TrajectoryLayout,
@@ -76,7 +83,7 @@ pub use messages::{
     WeightsView, decode_index, encode_index, validate, validate_weights,
 };
 pub use services::{
-    DeadNodeCleanup, Ipc, ReceivedTrajectory, ServiceNames, Services, TrajectoryLoan,
+    DeadNodeCleanup, GradientLoan, Ipc, ReceivedTrajectory, ServiceNames, Services, TrajectoryLoan,
     TrajectoryPublisher, TrajectorySubscriber, TransportConfig, TransportNode, WeightsPublisher,
     WeightsSubscriber, cleanup_dead_nodes, open_services,
 };

@@ -95,9 +95,16 @@ impl TransportConfig {
     /// preallocates subscribers × (buffer + borrowed) + history (0) + loaned (1)
     /// samples of the message size (header + payload).
     pub fn trajectory_memory_bytes(&self, layout: &TrajectoryLayout) -> usize {
+        self.rollout_message_memory_bytes(layout.total_len())
+    }
+
+    /// [`TransportConfig::trajectory_memory_bytes`] for messages of `payload_len`
+    /// floats on the trajectory service (a trajectory's, or a gradient's in an
+    /// actor-gradients run: [`super::gradient_message::gradient_payload_len`]).
+    pub fn rollout_message_memory_bytes(&self, payload_len: usize) -> usize {
         let samples =
             self.trajectory_subscribers() * (self.trajectory_buffer + self.trajectory_borrowed) + 1;
-        samples * (size_of::<TrajectoryHeader>() + layout.total_len() * size_of::<f32>())
+        samples * (size_of::<TrajectoryHeader>() + payload_len * size_of::<f32>())
     }
 
     /// Shared memory the learner's weights publisher maps, in bytes: subscribers ×
@@ -342,6 +349,45 @@ impl Services {
         layout_hash: u64,
         num_actions: u32,
     ) -> Result<TrajectoryPublisher, TransportError> {
+        let sender = RolloutSender {
+            actor_id,
+            layout,
+            layout_hash,
+            num_actions,
+        };
+        self.rollout_publisher(sender, OutgoingPayload::Trajectories)
+    }
+
+    /// An actor's publisher of gradient messages (an actor-gradients run) on the
+    /// trajectory service: the gradients of rollouts of `layout` for a model of
+    /// `num_params` parameters ([`super::gradient_message`]).
+    pub fn gradient_publisher(
+        &self,
+        actor_id: u32,
+        layout: TrajectoryLayout,
+        (layout_hash, num_actions): (u64, u32),
+        num_params: usize,
+    ) -> Result<TrajectoryPublisher, TransportError> {
+        let sender = RolloutSender {
+            actor_id,
+            layout,
+            layout_hash,
+            num_actions,
+        };
+        self.rollout_publisher(sender, OutgoingPayload::Gradients { num_params })
+    }
+
+    fn rollout_publisher(
+        &self,
+        sender: RolloutSender,
+        payload: OutgoingPayload,
+    ) -> Result<TrajectoryPublisher, TransportError> {
+        let RolloutSender {
+            actor_id,
+            layout,
+            layout_hash,
+            num_actions,
+        } = sender;
         let send_timeout = self.config.send_timeout;
         // Bounded backpressure: retry while the learner's queue is full, for at most
         // `send_timeout`, then drop the sample for that learner only (send() reports
@@ -360,7 +406,7 @@ impl Services {
         let publisher = self
             .trajectories
             .publisher_builder()
-            .initial_max_slice_len(layout.total_len())
+            .initial_max_slice_len(payload.len(&layout))
             .max_loaned_samples(1)
             .set_backpressure_handler(handler)
             .create()
@@ -376,6 +422,7 @@ impl Services {
             layout_hash,
             actor_id,
             num_actions,
+            payload,
             next_sequence: 0,
         })
     }
@@ -500,7 +547,37 @@ pub struct TrajectoryPublisher {
     layout_hash: u64,
     actor_id: u32,
     num_actions: u32,
+    payload: OutgoingPayload,
     next_sequence: u64,
+}
+
+/// Who sends on the trajectory service and the rollouts it sends of.
+#[derive(Clone, Copy, Debug)]
+struct RolloutSender {
+    actor_id: u32,
+    layout: TrajectoryLayout,
+    layout_hash: u64,
+    num_actions: u32,
+}
+
+/// What a publisher on the trajectory service sends: trajectories, or (an
+/// actor-gradients run) the gradients of them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum OutgoingPayload {
+    Trajectories,
+    Gradients { num_params: usize },
+}
+
+impl OutgoingPayload {
+    /// Floats per message.
+    fn len(self, layout: &TrajectoryLayout) -> usize {
+        match self {
+            OutgoingPayload::Trajectories => layout.total_len(),
+            OutgoingPayload::Gradients { num_params } => {
+                super::gradient_message::gradient_payload_len(num_params)
+            }
+        }
+    }
 }
 
 impl TrajectoryPublisher {
@@ -508,16 +585,60 @@ impl TrajectoryPublisher {
     /// NaN, so a region the caller forgets to write makes the receiver refuse the
     /// message instead of training on stale data.
     pub fn loan(&mut self, policy_version: u64) -> Result<TrajectoryLoan<'_>, TransportError> {
+        if self.payload != OutgoingPayload::Trajectories {
+            return Err(TransportError::Loan {
+                service: self.services.names.trajectories.clone(),
+                message: "this publisher sends gradients, not trajectories".into(),
+            });
+        }
+        let sample = self.loan_stamped(TRAJECTORY_MAGIC, policy_version)?;
+        Ok(TrajectoryLoan {
+            sample,
+            layout: self.layout,
+            next_sequence: &mut self.next_sequence,
+            service: &self.services.names.trajectories,
+        })
+    }
+
+    /// Loans the next gradient message's sample (a publisher made by
+    /// [`Services::gradient_publisher`]), stamped with the policy version the rollout
+    /// acted with. Every payload float starts as NaN, so a gradient left unwritten is
+    /// refused by the learner.
+    pub fn loan_gradient(
+        &mut self,
+        policy_version: u64,
+    ) -> Result<GradientLoan<'_>, TransportError> {
+        if self.payload == OutgoingPayload::Trajectories {
+            return Err(TransportError::Loan {
+                service: self.services.names.trajectories.clone(),
+                message: "this publisher sends trajectories, not gradients".into(),
+            });
+        }
+        let sample = self.loan_stamped(super::gradient_message::GRADIENT_MAGIC, policy_version)?;
+        Ok(GradientLoan {
+            sample,
+            next_sequence: &mut self.next_sequence,
+            service: &self.services.names.trajectories,
+        })
+    }
+
+    /// A NaN-filled sample of this publisher's payload length with a header stamped
+    /// with `magic`, this actor, the next sequence number and `policy_version`.
+    fn loan_stamped(
+        &mut self,
+        magic: u64,
+        policy_version: u64,
+    ) -> Result<SampleMut<Ipc, [f32], TrajectoryHeader>, TransportError> {
         let uninit = self
             .publisher
-            .loan_slice_uninit(self.layout.total_len())
+            .loan_slice_uninit(self.payload.len(&self.layout))
             .map_err(|error| TransportError::Loan {
                 service: self.services.names.trajectories.clone(),
                 message: error.to_string(),
             })?;
         let mut sample = uninit.write_from_fn(|_| f32::NAN);
         let header = sample.user_header_mut();
-        header.magic = TRAJECTORY_MAGIC;
+        header.magic = magic;
         header.version = MESSAGE_VERSION;
         header.layout_hash = self.layout_hash;
         header.actor_id = self.actor_id;
@@ -530,12 +651,7 @@ impl TrajectoryPublisher {
         header.scores_len = self.layout.scores_len as u32;
         header.num_actions = self.num_actions;
         header.episode_count = 0;
-        Ok(TrajectoryLoan {
-            sample,
-            layout: self.layout,
-            next_sequence: &mut self.next_sequence,
-            service: &self.services.names.trajectories,
-        })
+        Ok(sample)
     }
 
     /// Waits until at least one learner subscribes (or `timeout` passes, or shutdown is
@@ -613,6 +729,38 @@ impl TrajectoryLoan<'_> {
     /// Sends the sample; returns how many subscribers received it (0: nobody listening
     /// yet, or the learner's queue stayed full for `send_timeout`). The sequence number
     /// advances either way, so a receiver sees lost messages as gaps.
+    pub fn send(self) -> Result<usize, TransportError> {
+        *self.next_sequence += 1;
+        self.sample.send().map_err(|error| TransportError::Send {
+            service: self.service.to_string(),
+            message: error.to_string(),
+        })
+    }
+}
+
+/// A loaned gradient message: write the loss terms and the gradient in place, add
+/// the rollout's episode summaries, send. Dropping it without sending returns the
+/// sample unsent.
+#[derive(Debug)]
+pub struct GradientLoan<'p> {
+    sample: SampleMut<Ipc, [f32], TrajectoryHeader>,
+    next_sequence: &'p mut u64,
+    service: &'p str,
+}
+
+impl GradientLoan<'_> {
+    /// The payload: [`super::gradient_message::LOSS_TERMS`] loss terms, then the
+    /// gradient (see [`super::gradient_message`]).
+    pub fn payload_mut(&mut self) -> &mut [f32] {
+        self.sample.payload_mut()
+    }
+
+    /// Records an episode that ended in the rollout.
+    pub fn push_episode(&mut self, summary: EpisodeSummary) -> Result<(), MessageError> {
+        self.sample.user_header_mut().push_episode(summary)
+    }
+
+    /// Sends the sample, as [`TrajectoryLoan::send`] does.
     pub fn send(self) -> Result<usize, TransportError> {
         *self.next_sequence += 1;
         self.sample.send().map_err(|error| TransportError::Send {
@@ -728,6 +876,19 @@ impl ReceivedTrajectory {
             self.sample.user_header(),
             self.sample.payload(),
             &self.expectation,
+        )
+    }
+
+    /// Validates the message as a gradient message (an actor-gradients run) and
+    /// returns a view that reads it in place.
+    pub fn gradient_view(
+        &self,
+        expected: &super::gradient_message::GradientExpectation,
+    ) -> Result<super::gradient_message::GradientView<'_>, MessageError> {
+        super::gradient_message::validate_gradient(
+            self.sample.user_header(),
+            self.sample.payload(),
+            expected,
         )
     }
 

@@ -26,7 +26,8 @@ const ICEORYX_PREFIX: &str = "iox2";
 pub struct SharedMemoryNeed {
     /// Actor processes, each with a trajectory publisher.
     pub actors: usize,
-    /// One actor's trajectory queues, bytes.
+    /// One actor's queues on the trajectory service (trajectories, or gradients in an
+    /// actor-gradients run), bytes.
     pub per_actor: u64,
     /// The learner's weights publisher, bytes.
     pub weights: u64,
@@ -51,7 +52,12 @@ pub fn shared_memory_bytes(cfg: &RunConfig) -> anyhow::Result<SharedMemoryNeed> 
     let transport = cfg.runtime.transport_config();
     Ok(SharedMemoryNeed {
         actors: cfg.runtime.actors,
-        per_actor: transport.trajectory_memory_bytes(&layout) as u64,
+        per_actor: if cfg.runtime.actor_gradients {
+            let payload = super::gradient_payload_len(model.layout().len());
+            transport.rollout_message_memory_bytes(payload) as u64
+        } else {
+            transport.trajectory_memory_bytes(&layout) as u64
+        },
         weights: transport.weights_memory_bytes(model.layout().len()) as u64,
     })
 }
