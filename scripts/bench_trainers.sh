@@ -3,8 +3,11 @@
 #   serial     learner train --serial --envs 2E          (one run, the update's default threads)
 #   two-serial two of those at the same time             (what scripts/reproduce.sh does)
 #   multi      learner train --skip-eval                 (2 actors x E envs: the same batch)
-# and the ratios: multi / serial (target >= 1.6) and multi / two-serial summed
-# frames/s (target >= 0.85). Wall time is end to end, start-up included.
+#   gradients  learner train --skip-eval --actor-gradients (the same, the actors take the
+#              gradients, reusing their rollouts' forward passes)
+# and the ratios of each multi-process trainer: against serial (issue #24's targets:
+# >= 1.9) and against two serial runs' summed frames/s (>= 0.97). Wall time is end to
+# end, start-up included.
 #
 # With --compare OLD, instead: the serial trainer of OLD (another learner binary, for
 # example one built from an earlier commit) and of this one, twice each, alternating
@@ -82,12 +85,21 @@ t0=$(now)
 "$LEARNER" train --skip-eval --actors 2 "${common[@]}" --envs "$ENVS" --run-dir "$work/multi" >"$work/multi.log" 2>&1
 multi_s=$(elapsed "$t0" "$(now)")
 
+t0=$(now)
+"$LEARNER" train --skip-eval --actors 2 --actor-gradients "${common[@]}" --envs "$ENVS" \
+    --run-dir "$work/gradients" >"$work/gradients.log" 2>&1
+gradients_s=$(elapsed "$t0" "$(now)")
+
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
 echo "$ROOM $MODEL, $FRAMES frames, batch $((2 * ENVS)) environments x T per update"
 printf '%-44s %8.1f s %8.0f frames/s\n' "serial (--envs $((2 * ENVS)))" "$serial_s" "$(echo "$FRAMES / $serial_s" | bc -l)"
 printf '%-44s %8.1f s %8.0f frames/s summed\n' "two serial runs at once" "$pair_s" "$(echo "2 * $FRAMES / $pair_s" | bc -l)"
 printf '%-44s %8.1f s %8.0f frames/s\n' "multi-process (2 actors x $ENVS envs)" "$multi_s" "$(echo "$FRAMES / $multi_s" | bc -l)"
-printf '(a) multi / serial:              %.2fx (target >= 1.6)\n' "$(echo "$serial_s / $multi_s" | bc -l)"
-printf '(b) multi / two serial (summed): %.2fx (target >= 0.85)\n' "$(echo "$pair_s / (2 * $multi_s)" | bc -l)"
+printf '%-44s %8.1f s %8.0f frames/s\n' "actor gradients (2 actors x $ENVS envs)" "$gradients_s" "$(echo "$FRAMES / $gradients_s" | bc -l)"
+printf '(a) multi / serial:                        %.2fx\n' "$(echo "$serial_s / $multi_s" | bc -l)"
+printf '(b) multi / two serial (summed):           %.2fx\n' "$(echo "$pair_s / (2 * $multi_s)" | bc -l)"
+printf '(a) actor gradients / serial:              %.2fx (target >= 1.9)\n' "$(echo "$serial_s / $gradients_s" | bc -l)"
+printf '(b) actor gradients / two serial (summed): %.2fx (target >= 0.97)\n' "$(echo "$pair_s / (2 * $gradients_s)" | bc -l)"
 grep -h "^time:" "$work/serial.log" | sed 's/^/serial /'
 grep -h "supervisor:   " "$work/multi.log" | sed 's/^supervisor:  /multi/'
+grep -h "supervisor:   " "$work/gradients.log" | sed 's/^supervisor:  /gradients/'

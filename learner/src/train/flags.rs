@@ -866,6 +866,31 @@ mod tests {
     }
 
     #[test]
+    fn actor_gradients_are_refused_with_remote_actors_and_kept_in_the_config() {
+        let dir = TempDir::new("config-actor-gradients");
+        let both = dir.write(
+            "both.json",
+            r#"{"runtime": {"actor_gradients": true, "listen": "tcp/127.0.0.1:7447"}}"#,
+        );
+        let err = resolve_given(&["--config", &both]).unwrap_err();
+        assert!(
+            err.contains("runtime.actor_gradients") && err.contains("--listen"),
+            "{err}"
+        );
+        let local = dir.write("local.json", r#"{"runtime": {"actor_gradients": true}}"#);
+        let cfg = resolve_given(&["--config", &local]).unwrap();
+        assert!(cfg.runtime.actor_gradients);
+        // Absent (an older config.json): the learner computes the gradients.
+        let older = dir.write("older.json", r#"{"runtime": {"actors": 2}}"#);
+        assert!(
+            !resolve_given(&["--config", &older])
+                .unwrap()
+                .runtime
+                .actor_gradients
+        );
+    }
+
+    #[test]
     fn bad_config_files_are_refused_naming_the_key() {
         let dir = TempDir::new("config-bad");
         for (name, text, expected) in [

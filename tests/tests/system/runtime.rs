@@ -557,3 +557,101 @@ fn two_runs_at_once_do_not_interfere() {
         "the 10-frame run's counts are told apart from 21-frame messages: {small_rows:?}"
     );
 }
+
+/// An actor-gradients run (`runtime.actor_gradients`): the actors send their rollouts'
+/// gradients, the learner applies them. The updates advance with exactly one message's
+/// frames each (one message per update), the actor follows the weights, a trajectory
+/// sent to such a learner is dropped as the wrong kind of message, a gradient message
+/// with a NaN is dropped as non-finite, a killed actor's successor carries on, and the
+/// final checkpoint holds finite weights at the final update.
+#[test]
+fn an_actor_gradients_run_applies_the_actors_gradients_and_refuses_anything_else() {
+    let mut run = TestRun::new("actor-gradients");
+    run.config.runtime.actor_gradients = true;
+    run.write_config();
+    let learner = run.spawn_learner_serve("learner");
+    let actor = run.spawn_actor("actor", 0);
+    let first = run
+        .wait_for_metrics(STARTUP, |row| row.updates() >= 10)
+        .unwrap_or_else(|| panic!("no updates within {STARTUP:?}:\n{}", run.all_logs()));
+    assert!(
+        run.log(learner)
+            .contains("gradients computed by the actors"),
+        "{}",
+        run.all_logs()
+    );
+    assert_frames_are_own_messages(&run);
+    // As for trajectories (learner_and_actor_stream_checkpoint_and_stop_cleanly): an
+    // actor that kept version 0 would lag by about the update count.
+    let later = run
+        .wait_for_metrics(STARTUP, |row| row.updates() >= first.updates() + 20)
+        .unwrap_or_else(|| panic!("updates stopped at {first:?}:\n{}", run.all_logs()));
+    assert!(
+        later.get("policy_lag_max") <= 8.0,
+        "policy lag {}:\n{}",
+        later.get("policy_lag_max"),
+        run.all_logs()
+    );
+
+    // A valid trajectory is not a gradient; a gradient with a NaN is refused.
+    let cfg = &run.config;
+    let model = runtime::setup::model_for_run(cfg).expect("the run's model");
+    let dims = *model.dims();
+    let expectation = Expectation {
+        layout_hash: model.layout().layout_hash(),
+        layout: TrajectoryLayout::new(
+            cfg.rollout,
+            cfg.envs,
+            dims.visual_len,
+            dims.detections_len(),
+        )
+        .unwrap(),
+        num_actions: dims.num_actions as u32,
+        domain: ValueDomain::navigation(dims.num_actions as usize),
+    };
+    let (trajectory_header, trajectory) = valid_message(&expectation, 0);
+    let mut gradient_header = trajectory_header.clone();
+    gradient_header.magic = runtime::transport::GRADIENT_MAGIC;
+    let mut gradient = vec![0.0f32; runtime::transport::gradient_payload_len(model.layout().len())];
+    gradient[runtime::transport::LOSS_TERMS + 3] = f32::NAN;
+    let rogue = RoguePublisher::open(&run, trajectory.len().max(gradient.len()));
+    let messages: [(&TrajectoryHeader, &[f32], &str); 2] = [
+        (&trajectory_header, &trajectory, "| dropped 1 (magic 1)"),
+        (
+            &gradient_header,
+            &gradient,
+            "| dropped 2 (magic 1, non-finite 1)",
+        ),
+    ];
+    for (header, payload, counted) in messages {
+        rogue.send(header, payload);
+        assert!(
+            wait_until(STARTUP, || last_progress_line(&run.log(learner))
+                .is_some_and(|line| line.contains(counted))),
+            "never counted ({counted:?}):\n{}",
+            run.all_logs()
+        );
+    }
+    drop(rogue);
+
+    // A killed actor's successor carries on from the newest weights.
+    run.signal(actor, "KILL");
+    assert!(
+        run.wait_exit(actor, SHUTDOWN).is_some(),
+        "the actor survived SIGKILL"
+    );
+    let before = run.last_metrics().expect("metrics").updates();
+    let successor = run.spawn_actor("actor-again", 0);
+    let after = run
+        .wait_for_metrics(STARTUP, |row| row.updates() >= before + 20)
+        .unwrap_or_else(|| panic!("no updates after the restart:\n{}", run.all_logs()));
+    assert!(after.frames() > later.frames());
+    assert_frames_are_own_messages(&run);
+
+    run.interrupt_and_expect_clean_exit(successor, SHUTDOWN);
+    run.interrupt_and_expect_clean_exit(learner, SHUTDOWN);
+    let (updates, path) = run.checkpoints().pop().expect("final checkpoint");
+    let checkpoint = Checkpoint::read(&path, model.layout().layout_hash()).expect("it reads");
+    assert_eq!(checkpoint.counters.updates, updates);
+    assert!(checkpoint.params.iter().all(|w| w.is_finite()));
+}
