@@ -310,27 +310,22 @@ where
             let mut regions = loan.regions();
             self.actor.rollout(&mut regions, &mut self.watch)?
         };
-        for record in finished {
-            self.counters.episodes += 1;
-            let pushed =
-                EpisodeSummary::of_record(record).is_some_and(|s| loan.push_episode(s).is_ok());
-            if !pushed {
-                self.counters.summaries_dropped += 1;
-            }
-        }
+        summarise_episodes(finished, &mut self.counters, |s| loan.push_episode(s));
         self.counters.frames = self.actor.frames();
         self.watch.switch("send");
-        match loan.send() {
-            Ok(recipients) => Ok(recipients),
-            // A send can fail inside iceoryx2 while the learner's port is being torn
-            // down (seen when SIGINT reaches the actor and the learner at the same
-            // moment). The trajectory is lost like one that reached nobody: count it
-            // as undelivered and let the learner-recovery path decide, never exit 1.
-            Err(error) => {
-                self.log(&format!("send failed, counted as undelivered: {error}"));
-                Ok(0)
-            }
-        }
+        let sent = loan.send();
+        Ok(self.recipients(sent))
+    }
+
+    /// How many learners a send reached. A send can fail inside iceoryx2 while the
+    /// learner's port is being torn down (seen when SIGINT reaches the actor and the
+    /// learner at the same moment): the message is lost like one that reached nobody,
+    /// counted as undelivered, and the learner-recovery path decides; never exit 1.
+    fn recipients(&self, sent: Result<usize, L::Error>) -> usize {
+        sent.unwrap_or_else(|error| {
+            self.log(&format!("send failed, counted as undelivered: {error}"));
+            0
+        })
     }
 
     /// An actor-gradients run's step: one rollout into the actor's own batch, its
@@ -347,24 +342,13 @@ where
             terms.copy_from_slice(&encode_loss_terms(&loss));
             gradient.copy_from_slice(self.actor.gradient());
         }
-        for record in self.actor.finished() {
-            self.counters.episodes += 1;
-            let pushed =
-                EpisodeSummary::of_record(record).is_some_and(|s| loan.push_episode(s).is_ok());
-            if !pushed {
-                self.counters.summaries_dropped += 1;
-            }
-        }
+        summarise_episodes(self.actor.finished(), &mut self.counters, |s| {
+            loan.push_episode(s)
+        });
         self.counters.frames = self.actor.frames();
         self.watch.switch("send");
-        match loan.send() {
-            Ok(recipients) => Ok(recipients),
-            // As for a trajectory (see `send_rollout`).
-            Err(error) => {
-                self.log(&format!("send failed, counted as undelivered: {error}"));
-                Ok(0)
-            }
-        }
+        let sent = loan.send();
+        Ok(self.recipients(sent))
     }
 
     fn print_status_if_due(&mut self) {
@@ -452,6 +436,22 @@ where
             self.print_status_if_due();
         }
         Ok(ActorExit::Shutdown)
+    }
+}
+
+/// Adds the summary of every episode in `finished` to the outgoing message through
+/// `push`, counting the episodes and those that could not be summarised.
+fn summarise_episodes(
+    finished: &[sim::metrics::EpisodeRecord],
+    counters: &mut ActorCounters,
+    mut push: impl FnMut(EpisodeSummary) -> Result<(), runtime::transport::MessageError>,
+) {
+    for record in finished {
+        counters.episodes += 1;
+        let pushed = EpisodeSummary::of_record(record).is_some_and(|s| push(s).is_ok());
+        if !pushed {
+            counters.summaries_dropped += 1;
+        }
     }
 }
 

@@ -349,22 +349,13 @@ fn valid_message(expectation: &Expectation, sequence: u64) -> (Box<TrajectoryHea
     (header, payload)
 }
 
-#[test]
-fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
-    let mut run = TestRun::new("rogue");
-    run.write_config();
-    let learner = run.spawn_learner_serve("learner");
-    let actor = run.spawn_actor("actor", 0);
-    let before = run
-        .wait_for_metrics(STARTUP, |row| row.updates() >= 5)
-        .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
-
+/// The run's model and what its learner expects of a trajectory.
+fn trajectory_expectation(run: &TestRun) -> (learning::Model<f32>, Expectation) {
     let cfg = &run.config;
     let model = runtime::setup::model_for_run(cfg).expect("the run's model");
     let dims = *model.dims();
-    let layout_hash = model.layout().layout_hash();
     let expectation = Expectation {
-        layout_hash,
+        layout_hash: model.layout().layout_hash(),
         layout: TrajectoryLayout::new(
             cfg.rollout,
             cfg.envs,
@@ -375,6 +366,21 @@ fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
         num_actions: dims.num_actions as u32,
         domain: ValueDomain::navigation(dims.num_actions as usize),
     };
+    (model, expectation)
+}
+
+#[test]
+fn malformed_trajectories_are_dropped_by_reason_and_training_goes_on() {
+    let mut run = TestRun::new("rogue");
+    run.write_config();
+    let learner = run.spawn_learner_serve("learner");
+    let actor = run.spawn_actor("actor", 0);
+    let before = run
+        .wait_for_metrics(STARTUP, |row| row.updates() >= 5)
+        .unwrap_or_else(|| panic!("no updates:\n{}", run.all_logs()));
+
+    let (model, expectation) = trajectory_expectation(&run);
+    let layout_hash = model.layout().layout_hash();
     let layout = expectation.layout;
     let (valid_header, valid_payload) = valid_message(&expectation, 0);
     validate(&valid_header, &valid_payload, &expectation).expect("the base message is valid");
@@ -594,21 +600,7 @@ fn an_actor_gradients_run_applies_the_actors_gradients_and_refuses_anything_else
     );
 
     // A valid trajectory is not a gradient; a gradient with a NaN is refused.
-    let cfg = &run.config;
-    let model = runtime::setup::model_for_run(cfg).expect("the run's model");
-    let dims = *model.dims();
-    let expectation = Expectation {
-        layout_hash: model.layout().layout_hash(),
-        layout: TrajectoryLayout::new(
-            cfg.rollout,
-            cfg.envs,
-            dims.visual_len,
-            dims.detections_len(),
-        )
-        .unwrap(),
-        num_actions: dims.num_actions as u32,
-        domain: ValueDomain::navigation(dims.num_actions as usize),
-    };
+    let (model, expectation) = trajectory_expectation(&run);
     let (trajectory_header, trajectory) = valid_message(&expectation, 0);
     let mut gradient_header = trajectory_header.clone();
     gradient_header.magic = runtime::transport::GRADIENT_MAGIC;
