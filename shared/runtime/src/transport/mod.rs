@@ -55,7 +55,8 @@
 //!   its trajectory (the rollout's gradient, on the trajectory service), its validation.
 //! - [`batch_mapping`]: message <-> batch, both directions (collect into a loaned
 //!   message; copy a validated message into its slot of the update batch).
-//! - [`services`]: names, the wiring function, the four port types, dead-node cleanup.
+//! - [`services`]: names, the wiring function, the four port types (the weights ports in
+//!   `services/weights_ports.rs`), dead-node cleanup.
 //! - [`shared_memory`]: what a run's services will map in `/dev/shm` (checked before
 //!   a run starts) and what a stopped run left there.
 //! - [`shutdown`]: `ShutdownFlag` (SIGINT/SIGTERM through signal-hook).
