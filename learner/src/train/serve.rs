@@ -57,8 +57,8 @@ use runtime::transport::learner_link::{
     LearnerLink, LinkActors, LocalLearnerLink, ReceivedMessage, Round, describe_actors,
 };
 use runtime::transport::{
-    Expectation, GradientExpectation, GradientView, ShutdownFlag, TrajectoryLayout, ValueDomain,
-    WeightsExpectation, copy_message_into_batch,
+    Expectation, GradientExpectation, GradientView, LOSS_TERMS, ShutdownFlag, TrajectoryLayout,
+    ValueDomain, WeightsExpectation, copy_message_into_batch, loss_from_terms,
 };
 use sim::metrics::EpisodeWindow;
 use std::collections::VecDeque;
@@ -156,7 +156,8 @@ fn save_timing(watch: &Stopwatch, frames: u64, run_dir: &RunDir) {
 /// version each environment acted with.
 struct GradientSum {
     gradient: Vec<f32>,
-    loss: LossStats,
+    /// The loss terms in the message's order ([`runtime::transport::loss_terms`]).
+    loss_terms: [f64; LOSS_TERMS],
     envs: usize,
     frames: u64,
     policy_versions: Vec<u64>,
@@ -166,7 +167,7 @@ impl GradientSum {
     fn new(num_params: usize) -> GradientSum {
         GradientSum {
             gradient: vec![0.0; num_params],
-            loss: LossStats::default(),
+            loss_terms: [0.0; LOSS_TERMS],
             envs: 0,
             frames: 0,
             policy_versions: Vec::new(),
@@ -179,19 +180,8 @@ impl GradientSum {
         for (sum, g) in self.gradient.iter_mut().zip(view.gradient()) {
             *sum += weight * g;
         }
-        let loss = view.loss();
-        let weight = envs as f64;
-        let terms = [
-            (&mut self.loss.total, loss.total),
-            (&mut self.loss.policy_loss, loss.policy_loss),
-            (&mut self.loss.value_loss, loss.value_loss),
-            (&mut self.loss.entropy, loss.entropy),
-            (&mut self.loss.mean_entropy, loss.mean_entropy),
-            (&mut self.loss.mean_advantage, loss.mean_advantage),
-            (&mut self.loss.mean_rho, loss.mean_rho),
-        ];
-        for (sum, term) in terms {
-            *sum += weight * term;
+        for (sum, term) in self.loss_terms.iter_mut().zip(view.loss_terms()) {
+            *sum += envs as f64 * term;
         }
         self.envs += envs;
         self.frames += view.frames();
@@ -199,30 +189,20 @@ impl GradientSum {
             .extend(std::iter::repeat_n(view.policy_version(), envs));
     }
 
-    /// Turns the weighted sums into weighted means (once every message is in).
-    fn finish(&mut self) {
+    /// Turns the weighted sums into weighted means (once every message is in) and
+    /// returns the update's loss.
+    fn finish(&mut self) -> LossStats {
         let envs = self.envs.max(1);
         let share = 1.0 / envs as f32;
         for g in &mut self.gradient {
             *g *= share;
         }
-        let share = 1.0 / envs as f64;
-        for term in [
-            &mut self.loss.total,
-            &mut self.loss.policy_loss,
-            &mut self.loss.value_loss,
-            &mut self.loss.entropy,
-            &mut self.loss.mean_entropy,
-            &mut self.loss.mean_advantage,
-            &mut self.loss.mean_rho,
-        ] {
-            *term *= share;
-        }
+        loss_from_terms(self.loss_terms.map(|term| term / envs as f64))
     }
 
     fn clear(&mut self) {
         self.gradient.fill(0.0);
-        self.loss = LossStats::default();
+        self.loss_terms = [0.0; LOSS_TERMS];
         self.envs = 0;
         self.frames = 0;
         self.policy_versions.clear();
@@ -505,10 +485,10 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
                 let update = match &mut intake.incoming {
                     Incoming::Trajectories(batch) => learner.update_marked(batch, &mut watch),
                     Incoming::Gradients(_, sum) => {
-                        sum.finish();
+                        let loss = sum.finish();
                         let update = learner.apply_gradient(
                             &sum.gradient,
-                            (sum.frames, sum.loss),
+                            (sum.frames, loss),
                             &sum.policy_versions,
                             &mut watch,
                         );

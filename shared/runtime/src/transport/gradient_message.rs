@@ -40,8 +40,9 @@ pub fn gradient_payload_len(num_params: usize) -> usize {
     LOSS_TERMS + num_params
 }
 
-/// `loss` as the payload's loss terms.
-pub fn encode_loss_terms(loss: &LossStats) -> [f32; LOSS_TERMS] {
+/// `loss`'s terms in the payload's order: total, policy, value, entropy, mean
+/// entropy, mean advantage, mean ρ.
+pub fn loss_terms(loss: &LossStats) -> [f64; LOSS_TERMS] {
     [
         loss.total,
         loss.policy_loss,
@@ -51,7 +52,33 @@ pub fn encode_loss_terms(loss: &LossStats) -> [f32; LOSS_TERMS] {
         loss.mean_advantage,
         loss.mean_rho,
     ]
-    .map(|term| term as f32)
+}
+
+/// The loss of terms in the payload's order ([`loss_terms`]' inverse).
+pub fn loss_from_terms(terms: [f64; LOSS_TERMS]) -> LossStats {
+    let [
+        total,
+        policy_loss,
+        value_loss,
+        entropy,
+        mean_entropy,
+        mean_advantage,
+        mean_rho,
+    ] = terms;
+    LossStats {
+        total,
+        policy_loss,
+        value_loss,
+        entropy,
+        mean_entropy,
+        mean_advantage,
+        mean_rho,
+    }
+}
+
+/// `loss` as the payload's loss terms.
+pub fn encode_loss_terms(loss: &LossStats) -> [f32; LOSS_TERMS] {
+    loss_terms(loss).map(|term| term as f32)
 }
 
 /// What a learner expects of every gradient message; anything else is refused.
@@ -96,18 +123,10 @@ impl<'a> GradientView<'a> {
     pub fn frames(&self) -> u64 {
         u64::from(self.header.steps) * u64::from(self.header.envs)
     }
-    /// The rollout's loss terms.
-    pub fn loss(&self) -> LossStats {
-        let t = |i: usize| f64::from(self.loss_terms[i]);
-        LossStats {
-            total: t(0),
-            policy_loss: t(1),
-            value_loss: t(2),
-            entropy: t(3),
-            mean_entropy: t(4),
-            mean_advantage: t(5),
-            mean_rho: t(6),
-        }
+    /// The rollout's loss terms, in the payload's order ([`loss_from_terms`] makes
+    /// them a loss).
+    pub fn loss_terms(&self) -> [f64; LOSS_TERMS] {
+        std::array::from_fn(|i| f64::from(self.loss_terms[i]))
     }
     /// [P] dL/dparams.
     pub fn gradient(&self) -> &'a [f32] {
@@ -203,8 +222,11 @@ mod tests {
         assert_eq!(view.envs(), 3);
         assert_eq!(view.policy_version(), 9);
         assert_eq!(view.gradient(), &payload[LOSS_TERMS..]);
-        assert_eq!(view.loss().policy_loss, -0.25);
-        assert_eq!(view.loss().value_loss, 2.0);
+        let loss = loss_from_terms(view.loss_terms());
+        assert_eq!(
+            (loss.policy_loss, loss.value_loss, loss.mean_rho),
+            (-0.25, 2.0, 1.0)
+        );
         assert_eq!(view.episodes().len(), 1);
     }
 

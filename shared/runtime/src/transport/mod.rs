@@ -75,7 +75,7 @@ pub use batch_mapping::{BatchCopyError, copy_message_into_batch};
 pub use domain::ValueDomain;
 pub use gradient_message::{
     GRADIENT_MAGIC, GradientExpectation, GradientView, LOSS_TERMS, encode_loss_terms,
-    gradient_payload_len, validate_gradient,
+    gradient_payload_len, loss_from_terms, loss_terms, validate_gradient,
 };
 pub use messages::{
     EpisodeSummary, Expectation, MAX_ENV_STEPS_PER_MESSAGE, MAX_EPISODES_PER_MESSAGE,
