@@ -29,7 +29,7 @@ while [[ $# -gt 0 ]]; do
         --model) MODEL="$2"; shift 2 ;;
         --envs) ENVS="$2"; shift 2 ;;
         --compare) COMPARE="$2"; shift 2 ;;
-        -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
         *) echo "bench_trainers.sh: unknown option '$1'" >&2; exit 2 ;;
     esac
 done
