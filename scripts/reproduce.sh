@@ -20,9 +20,12 @@
 # The trainer (`--trainer auto`, the default) is the one that finishes the protocol
 # soonest on this machine, from docs/PERFORMANCE.md's measurements on 2 cores: while
 # at least as many runs remain as the machine has cores, serial runs, one per core
-# (two serial GCN runs side by side train 1.28x the frames/s of one multi-process
-# run); with fewer runs than cores, one multi-process run at a time (`learner train`
-# on all cores: 1.59x one serial run). The choice is printed and kept in machine.txt.
+# (two serial GCN runs side by side train as many frames/s as the fastest
+# multi-process trainer, 0.85-1.00x, and do not change how a run learns); with fewer
+# runs than cores, one run at a time whose actors take the gradients
+# (`learner train --actor-gradients` on all cores: 1.56-1.93x one serial run at 1M
+# frames; the trajectory trainer, `--trainer multi`, 1.10-1.26x). The choice is
+# printed and kept in machine.txt.
 set -euo pipefail
 
 usage() {
@@ -54,9 +57,11 @@ usage: scripts/reproduce.sh [options]
   --ablation-seeds LIST  the seeds of every ablation graph (default: 1, and 1,2,3
                          for random, the paper's)
   --jobs N               runs trained at once (default: chosen with the trainer)
-  --trainer auto|serial|multi
-                         the serial trainer, the multi-process `learner train`, or
-                         (default) the one that finishes soonest here (see above)
+  --trainer auto|serial|multi|gradients
+                         the serial trainer, the multi-process `learner train` with
+                         trajectories, the same with the actors' gradients
+                         (`--actor-gradients`), or (default) the one that finishes
+                         soonest here (see above)
   --results DIR          where runs, reports and figures go (default results)
   --results-md FILE      the Markdown file regenerated at the end (default RESULTS.md with
                          the default --results, else DIR/RESULTS.md)
@@ -141,7 +146,10 @@ for graph in ${ABLATION_GRAPHS//,/ }; do
     [[ "$graph" =~ ^(drop-nodes|drop-edges):(0(\.[0-9]+)?|1(\.0+)?)$ || "$graph" == full || "$graph" == random ]] ||
         die "--ablation-graphs: '$graph' is not drop-nodes:F, drop-edges:F (F in [0, 1]), full or random"
 done
-[[ "$TRAINER" == auto || "$TRAINER" == serial || "$TRAINER" == multi ]] || die "--trainer must be auto, serial or multi"
+case "$TRAINER" in
+    auto | serial | multi | gradients) ;;
+    *) die "--trainer must be auto, serial, multi or gradients" ;;
+esac
 case "$WORLD" in
     v1|v2|anchor|anchor-spread) ;;
     *) die "--world must be v1, v2, anchor or anchor-spread" ;;
@@ -251,11 +259,17 @@ run_one() {
         echo "[train]  $name"
     fi
     local train=(train) trainer="$TRAINER"
-    # A resumed run keeps the trainer it started with (a serial run has no run id).
+    # A resumed run keeps the trainer it started with: a serial run has no run id, and
+    # `learner train --resume` reads everything else (`actor_gradients` too) from the
+    # run's own config.
     if [[ ${#resume[@]} -gt 0 ]]; then
         if grep -q '"run_id": ""' "$dir/config.json"; then trainer=serial; else trainer=multi; fi
     fi
-    if [[ "$trainer" == serial ]]; then train+=(--serial); else train+=(--skip-eval); fi
+    case "$trainer" in
+        serial) train+=(--serial) ;;
+        multi) train+=(--skip-eval) ;;
+        gradients) train+=(--skip-eval --actor-gradients) ;;
+    esac
     if [[ ${#resume[@]} -gt 0 ]]; then
         train+=("${resume[@]}")
     else
@@ -308,8 +322,8 @@ choose_trainer() {
             TRAINER=serial
             reason="$pending run(s) to train on $cores core(s): one serial run per core trains the most frames/s in total"
         else
-            TRAINER=multi
-            reason="$pending run(s) to train on $cores cores: fewer runs than cores, so each run gets the multi-process trainer on all of them"
+            TRAINER=gradients
+            reason="$pending run(s) to train on $cores cores: fewer runs than cores, so each run gets the multi-process trainer with the actors' gradients on all of them"
         fi
     else
         reason="as asked"

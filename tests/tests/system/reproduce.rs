@@ -155,6 +155,131 @@ fn the_protocol_script_rejects_bad_options_with_a_message() {
     assert!(text(&output).contains("unknown room 'garage'"));
 }
 
+/// A stand-in for the learner that records every command line it is given, one per
+/// line, and succeeds, so the script's choice of trainer can be read without training.
+fn recording_learner(root: &Path) -> (PathBuf, PathBuf) {
+    let log = root.join("learner-calls.log");
+    let fake = root.join("fake-learner");
+    std::fs::write(
+        &fake,
+        format!("#!/usr/bin/env bash\necho \"$*\" >> '{}'\n", log.display()),
+    )
+    .unwrap();
+    Command::new("chmod").arg("+x").arg(&fake).status().unwrap();
+    (fake, log)
+}
+
+/// The `train` command lines the script gave the learner (its own flags first).
+fn train_calls(log: &Path) -> Vec<String> {
+    std::fs::read_to_string(log)
+        .unwrap_or_default()
+        .lines()
+        .filter(|line| line.starts_with("train "))
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn each_trainer_choice_reaches_learner_train_and_a_resumed_run_keeps_its_own() {
+    let root = TempDir(
+        std::env::temp_dir().join(format!("priornav-reproduce-trainer-{}", std::process::id())),
+    );
+    let _ = std::fs::remove_dir_all(&root.0);
+    std::fs::create_dir_all(&root.0).unwrap();
+    let (fake, log) = recording_learner(&root.0);
+    let results = root.0.join("results");
+    let run_with = |trainer: &str| {
+        let _ = std::fs::remove_file(&log);
+        let output = Command::new("bash")
+            .arg(workspace_root().join("scripts/reproduce.sh"))
+            .args([
+                "--no-stop-rooms",
+                "bathroom",
+                "--stop-rooms",
+                "",
+                "--methods",
+                "gcn",
+                "--seeds",
+                "1",
+                "--frames",
+                "3200",
+                "--ablations",
+                "no",
+                "--trainer",
+                trainer,
+            ])
+            .arg("--results")
+            .arg(&results)
+            .arg("--results-md")
+            .arg(root.0.join("RESULTS.md"))
+            .env("LEARNER", &fake)
+            .output()
+            .expect("bash runs");
+        assert!(output.status.success(), "{}", text(&output));
+        (text(&output), train_calls(&log))
+    };
+    let fresh = "--room bathroom --model gcn --seed 1";
+
+    let (_, calls) = run_with("serial");
+    assert_eq!(calls.len(), 1, "{calls:?}");
+    assert!(
+        calls[0].starts_with(&format!("train --serial {fresh}")),
+        "{calls:?}"
+    );
+    let (_, calls) = run_with("multi");
+    assert!(
+        calls[0].starts_with(&format!("train --skip-eval {fresh}")),
+        "{calls:?}"
+    );
+    let (_, calls) = run_with("gradients");
+    assert!(
+        calls[0].starts_with(&format!("train --skip-eval --actor-gradients {fresh}")),
+        "{calls:?}"
+    );
+
+    // One run left: on two cores or more, auto gives it the actors' gradients.
+    let (out, calls) = run_with("auto");
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cores >= 2 {
+        assert!(
+            out.contains("[trainer] gradients, 1 run(s) at a time"),
+            "{out}"
+        );
+        assert!(calls[0].contains("--actor-gradients"), "{calls:?}");
+    } else {
+        assert!(
+            out.contains("[trainer] serial, 1 run(s) at a time"),
+            "{out}"
+        );
+        assert!(calls[0].starts_with("train --serial"), "{calls:?}");
+    }
+
+    // A run interrupted after a checkpoint resumes with the trainer it started with,
+    // whatever is asked now: its config says which.
+    let run = results.join("runs/bathroom-gcn-s1");
+    std::fs::create_dir_all(run.join("checkpoints")).unwrap();
+    std::fs::write(run.join("checkpoints/checkpoint-00000001.ckpt"), b"").unwrap();
+    let resume = format!("--resume {}", run.display());
+    for (config, expected) in [
+        (
+            r#"{"runtime": {"run_id": "", "actor_gradients": false}}"#,
+            "train --serial",
+        ),
+        (
+            r#"{"runtime": {"run_id": "r", "actor_gradients": false}}"#,
+            "train --skip-eval",
+        ),
+        (
+            r#"{"runtime": {"run_id": "r", "actor_gradients": true}}"#,
+            "train --skip-eval",
+        ),
+    ] {
+        std::fs::write(run.join("config.json"), config).unwrap();
+        let (_, calls) = run_with("gradients");
+        assert_eq!(calls, [format!("{expected} {resume}")], "{config}");
+    }
+}
+
 /// `--plan`'s lines: state, run name, train flags.
 fn plan(args: &[&str]) -> Vec<(String, String, String)> {
     let output = Command::new("bash")
