@@ -17,34 +17,39 @@ impl Drop for TempDir {
     }
 }
 
+/// The tiny protocol's plan: the bathroom without Stop, GCN, seed 1, 3,200 frames.
+const TINY_PLAN: [&str; 12] = [
+    "--no-stop-rooms",
+    "bathroom",
+    "--stop-rooms",
+    "",
+    "--methods",
+    "gcn",
+    "--seeds",
+    "1",
+    "--frames",
+    "3200",
+    "--ablations",
+    "no",
+];
+
 fn reproduce(root: &Path, extra: &[&str]) -> Output {
     let results = root.join("results");
     let results_md = root.join("RESULTS.md");
-    let mut args: Vec<String> = [
-        "--no-stop-rooms",
-        "bathroom",
-        "--stop-rooms",
-        "",
-        "--methods",
-        "gcn",
-        "--seeds",
-        "1",
-        "--frames",
-        "3200",
-        "--ablations",
-        "no",
-        "--jobs",
-        "1",
-        "--trainer",
-        "serial",
-        "--episodes",
-        "3",
-        "--picture-tries",
-        "4",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
+    let mut args: Vec<String> = TINY_PLAN
+        .iter()
+        .chain(&[
+            "--jobs",
+            "1",
+            "--trainer",
+            "serial",
+            "--episodes",
+            "3",
+            "--picture-tries",
+            "4",
+        ])
+        .map(|s| s.to_string())
+        .collect();
     args.extend([
         "--results".to_string(),
         results.display().to_string(),
@@ -192,22 +197,8 @@ fn each_trainer_choice_reaches_learner_train_and_a_resumed_run_keeps_its_own() {
         let _ = std::fs::remove_file(&log);
         let output = Command::new("bash")
             .arg(workspace_root().join("scripts/reproduce.sh"))
-            .args([
-                "--no-stop-rooms",
-                "bathroom",
-                "--stop-rooms",
-                "",
-                "--methods",
-                "gcn",
-                "--seeds",
-                "1",
-                "--frames",
-                "3200",
-                "--ablations",
-                "no",
-                "--trainer",
-                trainer,
-            ])
+            .args(TINY_PLAN)
+            .args(["--trainer", trainer])
             .arg("--results")
             .arg(&results)
             .arg("--results-md")
