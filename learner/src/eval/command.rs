@@ -7,6 +7,9 @@
 //! run is evaluated on the validation scenes with known objects, the one with the best
 //! SPL (success rate breaking ties) is evaluated on the reported settings, and the
 //! candidates' validation figures are written to `<run_dir>/selection.json`.
+//! Selection reads known objects only, so when it picks an earlier checkpoint than the
+//! last, the last one is evaluated on unseen scenes with novel objects too and written
+//! beside the report (`eval-last.json`): the figure selection could not have favoured.
 
 use crate::eval::{self, EvalArgs, EvalReport, EvalSetting, ReportIdentity, SettingResult};
 use anyhow::{Context, Result, bail};
@@ -116,7 +119,7 @@ fn selection_candidates(run_dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
 /// Model selection: evaluates every candidate checkpoint of `run_dir` on the
 /// validation setting and loads the best (see [`eval::best_on_validation`]).
 /// Unreadable candidates are reported and skipped. Writes `selection.json`.
-pub fn select_on_validation(run_dir: &Path, args: &EvalArgs) -> Result<LoadedRun> {
+pub fn select_on_validation(run_dir: &Path, args: &EvalArgs) -> Result<(LoadedRun, Selection)> {
     let config = RunDir::new(run_dir).read_config()?;
     let model = setup::model_for_run(&config)?;
     let layout_hash = model.layout().layout_hash();
@@ -189,7 +192,77 @@ pub fn select_on_validation(run_dir: &Path, args: &EvalArgs) -> Result<LoadedRun
         100.0 * chosen.spl,
         100.0 * chosen.success_rate
     );
-    load_run(run_dir, Some(&chosen.checkpoint))
+    let run = load_run(run_dir, Some(&chosen.checkpoint))?;
+    Ok((run, selection))
+}
+
+/// The setting whose figures at the last checkpoint are reported beside the selected
+/// one's: unseen scenes with novel objects, from the training starts.
+pub const LAST_CHECKPOINT_SETTING: EvalSetting = EvalSetting::PAPER[3];
+
+/// Where the last checkpoint's report goes beside the report at `report_path`:
+/// `eval.json` -> `eval-last.json`.
+pub fn last_checkpoint_report_path(report_path: &Path) -> PathBuf {
+    let stem = report_path
+        .file_stem()
+        .unwrap_or_default()
+        .to_string_lossy();
+    report_path.with_file_name(format!("{stem}-last.json"))
+}
+
+/// After model selection: evaluates the last candidate (the weights training ended
+/// with) on [`LAST_CHECKPOINT_SETTING`] and saves it at `out`, unless selection chose
+/// that very checkpoint, in which case the selected report already holds its figures
+/// and a stale file from an earlier evaluation is removed. The same episodes as the
+/// selected checkpoint's, so the two compare pairwise.
+fn evaluate_last_checkpoint(
+    run_dir: &Path,
+    selection: &Selection,
+    args: &EvalArgs,
+    out: &Path,
+) -> Result<Option<EvalReport>> {
+    let last = selection.candidates.len().saturating_sub(1);
+    if selection.chosen == last {
+        match std::fs::remove_file(out) {
+            Ok(()) => {}
+            Err(error) if error.kind() == std::io::ErrorKind::NotFound => {}
+            Err(error) => {
+                return Err(error).with_context(|| format!("cannot remove {}", out.display()));
+            }
+        }
+        return Ok(None);
+    }
+    let candidate = &selection.candidates[last];
+    let run = load_run(run_dir, Some(&candidate.checkpoint))?;
+    let env_config = setup::env_config(run.config.with_stop, &run.config.world);
+    let protocol = run_protocol(args, &run.config)?;
+    let identity = ReportIdentity {
+        method: config_method_name(&run.config),
+        seed: Some(run.config.seed),
+        frames_trained: Some(run.frames_trained),
+    };
+    let report = eval::evaluate_policy_settings(
+        &run.policy,
+        &run.params,
+        run.config.room,
+        &[LAST_CHECKPOINT_SETTING],
+        &env_config,
+        &protocol,
+        identity,
+    )
+    .with_context(|| format!("evaluating {}", run.checkpoint.display()))?;
+    report.save(out)?;
+    if let Some(result) = report.settings.first() {
+        println!(
+            "last checkpoint ({} frames, {}): {LAST_CHECKPOINT_SETTING} SR {:.1}% SPL {:.1}%  ({})",
+            run.frames_trained,
+            run.checkpoint.display(),
+            100.0 * result.success_rate,
+            100.0 * result.spl,
+            out.display()
+        );
+    }
+    Ok(Some(report))
 }
 
 /// The checkpoint model selection chose for `run_dir` (its `selection.json`), if it
@@ -248,10 +321,11 @@ fn run_protocol(args: &EvalArgs, config: &RunConfig) -> Result<eval::EvalProtoco
 
 /// Evaluates a run on the protocol `args` describes; writes and returns the report.
 pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
-    let run = if args.checkpoint.is_some() || args.latest || args.validation {
-        load_run(&args.run_dir, args.checkpoint.as_deref())?
+    let (run, selection) = if args.checkpoint.is_some() || args.latest || args.validation {
+        (load_run(&args.run_dir, args.checkpoint.as_deref())?, None)
     } else {
-        select_on_validation(&args.run_dir, args)?
+        let (run, selection) = select_on_validation(&args.run_dir, args)?;
+        (run, Some(selection))
     };
     let env_config = setup::env_config(run.config.with_stop, &run.config.world);
     let protocol = run_protocol(args, &run.config)?;
@@ -271,6 +345,11 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     )
     .with_context(|| format!("evaluating {}", run.checkpoint.display()))?;
     let path = args.report_path();
+    if let Some(selection) = &selection {
+        // Before the report: a run with eval.json counts as evaluated (reproduce.sh).
+        let last = last_checkpoint_report_path(&path);
+        evaluate_last_checkpoint(&args.run_dir, selection, args, &last)?;
+    }
     report.save(&path)?;
     let baseline = if args.with_random {
         let random = Policy::random(env_config.num_actions());

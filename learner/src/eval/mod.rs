@@ -425,6 +425,19 @@ impl ProtocolArgs {
     }
 }
 
+/// One of [`EvalSetting::reported`] by its slug (`unseen-novel`, `seen-known-any-start`).
+fn parse_reported_setting(name: &str) -> Result<EvalSetting, String> {
+    let reported = EvalSetting::reported();
+    reported
+        .iter()
+        .find(|setting| setting.slug() == name)
+        .copied()
+        .ok_or_else(|| {
+            let names: Vec<String> = reported.iter().map(|s| s.slug()).collect();
+            format!("unknown setting `{name}`; one of: {}", names.join(", "))
+        })
+}
+
 /// `learner eval`: evaluate a trained run's checkpoint on the paper's four settings
 /// (or on the validation setting, to pick the checkpoint).
 #[derive(clap::Args, Clone, Debug)]
@@ -441,8 +454,13 @@ pub struct EvalArgs {
     #[arg(long)]
     pub latest: bool,
     /// Evaluate on the validation scenes with known objects only (checkpoint selection).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "setting")]
     pub validation: bool,
+    /// Evaluate these settings only (repeat for several), by name: seen-known,
+    /// seen-novel, unseen-known, unseen-novel, each also with -any-start. Default: all
+    /// eight.
+    #[arg(long, value_parser = parse_reported_setting)]
+    pub setting: Vec<EvalSetting>,
     /// Where to write the JSON report; default <run_dir>/eval.json (eval-validation.json).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -460,6 +478,8 @@ impl EvalArgs {
     pub fn settings(&self) -> Vec<EvalSetting> {
         if self.validation {
             vec![EvalSetting::validation()]
+        } else if !self.setting.is_empty() {
+            self.setting.clone()
         } else {
             EvalSetting::reported().to_vec()
         }
@@ -693,6 +713,40 @@ mod tests {
             ), // SPL 0.67, SR 0.67
         ];
         assert_eq!(best_on_validation(&sure_or_quick), Some(&"quick"));
+    }
+
+    #[test]
+    fn setting_names_parse_to_the_reported_settings_and_a_bad_one_lists_them() {
+        for setting in EvalSetting::reported() {
+            assert_eq!(parse_reported_setting(&setting.slug()), Ok(setting));
+        }
+        let unseen_novel = EvalSetting::new(SceneSplit::Unseen, sim::env::ObjectSplit::Novel);
+        assert_eq!(parse_reported_setting("unseen-novel"), Ok(unseen_novel));
+        let error = parse_reported_setting("unseen-noval").unwrap_err();
+        assert!(
+            error.contains("`unseen-noval`") && error.contains("seen-known-any-start"),
+            "{error}"
+        );
+        // Validation picks checkpoints; it is not a reported setting.
+        assert!(parse_reported_setting("validation-known").is_err());
+
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            eval: EvalArgs,
+        }
+        use clap::Parser as _;
+        let parse = |extra: &[&str]| {
+            Cli::try_parse_from(["eval", "--run-dir", "r"].iter().chain(extra)).map(|c| c.eval)
+        };
+        assert_eq!(parse(&[]).unwrap().settings(), EvalSetting::reported());
+        let chosen = ["--setting", "unseen-novel", "--setting", "seen-known"];
+        assert_eq!(
+            parse(&chosen).unwrap().settings(),
+            [unseen_novel, EvalSetting::PAPER[0]]
+        );
+        assert!(parse(&["--setting", "unseen-novel", "--validation"]).is_err());
+        assert!(parse(&["--setting", "nowhere"]).is_err());
     }
 
     #[test]

@@ -8,6 +8,7 @@
 //!   reports/random-<room>[-stop].json          random baselines
 //!   reports/oracle-<kind>-<room>[-stop].json   the anchor worlds' calibration oracles
 //!   runs/<name>/{config.json, metrics.csv, eval.json, selection.json}
+//!   runs/<name>/eval-last.json   the last checkpoint, when selection chose another
 //!   figures/*.png                learning curves and episode pictures
 //! ```
 //!
@@ -51,6 +52,9 @@ pub struct RunRecord {
     /// The evaluation of the selected checkpoint; `None` while unfinished.
     pub report: Option<EvalReport>,
     pub selection: Option<Selection>,
+    /// The last checkpoint's evaluation on unseen scenes with novel objects
+    /// (`eval-last.json`), written when selection chose an earlier checkpoint.
+    pub last_report: Option<EvalReport>,
     /// Training wall time and frames at the last `metrics.csv` row.
     pub wall_s: Option<f64>,
     pub frames_logged: Option<u64>,
@@ -109,6 +113,12 @@ pub fn read_runs(results: &Path) -> Result<Vec<RunRecord>> {
             file if file.is_file() => Some(EvalReport::load(&file)?),
             _ => None,
         };
+        let last_path =
+            crate::eval::command::last_checkpoint_report_path(&run_dir.eval_report_path());
+        let last_report = match last_path {
+            file if file.is_file() => Some(EvalReport::load(&file)?),
+            _ => None,
+        };
         let selection = match std::fs::read_to_string(run_dir.selection_path()) {
             Ok(text) => Some(
                 serde_json::from_str(&text)
@@ -130,6 +140,7 @@ pub fn read_runs(results: &Path) -> Result<Vec<RunRecord>> {
             config,
             report,
             selection,
+            last_report,
             wall_s,
             frames_logged,
             collapsed,
@@ -226,7 +237,7 @@ pub fn runs_table(runs: &[RunRecord]) -> String {
     out
 }
 
-fn format_frames(frames: u64) -> String {
+pub(super) fn format_frames(frames: u64) -> String {
     if frames >= 1_000_000 {
         format!("{:.2}M", frames as f64 / 1e6)
     } else {
@@ -483,6 +494,10 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
         }
     }
 
+    out.push_str("## The selected checkpoint and the last\n\n");
+    out.push_str(&super::last_checkpoint::last_checkpoint_table(&runs));
+    out.push('\n');
+
     out.push_str("## Knowledge-graph ablations\n\n");
     out.push_str(&super::ablations::ablation_table(&runs));
     out.push('\n');
@@ -644,7 +659,7 @@ mod tests {
         );
         assert!(text.contains("|  | A3C | not run |"), "{text}");
         let table2 =
-            &text[text.find("## Without the stop").unwrap()..text.find("## Knowledge").unwrap()];
+            &text[text.find("## Without the stop").unwrap()..text.find("## GCN against").unwrap()];
         assert!(!table2.contains("drop-nodes"), "{table2}");
         // Table 3: 0% is the GCN mean (SPL 37.5), 20% the ablation run (SPL 12.5).
         assert!(

@@ -711,6 +711,7 @@ fn evaluate_finished_run(run_dir: &Path) -> Result<()> {
         checkpoint: None,
         latest: false,
         validation: false,
+        setting: Vec::new(),
         out: None,
         with_random: true,
         protocol: ProtocolArgs {

@@ -139,6 +139,7 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
         checkpoint: None,
         latest: false,
         validation: false,
+        setting: Vec::new(),
         out: None,
         with_random: true,
         protocol: ProtocolArgs {
@@ -177,6 +178,37 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
     );
     assert_eq!(report.settings[0].episodes, 25);
     assert!(run_dir.join("eval.json").is_file());
+    // Selection read known objects only: unless it chose the last checkpoint, the last
+    // one is evaluated on unseen scenes with novel objects, on the selected report's
+    // episodes, and it is what `--latest --setting unseen-novel` measures.
+    let last_path = run_dir.join("eval-last.json");
+    let last_candidate = selection.candidates.last().unwrap();
+    let unseen_novel = learner::eval::command::LAST_CHECKPOINT_SETTING;
+    let selected_novel = report.setting(unseen_novel).unwrap();
+    let latest = eval_command(&EvalArgs {
+        latest: true,
+        with_random: false,
+        setting: vec![unseen_novel],
+        out: Some(tmp.0.join("latest.json")),
+        ..args.clone()
+    })
+    .unwrap();
+    assert_eq!(latest.settings.len(), 1);
+    assert_eq!(latest.frames_trained, Some(last_candidate.frames));
+    if selection.chosen + 1 == selection.candidates.len() {
+        assert!(!last_path.exists(), "the selected report is the last one");
+    } else {
+        let last = learner::eval::EvalReport::load(&last_path).unwrap();
+        assert_eq!(last.frames_trained, Some(last_candidate.frames));
+        assert_eq!(last.settings, latest.settings);
+        let episodes = |s: &learner::eval::SettingResult| -> Vec<(u32, u32)> {
+            s.records
+                .iter()
+                .map(|e| (e.scene_index, e.shortest))
+                .collect()
+        };
+        assert_eq!(episodes(&last.settings[0]), episodes(selected_novel));
+    }
     // The random policy on the same episodes, saved and shown beside the model.
     let random = learner::eval::EvalReport::load(&run_dir.join("eval-random.json")).unwrap();
     assert_eq!(random.method, "Random");
