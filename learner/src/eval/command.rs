@@ -234,23 +234,7 @@ fn evaluate_last_checkpoint(
     }
     let candidate = &selection.candidates[last];
     let run = load_run(run_dir, Some(&candidate.checkpoint))?;
-    let env_config = setup::env_config(run.config.with_stop, &run.config.world);
-    let protocol = run_protocol(args, &run.config)?;
-    let identity = ReportIdentity {
-        method: config_method_name(&run.config),
-        seed: Some(run.config.seed),
-        frames_trained: Some(run.frames_trained),
-    };
-    let report = eval::evaluate_policy_settings(
-        &run.policy,
-        &run.params,
-        run.config.room,
-        &[LAST_CHECKPOINT_SETTING],
-        &env_config,
-        &protocol,
-        identity,
-    )
-    .with_context(|| format!("evaluating {}", run.checkpoint.display()))?;
+    let report = evaluate_run(&run, args, &[LAST_CHECKPOINT_SETTING])?;
     report.save(out)?;
     if let Some(result) = report.settings.first() {
         println!(
@@ -319,6 +303,27 @@ fn run_protocol(args: &EvalArgs, config: &RunConfig) -> Result<eval::EvalProtoco
         .protocol(config.world_seed, run_scenes, &config.world)?)
 }
 
+/// Evaluates a loaded run's checkpoint on `settings` of the protocol `args` describes.
+fn evaluate_run(run: &LoadedRun, args: &EvalArgs, settings: &[EvalSetting]) -> Result<EvalReport> {
+    let env_config = setup::env_config(run.config.with_stop, &run.config.world);
+    let protocol = run_protocol(args, &run.config)?;
+    let identity = ReportIdentity {
+        method: config_method_name(&run.config),
+        seed: Some(run.config.seed),
+        frames_trained: Some(run.frames_trained),
+    };
+    eval::evaluate_policy_settings(
+        &run.policy,
+        &run.params,
+        run.config.room,
+        settings,
+        &env_config,
+        &protocol,
+        identity,
+    )
+    .with_context(|| format!("evaluating {}", run.checkpoint.display()))
+}
+
 /// Evaluates a run on the protocol `args` describes; writes and returns the report.
 pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     let (run, selection) = if args.checkpoint.is_some() || args.latest || args.validation {
@@ -329,21 +334,7 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     };
     let env_config = setup::env_config(run.config.with_stop, &run.config.world);
     let protocol = run_protocol(args, &run.config)?;
-    let identity = ReportIdentity {
-        method: config_method_name(&run.config),
-        seed: Some(run.config.seed),
-        frames_trained: Some(run.frames_trained),
-    };
-    let report = eval::evaluate_policy_settings(
-        &run.policy,
-        &run.params,
-        run.config.room,
-        &args.settings(),
-        &env_config,
-        &protocol,
-        identity,
-    )
-    .with_context(|| format!("evaluating {}", run.checkpoint.display()))?;
+    let report = evaluate_run(&run, args, &args.settings())?;
     let path = args.report_path();
     if let Some(selection) = &selection {
         // Before the report: a run with eval.json counts as evaluated (reproduce.sh).
