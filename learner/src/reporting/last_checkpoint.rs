@@ -91,9 +91,14 @@ pub fn last_checkpoint_table(runs: &[RunRecord]) -> String {
             row.selected_frames.iter().min(),
             row.selected_frames.iter().max(),
         ) {
-            (Some(&low), Some(&high)) if low == high => format_frames(low),
             (Some(&low), Some(&high)) => {
-                format!("{}-{}", format_frames(low), format_frames(high))
+                // Frames as shown: 7,997,120 and 8,000,000 are both "8.00M".
+                let (low, high) = (format_frames(low), format_frames(high));
+                if low == high {
+                    low
+                } else {
+                    format!("{low}-{high}")
+                }
             }
             _ => "-".to_string(),
         };
@@ -208,12 +213,21 @@ mod tests {
             &["--model", "a3c", "--seed", "4"],
             None,
         );
-        // A method whose one run has no last figure gets a row of dashes.
+        // A method whose runs have no last figure gets a row of dashes.
         write_run(
             results,
             "kitchen-gcn-s1",
             &["--model", "gcn"],
             Some(&report("GCN", Some(1), 2)),
+        );
+        // Selected frames that print alike (1,000 and 1,001: "1k") are one figure.
+        let mut later = report("GCN", Some(2), 2);
+        later.frames_trained = Some(1001);
+        write_run(
+            results,
+            "kitchen-gcn-s2",
+            &["--model", "gcn", "--seed", "2"],
+            Some(&later),
         );
 
         let table = last_checkpoint_table(&read_runs(results).unwrap());
@@ -233,7 +247,7 @@ mod tests {
         );
         assert_eq!(
             row("GCN"),
-            "| kitchen | GCN | no | 0 of 1 | 1k | - | - | - |"
+            "| kitchen | GCN | no | 0 of 2 | 1k | - | - | - |"
         );
     }
 }
