@@ -220,7 +220,7 @@ fn evaluate_last_checkpoint(
     selection: &Selection,
     args: &EvalArgs,
     out: &Path,
-) -> Result<Option<EvalReport>> {
+) -> Result<()> {
     let last = selection.candidates.len().saturating_sub(1);
     if selection.chosen == last {
         match std::fs::remove_file(out) {
@@ -230,7 +230,7 @@ fn evaluate_last_checkpoint(
                 return Err(error).with_context(|| format!("cannot remove {}", out.display()));
             }
         }
-        return Ok(None);
+        return Ok(());
     }
     let candidate = &selection.candidates[last];
     let run = load_run(run_dir, Some(&candidate.checkpoint))?;
@@ -246,7 +246,7 @@ fn evaluate_last_checkpoint(
             out.display()
         );
     }
-    Ok(Some(report))
+    Ok(())
 }
 
 /// The checkpoint model selection chose for `run_dir` (its `selection.json`), if it
@@ -332,8 +332,6 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
         let (run, selection) = select_on_validation(&args.run_dir, args)?;
         (run, Some(selection))
     };
-    let env_config = setup::env_config(run.config.with_stop, &run.config.world);
-    let protocol = run_protocol(args, &run.config)?;
     let report = evaluate_run(&run, args, &args.settings())?;
     let path = args.report_path();
     if let Some(selection) = &selection {
@@ -343,6 +341,8 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     }
     report.save(&path)?;
     let baseline = if args.with_random {
+        let env_config = setup::env_config(run.config.with_stop, &run.config.world);
+        let protocol = run_protocol(args, &run.config)?;
         let random = Policy::random(env_config.num_actions());
         let baseline = eval::evaluate_policy_settings(
             &random,
