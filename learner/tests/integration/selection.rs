@@ -74,6 +74,16 @@ fn files(dir: &Path) -> Vec<PathBuf> {
     found
 }
 
+/// What makes two evaluations' episodes the same: each episode's scene and start
+/// distance, in order.
+fn episodes(setting: &learner::eval::SettingResult) -> Vec<(u32, u32)> {
+    setting
+        .records
+        .iter()
+        .map(|e| (e.scene_index, e.shortest))
+        .collect()
+}
+
 fn metrics_frames(run_dir: &Path) -> Vec<u64> {
     std::fs::read_to_string(run_dir.join("metrics.csv"))
         .unwrap()
@@ -201,12 +211,6 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
         let last = learner::eval::EvalReport::load(&last_path).unwrap();
         assert_eq!(last.frames_trained, Some(last_candidate.frames));
         assert_eq!(last.settings, latest.settings);
-        let episodes = |s: &learner::eval::SettingResult| -> Vec<(u32, u32)> {
-            s.records
-                .iter()
-                .map(|e| (e.scene_index, e.shortest))
-                .collect()
-        };
         assert_eq!(episodes(&last.settings[0]), episodes(selected_novel));
     }
     // The random policy on the same episodes, saved and shown beside the model.
@@ -215,13 +219,7 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
     assert_eq!(random.settings.len(), report.settings.len());
     for (r, m) in random.settings.iter().zip(&report.settings) {
         assert_eq!(r.setting, m.setting);
-        let starts = |s: &learner::eval::SettingResult| -> Vec<(u32, u32)> {
-            s.records
-                .iter()
-                .map(|e| (e.scene_index, e.shortest))
-                .collect()
-        };
-        assert_eq!(starts(r), starts(m), "same episodes in {}", r.setting);
+        assert_eq!(episodes(r), episodes(m), "same episodes in {}", r.setting);
     }
     let markdown = std::fs::read_to_string(run_dir.join("eval.md")).unwrap();
     assert!(
