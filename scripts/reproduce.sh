@@ -375,10 +375,14 @@ if [[ "$REPORT_ONLY" == no ]]; then
 fi
 
 # --- Figures: learning curves and episode pictures. ----------------------------------
+# Only evaluated runs are drawn: a run without eval.json is still training (perhaps
+# in another instance of this script) or failed, and its curve would be partial.
 curves() {
     local out="$1"; shift
     local dirs=()
-    for dir in "$@"; do [[ -f "$dir/metrics.csv" ]] && dirs+=("$dir"); done
+    for dir in "$@"; do
+        [[ -f "$dir/metrics.csv" && -f "$dir/eval.json" ]] && dirs+=("$dir")
+    done
     if [[ ${#dirs[@]} -gt 0 ]]; then
         "$LEARNER" plot-curves --out "$out" "${dirs[@]}" >/dev/null
     fi
@@ -390,10 +394,13 @@ curves "$RESULTS/figures/curves-stop.png" "$RUNS"/*-a3c-stop-s* "$RUNS"/*-a3c-bl
     "$RUNS"/*-a3c-scores-stop-s* "$RUNS"/*-gcn-stop-s*
 
 # Episode pictures: GCN seed 1, unseen scene 26, a novel target; one success and one
-# failure per run where the first PICTURE_TRIES action seeds show both.
+# failure per run where the first PICTURE_TRIES action seeds show both. A run whose
+# checkpoints are not on disk (a committed run: results keep no checkpoints) keeps the
+# pictures it has.
 pictures() {
     local dir="$1" tag="$2" seed found_success="" found_failure="" title
-    [[ -f "$dir/eval.json" ]] || return 0
+    local checkpoints=("$dir"/checkpoints/checkpoint-*.ckpt)
+    [[ -f "$dir/eval.json" && ${#checkpoints[@]} -gt 0 ]] || return 0
     for seed in $(seq 1 "$PICTURE_TRIES"); do
         [[ -n "$found_success" && -n "$found_failure" ]] && break
         local tmp="$RESULTS/figures/.episode.png"

@@ -271,6 +271,69 @@ fn each_trainer_choice_reaches_learner_train_and_a_resumed_run_keeps_its_own() {
     }
 }
 
+#[test]
+fn figures_draw_evaluated_runs_only_and_pictures_need_checkpoints_on_disk() {
+    let root = TempDir(
+        std::env::temp_dir().join(format!("priornav-reproduce-figures-{}", std::process::id())),
+    );
+    let _ = std::fs::remove_dir_all(&root.0);
+    std::fs::create_dir_all(&root.0).unwrap();
+    let (fake, log) = recording_learner(&root.0);
+    let runs = root.0.join("results/runs");
+    // Seed 1 is evaluated and committed (no checkpoints); seed 2 is still training.
+    let evaluated = runs.join("bathroom-gcn-s1");
+    let training = runs.join("bathroom-gcn-s2");
+    for (dir, files) in [
+        (&evaluated, &["metrics.csv", "eval.json"][..]),
+        (&training, &["metrics.csv"][..]),
+    ] {
+        std::fs::create_dir_all(dir).unwrap();
+        for file in files {
+            std::fs::write(dir.join(file), b"").unwrap();
+        }
+    }
+    let report = || {
+        let _ = std::fs::remove_file(&log);
+        let output = Command::new("bash")
+            .arg(workspace_root().join("scripts/reproduce.sh"))
+            .args(TINY_PLAN)
+            .arg("--report-only")
+            .arg("--results")
+            .arg(root.0.join("results"))
+            .arg("--results-md")
+            .arg(root.0.join("RESULTS.md"))
+            .env("LEARNER", &fake)
+            .output()
+            .expect("bash runs");
+        assert!(output.status.success(), "{}", text(&output));
+        std::fs::read_to_string(&log).unwrap_or_default()
+    };
+
+    let calls = report();
+    let curves = calls
+        .lines()
+        .find(|line| line.starts_with("plot-curves") && line.contains("curves-no-stop.png"))
+        .unwrap_or_else(|| panic!("no curves drawn\n{calls}"));
+    assert!(
+        curves.contains(&evaluated.display().to_string()),
+        "{curves}"
+    );
+    assert!(
+        !curves.contains(&training.display().to_string()),
+        "{curves}"
+    );
+    assert!(!calls.contains("render-episode"), "{calls}");
+
+    // With its checkpoints back on disk, the evaluated run is pictured again.
+    std::fs::create_dir_all(evaluated.join("checkpoints")).unwrap();
+    std::fs::write(evaluated.join("checkpoints/checkpoint-00000001.ckpt"), b"").unwrap();
+    let calls = report();
+    assert!(
+        calls.contains(&format!("render-episode --run-dir {}", evaluated.display())),
+        "{calls}"
+    );
+}
+
 /// `--plan`'s lines: state, run name, train flags.
 fn plan(args: &[&str]) -> Vec<(String, String, String)> {
     let output = Command::new("bash")
