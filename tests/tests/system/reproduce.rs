@@ -175,39 +175,59 @@ fn recording_learner(root: &Path) -> (PathBuf, PathBuf) {
 }
 
 /// The `train` command lines the script gave the learner (its own flags first).
-fn train_calls(log: &Path) -> Vec<String> {
-    std::fs::read_to_string(log)
-        .unwrap_or_default()
+fn train_calls(calls: &str) -> Vec<String> {
+    calls
         .lines()
         .filter(|line| line.starts_with("train "))
         .map(str::to_string)
         .collect()
 }
 
-#[test]
-fn each_trainer_choice_reaches_learner_train_and_a_resumed_run_keeps_its_own() {
+/// A fresh, empty directory for one test, removed when the guard drops.
+fn fresh_root(tag: &str) -> TempDir {
     let root = TempDir(
-        std::env::temp_dir().join(format!("priornav-reproduce-trainer-{}", std::process::id())),
+        std::env::temp_dir().join(format!("priornav-reproduce-{tag}-{}", std::process::id())),
     );
     let _ = std::fs::remove_dir_all(&root.0);
     std::fs::create_dir_all(&root.0).unwrap();
-    let (fake, log) = recording_learner(&root.0);
+    root
+}
+
+/// The script on the tiny plan under `root`, `extra` appended, with the recording
+/// learner; it must succeed. Returns its output and the learner's calls of this run.
+fn reproduce_recorded(
+    root: &Path,
+    learner: &(PathBuf, PathBuf),
+    extra: &[&str],
+) -> (String, String) {
+    let (fake, log) = learner;
+    let _ = std::fs::remove_file(log);
+    let output = Command::new("bash")
+        .arg(workspace_root().join("scripts/reproduce.sh"))
+        .args(TINY_PLAN)
+        .args(extra)
+        .arg("--results")
+        .arg(root.join("results"))
+        .arg("--results-md")
+        .arg(root.join("RESULTS.md"))
+        .env("LEARNER", fake)
+        .output()
+        .expect("bash runs");
+    assert!(output.status.success(), "{}", text(&output));
+    (
+        text(&output),
+        std::fs::read_to_string(log).unwrap_or_default(),
+    )
+}
+
+#[test]
+fn each_trainer_choice_reaches_learner_train_and_a_resumed_run_keeps_its_own() {
+    let root = fresh_root("trainer");
+    let learner = recording_learner(&root.0);
     let results = root.0.join("results");
     let run_with = |trainer: &str| {
-        let _ = std::fs::remove_file(&log);
-        let output = Command::new("bash")
-            .arg(workspace_root().join("scripts/reproduce.sh"))
-            .args(TINY_PLAN)
-            .args(["--trainer", trainer])
-            .arg("--results")
-            .arg(&results)
-            .arg("--results-md")
-            .arg(root.0.join("RESULTS.md"))
-            .env("LEARNER", &fake)
-            .output()
-            .expect("bash runs");
-        assert!(output.status.success(), "{}", text(&output));
-        (text(&output), train_calls(&log))
+        let (out, calls) = reproduce_recorded(&root.0, &learner, &["--trainer", trainer]);
+        (out, train_calls(&calls))
     };
     let fresh = "--room bathroom --model gcn --seed 1";
 
@@ -273,12 +293,8 @@ fn each_trainer_choice_reaches_learner_train_and_a_resumed_run_keeps_its_own() {
 
 #[test]
 fn figures_draw_evaluated_runs_only_and_pictures_need_checkpoints_on_disk() {
-    let root = TempDir(
-        std::env::temp_dir().join(format!("priornav-reproduce-figures-{}", std::process::id())),
-    );
-    let _ = std::fs::remove_dir_all(&root.0);
-    std::fs::create_dir_all(&root.0).unwrap();
-    let (fake, log) = recording_learner(&root.0);
+    let root = fresh_root("figures");
+    let learner = recording_learner(&root.0);
     let runs = root.0.join("results/runs");
     // Seed 1 is evaluated and committed (no checkpoints); seed 2 is still training.
     let evaluated = runs.join("bathroom-gcn-s1");
@@ -292,22 +308,7 @@ fn figures_draw_evaluated_runs_only_and_pictures_need_checkpoints_on_disk() {
             std::fs::write(dir.join(file), b"").unwrap();
         }
     }
-    let report = || {
-        let _ = std::fs::remove_file(&log);
-        let output = Command::new("bash")
-            .arg(workspace_root().join("scripts/reproduce.sh"))
-            .args(TINY_PLAN)
-            .arg("--report-only")
-            .arg("--results")
-            .arg(root.0.join("results"))
-            .arg("--results-md")
-            .arg(root.0.join("RESULTS.md"))
-            .env("LEARNER", &fake)
-            .output()
-            .expect("bash runs");
-        assert!(output.status.success(), "{}", text(&output));
-        std::fs::read_to_string(&log).unwrap_or_default()
-    };
+    let report = || reproduce_recorded(&root.0, &learner, &["--report-only"]).1;
 
     let calls = report();
     let curves = calls
