@@ -330,6 +330,30 @@ mod tests {
     }
 
     #[test]
+    fn the_bundle_is_written_last_so_its_presence_means_every_listener_file_is_there() {
+        let dir = temp_dir("order");
+        // A directory where the dictionary goes: writing it fails.
+        let files = crate::ListenerFiles {
+            credentials: dir.join("remote-credentials"),
+            dictionary: dir.join("remote-dictionary"),
+            tls_authority: dir.join("remote-tls-authority.pem"),
+        };
+        std::fs::create_dir(&files.dictionary).unwrap();
+        assert!(files.prepare("quic/127.0.0.1:7447", "run-a").is_err());
+        assert!(
+            !files.credentials.exists(),
+            "the bundle appeared before the dictionary was written"
+        );
+        // Once the dictionary can be written, all three appear.
+        std::fs::remove_dir(&files.dictionary).unwrap();
+        files.prepare("quic/127.0.0.1:7447", "run-a").unwrap();
+        for file in [&files.credentials, &files.dictionary, &files.tls_authority] {
+            assert!(file.exists(), "{}", file.display());
+        }
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
     fn malformed_files_are_named_errors() {
         let dir = temp_dir("malformed");
         for (text, reason) in [

@@ -156,13 +156,16 @@ impl ListenerFiles {
                 })
             }
         };
-        if changed {
-            credentials.write(&self.credentials)?;
-        }
+        // The bundle is written last: once it exists, the dictionary and the
+        // authority it names exist too, so whoever waits for the bundle (a user, a
+        // test, a script copying it to a remote machine) finds every file.
         write_private(
             &self.dictionary,
             &format!("{}:{}\n", credentials.user, credentials.password),
         )?;
+        if changed {
+            credentials.write(&self.credentials)?;
+        }
         let secrets = ListenerSecrets {
             dictionary: self.dictionary.clone(),
             tls,

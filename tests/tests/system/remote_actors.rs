@@ -40,6 +40,8 @@ fn start_listening_on(name: &str, transport: &str) -> (TestRun, Proc, String) {
     run.config.runtime.listen = Some(endpoint.clone());
     run.write_config();
     let supervisor = run.spawn_supervisor("supervisor");
+    // The learner writes the bundle last, so once it exists the dictionary and (for
+    // quic/) the authority's key exist too.
     let credentials = run.run_dir.join("remote-credentials");
     assert!(
         wait_until(STEP, || credentials.exists()),
