@@ -75,10 +75,7 @@ fn text(output: &Output) -> String {
 
 #[test]
 fn the_protocol_script_trains_evaluates_reports_and_resumes() {
-    let root =
-        TempDir(std::env::temp_dir().join(format!("priornav-reproduce-{}", std::process::id())));
-    let _ = std::fs::remove_dir_all(&root.0);
-    std::fs::create_dir_all(&root.0).unwrap();
+    let root = fresh_root("protocol");
     let results = root.0.join("results");
     let run = results.join("runs/bathroom-gcn-s1");
 
@@ -357,9 +354,7 @@ fn plan(args: &[&str]) -> Vec<(String, String, String)> {
 
 #[test]
 fn the_plan_lists_the_paper_ablations_by_default_and_any_models_on_request() {
-    let root = TempDir(
-        std::env::temp_dir().join(format!("priornav-reproduce-plan-{}", std::process::id())),
-    );
+    let root = fresh_root("plan");
     let results = root.0.join("results");
     let results_arg = results.display().to_string();
     let no_runs = [
