@@ -257,6 +257,15 @@ fn random_password() -> std::io::Result<String> {
 mod tests {
     use super::*;
 
+    /// The listener's files under `dir`, named as in a run directory.
+    fn listener_files(dir: &std::path::Path) -> crate::ListenerFiles {
+        crate::ListenerFiles {
+            credentials: dir.join("remote-credentials"),
+            dictionary: dir.join("remote-dictionary"),
+            tls_authority: dir.join("remote-tls-authority.pem"),
+        }
+    }
+
     fn temp_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!(
             "priornav-credentials-{name}-{}",
@@ -296,11 +305,7 @@ mod tests {
     #[test]
     fn a_tls_bundle_is_made_once_read_back_whole_and_kept_across_listens() {
         let dir = temp_dir("tls");
-        let files = crate::ListenerFiles {
-            credentials: dir.join("remote-credentials"),
-            dictionary: dir.join("remote-dictionary"),
-            tls_authority: dir.join("remote-tls-authority.pem"),
-        };
+        let files = listener_files(&dir);
         let (first, secrets) = files.prepare("quic/127.0.0.1:7447", "run-a").unwrap();
         let tls = first.tls.clone().expect("a quic/ bundle has its TLS part");
         assert!(tls.client.private_key.contains("PRIVATE KEY"));
@@ -332,12 +337,8 @@ mod tests {
     #[test]
     fn the_bundle_is_written_last_so_its_presence_means_every_listener_file_is_there() {
         let dir = temp_dir("order");
+        let files = listener_files(&dir);
         // A directory where the dictionary goes: writing it fails.
-        let files = crate::ListenerFiles {
-            credentials: dir.join("remote-credentials"),
-            dictionary: dir.join("remote-dictionary"),
-            tls_authority: dir.join("remote-tls-authority.pem"),
-        };
         std::fs::create_dir(&files.dictionary).unwrap();
         assert!(files.prepare("quic/127.0.0.1:7447", "run-a").is_err());
         assert!(
