@@ -3,6 +3,7 @@
 //!
 //! ```text
 //! runs/kitchen-gcn-s1/
+//!   lock                            held by the process that owns the run (run_lock)
 //!   config.json                     the RunConfig, written once at the start
 //!   metrics.csv                     one row per progress line
 //!   checkpoints/checkpoint-00000469.ckpt   newest last (zero-padded update count)
@@ -10,6 +11,7 @@
 //!   logs/                           the supervised processes' output (learner train)
 //!   timing/<process>.json           where each training process's time went
 //!   eval.json                       learner eval's report
+//!   eval-last.json                  the last checkpoint's, when selection chose another
 //!   remote-credentials              the remote actors' bundle: user:password, and for
 //!                                   quic/ the run's certificates (with --listen)
 //!   remote-dictionary               its user:password line, which Zenoh reads
@@ -53,6 +55,12 @@ impl RunDir {
         &self.path
     }
 
+    /// `lock`: the run's lock file, held by whichever process owns the run
+    /// ([`crate::run_lock::RunLock`]); it names its holder.
+    pub fn lock_path(&self) -> PathBuf {
+        self.path.join("lock")
+    }
+
     /// `config.json`: the run's `RunConfig`.
     pub fn config_path(&self) -> PathBuf {
         self.path.join("config.json")
@@ -76,6 +84,12 @@ impl RunDir {
     /// `selection.json`: what model selection saw and chose.
     pub fn selection_path(&self) -> PathBuf {
         self.path.join("selection.json")
+    }
+
+    /// `eval-last.json`: `learner eval`'s report of the last checkpoint on unseen
+    /// scenes with novel objects, written when selection chose an earlier one.
+    pub fn last_checkpoint_report_path(&self) -> PathBuf {
+        self.path.join("eval-last.json")
     }
 
     /// `timing/`: each training process's time breakdown.
