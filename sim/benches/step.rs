@@ -1,6 +1,8 @@
 //! Simulator speed: `step` + `write_observation` with a random action stream on
 //! generated kitchens and living rooms (target: >= 300,000 steps/s on one core,
-//! observation included), `reset`, and `World::compile` per scene.
+//! observation included), `reset`, `World::compile` per scene, and `generate_scene`
+//! per room type (a scene with its acceptance checks: a speed no test asserts, since
+//! a test's verdict must not depend on the machine).
 //!
 //! Run: `cargo bench -p sim --bench step`.
 
@@ -84,5 +86,25 @@ fn bench_compile(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_step, bench_reset, bench_compile);
+fn bench_generate(c: &mut Criterion) {
+    let mut group = c.benchmark_group("generate");
+    for room in RoomType::ALL {
+        let mut index = 500;
+        group.bench_function(room.slug(), |b| {
+            b.iter(|| {
+                index += 1;
+                generate_scene(room, black_box(index), DEFAULT_WORLD_SEED)
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_step,
+    bench_reset,
+    bench_compile,
+    bench_generate
+);
 criterion_main!(benches);

@@ -1,6 +1,5 @@
 //! End-to-end tests of the `sim` binary: what a person types, what they get back.
 
-use std::path::PathBuf;
 use std::process::{Command, Output};
 
 fn sim(args: &[&str]) -> Output {
@@ -11,24 +10,11 @@ fn sim(args: &[&str]) -> Output {
 }
 
 /// A fresh directory for one test, removed when the guard drops (even on failure).
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> TempDir {
-        let dir = std::env::temp_dir().join(format!("priornav-cli-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        TempDir(dir)
-    }
-    fn path(&self, file: &str) -> PathBuf {
-        self.0.join(file)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("priornav-cli-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 #[test]
@@ -99,8 +85,8 @@ fn stats_json_reports_world_v2_starts_and_the_random_policy() {
 
 #[test]
 fn render_writes_a_png() {
-    let dir = TempDir::new("render");
-    let png = dir.path("k7.png");
+    let dir = temp_dir("render");
+    let png = dir.path().join("k7.png");
     let out = sim(&[
         "render",
         "--room",
@@ -123,8 +109,8 @@ fn render_writes_a_png() {
 
 #[test]
 fn exported_scene_checks_and_an_edited_one_names_its_error() {
-    let dir = TempDir::new("export");
-    let file = dir.path("bath26.json");
+    let dir = temp_dir("export");
+    let file = dir.path().join("bath26.json");
     let out = sim(&[
         "export",
         "--room",
@@ -158,7 +144,7 @@ fn exported_scene_checks_and_an_edited_one_names_its_error() {
         &mut placement["cell"]
     };
     *cell = serde_json::json!([500, 500]);
-    let broken = dir.path("broken.json");
+    let broken = dir.path().join("broken.json");
     std::fs::write(&broken, serde_json::to_vec_pretty(&scene).unwrap()).unwrap();
     let out = sim(&["check", broken.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(1));
@@ -186,8 +172,8 @@ fn missing_scene_file_is_a_clear_error() {
 
 #[test]
 fn a_malformed_scene_names_its_problem_once() {
-    let dir = TempDir::new("malformed-scene");
-    let path = dir.path("scene.json");
+    let dir = temp_dir("malformed-scene");
+    let path = dir.path().join("scene.json");
     std::fs::write(
         &path,
         r#"{"room": "Kitchen", "objects": [{"class": "Blah"}]}"#,
@@ -221,11 +207,11 @@ fn unknown_room_is_rejected_with_the_choices() {
 
 #[test]
 fn a_world_file_replaces_the_preset_and_a_bad_one_is_named() {
-    let dir = TempDir::new("world-file");
+    let dir = temp_dir("world-file");
     // World v2 with kitchens' starts at least 8 actions away.
     let mut world = serde_json::to_value(sim::world::WorldConfig::default()).unwrap();
     world["min_start_actions"]["kitchen"] = 8.into();
-    let path = dir.path("world.json");
+    let path = dir.path().join("world.json");
     std::fs::write(&path, world.to_string()).unwrap();
     let out = sim(&["--world-file", path.to_str().unwrap(), "stats", "--json"]);
     assert!(
@@ -243,12 +229,12 @@ fn a_world_file_replaces_the_preset_and_a_bad_one_is_named() {
     // Out of range, not JSON of a world, missing: each names the file and the problem.
     world["appearance"]["family_weight"] = 2.0.into();
     std::fs::write(&path, world.to_string()).unwrap();
-    let truncated = dir.path("truncated.json");
+    let truncated = dir.path().join("truncated.json");
     std::fs::write(&truncated, r#"{"version": "v2"}"#).unwrap();
     for (file, problem) in [
         (path.clone(), "family_weight must be in [0, 1]"),
         (truncated, "missing field `visibility_m`"),
-        (dir.path("missing.json"), "cannot read world file"),
+        (dir.path().join("missing.json"), "cannot read world file"),
     ] {
         let out = sim(&["--world-file", file.to_str().unwrap(), "stats"]);
         let stderr = String::from_utf8_lossy(&out.stderr);
@@ -262,7 +248,7 @@ fn a_world_file_replaces_the_preset_and_a_bad_one_is_named() {
 #[test]
 fn graph_variant_writes_the_graph_a_run_trains_on_and_names_a_bad_one() {
     use sim::graph::{GraphVariant, KnowledgeGraph};
-    let dir = TempDir::new("graph-variant");
+    let dir = temp_dir("graph-variant");
     let mined = KnowledgeGraph::builtin(sim::generator::DEFAULT_WORLD_SEED);
     for variant in [
         "random:2",
@@ -271,7 +257,9 @@ fn graph_variant_writes_the_graph_a_run_trains_on_and_names_a_bad_one() {
         "full",
         "identity",
     ] {
-        let path = dir.path(&format!("{}.json", variant.replace(':', "-")));
+        let path = dir
+            .path()
+            .join(format!("{}.json", variant.replace(':', "-")));
         let out = sim(&[
             "graph",
             "--variant",
@@ -294,7 +282,7 @@ fn graph_variant_writes_the_graph_a_run_trains_on_and_names_a_bad_one() {
         assert_ne!(written, mined, "{variant} differs from the mined graph");
     }
     // The default is the mined graph itself.
-    let path = dir.path("default.json");
+    let path = dir.path().join("default.json");
     let out = sim(&["graph", "--out", path.to_str().unwrap()]);
     assert!(out.status.success());
     assert_eq!(KnowledgeGraph::load_json(&path).unwrap(), mined);
@@ -314,8 +302,8 @@ fn graph_variant_writes_the_graph_a_run_trains_on_and_names_a_bad_one() {
 
 #[test]
 fn graph_json_and_a_visual_genome_graph_are_written_for_training() {
-    let dir = TempDir::new("graph-json");
-    let mined = dir.path("mined.json");
+    let dir = temp_dir("graph-json");
+    let mined = dir.path().join("mined.json");
     let out = sim(&["graph", "--json", "--out", mined.to_str().unwrap()]);
     assert!(
         out.status.success(),
@@ -328,7 +316,7 @@ fn graph_json_and_a_visual_genome_graph_are_written_for_training() {
         sim::graph::KnowledgeGraph::builtin(sim::generator::DEFAULT_WORLD_SEED)
     );
 
-    let vg = dir.path("relationships.json");
+    let vg = dir.path().join("relationships.json");
     let rel = r#"{"predicate": "on", "subject": {"name": "mug"}, "object": {"name": "counter"}}"#;
     let icebox =
         r#"{"predicate": "in", "subject": {"name": "apple"}, "object": {"name": "icebox"}}"#;
@@ -338,9 +326,9 @@ fn graph_json_and_a_visual_genome_graph_are_written_for_training() {
         format!(r#"[{{"image_id": 1, "relationships": [{rel}, {rel}, {icebox}, {man}]}}]"#),
     )
     .unwrap();
-    let synonyms = dir.path("synonyms.json");
+    let synonyms = dir.path().join("synonyms.json");
     std::fs::write(&synonyms, r#"{"icebox": "Fridge"}"#).unwrap();
-    let built = dir.path("vg-graph.json");
+    let built = dir.path().join("vg-graph.json");
     let out = sim(&[
         "graph",
         "--visual-genome",

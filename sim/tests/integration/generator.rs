@@ -1,8 +1,10 @@
 //! The scene generator: determinism, validity of all 120 benchmark scenes (they
 //! pass `validate` and compile into a `World`), the split helpers, the prior
-//! corpus, the reachable-floor helper, room sizes against docs/WORLD.md (Scenes), and speed.
+//! corpus, the reachable-floor helper and room sizes against docs/WORLD.md (Scenes).
+//! Generation speed is measured by `cargo bench -p sim --bench step` (`generate`), not
+//! asserted here.
 //!
-//! Run with `--nocapture` to see the measured size and timing figures.
+//! Run with `--nocapture` to see the measured size figures.
 
 use sim::catalog::names;
 use sim::generator::{
@@ -312,24 +314,6 @@ fn footprints_include_l_shapes() {
         (10..=80).contains(&l_shaped),
         "{l_shaped} of 120 scenes are L-shaped"
     );
-}
-
-#[test]
-fn generation_takes_milliseconds() {
-    for room in RoomType::ALL {
-        let start = std::time::Instant::now();
-        let count = 40;
-        for index in 0..count {
-            generate_scene(room, 500 + index, DEFAULT_WORLD_SEED);
-        }
-        let per_scene = start.elapsed() / count;
-        println!("{room}: {per_scene:?} per scene (generation, validation and World::compile)");
-        // Loose bound: the machine is shared; measured figures are ~0.5-4 ms.
-        assert!(
-            per_scene.as_millis() < 50,
-            "{room}: {per_scene:?} per scene"
-        );
-    }
 }
 
 /// FNV-1a over bytes (a fingerprint, not a security hash).

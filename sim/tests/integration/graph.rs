@@ -151,26 +151,19 @@ fn one_relation_must_pass_the_threshold_alone() {
     assert!(graph.has_edge(Mug, TableTop));
 }
 
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> TempDir {
-        let dir =
-            std::env::temp_dir().join(format!("priornav-graph-{name}-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        TempDir(dir)
-    }
-    fn write(&self, file: &str, text: &str) -> PathBuf {
-        let path = self.0.join(file);
-        std::fs::write(&path, text).unwrap();
-        path
-    }
+/// A fresh directory of its own, removed when the guard drops (pass or fail).
+fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("priornav-graph-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// Writes `text` to `file` in `dir`; its path.
+fn write_in(dir: &tempfile::TempDir, file: &str, text: &str) -> PathBuf {
+    let path = dir.path().join(file);
+    std::fs::write(&path, text).unwrap();
+    path
 }
 
 /// A Visual Genome fixture: both object spellings (`name`, `names`), synonyms,
@@ -224,8 +217,8 @@ fn visual_genome_fixture() -> String {
 
 #[test]
 fn visual_genome_fixture_builds_the_graph() {
-    let dir = TempDir::new("vg");
-    let path = dir.write("relationships.json", &visual_genome_fixture());
+    let dir = temp_dir("vg");
+    let path = write_in(&dir, "relationships.json", &visual_genome_fixture());
     let synonyms = Synonyms::default();
     let (graph, report) =
         KnowledgeGraph::from_visual_genome(&path, &synonyms, PAPER_THRESHOLD).unwrap();
@@ -287,10 +280,10 @@ fn synonyms_map_common_names_and_skip_structural_ones() {
 
 #[test]
 fn malformed_visual_genome_files_name_file_and_problem() {
-    let dir = TempDir::new("vg-bad");
+    let dir = temp_dir("vg-bad");
     let synonyms = Synonyms::default();
     let check = |file: &str, text: &str, fragments: &[&str]| {
-        let path = dir.write(file, text);
+        let path = write_in(&dir, file, text);
         let error = KnowledgeGraph::from_visual_genome(&path, &synonyms, 3).unwrap_err();
         assert!(
             matches!(error, GraphError::VisualGenome { .. }),
@@ -323,7 +316,7 @@ fn malformed_visual_genome_files_name_file_and_problem() {
     );
     check("trailing.json", "[] []", &["trailing"]);
 
-    let missing = dir.0.join("absent.json");
+    let missing = dir.path().join("absent.json");
     let error = KnowledgeGraph::from_visual_genome(&missing, &synonyms, 3).unwrap_err();
     assert!(matches!(error, GraphError::Io { .. }));
     assert!(error.to_string().contains("absent.json"));
@@ -560,9 +553,9 @@ fn graph_variants_parse_apply_and_round_trip() {
 
 #[test]
 fn json_round_trip_and_load_errors() {
-    let dir = TempDir::new("json");
+    let dir = temp_dir("json");
     let graph = ring_graph().drop_edges(0.4, 2).unwrap();
-    let path = dir.0.join("graph.json");
+    let path = dir.path().join("graph.json");
     graph.save_json(&path).unwrap();
     assert_eq!(KnowledgeGraph::load_json(&path).unwrap(), graph);
     // Serde (for embedding in configs) uses the same form.
@@ -614,7 +607,7 @@ fn json_round_trip_and_load_errors() {
         check("{\"nodes\": [", "my-graph.json"),
         GraphError::Json { .. }
     ));
-    let error = KnowledgeGraph::load_json(&dir.0.join("absent.json")).unwrap_err();
+    let error = KnowledgeGraph::load_json(&dir.path().join("absent.json")).unwrap_err();
     assert!(matches!(error, GraphError::Io { .. }) && error.to_string().contains("absent.json"));
 }
 
@@ -741,8 +734,9 @@ fn builtin_graph_is_deterministic_sensible_and_in_the_density_band() {
 
 #[test]
 fn a_synonyms_file_extends_the_built_in_table_and_bad_entries_are_named() {
-    let dir = TempDir::new("synonyms");
-    let path = dir.write(
+    let dir = temp_dir("synonyms");
+    let path = write_in(
+        &dir,
         "synonyms.json",
         r#"{"kitty": "HousePlant", "icebox": "Fridge"}"#,
     );
@@ -753,7 +747,7 @@ fn a_synonyms_file_extends_the_built_in_table_and_bad_entries_are_named() {
     assert_eq!(synonyms.lookup("refrigerator"), Some(Fridge));
     assert!(synonyms.len() > Synonyms::default().len());
     // The built-in extra table, written in the file format, loads back unchanged.
-    let table = dir.write("builtin.json", &Synonyms::extra_table_json());
+    let table = write_in(&dir, "builtin.json", &Synonyms::extra_table_json());
     assert_eq!(Synonyms::load_json(&table).unwrap(), Synonyms::default());
 
     for (text, problem) in [
@@ -761,7 +755,7 @@ fn a_synonyms_file_extends_the_built_in_table_and_bad_entries_are_named() {
         (r#"{"doorway": "Door"}"#, "structural class"),
         (r#"["icebox"]"#, "malformed"),
     ] {
-        let bad = dir.write("bad.json", text);
+        let bad = write_in(&dir, "bad.json", text);
         let error = Synonyms::load_json(&bad).unwrap_err().to_string();
         assert!(error.contains(problem), "{error}");
     }

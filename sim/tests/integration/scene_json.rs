@@ -7,7 +7,7 @@ use sim::generator::{DEFAULT_WORLD_SEED, generate_scene};
 use sim::scene::{Cell, Object, Placement, Scene, Side};
 use sim::validate::{load_scene, parse_scene, save_scene, validate};
 use sim::{RoomType, SceneError};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// A 5 x 4 room: a two-cell TableTop in the north-west corner with a Mug on it,
 /// a Window on the north wall and a Door on the south wall.
@@ -26,26 +26,12 @@ fn base() -> Scene {
     parse_scene(BASE, Path::new("base.json")).expect("the base scene is valid")
 }
 
-/// A unique path in the system temp dir; removed by [`TempDir::drop`].
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> TempDir {
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos())
-            .unwrap_or(0);
-        let dir =
-            std::env::temp_dir().join(format!("priornav-{tag}-{}-{nanos}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        TempDir(dir)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// A fresh directory of its own, removed when the guard drops (pass or fail).
+fn temp_dir(tag: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("priornav-{tag}-"))
+        .tempdir()
+        .unwrap()
 }
 
 fn variant_name(err: &SceneError) -> String {
@@ -367,8 +353,8 @@ fn malformed_json_and_unknown_class_name() {
 
 #[test]
 fn missing_file_is_an_io_error_naming_the_path() {
-    let dir = TempDir::new("missing");
-    let path = dir.0.join("no-such-scene.json");
+    let dir = temp_dir("missing");
+    let path = dir.path().join("no-such-scene.json");
     let err = load_scene(&path).unwrap_err();
     match &err {
         SceneError::Io { path: reported, .. } => assert_eq!(reported, &path),
@@ -379,10 +365,10 @@ fn missing_file_is_an_io_error_naming_the_path() {
 
 #[test]
 fn save_then_load_gives_the_same_scene() {
-    let dir = TempDir::new("roundtrip");
+    let dir = temp_dir("roundtrip");
     for room in RoomType::ALL {
         let scene = generate_scene(room, 26, DEFAULT_WORLD_SEED);
-        let path = dir.0.join(format!("{room}.json"));
+        let path = dir.path().join(format!("{room}.json"));
         save_scene(&path, &scene).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         assert!(
@@ -395,7 +381,7 @@ fn save_then_load_gives_the_same_scene() {
         assert_eq!(load_scene(&path).unwrap(), scene);
     }
     // Only the saved files remain: no temporary file is left behind.
-    let mut names: Vec<String> = std::fs::read_dir(&dir.0)
+    let mut names: Vec<String> = std::fs::read_dir(dir.path())
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
@@ -413,8 +399,8 @@ fn save_then_load_gives_the_same_scene() {
 
 #[test]
 fn an_invalid_scene_is_not_saved() {
-    let dir = TempDir::new("invalid");
-    let path = dir.0.join("bad.json");
+    let dir = temp_dir("invalid");
+    let path = dir.path().join("bad.json");
     let mut scene = base();
     scene.objects[1].placement = Placement::Surface {
         cell: Cell::new(3, 3),
@@ -426,8 +412,8 @@ fn an_invalid_scene_is_not_saved() {
 
 #[test]
 fn saving_into_a_missing_directory_is_an_io_error() {
-    let dir = TempDir::new("nodir");
-    let path = dir.0.join("absent").join("scene.json");
+    let dir = temp_dir("nodir");
+    let path = dir.path().join("absent").join("scene.json");
     let err = save_scene(&path, &base()).unwrap_err();
     match &err {
         SceneError::Io { path: reported, .. } => assert_eq!(reported, &path),
