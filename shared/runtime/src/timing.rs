@@ -218,19 +218,24 @@ mod tests {
         assert!(breakdown.parts["waiting"] >= 0.02);
         let line = breakdown.line();
         assert!(line.starts_with("learner "), "{line}");
-        assert!(
-            line.find("backward").unwrap() < line.find("waiting").unwrap(),
+        // Largest first (backward, usually; a loaded machine can oversleep the 20 ms
+        // more than the 40 ms, so the order is checked against the measured parts).
+        let backward_first = line.find("backward").unwrap() < line.find("waiting").unwrap();
+        assert_eq!(
+            backward_first,
+            breakdown.parts["backward"] >= breakdown.parts["waiting"],
             "{line}"
         );
     }
 
-    /// Works until `clock` reads `seconds` more than it did (however busy the machine,
-    /// within a minute of wall time).
+    /// Works until `clock` reads `seconds` more than it did: a state, reached however
+    /// busy the machine (the wall-time bound is only there should the clock never
+    /// move; the callers' assertions then fail).
     fn spin_for_cpu(clock: fn() -> f64, seconds: f64) {
         let from = clock();
         let mut x = 0u64;
         let spin = Instant::now();
-        while clock() < from + seconds && spin.elapsed() < Duration::from_secs(60) {
+        while clock() < from + seconds && spin.elapsed() < Duration::from_secs(600) {
             for _ in 0..100_000 {
                 x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
             }
@@ -251,26 +256,41 @@ mod tests {
         assert_eq!(old.cpu_s, 0.0);
     }
 
+    /// CPU seconds a helper thread works while the stopwatch's thread waits for it.
+    const HELPER_WORK_S: f64 = 0.15;
+
     #[test]
     fn each_part_has_the_cpu_time_of_its_thread_and_the_line_names_time_spent_off_a_core() {
         let mut watch = Stopwatch::start("actor-0", "waiting");
-        std::thread::sleep(Duration::from_millis(150));
+        // Blocked on a helper that works HELPER_WORK_S of CPU time of its own: the
+        // wait lasts at least that long on any machine (a thread's CPU time never
+        // exceeds its wall time), and the waiting thread itself uses next to no CPU,
+        // however loaded the machine (a blocked thread is not charged for the wait).
+        std::thread::spawn(|| spin_for_cpu(thread_cpu_s, HELPER_WORK_S))
+            .join()
+            .unwrap();
         watch.switch("inference");
         spin_for_cpu(thread_cpu_s, 0.02);
         let breakdown = watch.breakdown(1);
-        let cpu = &breakdown.thread_cpu_parts;
+        let (wall, cpu) = (&breakdown.parts, &breakdown.thread_cpu_parts);
         assert!(cpu["inference"] >= 0.02, "{breakdown:?}");
         assert!(
-            cpu["inference"] <= breakdown.parts["inference"] + 1e-3,
+            cpu["inference"] <= wall["inference"] + 1e-3,
             "{breakdown:?}"
         );
-        // Asleep, the thread used (almost) no CPU.
-        assert!(cpu["waiting"] < 0.05, "{breakdown:?}");
+        assert!(wall["waiting"] >= HELPER_WORK_S, "{breakdown:?}");
+        // Waiting, the thread used a small part of the helper's work: its own CPU
+        // time, not the wait's wall time.
+        assert!(cpu["waiting"] < HELPER_WORK_S / 2.0, "{breakdown:?}");
+        // The line shows the waiting part with the time it was on a core, as it
+        // is for every part of over 0.1 s that spent a tenth of it off a core.
         let line = breakdown.line();
-        assert!(
-            line.contains("waiting 0.") && line.contains(", on a core 0.0 s)"),
-            "{line}"
+        let share = 100.0 * wall["waiting"] / breakdown.wall_s;
+        let waiting = format!(
+            "waiting {:.1} s ({share:.0}%, on a core {:.1} s)",
+            wall["waiting"], cpu["waiting"]
         );
+        assert!(line.contains(&waiting), "{line} (expected {waiting:?})");
         // Written before thread_cpu_parts existed: reads empty.
         let old: TimeBreakdown =
             serde_json::from_str(r#"{"process":"actor-0","wall_s":1.0,"frames":2,"parts":{}}"#)
@@ -280,8 +300,11 @@ mod tests {
 
     #[test]
     fn a_saved_breakdown_reads_back() {
-        let dir = std::env::temp_dir().join(format!("timing-{}", std::process::id()));
-        let path = dir.join("timing").join("actor-0.json");
+        let dir = tempfile::Builder::new()
+            .prefix("timing-")
+            .tempdir()
+            .unwrap();
+        let path = dir.path().join("timing").join("actor-0.json");
         let breakdown = TimeBreakdown {
             process: "actor-0".into(),
             wall_s: 2.0,
@@ -303,6 +326,5 @@ mod tests {
                 .unwrap_err()
                 .contains("actor-0.json")
         );
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

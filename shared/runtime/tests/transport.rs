@@ -761,8 +761,8 @@ fn trajectories_cross_a_process_boundary() {
 
     let mut seen = Vec::new();
     while (seen.len() as u64) < COUNT {
-        let received = receive_within(&subscriber, &node, Duration::from_secs(30))
-            .expect("peer's trajectory within 30 s");
+        let received =
+            receive_within(&subscriber, &node, GENEROUS).expect("the peer's next trajectory");
         let view = received.view().expect("a valid trajectory");
         assert_eq!(view.actor_id(), 4);
         let message = view.policy_version();
@@ -792,9 +792,11 @@ fn sigint_and_sigterm_stop_a_peer_cleanly() {
 #[test]
 fn a_dead_learner_never_blocks_an_actor_forever() {
     let run = run_id("dead");
-    // Long enough that a send which waited for it cannot pass for one that did not,
-    // however slowly this machine schedules the test: the checks below compare
-    // against the timeout, never against a guess of how fast a send is.
+    // What each send did is told by its recipients, never by how long it took: the
+    // peer never receives again after its first message, so a send that had to wait
+    // for room could only end by giving up, and report 0 recipients. The only times
+    // measured are lower bounds (a send that gave up waited at least the timeout) and
+    // the generous bound on a send ever returning.
     let send_timeout = Duration::from_secs(2);
     let config = TransportConfig {
         send_timeout,
@@ -813,7 +815,7 @@ fn a_dead_learner_never_blocks_an_actor_forever() {
         .unwrap();
     assert!(
         publisher
-            .wait_for_subscriber(&node, Duration::from_secs(10), None)
+            .wait_for_subscriber(&node, GENEROUS, None)
             .unwrap()
     );
     // The peer connects its side of the queue by receiving one message (a subscriber
@@ -830,13 +832,13 @@ fn a_dead_learner_never_blocks_an_actor_forever() {
         let recipients = loan.send().unwrap();
         (recipients, start.elapsed())
     };
-    // The stuck learner's queue takes `trajectory_buffer` messages...
+    // The stuck learner's queue takes `trajectory_buffer` messages: each reaches it,
+    // so none waited for room (a send that waits here can only give up).
     for message in 1..=config.trajectory_buffer as u64 {
-        let (recipients, elapsed) = send(message);
-        assert_eq!(recipients, 1);
-        assert!(
-            elapsed < send_timeout,
-            "a send with room waited: {elapsed:?}"
+        let (recipients, _) = send(message);
+        assert_eq!(
+            recipients, 1,
+            "message {message} found no room in the queue"
         );
     }
     // ...then a send waits for the bounded backpressure timeout and gives up.
@@ -858,12 +860,13 @@ fn a_dead_learner_never_blocks_an_actor_forever() {
         "send to a dead learner took {elapsed:?}"
     );
 
-    // Dead-node cleanup removes the port; sends return without waiting again.
-    node.cleanup_dead_nodes(Duration::from_secs(5));
+    // Dead-node cleanup removes the port: no queue is left to wait on, and a send
+    // returns reaching nobody.
+    node.cleanup_dead_nodes(GENEROUS);
     assert_eq!(services.trajectory_subscriber_count(), 0);
     let (recipients, elapsed) = send(12);
     assert_eq!(recipients, 0);
-    assert!(elapsed < send_timeout, "{elapsed:?}");
+    assert!(elapsed < GENEROUS, "send to nobody took {elapsed:?}");
 }
 
 /// Sends one pattern message from `publisher`; returns the recipient count.

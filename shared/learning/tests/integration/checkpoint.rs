@@ -13,12 +13,12 @@ use rand_chacha::ChaCha8Rng;
 
 const LAYOUT: u64 = 0x1234_5678_9abc_def0;
 
-/// A fresh directory per test (tests run in parallel).
-fn scratch_dir(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("priornav-ckpt-{}-{test}", std::process::id()));
-    let _ = fs::remove_dir_all(&dir);
-    fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh directory per test (tests run in parallel), removed when the guard drops.
+fn scratch_dir(test: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("priornav-ckpt-{test}-"))
+        .tempdir()
+        .unwrap()
 }
 
 fn sample() -> (Checkpoint, ChaCha8Rng) {
@@ -42,11 +42,13 @@ fn sample() -> (Checkpoint, ChaCha8Rng) {
     (checkpoint, rng)
 }
 
-fn written(test: &str) -> (PathBuf, Vec<u8>) {
-    let path = scratch_dir(test).join("latest.ckpt");
+/// The sample written in a fresh directory (the guard), its path and its bytes.
+fn written(test: &str) -> (tempfile::TempDir, PathBuf, Vec<u8>) {
+    let dir = scratch_dir(test);
+    let path = dir.path().join("latest.ckpt");
     sample().0.write(&path).unwrap();
     let bytes = fs::read(&path).unwrap();
-    (path, bytes)
+    (dir, path, bytes)
 }
 
 fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Checkpoint, CheckpointError> {
@@ -65,7 +67,7 @@ fn assert_names_file(error: &CheckpointError, path: &Path) {
 fn round_trip_restores_everything_and_the_rng_continues_its_stream() {
     let (original, mut rng) = sample();
     let dir = scratch_dir("round-trip");
-    let path = dir.join("latest.ckpt");
+    let path = dir.path().join("latest.ckpt");
     original.write(&path).unwrap();
     let restored = Checkpoint::read(&path, LAYOUT).unwrap();
     assert_eq!(restored, original);
@@ -74,7 +76,7 @@ fn round_trip_restores_everything_and_the_rng_continues_its_stream() {
         assert_eq!(resumed.next_u64(), rng.next_u64());
     }
     // No temporary file is left behind, and rewriting replaces the file.
-    let names: Vec<_> = fs::read_dir(&dir)
+    let names: Vec<_> = fs::read_dir(dir.path())
         .unwrap()
         .map(|e| e.unwrap().file_name())
         .collect();
@@ -90,7 +92,7 @@ fn round_trip_restores_everything_and_the_rng_continues_its_stream() {
 
 #[test]
 fn a_torn_or_truncated_file_is_reported_as_truncated() {
-    let (path, bytes) = written("truncated");
+    let (_dir, path, bytes) = written("truncated");
     // Cut inside the header, inside the metadata, inside the tensors, in the checksum.
     for cut in [4, 20, 45, bytes.len() / 2, bytes.len() - 3] {
         let error = read_bytes(&path, &bytes[..cut]).unwrap_err();
@@ -109,7 +111,7 @@ fn a_torn_or_truncated_file_is_reported_as_truncated() {
 
 #[test]
 fn a_flipped_bit_anywhere_is_detected() {
-    let (path, bytes) = written("bit-flip");
+    let (_dir, path, bytes) = written("bit-flip");
     for position in (0..bytes.len())
         .step_by(97)
         .chain([bytes.len() - 1, 33, 41])
@@ -130,7 +132,7 @@ fn a_flipped_bit_anywhere_is_detected() {
 
 #[test]
 fn wrong_magic_and_wrong_version_are_named() {
-    let (path, bytes) = written("magic-version");
+    let (_dir, path, bytes) = written("magic-version");
     let error = read_bytes(
         &path,
         b"{\"not\": \"a checkpoint\"} and more bytes here.....",
@@ -154,7 +156,7 @@ fn wrong_magic_and_wrong_version_are_named() {
 
 #[test]
 fn trailing_bytes_and_a_mismatched_layout_are_errors() {
-    let (path, bytes) = written("layout");
+    let (_dir, path, bytes) = written("layout");
     let mut longer = bytes.clone();
     longer.extend_from_slice(b"junk");
     let error = read_bytes(&path, &longer).unwrap_err();
@@ -174,7 +176,7 @@ fn trailing_bytes_and_a_mismatched_layout_are_errors() {
 #[test]
 fn a_missing_file_and_inconsistent_tensors_are_errors() {
     let dir = scratch_dir("missing");
-    let path = dir.join("absent.ckpt");
+    let path = dir.path().join("absent.ckpt");
     let error = Checkpoint::read(&path, LAYOUT).unwrap_err();
     assert!(matches!(error, CheckpointError::Io { .. }), "{error}");
     assert_names_file(&error, &path);
