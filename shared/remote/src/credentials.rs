@@ -266,19 +266,18 @@ mod tests {
         }
     }
 
-    fn temp_dir(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!(
-            "priornav-credentials-{name}-{}",
-            std::process::id()
-        ));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
+    /// A fresh directory, removed when the guard drops (pass or fail).
+    fn temp_dir(name: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("priornav-credentials-{name}-"))
+            .tempdir()
+            .unwrap()
     }
 
     #[test]
     fn created_credentials_are_random_private_and_read_back() {
-        let dir = temp_dir("create");
+        let tmp = temp_dir("create");
+        let dir = tmp.path();
         let a = Credentials::generate().unwrap();
         let b = Credentials::generate().unwrap();
         a.write(&dir.join("a")).unwrap();
@@ -299,13 +298,13 @@ mod tests {
         // create_private never replaces what another process created.
         assert!(!create_private(&dir.join("a"), "x:y\n").unwrap());
         assert_eq!(Credentials::read(&dir.join("a")).unwrap(), a);
-        std::fs::remove_dir_all(dir).unwrap();
     }
 
     #[test]
     fn a_tls_bundle_is_made_once_read_back_whole_and_kept_across_listens() {
-        let dir = temp_dir("tls");
-        let files = listener_files(&dir);
+        let tmp = temp_dir("tls");
+        let dir = tmp.path();
+        let files = listener_files(dir);
         let (first, secrets) = files.prepare("quic/127.0.0.1:7447", "run-a").unwrap();
         let tls = first.tls.clone().expect("a quic/ bundle has its TLS part");
         assert!(tls.client.private_key.contains("PRIVATE KEY"));
@@ -331,13 +330,13 @@ mod tests {
         };
         let (plain, plain_secrets) = tcp.prepare("tcp/127.0.0.1:7447", "run-b").unwrap();
         assert!(plain.tls.is_none() && plain_secrets.tls.is_none());
-        std::fs::remove_dir_all(dir).unwrap();
     }
 
     #[test]
     fn the_bundle_is_written_last_so_its_presence_means_every_listener_file_is_there() {
-        let dir = temp_dir("order");
-        let files = listener_files(&dir);
+        let tmp = temp_dir("order");
+        let dir = tmp.path();
+        let files = listener_files(dir);
         // A directory where the dictionary goes: writing it fails.
         std::fs::create_dir(&files.dictionary).unwrap();
         assert!(files.prepare("quic/127.0.0.1:7447", "run-a").is_err());
@@ -351,12 +350,12 @@ mod tests {
         for file in [&files.credentials, &files.dictionary, &files.tls_authority] {
             assert!(file.exists(), "{}", file.display());
         }
-        std::fs::remove_dir_all(dir).unwrap();
     }
 
     #[test]
     fn malformed_files_are_named_errors() {
-        let dir = temp_dir("malformed");
+        let tmp = temp_dir("malformed");
+        let dir = tmp.path();
         for (text, reason) in [
             ("", "empty"),
             ("nocolon\n", "no ':'"),
@@ -379,6 +378,5 @@ mod tests {
         }
         let missing = Credentials::read(&dir.join("missing")).unwrap_err();
         assert!(matches!(missing, CredentialsError::Io { .. }));
-        std::fs::remove_dir_all(dir).unwrap();
     }
 }

@@ -470,31 +470,84 @@ mod tests {
     /// How long any one wait on the other session may take on a loaded machine.
     const PATIENCE: Duration = Duration::from_secs(60);
 
-    fn free_port() -> u16 {
-        std::net::TcpListener::bind("127.0.0.1:0")
-            .and_then(|listener| listener.local_addr())
-            .expect("a free loopback port")
-            .port()
+    /// A loopback port reserved until the returned lock file closes: the scheme of the
+    /// system tests' `ReservedPort` (tests/src/lib.rs), in the same directory and
+    /// range, so that the two never hand out the same port. A port the OS handed out
+    /// for port 0 and that was closed again is free for anyone (another test's
+    /// listener, any outgoing connection) until the gateway binds it; these ports come
+    /// from just below the kernel's ephemeral range, which the OS never hands out by
+    /// itself, and each is held under an exclusive lock that every test respects (the
+    /// kernel drops it when the process ends, however it ends).
+    fn reserve_port() -> (u16, std::fs::File) {
+        const SPAN: u16 = 2000;
+        let (low, high) = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
+            .ok()
+            .and_then(|text| {
+                let mut bounds = text.split_whitespace().map(|n| n.parse::<u16>().ok());
+                Some((bounds.next()??, bounds.next()??))
+            })
+            .unwrap_or((32768, 60999));
+        let range = if low >= 1024 + SPAN {
+            low - SPAN..low
+        } else {
+            assert!(high <= u16::MAX - SPAN, "no ports to reserve");
+            high + 1..high + 1 + SPAN
+        };
+        let locks = std::env::temp_dir().join("priornav-test-ports");
+        std::fs::create_dir_all(&locks).unwrap();
+        for port in range {
+            let lock = std::fs::File::options()
+                .create(true)
+                .truncate(false)
+                .write(true)
+                .open(locks.join(format!("{port}.lock")))
+                .unwrap();
+            if lock.try_lock().is_ok()
+                && std::net::TcpListener::bind(("127.0.0.1", port)).is_ok()
+                && std::net::UdpSocket::bind(("127.0.0.1", port)).is_ok()
+            {
+                return (port, lock);
+            }
+        }
+        panic!("no loopback port left to reserve");
+    }
+
+    /// A listening gateway with what it holds until the test ends.
+    struct Listening {
+        gateway: LearnerGateway,
+        run_id: String,
+        credentials: Credentials,
+        /// The run directory's listener files.
+        _dir: tempfile::TempDir,
+        /// The port's reservation, released after the gateway closed.
+        _port: std::fs::File,
     }
 
     /// A gateway that accepts trajectories of `payload_len` floats, its run id and
     /// the credentials an actor would be given.
-    fn listening(name: &str, payload_len: usize) -> (LearnerGateway, String, Credentials) {
-        let dir =
-            std::env::temp_dir().join(format!("priornav-gateway-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+    fn listening(name: &str, payload_len: usize) -> Listening {
+        let dir = tempfile::Builder::new()
+            .prefix(&format!("priornav-gateway-{name}-"))
+            .tempdir()
+            .unwrap();
         let files = ListenerFiles {
-            credentials: dir.join("remote-credentials"),
-            dictionary: dir.join("remote-dictionary"),
-            tls_authority: dir.join("remote-tls-authority.pem"),
+            credentials: dir.path().join("remote-credentials"),
+            dictionary: dir.path().join("remote-dictionary"),
+            tls_authority: dir.path().join("remote-tls-authority.pem"),
         };
-        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let (port, lock) = reserve_port();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
         let run_id = format!("gateway-{name}");
         let gateway =
             LearnerGateway::listen(&endpoint, &run_id, &files, "{}", payload_len).expect("listen");
         let credentials = Credentials::read(&files.credentials).unwrap();
-        (gateway, run_id, credentials)
+        Listening {
+            gateway,
+            run_id,
+            credentials,
+            _dir: dir,
+            _port: lock,
+        }
     }
 
     /// Sends `first` and then a well-formed message of the run through one publisher
@@ -537,18 +590,22 @@ mod tests {
         // 2 MB of bytes that are no priornav message, from a sender holding the run's
         // credentials: far over the limit of a run whose trajectories have 100 floats.
         let oversized = vec![0xab_u8; 2 << 20];
-        let (mut small, run_id, credentials) = listening("small", 100);
-        send_then_a_good_one(&mut small, &run_id, &credentials, oversized.clone());
-        assert_eq!(small.counters().malformed, 0, "{:?}", small.counters());
-        assert_eq!(small.counters().decoded, 1);
-        small.close();
+        let mut small = listening("small", 100);
+        let (run_id, credentials) = (&small.run_id, &small.credentials);
+        send_then_a_good_one(&mut small.gateway, run_id, credentials, oversized.clone());
+        let counters = small.gateway.counters();
+        assert_eq!(counters.malformed, 0, "{counters:?}");
+        assert_eq!(counters.decoded, 1);
+        small.gateway.close();
 
         // The control: a run whose trajectories are that large takes the same bytes
         // into its queue and counts them as malformed.
-        let (mut large, run_id, credentials) = listening("large", 1 << 20);
-        send_then_a_good_one(&mut large, &run_id, &credentials, oversized);
-        assert_eq!(large.counters().malformed, 1, "{:?}", large.counters());
-        assert_eq!(large.counters().decoded, 1);
-        large.close();
+        let mut large = listening("large", 1 << 20);
+        let (run_id, credentials) = (&large.run_id, &large.credentials);
+        send_then_a_good_one(&mut large.gateway, run_id, credentials, oversized);
+        let counters = large.gateway.counters();
+        assert_eq!(counters.malformed, 1, "{counters:?}");
+        assert_eq!(counters.decoded, 1);
+        large.gateway.close();
     }
 }

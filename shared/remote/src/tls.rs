@@ -202,10 +202,11 @@ mod tests {
 
     #[test]
     fn the_authority_is_kept_private_and_read_back_with_the_same_key() {
-        let dir = std::env::temp_dir().join(format!("priornav-tls-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("authority.pem");
+        let dir = tempfile::Builder::new()
+            .prefix("priornav-tls-")
+            .tempdir()
+            .unwrap();
+        let path = dir.path().join("authority.pem");
         let first = RunAuthority::read_or_create(&path, "r1").unwrap();
         let again = RunAuthority::read_or_create(&path, "r1").unwrap();
         assert_eq!(first.key.public_key_raw(), again.key.public_key_raw());
@@ -229,7 +230,6 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(error.contains("authority key"), "{error}");
-        std::fs::remove_dir_all(dir).unwrap();
     }
 
     #[test]
