@@ -200,14 +200,20 @@ pub fn select_on_validation(run_dir: &Path, args: &EvalArgs) -> Result<(LoadedRu
 /// one's: unseen scenes with novel objects, from the training starts.
 pub const LAST_CHECKPOINT_SETTING: EvalSetting = EvalSetting::PAPER[3];
 
-/// Where the last checkpoint's report goes beside the report at `report_path`:
-/// `eval.json` -> `eval-last.json`.
-pub fn last_checkpoint_report_path(report_path: &Path) -> PathBuf {
-    let stem = report_path
-        .file_stem()
-        .unwrap_or_default()
-        .to_string_lossy();
-    report_path.with_file_name(format!("{stem}-last.json"))
+/// Where the last checkpoint's report goes: the run directory's `eval-last.json`
+/// ([`RunDir::last_checkpoint_report_path`]), or with `--out FILE.json` beside that
+/// report, `FILE-last.json`.
+pub fn last_checkpoint_report_path(args: &EvalArgs) -> PathBuf {
+    match &args.out {
+        Some(report_path) => {
+            let stem = report_path
+                .file_stem()
+                .unwrap_or_default()
+                .to_string_lossy();
+            report_path.with_file_name(format!("{stem}-last.json"))
+        }
+        None => RunDir::new(&args.run_dir).last_checkpoint_report_path(),
+    }
 }
 
 /// After model selection: evaluates the last candidate (the weights training ended
@@ -336,7 +342,7 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     let path = args.report_path();
     if let Some(selection) = &selection {
         // Before the report: a run with eval.json counts as evaluated (reproduce.sh).
-        let last = last_checkpoint_report_path(&path);
+        let last = last_checkpoint_report_path(args);
         evaluate_last_checkpoint(&args.run_dir, selection, args, &last)?;
     }
     report.save(&path)?;

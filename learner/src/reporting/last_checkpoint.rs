@@ -143,6 +143,7 @@ mod tests {
     use super::super::test_runs::{TempDir, report, write_run};
     use super::*;
     use crate::eval::command::{Selection, SelectionCandidate};
+    use runtime::run_dir::RunDir;
 
     fn selection(chosen: usize, candidates: usize) -> Selection {
         Selection {
@@ -163,7 +164,7 @@ mod tests {
     }
 
     fn write_selection(results: &std::path::Path, name: &str, selection: &Selection) {
-        let path = results.join("runs").join(name).join("selection.json");
+        let path = RunDir::new(results.join("runs").join(name)).selection_path();
         std::fs::write(path, serde_json::to_string(selection).unwrap()).unwrap();
     }
 
@@ -185,7 +186,7 @@ mod tests {
         let mut last = report("A3C", Some(1), 1);
         last.settings
             .retain(|s| s.setting == LAST_CHECKPOINT_SETTING);
-        last.save(&results.join("runs/kitchen-a3c-s1/eval-last.json"))
+        last.save(&RunDir::new(results.join("runs/kitchen-a3c-s1")).last_checkpoint_report_path())
             .unwrap();
         // Seed 2: selection chose the last candidate, so its figures count twice.
         write_run(

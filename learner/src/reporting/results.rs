@@ -113,9 +113,7 @@ pub fn read_runs(results: &Path) -> Result<Vec<RunRecord>> {
             file if file.is_file() => Some(EvalReport::load(&file)?),
             _ => None,
         };
-        let last_path =
-            crate::eval::command::last_checkpoint_report_path(&run_dir.eval_report_path());
-        let last_report = match last_path {
+        let last_report = match run_dir.last_checkpoint_report_path() {
             file if file.is_file() => Some(EvalReport::load(&file)?),
             _ => None,
         };

@@ -22,6 +22,7 @@
 
 use anyhow::{Context, Result, bail};
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
 use runtime::timing::TimeBreakdown;
@@ -249,13 +250,92 @@ pub fn scaling_command(args: &ScalingArgs) -> Result<()> {
         curve.push((cores as f64, fps));
     }
     if let Some(out) = &args.out {
-        draw(&curve, &measured, out)?;
+        let points: Vec<MeasuredPoint> = measured.iter().map(MeasuredPoint::from).collect();
+        draw(&curve, &points, out)?;
         println!("plot: {}", out.display());
     }
     Ok(())
 }
 
-fn draw(curve: &[(f64, f64)], measured: &[MeasuredRun], out: &Path) -> Result<()> {
+/// A whole number of frames/s (or cores) as a tick label, thousands separated:
+/// `0`, `5,000`, `45,000`; a tick between whole numbers gets no label.
+fn whole_number_label(value: f64) -> String {
+    if (value - value.round()).abs() > 1e-6 {
+        return String::new();
+    }
+    let digits = format!("{}", value.round().abs() as u64);
+    let mut text = String::new();
+    for (index, digit) in digits.chars().enumerate() {
+        if index > 0 && (digits.len() - index) % 3 == 0 {
+            text.push(',');
+        }
+        text.push(digit);
+    }
+    if value < -0.5 {
+        format!("-{text}")
+    } else {
+        text
+    }
+}
+
+/// Which way [`spread_labels`] moves a label off a crowded row.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Spread {
+    Up,
+    Down,
+}
+
+/// Where labels wanted at the pixel rows `wanted` go so that no two are closer than
+/// `gap`: a label with room stays at its row, crowded ones move `direction` only
+/// (into the free side of the curve), keeping their order; of labels wanted at one
+/// row, the earlier in `wanted` ends up higher. Same order as `wanted`.
+fn spread_labels(wanted: &[i32], gap: i32, direction: Spread) -> Vec<i32> {
+    let mut order: Vec<usize> = (0..wanted.len()).collect();
+    match direction {
+        // Bottom first, each at most `gap` above the one below it.
+        Spread::Up => order.sort_by_key(|&i| (std::cmp::Reverse(wanted[i]), std::cmp::Reverse(i))),
+        // Top first, each at least `gap` below the one above it.
+        Spread::Down => order.sort_by_key(|&i| (wanted[i], i)),
+    }
+    let mut rows = vec![0; wanted.len()];
+    let mut previous: Option<i32> = None;
+    for index in order {
+        let row = match (direction, previous) {
+            (_, None) => wanted[index],
+            (Spread::Up, Some(below)) => wanted[index].min(below - gap),
+            (Spread::Down, Some(above)) => wanted[index].max(above + gap),
+        };
+        rows[index] = row;
+        previous = Some(row);
+    }
+    rows
+}
+
+/// One measured run as the figure shows it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeasuredPoint {
+    pub cores: usize,
+    pub actors: usize,
+    pub frames_per_s: f64,
+}
+
+impl From<&MeasuredRun> for MeasuredPoint {
+    fn from(run: &MeasuredRun) -> MeasuredPoint {
+        MeasuredPoint {
+            cores: run.cores,
+            actors: run.actors,
+            frames_per_s: run.frames_per_s,
+        }
+    }
+}
+
+/// Pixel height of a point label's row, and its distance from its point.
+const POINT_LABEL_PX: u32 = 13;
+const POINT_LABEL_OFFSET_PX: i32 = 18;
+
+/// Draws the model's curve (frames/s against cores) and the measured runs, each
+/// labelled with its actors, into the PNG `out`.
+pub fn draw(curve: &[(f64, f64)], measured: &[MeasuredPoint], out: &Path) -> Result<()> {
     sim::render::ensure_fonts_registered()?;
     let text = |e: DrawingAreaErrorKind<_>| anyhow::anyhow!("drawing {}: {e}", out.display());
     let root = BitMapBackend::new(out, (900, 560)).into_drawing_area();
@@ -273,6 +353,7 @@ fn draw(curve: &[(f64, f64)], measured: &[MeasuredRun], out: &Path) -> Result<()
             ("sans-serif", 24),
         )
         .margin(16)
+        .margin_right(40)
         .x_label_area_size(44)
         .y_label_area_size(70)
         .build_cartesian_2d(0.5..x_max + 0.5, 0.0..y_max)
@@ -281,8 +362,11 @@ fn draw(curve: &[(f64, f64)], measured: &[MeasuredRun], out: &Path) -> Result<()
         .configure_mesh()
         .x_desc("cores")
         .y_desc("frames/s")
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .y_label_formatter(&|y| format!("{y:.0}"))
+        // One label per core at most (the formatter leaves fractional ticks blank).
+        .x_labels((x_max as usize).clamp(2, 16))
+        .x_label_formatter(&|x| whole_number_label(*x))
+        .y_label_formatter(&|y| whole_number_label(*y))
+        .max_light_lines(1)
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .draw()
@@ -299,20 +383,12 @@ fn draw(curve: &[(f64, f64)], measured: &[MeasuredRun], out: &Path) -> Result<()
         .draw_series(
             measured
                 .iter()
-                .map(|r| Circle::new((r.cores as f64, r.frames_per_s), 6, RED.filled())),
+                .map(|r| Circle::new((r.cores as f64, r.frames_per_s), 5, RED.filled())),
         )
         .map_err(text)?
         .label("measured (one point per run)")
         .legend(|(x, y)| Circle::new((x + 10, y), 5, RED.filled()));
-    chart
-        .draw_series(measured.iter().map(|r| {
-            Text::new(
-                format!("{} actor(s)", r.actors),
-                (r.cores as f64 + 0.1, r.frames_per_s),
-                ("sans-serif", 13).into_font(),
-            )
-        }))
-        .map_err(text)?;
+    // The curve rises to the right: the upper left corner is free.
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.9))
@@ -321,6 +397,64 @@ fn draw(curve: &[(f64, f64)], measured: &[MeasuredRun], out: &Path) -> Result<()
         .position(SeriesLabelPosition::UpperLeft)
         .draw()
         .map_err(text)?;
+    // Labels in pixels, stacked where points crowd (runs with the same cores and
+    // similar frames/s) and joined to their points by a leader line. The curve rises
+    // to the right, so a label goes up-left of its point, or down-right where the
+    // y axis leaves no room on the left; either way off the curve.
+    let label_style = ("sans-serif", POINT_LABEL_PX).into_font().color(&BLACK);
+    let plot_left = chart.plotting_area().get_pixel_range().0.start;
+    // Highest frames/s first, so labels of points in one pixel row keep their order.
+    let mut order: Vec<usize> = (0..measured.len()).collect();
+    order.sort_by(|&a, &b| {
+        measured[b]
+            .frames_per_s
+            .total_cmp(&measured[a].frames_per_s)
+    });
+    let mut labels = Vec::with_capacity(order.len());
+    for &index in &order {
+        let run = &measured[index];
+        let point = chart.backend_coord(&(run.cores as f64, run.frames_per_s));
+        let actors = match run.actors {
+            1 => "1 actor".to_string(),
+            n => format!("{n} actors"),
+        };
+        let width = root
+            .estimate_text_size(&actors, &label_style)
+            .map_err(text)?
+            .0 as i32;
+        let left = point.0 - POINT_LABEL_OFFSET_PX - width >= plot_left;
+        let wanted = if left {
+            point.1 - POINT_LABEL_PX as i32 / 3
+        } else {
+            point.1 + POINT_LABEL_PX as i32
+        };
+        labels.push((point, actors, left, wanted));
+    }
+    // Left labels sit above the curve and move up; right ones below it and move down.
+    let mut rows = vec![0; labels.len()];
+    for (side, direction) in [(true, Spread::Up), (false, Spread::Down)] {
+        let members: Vec<usize> = (0..labels.len()).filter(|&i| labels[i].2 == side).collect();
+        let wanted: Vec<i32> = members.iter().map(|&i| labels[i].3).collect();
+        let spread = spread_labels(&wanted, POINT_LABEL_PX as i32 + 3, direction);
+        for (&i, row) in members.iter().zip(spread) {
+            rows[i] = row;
+        }
+    }
+    for ((point, actors, left, _), row) in labels.into_iter().zip(rows) {
+        let (anchor, end) = if left {
+            (HPos::Right, point.0 - POINT_LABEL_OFFSET_PX)
+        } else {
+            (HPos::Left, point.0 + POINT_LABEL_OFFSET_PX)
+        };
+        root.draw(&PathElement::new(
+            vec![point, (end + if left { 2 } else { -2 }, row)],
+            RGBColor(120, 120, 120).stroke_width(1),
+        ))
+        .map_err(text)?;
+        let style = label_style.clone().pos(Pos::new(anchor, VPos::Center));
+        root.draw(&Text::new(actors, (end, row), style))
+            .map_err(text)?;
+    }
     root.present().map_err(text)?;
     Ok(())
 }
@@ -353,6 +487,71 @@ mod tests {
         let (fps, bound) = c.predict(16, 16, 1);
         assert!((fps - 1e6 / 110.0).abs() < 1e-6, "{fps}");
         assert_eq!(bound, Bound::Learner);
+    }
+
+    #[test]
+    fn tick_labels_are_whole_numbers_with_thousands_separated() {
+        assert_eq!(whole_number_label(0.0), "0");
+        assert_eq!(whole_number_label(2.0), "2");
+        assert_eq!(whole_number_label(5000.0), "5,000");
+        assert_eq!(whole_number_label(45000.0), "45,000");
+        assert_eq!(whole_number_label(1_234_567.0), "1,234,567");
+        assert_eq!(whole_number_label(2.5), "");
+    }
+
+    #[test]
+    fn crowded_point_labels_are_stacked_apart_one_way_and_lone_ones_stay_put() {
+        // Four runs a few pixels apart, one far below.
+        let wanted = [100, 104, 98, 102, 300];
+        for direction in [Spread::Up, Spread::Down] {
+            let rows = spread_labels(&wanted, 16, direction);
+            assert_eq!(rows[4], 300, "{direction:?}");
+            let mut crowded: Vec<i32> = rows[..4].to_vec();
+            crowded.sort_unstable();
+            assert!(crowded.windows(2).all(|w| w[1] - w[0] >= 16), "{rows:?}");
+            // Only the chosen way, and in the points' order.
+            match direction {
+                Spread::Up => assert!(rows.iter().zip(&wanted).all(|(r, w)| r <= w)),
+                Spread::Down => assert!(rows.iter().zip(&wanted).all(|(r, w)| r >= w)),
+            }
+            assert!(rows[2] < rows[0] && rows[0] < rows[3] && rows[3] < rows[1]);
+        }
+        // Labels wanted at one row: the earlier one ends up higher.
+        assert_eq!(spread_labels(&[50, 50], 16, Spread::Up), vec![34, 50]);
+        assert_eq!(spread_labels(&[50, 50], 16, Spread::Down), vec![50, 66]);
+        assert_eq!(spread_labels(&[], 16, Spread::Up), Vec::<i32>::new());
+    }
+
+    /// The figure of docs/PERFORMANCE.md's scaling table (its measured frames/s and
+    /// the model from its rounded costs), drawn to a temporary file: the drawing works
+    /// on crowded points.
+    #[test]
+    fn the_scaling_figure_draws_crowded_measurements() {
+        let c = FrameCosts {
+            learner_serial: 4.7e-6,
+            learner_parallel: 235e-6,
+            actors: 96e-6,
+            core_utilisation: 0.96,
+        };
+        let curve: Vec<(f64, f64)> = (1..=16).map(|n| (n as f64, c.best_split(n).2)).collect();
+        let measured = [
+            (2, 2, 5687.0),
+            (2, 1, 5369.0),
+            (2, 3, 5764.0),
+            (2, 4, 5646.0),
+            (1, 2, 3305.0),
+        ]
+        .map(|(cores, actors, frames_per_s)| MeasuredPoint {
+            cores,
+            actors,
+            frames_per_s,
+        });
+        let dir = std::env::temp_dir().join(format!("priornav-scaling-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("scaling.png");
+        draw(&curve, &measured, &out).unwrap();
+        assert!(std::fs::metadata(&out).unwrap().len() > 1000);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

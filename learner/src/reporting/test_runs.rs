@@ -2,6 +2,7 @@
 //! reports whose numbers the tests can work out by hand.
 
 use crate::eval::{EvalReport, EvalSetting, SettingResult};
+use runtime::run_dir::RunDir;
 use sim::RoomType;
 use sim::catalog::names;
 use sim::metrics::EpisodeRecord;
@@ -56,12 +57,12 @@ pub(super) fn write_run(results: &Path, name: &str, flags: &[&str], report: Opti
     argv.extend_from_slice(flags);
     let cfg = crate::test_support::run_config(&argv);
     std::fs::write(
-        dir.join("config.json"),
+        RunDir::new(&dir).config_path(),
         serde_json::to_string_pretty(&cfg).unwrap(),
     )
     .unwrap();
     std::fs::write(
-        dir.join("metrics.csv"),
+        RunDir::new(&dir).metrics_path(),
         format!(
             "{}\n{}\n",
             crate::metrics_csv::csv_header(),
@@ -77,6 +78,6 @@ pub(super) fn write_run(results: &Path, name: &str, flags: &[&str], report: Opti
     )
     .unwrap();
     if let Some(report) = report {
-        report.save(&dir.join("eval.json")).unwrap();
+        report.save(&RunDir::new(&dir).eval_report_path()).unwrap();
     }
 }

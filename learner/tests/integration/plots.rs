@@ -490,7 +490,7 @@ fn the_learning_curves_png_has_the_promised_size() {
     assert_eq!(groups.len(), 8);
     let out = root.join("learning_curves.png");
     learning_curves_png(&groups, &out).unwrap();
-    assert_eq!(png_size(&out), learning_curves_size(4));
+    assert_eq!(png_size(&out), learning_curves_size(4, 2));
 
     let kitchen: Vec<CurveGroup> = groups
         .iter()
@@ -499,9 +499,11 @@ fn the_learning_curves_png_has_the_promised_size() {
         .collect();
     let one = root.join("kitchen_curves.png");
     learning_curves_png(&kitchen, &one).unwrap();
-    assert_eq!(png_size(&one), learning_curves_size(1));
-    assert!(learning_curves_size(1).0 < learning_curves_size(4).0);
-    assert!(learning_curves_size(1).1 < learning_curves_size(4).1);
+    assert_eq!(png_size(&one), learning_curves_size(1, 2));
+    assert!(learning_curves_size(1, 2).0 < learning_curves_size(4, 2).0);
+    assert!(learning_curves_size(1, 2).1 < learning_curves_size(4, 2).1);
+    // The legend grows with the methods, outside the panels.
+    assert!(learning_curves_size(4, 2).1 < learning_curves_size(4, 6).1);
 
     let doubled = [kitchen[0].clone(), kitchen[0].clone()];
     assert!(matches!(
@@ -541,7 +543,7 @@ fn the_plot_curves_command_writes_the_png_of_its_run_directories() {
         out: out.clone(),
     })
     .unwrap();
-    assert_eq!(png_size(&out), learning_curves_size(2));
+    assert_eq!(png_size(&out), learning_curves_size(2, 2));
 }
 
 // ---------------------------------------------------------------------------

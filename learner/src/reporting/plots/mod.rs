@@ -21,6 +21,7 @@
 //! error band for 3 seeds); a group with one run has no band.
 
 use crate::metrics_csv::{MetricsCsvError, read_rows};
+use crate::train::common::EPISODE_WINDOW;
 use learning::model::ModelKind;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -40,11 +41,15 @@ pub use statistics::*;
 /// area needs, so a linear interpolation between them is invisible.
 pub const CURVE_GRID_POINTS: usize = 200;
 /// One panel's size: wide enough for 7 frame labels like "12.5M", tall enough for
-/// a 0-100 % axis with 10 % steps and a two-line legend.
+/// a 0-100 % axis with 10 % steps.
 pub const PANEL_WIDTH_PX: u32 = 640;
 pub const PANEL_HEIGHT_PX: u32 = 420;
-/// Band above everything holding the figure's title and subtitle.
-pub const TITLE_BAND_PX: u32 = 76;
+/// Band above everything holding the figure's title and its two subtitle lines.
+pub const TITLE_BAND_PX: u32 = 100;
+/// One row of the figure's legend (below the title, outside every plot area), and the
+/// space above and below its rows.
+const LEGEND_ROW_PX: u32 = 24;
+const LEGEND_PADDING_PX: u32 = 6;
 /// Band above each metric's block of panels holding its name.
 pub const SECTION_BAND_PX: u32 = 40;
 /// Panels per row: four rooms make the 2 x 2 grid of the brief.
