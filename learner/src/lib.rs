@@ -14,6 +14,7 @@
 pub mod cli;
 pub mod eval;
 pub mod metrics_csv;
+pub mod provenance;
 pub mod reporting;
 #[cfg(test)]
 mod test_support;

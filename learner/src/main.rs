@@ -47,6 +47,10 @@ enum Command {
     Serve(learner::train::serve::ServeArgs),
 }
 
+/// The exit status of a command refused because another process holds the run
+/// directory (`EX_TEMPFAIL` of sysexits.h): scripts can tell "busy" from "failed".
+const RUN_DIR_BUSY_EXIT: u8 = 75;
+
 fn main() -> ExitCode {
     let matches = Cli::command().get_matches();
     let mut cli = Cli::from_arg_matches(&matches).unwrap_or_else(|error| error.exit());
@@ -60,7 +64,12 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {}", sim::error_text::error_text(&err));
-            ExitCode::FAILURE
+            if runtime::run_lock::is_busy(&err) {
+                // EX_TEMPFAIL: the run directory is another process's for now.
+                ExitCode::from(RUN_DIR_BUSY_EXIT)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }
@@ -83,7 +92,7 @@ fn run(cli: Cli) -> Result<()> {
     }
     match cli.command {
         Command::Train(train) => learner::train::train_command(&train),
-        Command::Eval(args) => learner::eval::command::eval_command(&args).map(|_| ()),
+        Command::Eval(args) => learner::eval::command::eval_command_locked(&args).map(|_| ()),
         Command::EvalRandom(args) => {
             let report = args.run()?;
             print!("{}", learner::eval::report_summary(&report));

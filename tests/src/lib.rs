@@ -475,6 +475,7 @@ pub fn tiny_config(run_dir: &Path, run_id: &str) -> RunConfig {
             listen: None,
             actor_gradients: false,
         },
+        provenance: None,
     }
 }
 

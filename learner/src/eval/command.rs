@@ -17,6 +17,7 @@ use learning::checkpoint::Checkpoint;
 use learning::model::{ModelKind, Policy};
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
+use runtime::run_lock::RunLock;
 use runtime::setup;
 use serde::{Deserialize, Serialize};
 use sim::graph::GraphVariant;
@@ -330,7 +331,33 @@ fn evaluate_run(run: &LoadedRun, args: &EvalArgs, settings: &[EvalSetting]) -> R
     .with_context(|| format!("evaluating {}", run.checkpoint.display()))
 }
 
+/// `learner eval`: [`eval_command`] with the run directory locked while it writes
+/// there (selection.json, eval.json, eval-last.json), so it never interleaves with a
+/// trainer or another evaluation of the run. An evaluation of a given checkpoint whose
+/// report goes outside the run directory writes nothing there and takes no lock: it
+/// may run while the run trains.
+pub fn eval_command_locked(args: &EvalArgs) -> Result<EvalReport> {
+    let selects = args.checkpoint.is_none() && !args.latest && !args.validation;
+    let writes_in_run_dir = selects || in_directory(&args.report_path(), &args.run_dir);
+    let _lock = match writes_in_run_dir {
+        true => Some(RunLock::acquire(
+            &RunDir::new(&args.run_dir),
+            "learner eval",
+        )?),
+        false => None,
+    };
+    eval_command(args)
+}
+
+/// Whether `path` lies in `dir` (compared as absolute paths, so `./run/eval.json` is in `run`).
+fn in_directory(path: &Path, dir: &Path) -> bool {
+    let absolute = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let dir = absolute(dir);
+    absolute(path).ancestors().any(|ancestor| ancestor == dir)
+}
+
 /// Evaluates a run on the protocol `args` describes; writes and returns the report.
+/// The caller holds the run directory's lock (see [`eval_command_locked`]).
 pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     let (run, selection) = if args.checkpoint.is_some() || args.latest || args.validation {
         (load_run(&args.run_dir, args.checkpoint.as_deref())?, None)

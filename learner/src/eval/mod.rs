@@ -283,6 +283,7 @@ pub fn evaluate_actor_settings(
             .as_ref()
             .map(|library| library.manifest_path().to_path_buf()),
         settings: results,
+        provenance: Some(crate::provenance::this_process()),
     })
 }
 

@@ -69,6 +69,10 @@ pub struct EvalReport {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scene_files: Option<std::path::PathBuf>,
     pub settings: Vec<SettingResult>,
+    /// The command and build that made the report. Reports written before it was
+    /// recorded have none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<runtime::run_config::Provenance>,
 }
 
 impl EvalReport {
@@ -576,6 +580,7 @@ mod tests {
             world_seed: 1,
             scene_files: None,
             settings,
+            provenance: None,
         };
         let (plain, markdown) = report_tables(&report, None);
         assert!(plain.starts_with("Table 1"), "{plain}");

@@ -46,6 +46,7 @@ pub(super) fn report(method: &str, seed: Option<u64>, successes: usize) -> EvalR
         world_seed: 1,
         scene_files: None,
         settings,
+        provenance: None,
     }
 }
 

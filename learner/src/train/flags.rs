@@ -13,6 +13,8 @@ use std::path::{Path, PathBuf};
 
 use crate::cli::{model_parser, return_mode_parser, world_config};
 pub use runtime::run_config::{Preset, RunConfig};
+use runtime::run_dir::RunDir;
+use runtime::run_lock::RunLock;
 
 /// The loss's and RMSProp's constants; each flag left out keeps A3C's / the paper's
 /// value (`runtime::run_config::Hyperparameters::default`), and config.json records
@@ -494,36 +496,64 @@ impl TrainArgs {
             log_every_s: args.log_every,
             learner_threads: args.learner_threads,
             runtime: runtime::run_config::RuntimeConfig::default(),
+            provenance: None,
         })
     }
 }
 
 /// The configuration of a training run: a new run's from `args` (refusing a directory
 /// that already holds a run), or with `resume` that directory's own `config.json`
-/// (the flags are then ignored). Used by both trainers.
-pub fn new_or_resumed(args: &TrainArgs, resume: Option<&Path>) -> anyhow::Result<RunConfig> {
+/// (the flags are then ignored), with the run directory's lock taken for `command`
+/// (the trainer's name in the lock file) before anything is read there or written:
+/// a directory another trainer or evaluator holds is refused, naming its pid. Used by
+/// both trainers; the caller holds the lock for the run's life.
+pub fn new_or_resumed(
+    args: &TrainArgs,
+    resume: Option<&Path>,
+    command: &str,
+) -> anyhow::Result<(RunConfig, RunLock)> {
     use anyhow::Context;
     match resume {
         Some(dir) => {
-            let mut cfg = runtime::run_dir::RunDir::new(dir)
+            let run_dir = RunDir::new(dir);
+            if !run_dir.has_config() {
+                anyhow::bail!(
+                    "cannot resume {}: it holds no run (no config.json)",
+                    dir.display()
+                );
+            }
+            let lock = RunLock::acquire(&run_dir, command)?;
+            let mut cfg = run_dir
                 .read_config()
                 .with_context(|| format!("cannot resume {}", dir.display()))?;
             cfg.run_dir = dir.to_path_buf();
             cfg.check().map_err(|error| {
                 anyhow::anyhow!("cannot resume {}: config.json: {error}", dir.display())
             })?;
-            Ok(cfg)
+            // A run recorded before provenance was keeps none: its start is unknown.
+            if let Some(provenance) = &mut cfg.provenance {
+                provenance
+                    .resumed_by
+                    .push(crate::provenance::this_process());
+            }
+            Ok((cfg, lock))
         }
         None => {
-            let cfg = args.resolve().map_err(anyhow::Error::msg)?;
-            if runtime::run_dir::RunDir::new(&cfg.run_dir).has_config() {
+            let mut cfg = args.resolve().map_err(anyhow::Error::msg)?;
+            cfg.provenance = Some(runtime::run_config::RunProvenance {
+                created_by: crate::provenance::this_process(),
+                resumed_by: Vec::new(),
+            });
+            let run_dir = RunDir::new(&cfg.run_dir);
+            let lock = RunLock::acquire(&run_dir, command)?;
+            if run_dir.has_config() {
                 anyhow::bail!(
                     "{} already holds a run: pass --resume {} to continue it, or choose another --run-dir",
                     cfg.run_dir.display(),
                     cfg.run_dir.display()
                 );
             }
-            Ok(cfg)
+            Ok((cfg, lock))
         }
     }
 }
@@ -696,11 +726,48 @@ mod tests {
         assert_eq!(recorded.dim, 3);
         let model = runtime::setup::model_for_run(&cfg).unwrap();
         assert_eq!(model.dims().word_dim, 3);
-        // Another word of the file may change; a category's vector may not.
-        write(None, 0.3, 9.0);
-        assert!(runtime::setup::model_for_run(&cfg).is_ok());
+        let model_words = |cfg: &RunConfig| {
+            let knowledge = runtime::setup::Knowledge::of_run(cfg);
+            runtime::setup::model_constants(&knowledge, cfg.world.detectors)
+                .unwrap()
+                .node_words
+        };
+        let words_at_start = model_words(&cfg);
+        // The categories' vectors are resolved once, into config.json: the model is
+        // built from the recorded table, so the source file may change or go.
+        let table = recorded.table.clone().expect("the table is recorded");
+        assert_eq!(table.len(), sim::catalog::NUM_CATEGORIES);
+        let first = sim::catalog::Class::categories().next().unwrap().name();
+        assert!(table[0].starts_with(&format!("{first} ")), "{}", table[0]);
+        assert_eq!(recorded.source.as_ref().expect("source").bytes, {
+            std::fs::metadata(&path).unwrap().len()
+        });
         write(None, 0.7, 9.0);
-        let err = format!("{:#}", runtime::setup::model_for_run(&cfg).unwrap_err());
+        assert_eq!(model_words(&cfg), words_at_start);
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(model_words(&cfg), words_at_start);
+        // A table edited by hand is refused, naming where it is.
+        let mut edited = cfg.clone();
+        let tables = edited
+            .word_vectors
+            .as_mut()
+            .unwrap()
+            .table
+            .as_mut()
+            .unwrap();
+        tables[5] = tables[5].replacen(" ", " 1", 1);
+        let err = format!("{:#}", runtime::setup::model_for_run(&edited).unwrap_err());
+        assert!(
+            err.contains("other word vectors") && err.contains("word_vectors.table"),
+            "{err}"
+        );
+        // A run recorded before tables were reads the file, and checks it.
+        let mut old = cfg.clone();
+        old.word_vectors.as_mut().unwrap().table = None;
+        write(None, 0.3, 9.0);
+        assert!(runtime::setup::model_for_run(&old).is_ok());
+        write(None, 0.7, 9.0);
+        let err = format!("{:#}", runtime::setup::model_for_run(&old).unwrap_err());
         assert!(
             err.contains("other word vectors") && err.contains("words.vec"),
             "{err}"

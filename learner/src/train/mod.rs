@@ -32,7 +32,11 @@ pub mod supervisor;
 /// multi-process system.
 pub fn train_command(train: &flags::TrainCommand) -> anyhow::Result<()> {
     if train.serial {
-        let cfg = flags::new_or_resumed(&train.args, train.resume.as_deref())?;
+        let (cfg, _lock) = flags::new_or_resumed(
+            &train.args,
+            train.resume.as_deref(),
+            "learner train --serial",
+        )?;
         let shutdown = runtime::transport::ShutdownFlag::install()?;
         let summary = serial::train_serial(&cfg, true, Some(&shutdown))?;
         if summary.interrupted {

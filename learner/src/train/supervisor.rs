@@ -24,6 +24,7 @@ use crate::train::flags::TrainArgs;
 use anyhow::{Context, Result, bail};
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
+use runtime::run_lock::{ChildLock, RunLock};
 use runtime::transport::shared_memory::{self, Leftovers, shm_entries};
 use runtime::transport::{ServiceNames, ShutdownFlag, cleanup_dead_nodes};
 use std::collections::BTreeSet;
@@ -193,6 +194,8 @@ struct Supervised {
     restart_at: Option<Instant>,
     /// Exited 0 on its own: not restarted.
     finished: bool,
+    /// Shares the run directory's lock with the process.
+    lock: ChildLock,
 }
 
 impl Supervised {
@@ -202,6 +205,7 @@ impl Supervised {
         args: Vec<String>,
         run_dir: &RunDir,
         echo: bool,
+        lock: ChildLock,
     ) -> Self {
         Supervised {
             log_path: run_dir.logs_dir().join(format!("{name}.log")),
@@ -218,6 +222,7 @@ impl Supervised {
             backoff: RestartBackoff::default(),
             restart_at: None,
             finished: false,
+            lock,
         }
     }
 
@@ -239,14 +244,16 @@ impl Supervised {
         } else {
             command.stdout(log.try_clone()?);
         }
-        #[cfg(target_os = "linux")]
-        // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+        let lock = self.lock;
+        // SAFETY: prctl and fcntl are async-signal-safe and touch no memory of the
+        // parent; nothing here allocates.
         unsafe {
-            command.pre_exec(|| {
+            command.pre_exec(move || {
+                #[cfg(target_os = "linux")]
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
                     return Err(std::io::Error::last_os_error());
                 }
-                Ok(())
+                lock.keep()
             });
         }
         let mut child = command
@@ -339,8 +346,9 @@ fn stop_children(
 
 /// The run's config: a new run's (fresh run id, written to `config.json`), or the
 /// resumed run's own.
-fn prepare_run(args: &TrainArgs, options: &SupervisorOptions) -> Result<RunConfig> {
-    let mut cfg = crate::train::flags::new_or_resumed(args, options.resume.as_deref())?;
+fn prepare_run(args: &TrainArgs, options: &SupervisorOptions) -> Result<(RunConfig, RunLock)> {
+    let (mut cfg, lock) =
+        crate::train::flags::new_or_resumed(args, options.resume.as_deref(), "learner train")?;
     if cfg.runtime.run_id.is_empty() || options.resume.is_none() {
         let millis = SystemTime::now()
             .duration_since(UNIX_EPOCH)
@@ -376,7 +384,7 @@ fn prepare_run(args: &TrainArgs, options: &SupervisorOptions) -> Result<RunConfi
     run_dir.create_with_config(&cfg)?;
     std::fs::create_dir_all(run_dir.logs_dir())
         .with_context(|| format!("cannot create {}", run_dir.logs_dir().display()))?;
-    Ok(cfg)
+    Ok((cfg, lock))
 }
 
 fn note(message: &str) {
@@ -399,7 +407,9 @@ pub fn train_supervised(
         );
     }
     // Only now touch the run directory (a missing binary must not leave a half-made run).
-    let cfg = prepare_run(args, options)?;
+    // The lock is held until this function returns (the evaluation included) and by
+    // every child while it lives.
+    let (cfg, lock) = prepare_run(args, options)?;
     let run_dir = cfg.run_dir.clone();
     let names = ServiceNames::for_run(&cfg.runtime.run_id)?;
     let logs = RunDir::new(&run_dir).logs_dir();
@@ -408,7 +418,7 @@ pub fn train_supervised(
     // Progress markers of an earlier start would vouch for processes that are gone
     // (a pid can be reused).
     let _ = std::fs::remove_dir_all(RunDir::new(&run_dir).progress_dir());
-    let (mut learner, mut actors) = children(&cfg, learner_exe, &actor_exe);
+    let (mut learner, mut actors) = children(&cfg, learner_exe, &actor_exe, &lock);
 
     // Stale shared memory of killed processes (e.g. a previous supervisor's children).
     let shm_before = shm_entries();
@@ -514,15 +524,18 @@ fn children(
     cfg: &RunConfig,
     learner_exe: PathBuf,
     actor_exe: &Path,
+    lock: &RunLock,
 ) -> (Supervised, Vec<Supervised>) {
     let dir_arg = cfg.run_dir.to_string_lossy().into_owned();
     let run_dir = RunDir::new(&cfg.run_dir);
+    let lock = lock.for_children();
     let learner = Supervised::new(
         "learner".into(),
         learner_exe,
         vec!["serve".into(), "--run-dir".into(), dir_arg.clone()],
         &run_dir,
         true,
+        lock,
     );
     let actors = (0..cfg.runtime.actors)
         .map(|k| {
@@ -537,6 +550,7 @@ fn children(
                 ],
                 &run_dir,
                 false,
+                lock,
             )
         })
         .collect();

@@ -126,6 +126,7 @@ fn report(
         world_seed: DEFAULT_WORLD_SEED,
         scene_files: None,
         settings,
+        provenance: None,
     }
 }
 

@@ -14,11 +14,13 @@
 //! - [`rollout`]: E environments in lockstep, one batched forward per step, into a
 //!   `TrajectoryBatch` (used by the actor process and the serial trainer).
 //! - [`run_dir`]: run-directory layout, checkpoint discovery with fallback, pruning.
+//! - [`run_lock`]: one trainer or evaluator per run directory (an advisory lock).
 //! - [`timing`]: where a process's time goes (`Stopwatch`, `TimeBreakdown`).
 
 pub mod rollout;
 pub mod run_config;
 pub mod run_dir;
+pub mod run_lock;
 pub mod setup;
 pub mod timing;
 pub mod transport;

@@ -81,6 +81,39 @@ pub struct RunConfig {
     /// Multi-process runtime settings (absent in serial runs' older config files).
     #[serde(default)]
     pub runtime: RuntimeConfig,
+    /// The command and build that made the run, and each that resumed it. Config files
+    /// written before it was recorded have none. Never read to build anything.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<RunProvenance>,
+}
+
+/// Where a run came from: the command that created it and those that resumed it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunProvenance {
+    pub created_by: Provenance,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub resumed_by: Vec<Provenance>,
+}
+
+/// The command line and the build of one process that wrote a file (config.json,
+/// eval.json), as sample-factory records them: enough to rerun it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// The program and its arguments, as given.
+    pub command_line: Vec<String>,
+    /// The working directory the command ran in (relative paths are relative to it).
+    pub working_dir: PathBuf,
+    /// The crate version of the binary (Cargo.toml's `version`).
+    pub version: String,
+    /// The git commit the binary was built from, or `unknown` outside a checkout.
+    pub commit: String,
+    /// Whether the checkout had uncommitted changes to the binaries' sources when it
+    /// was built; `None`: unknown (no checkout).
+    pub dirty: Option<bool>,
+    /// `rustc --version` of the compiler that built it.
+    pub rustc: String,
 }
 
 /// A knowledge graph file a run was trained with: where it was and what it held.
@@ -185,8 +218,11 @@ fn library_checksum(library: &SceneLibrary) -> String {
     format!("{:016x}", hasher.finish())
 }
 
-/// A word-vector file a run was trained with: where it was and what it gave the
-/// model.
+/// A word-vector file a run was trained with: where it was, what it was, and the
+/// categories' vectors the model reads, resolved from it once when the run was made.
+/// Every process (actors, restarted actors, remote actors, evaluation) builds the
+/// model from `table`, so none opens the source file again, which may be gigabytes
+/// and on another host.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WordVectorsRef {
@@ -196,43 +232,126 @@ pub struct WordVectorsRef {
     /// FNV-1a 64 (hex) of the 53 categories' vectors the model reads (f32, little
     /// endian, in node order): other words in the file may change, these may not.
     pub checksum: String,
+    /// The source file as it was read. Config files written before the table was
+    /// recorded have none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<SourceFileRef>,
+    /// The categories' vectors, one `Name v1 .. vD` line per category in node order
+    /// (each value printed as the shortest decimal that reads back to the same f32).
+    /// Config files written before it existed have none: those runs read `path`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub table: Option<Vec<String>>,
+}
+
+/// A source file's size and checksum as a run read it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourceFileRef {
+    pub bytes: u64,
+    /// CRC-32 (IEEE) of the whole file, 8 hex digits.
+    pub crc32: String,
 }
 
 impl WordVectorsRef {
-    /// Reads the file (GloVe text or fastText `.vec`, any dimension) and records the
-    /// categories' vectors; a category word missing from it is an error naming the
-    /// word, the category and the file.
+    /// Streams the file (GloVe text or fastText `.vec`, any dimension, any size),
+    /// keeping only the category names' words, and records the categories' vectors;
+    /// a category word missing from it is an error naming the word, the category and
+    /// the file.
     pub fn record(path: &std::path::Path) -> Result<WordVectorsRef, String> {
-        let table = category_vectors(path)?;
-        let dim = table.len() / sim::catalog::NUM_CATEGORIES;
+        let (words, source) =
+            sim::wordvec::WordVectors::load_category_words(path).map_err(|e| e.to_string())?;
+        let table = words.category_table().map_err(|e| e.to_string())?;
+        let dim = words.dim();
+        let lines = sim::catalog::Class::categories()
+            .zip(table.chunks_exact(dim))
+            .map(|(class, row)| {
+                let mut line = class.name().to_string();
+                for value in row {
+                    line.push(' ');
+                    line.push_str(&value.to_string());
+                }
+                line
+            })
+            .collect();
         Ok(WordVectorsRef {
             path: std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf()),
             dim,
             checksum: vectors_checksum(&table),
+            source: Some(SourceFileRef {
+                bytes: source.bytes,
+                crc32: format!("{:08x}", source.crc32),
+            }),
+            table: Some(lines),
         })
     }
 
-    /// The categories' vectors `[53 * dim]` from the recorded file, refused (naming
-    /// the file) when they differ from what the run recorded.
+    /// The categories' vectors `[53 * dim]`: the recorded table (a run recorded
+    /// before tables were, from the recorded file), refused when they differ from
+    /// the recorded checksum.
     pub fn load(&self) -> Result<Vec<f32>, String> {
-        let table = category_vectors(&self.path)?;
+        let (table, origin) = match &self.table {
+            Some(lines) => (
+                self.parse_table(lines)?,
+                "config.json's word_vectors.table".to_string(),
+            ),
+            None => (
+                sim::wordvec::WordVectors::load_category_words(&self.path)
+                    .and_then(|(words, _)| words.category_table())
+                    .map_err(|e| e.to_string())?,
+                self.path.display().to_string(),
+            ),
+        };
         let checksum = vectors_checksum(&table);
         if checksum != self.checksum {
             return Err(format!(
-                "{} gives the categories other word vectors than the run was trained with \
-                 (checksum {checksum}, the run recorded {}); restore the file or train a new run",
-                self.path.display(),
+                "{origin} gives the categories other word vectors than the run was trained with \
+                 (checksum {checksum}, the run recorded {}); restore it or train a new run",
                 self.checksum
             ));
         }
         Ok(table)
     }
-}
 
-fn category_vectors(path: &std::path::Path) -> Result<Vec<f32>, String> {
-    sim::wordvec::WordVectors::load(path)
-        .and_then(|words| words.category_table())
-        .map_err(|e| e.to_string())
+    /// Reads the recorded table back: one line per category, in node order, of
+    /// `dim` values.
+    fn parse_table(&self, lines: &[String]) -> Result<Vec<f32>, String> {
+        let bad = |why: String| format!("config.json's word_vectors.table: {why}");
+        if lines.len() != sim::catalog::NUM_CATEGORIES {
+            return Err(bad(format!(
+                "{} lines, expected one per category ({})",
+                lines.len(),
+                sim::catalog::NUM_CATEGORIES
+            )));
+        }
+        let mut table = Vec::with_capacity(lines.len() * self.dim);
+        for (class, line) in sim::catalog::Class::categories().zip(lines) {
+            let mut tokens = line.split_ascii_whitespace();
+            if tokens.next() != Some(class.name()) {
+                return Err(bad(format!(
+                    "the line of {} does not start with its name",
+                    class.name()
+                )));
+            }
+            let start = table.len();
+            for token in tokens {
+                let value = token
+                    .parse::<f32>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| bad(format!("{}: malformed number '{token}'", class.name())))?;
+                table.push(value);
+            }
+            if table.len() - start != self.dim {
+                return Err(bad(format!(
+                    "{} has {} values, expected dimension {}",
+                    class.name(),
+                    table.len() - start,
+                    self.dim
+                )));
+            }
+        }
+        Ok(table)
+    }
 }
 
 fn vectors_checksum(table: &[f32]) -> String {

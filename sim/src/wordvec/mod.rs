@@ -5,20 +5,26 @@
 //! semantic branch and to every graph node. This project ships the GloVe 6B 50-d
 //! vectors (public domain, PDDL 1.0) of every word in its class names
 //! (`sim/data/glove.6B.50d.categories.txt`, made by `scripts/extract_word_vectors.sh`),
-//! and reads any full file a user points it at:
+//! and reads any full file a user points it at, of any size, as a stream
+//! ([`WordVectors::load_category_words`] keeps only the class names' words):
 //!
 //! - fastText `.vec`: a first line `N D` (word count, dimension), then `word v1 .. vD`;
-//! - GloVe: the same lines without the header.
+//! - GloVe: the same lines without the header; a word may hold spaces (glove.840B),
+//!   since a line is read from the right (the format in full: [`reader`]).
 //!
 //! Multi-word names are split at capitals and averaged: `CoffeeMachine` is the mean
 //! of `coffee` and `machine`.
 
+pub mod reader;
+
 use crate::catalog::{Class, NUM_CATEGORIES};
-use std::collections::HashMap;
+pub use reader::SourceFile;
+use reader::{Keep, VectorReader, read_file};
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 /// The shipped vectors: GloVe 6B 50-d rows for every word of every class name.
-const BUILTIN_TEXT: &str = include_str!("../data/glove.6B.50d.categories.txt");
+const BUILTIN_TEXT: &str = include_str!("../../data/glove.6B.50d.categories.txt");
 
 /// Where the shipped vectors come from, as named in error messages.
 const BUILTIN_ORIGIN: &str = "sim/data/glove.6B.50d.categories.txt";
@@ -59,6 +65,9 @@ pub enum WordVecError {
         line: usize,
         word: String,
     },
+    /// A line the reader has to parse is not UTF-8 text.
+    #[error("{origin}: line {line}: not UTF-8 text")]
+    NotUtf8 { origin: String, line: usize },
     /// A value on a line is not a finite decimal number.
     #[error("{origin}: line {line}: malformed number '{token}' for word '{word}'")]
     MalformedNumber {
@@ -102,108 +111,31 @@ pub struct WordVectors {
 }
 
 impl WordVectors {
-    /// Parses GloVe or fastText `.vec` text. A first line of exactly two unsigned
-    /// integers (`N D`) is taken as a fastText header; otherwise every non-blank line
-    /// is `word v1 .. vD` and the first one fixes `D`. Blank lines are skipped. When a
-    /// word occurs twice the first vector is kept (GloVe files have no duplicates;
-    /// some crawled fastText files do). `origin` names the text in errors.
+    /// Parses GloVe or fastText `.vec` text, keeping every word (see [`VectorReader`]
+    /// for the format). `origin` names the text in errors.
     pub fn parse(text: &str, origin: &str) -> Result<WordVectors, WordVecError> {
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, line)| (i + 1, line.trim_end()))
-            .filter(|(_, line)| !line.trim_start().is_empty())
-            .peekable();
-
-        let header = lines.peek().and_then(|(_, line)| parse_header(line));
-        let mut dim = None;
-        if let Some((_, header_dim)) = header {
-            if header_dim == 0 {
-                return Err(WordVecError::ZeroDimension {
-                    origin: origin.to_string(),
-                });
-            }
-            dim = Some(header_dim);
-            lines.next();
+        let mut reader = VectorReader::new(origin, Keep::All);
+        for line in text.split('\n') {
+            reader.line(line.as_bytes())?;
         }
-
-        let mut table = WordVectors {
-            origin: origin.to_string(),
-            dim: 0,
-            rows: HashMap::new(),
-            values: Vec::new(),
-        };
-        let mut vector_lines = 0usize;
-        for (line_number, line) in lines {
-            let mut tokens = line.split_ascii_whitespace();
-            // The filter above dropped blank lines, so there is a first token.
-            let word = tokens.next().unwrap_or_default();
-            let start = table.values.len();
-            let mut found = 0usize;
-            for token in tokens {
-                let value = token
-                    .parse::<f32>()
-                    .ok()
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| WordVecError::MalformedNumber {
-                        origin: origin.to_string(),
-                        line: line_number,
-                        word: word.to_string(),
-                        token: token.to_string(),
-                    })?;
-                table.values.push(value);
-                found += 1;
-            }
-            if found == 0 {
-                return Err(WordVecError::NoValues {
-                    origin: origin.to_string(),
-                    line: line_number,
-                    word: word.to_string(),
-                });
-            }
-            let expected = *dim.get_or_insert(found);
-            if found != expected {
-                return Err(WordVecError::WrongDimension {
-                    origin: origin.to_string(),
-                    line: line_number,
-                    word: word.to_string(),
-                    expected,
-                    found,
-                });
-            }
-            vector_lines += 1;
-            if table.rows.contains_key(word) {
-                table.values.truncate(start);
-            } else {
-                table.rows.insert(word.to_string(), table.rows.len());
-            }
-        }
-
-        if let Some((declared, _)) = header
-            && declared != vector_lines
-        {
-            return Err(WordVecError::HeaderCountMismatch {
-                origin: origin.to_string(),
-                declared,
-                found: vector_lines,
-            });
-        }
-        if vector_lines == 0 {
-            return Err(WordVecError::Empty {
-                origin: origin.to_string(),
-            });
-        }
-        table.dim = dim.unwrap_or_default();
-        Ok(table)
+        reader.finish()
     }
 
-    /// Reads a GloVe or fastText `.vec` file (see [`WordVectors::parse`]).
+    /// Reads a GloVe or fastText `.vec` file as a stream, keeping every word (see
+    /// [`VectorReader`]). A large file is better read with
+    /// [`WordVectors::load_category_words`], which keeps only the words it needs.
     pub fn load(path: &Path) -> Result<WordVectors, WordVecError> {
-        let text = std::fs::read_to_string(path).map_err(|source| WordVecError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        WordVectors::parse(&text, &path.display().to_string())
+        read_file(path, Keep::All).map(|(vectors, _)| vectors)
+    }
+
+    /// Reads a GloVe or fastText `.vec` file of any size as a stream and keeps only
+    /// the words of the class names ([`category_words`]), so memory does not grow
+    /// with the file: a 2.5M-word fastText file costs one read buffer. Only the lines
+    /// of those words are parsed and checked (another line's numbers are never
+    /// read), and every line counts for the header's word count. Also returns the
+    /// file's size and CRC-32, as read.
+    pub fn load_category_words(path: &Path) -> Result<(WordVectors, SourceFile), WordVecError> {
+        read_file(path, Keep::Words(category_words()))
     }
 
     /// The shipped GloVe 6B 50-d vectors of every class-name word. Fails only if
@@ -274,12 +206,12 @@ impl WordVectors {
     }
 }
 
-/// Recognises a fastText header: exactly two unsigned integers `N D`.
-fn parse_header(line: &str) -> Option<(usize, usize)> {
-    let mut tokens = line.split_ascii_whitespace();
-    let count = tokens.next()?.parse().ok()?;
-    let dim = tokens.next()?.parse().ok()?;
-    tokens.next().is_none().then_some((count, dim))
+/// Every word of the target categories' names ([`split_class_name`]): what a run
+/// reads of a word-vector file.
+pub fn category_words() -> HashSet<String> {
+    Class::categories()
+        .flat_map(|class| split_class_name(class.name()))
+        .collect()
 }
 
 /// Splits a class name into lower-case words: a capital letter starts a word, and
@@ -321,11 +253,15 @@ mod tests {
     }
 
     #[test]
-    fn header_needs_exactly_two_integers() {
-        assert_eq!(parse_header("3 50"), Some((3, 50)));
-        assert_eq!(parse_header("3 50 1"), None);
-        assert_eq!(parse_header("mug 0.5"), None);
-        assert_eq!(parse_header("3 0.5"), None);
+    fn category_words_are_the_split_class_names() {
+        let words = category_words();
+        assert!(words.contains("coffee") && words.contains("machine"));
+        assert!(!words.contains("CoffeeMachine"));
+        for class in Class::categories() {
+            for word in split_class_name(class.name()) {
+                assert!(words.contains(&word), "{word}");
+            }
+        }
     }
 }
 

@@ -196,8 +196,8 @@ fn missing_word_names_class_and_word() {
 
 #[test]
 fn load_reads_a_file_and_names_a_missing_one() {
-    let dir = std::env::temp_dir().join(format!("priornav-wordvec-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let path = dir.join("small.vec");
     std::fs::write(&path, FASTTEXT).unwrap();
     let vectors = WordVectors::load(&path).unwrap();
@@ -209,8 +209,107 @@ fn load_reads_a_file_and_names_a_missing_one() {
     assert!(matches!(error, WordVecError::Io { .. }));
     assert!(error.to_string().contains("absent.vec"), "{error}");
 
-    std::fs::write(&path, "mug 1 2\nbed 1 2 3\n").unwrap();
+    std::fs::write(&path, "mug 1 2\nbed 1\n").unwrap();
     let error = WordVectors::load(&path).unwrap_err();
     assert!(error.to_string().contains("small.vec: line 2"), "{error}");
-    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Every category word with a distinct 3-d vector, in a fastText file with a header
+/// (or a GloVe one without), among `extra` other lines.
+fn category_file(header: bool, extra: &[&str]) -> String {
+    let mut words: Vec<String> = sim::wordvec::category_words().into_iter().collect();
+    words.sort();
+    let mut lines: Vec<String> = extra.iter().map(|line| line.to_string()).collect();
+    for (i, word) in words.iter().enumerate() {
+        lines.push(format!("{word} {} 0.5 -0.25", i as f32 * 0.125));
+    }
+    let mut text = String::new();
+    if header {
+        text.push_str(&format!("{} 3\n", lines.len()));
+    }
+    for line in lines {
+        text.push_str(&line);
+        text.push('\n');
+    }
+    text
+}
+
+#[test]
+fn category_words_stream_from_a_file_and_nothing_else_is_kept() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("big.vec");
+    // glove.840B-style lines: words with spaces, one that starts like a category word,
+    // and a line of other words whose numbers are never read.
+    let text = category_file(
+        false,
+        &[
+            ". . . 1 2 3",
+            "mug holder 9 9 9",
+            "at name@domain.com 4 5 6",
+            "zebra 1 2 not-a-number",
+        ],
+    );
+    std::fs::write(&path, &text).unwrap();
+    let (vectors, source) = WordVectors::load_category_words(&path).unwrap();
+    assert_eq!(vectors.dim(), 3);
+    assert_eq!(vectors.len(), sim::wordvec::category_words().len());
+    assert_eq!(vectors.get("mug holder"), None);
+    assert_eq!(vectors.get(". . ."), None);
+    assert_eq!(vectors.get("mug").map(|v| v[1]), Some(0.5));
+    assert_eq!(source.bytes, text.len() as u64);
+    // CRC-32 of the bytes (IEEE), as any crc32 tool computes it.
+    assert_eq!(source.crc32, crc32(text.as_bytes()));
+    // The whole-file reader keeps the words with spaces, and reads every number.
+    let error = WordVectors::load(&path).unwrap_err();
+    assert!(
+        matches!(error, WordVecError::MalformedNumber { line: 4, .. }),
+        "{error}"
+    );
+    std::fs::write(
+        &path,
+        category_file(false, &[". . . 1 2 3", "mug holder 9 9 9"]),
+    )
+    .unwrap();
+    let all = WordVectors::load(&path).unwrap();
+    assert_eq!(all.get(". . ."), Some(&[1.0, 2.0, 3.0][..]));
+    assert_eq!(all.get("mug holder"), Some(&[9.0, 9.0, 9.0][..]));
+    // The category table is the same either way.
+    let (kept, _) = WordVectors::load_category_words(&path).unwrap();
+    assert_eq!(
+        kept.category_table().unwrap(),
+        all.category_table().unwrap()
+    );
+
+    // With a header, a category word's line with too many values is refused.
+    std::fs::write(&path, category_file(true, &["mug 1 2 3 4"])).unwrap();
+    let error = WordVectors::load_category_words(&path).unwrap_err();
+    assert!(
+        matches!(
+            error,
+            WordVecError::WrongDimension {
+                line: 2,
+                expected: 3,
+                found: 4,
+                ..
+            }
+        ),
+        "{error}"
+    );
+}
+
+/// Bitwise CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320): the reference the
+/// reader's SIMD checksum must agree with.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for byte in bytes {
+        crc ^= u32::from(*byte);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
 }

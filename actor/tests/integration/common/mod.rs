@@ -70,6 +70,7 @@ impl TestRun {
                 run_id,
                 ..RuntimeConfig::default()
             },
+            provenance: None,
         };
         std::fs::write(
             dir.join("config.json"),
