@@ -2,10 +2,12 @@
 //! API: the spawned `actor` binary streams valid trajectories stamped with the version
 //! of the weights it was given, ignores bad weights, carries episode summaries, stops
 //! with exit code 0 on SIGTERM (and on SIGINT while waiting for weights) and gives up
-//! with exit code 3 when no learner exists; an in-process actor thread keeps running
-//! across a learner restart.
+//! with exit code 3 when no learner exists, and keeps running across a learner
+//! restart.
 //!
-//! Every test has its own run id, so the tests run in parallel without meeting.
+//! Every test has its own run id, so the tests run in parallel without meeting. Every
+//! wait is on state (a message, a log line, an exit), bounded by the generous
+//! constants below.
 
 use crate::common;
 
@@ -14,9 +16,8 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::common::{FakeLearner, TestRun, read_log, wait_until};
-use actor::{ActorExit, ActorOptions, run_actor};
 use learning::model::ModelKind;
-use runtime::transport::{ShutdownFlag, WeightsExpectation};
+use runtime::transport::WeightsExpectation;
 
 /// Long enough for an actor to build its scenes and model on a busy 2-core machine.
 const STARTUP: Duration = Duration::from_secs(60);
@@ -200,30 +201,43 @@ fn spawned_actor_reports_a_missing_run_dir_with_exit_code_1() {
     assert!(read_log(&run.log_path("actor-0")).contains("config.json"));
 }
 
+/// The counters of an actor's last line, `actor K: shutdown requested: frames F | sent D
+/// undelivered U | episodes E`: (F, D, U).
+fn final_counters(log: &str) -> (u64, u64, u64) {
+    let line = log
+        .lines()
+        .rfind(|line| line.contains("shutdown requested: frames"))
+        .unwrap_or_else(|| panic!("no final line:\n{log}"));
+    let after = |marker: &str| -> u64 {
+        line.split(marker)
+            .nth(1)
+            .and_then(|rest| rest.split_whitespace().next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no number after {marker:?} in {line:?}"))
+    };
+    (after("frames "), after("sent "), after("undelivered "))
+}
+
 #[test]
-fn actor_thread_keeps_running_across_a_learner_restart() {
+fn spawned_actor_keeps_running_across_a_learner_restart() {
     let run = TestRun::new("restart", ModelKind::A3c, 2, 5);
     let (expectation, weights, params) = common::expectations(&run.cfg);
-    let shutdown = ShutdownFlag::install().unwrap();
-    let actor = {
-        let (cfg, shutdown) = (run.cfg.clone(), shutdown.clone());
-        std::thread::spawn(move || {
-            let options = ActorOptions {
-                max_idle: Duration::from_secs(60),
-                status_every: Duration::from_secs(1),
-            };
-            run_actor(&cfg, 1, &options, &shutdown)
-        })
-    };
-
     // The first learner: version 3 acts.
     let mut first = FakeLearner::new(&run.cfg, expectation, weights);
     first.weights.publish(3, &params).unwrap();
+    let mut actor = ActorChild::spawn(&run, 1, &[]);
+    let log = run.log_path("actor-1");
     let seen = receive_until(&first, STARTUP, |seen| seen.len() >= 3);
     assert!(seen.iter().all(|s| s.0 == 3), "{seen:?}");
     drop(first);
-    // Sends now reach nobody; give the actor time to notice.
-    std::thread::sleep(Duration::from_millis(500));
+    // Sends now reach nobody: the actor notices the learner is gone and waits for one
+    // (only then can the restarted learner's arrival be told from no loss at all).
+    assert!(
+        wait_until(STARTUP, || read_log(&log)
+            .contains("no learner subscribed: waiting for one")),
+        "the actor never noticed the learner was gone:\n{}",
+        read_log(&log)
+    );
 
     // A restarted learner (resumed from an older checkpoint: a lower version).
     let mut second = FakeLearner::new(&run.cfg, expectation, weights);
@@ -232,19 +246,27 @@ fn actor_thread_keeps_running_across_a_learner_restart() {
         seen.iter().filter(|s| s.0 == 2).count() >= 3
     });
     assert!(seen.iter().all(|s| s.0 == 2 || s.0 == 3), "{seen:?}");
-
-    shutdown.request();
-    let report = actor.join().unwrap().unwrap();
-    assert_eq!(report.exit, ActorExit::Shutdown);
-    assert_eq!(report.policy_version, Some(2));
-    let c = report.counters;
-    assert!(c.delivered >= 6, "{c:?}");
+    let text = read_log(&log);
+    assert!(text.contains("a learner subscribed after"), "{text}");
     assert!(
-        c.undelivered >= 1 && c.learner_losses >= 1,
-        "the loss was noticed: {c:?}"
+        text.contains("weights went back from v3 to v2"),
+        "the actor did not switch to the restarted learner's weights:\n{text}"
     );
-    assert_eq!(c.frames, (c.delivered + c.undelivered) * 10, "{c:?}");
-    assert_eq!(c.weights_rejected, 0);
+
+    actor.signal("-TERM");
+    let status = actor
+        .wait_within(SHUTDOWN)
+        .expect("actor still running a minute after SIGTERM");
+    let text = read_log(&log);
+    assert_eq!(status.code(), Some(0), "log:\n{text}");
+    let (frames, delivered, undelivered) = final_counters(&text);
+    assert!(delivered >= 6, "{text}");
+    assert!(undelivered >= 1, "the loss was counted:\n{text}");
+    assert_eq!(frames, (delivered + undelivered) * 10, "{text}");
+    assert!(
+        !text.contains("ignored"),
+        "no weights were rejected:\n{text}"
+    );
     drop(second);
 }
 

@@ -34,6 +34,8 @@ pub fn unique_run_id(test: &str) -> String {
 pub struct TestRun {
     pub dir: PathBuf,
     pub cfg: RunConfig,
+    /// Removes `dir` when the run drops (pass or fail).
+    _dir: tempfile::TempDir,
 }
 
 impl TestRun {
@@ -41,8 +43,11 @@ impl TestRun {
     /// run id, its `config.json` written.
     pub fn new(test: &str, model: ModelKind, envs: usize, rollout: usize) -> TestRun {
         let run_id = unique_run_id(test);
-        let dir = std::env::temp_dir().join(&run_id);
-        std::fs::create_dir_all(&dir).unwrap();
+        let temp = tempfile::Builder::new()
+            .prefix(&format!("{run_id}-"))
+            .tempdir()
+            .unwrap();
+        let dir = temp.path().to_path_buf();
         let cfg = RunConfig {
             room: RoomType::Kitchen,
             model,
@@ -77,18 +82,16 @@ impl TestRun {
             serde_json::to_string_pretty(&cfg).unwrap(),
         )
         .unwrap();
-        TestRun { dir, cfg }
+        TestRun {
+            dir,
+            cfg,
+            _dir: temp,
+        }
     }
 
     /// Where a spawned actor's stderr goes.
     pub fn log_path(&self, name: &str) -> PathBuf {
         self.dir.join(format!("{name}.log"))
-    }
-}
-
-impl Drop for TestRun {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.dir);
     }
 }
 
