@@ -420,9 +420,11 @@ mod tests {
 
     #[test]
     fn a_resumed_csv_drops_rows_after_the_checkpoint_and_torn_lines() {
-        let dir = std::env::temp_dir().join(format!("metrics-resume-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("metrics.csv");
+        let dir = tempfile::Builder::new()
+            .prefix("metrics-resume-")
+            .tempdir()
+            .unwrap();
+        let path = dir.path().join("metrics.csv");
         let row = |wall_s, frames| MetricsRow {
             wall_s,
             frames,
@@ -449,9 +451,8 @@ mod tests {
             .collect();
         assert_eq!(frames, vec![100, 200, 260]);
 
-        let (_, fresh) = MetricsCsv::open_resumed(&dir.join("new.csv"), 0).unwrap();
+        let (_, fresh) = MetricsCsv::open_resumed(&dir.path().join("new.csv"), 0).unwrap();
         assert_eq!(fresh, 0.0);
-        std::fs::remove_dir_all(&dir).unwrap();
     }
     #[test]
     fn the_header_names_every_field_and_a_row_reads_back_equal() {

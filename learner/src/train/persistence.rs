@@ -345,25 +345,16 @@ mod tests {
     use super::*;
     use learning::checkpoint::TrainingCounters;
 
-    /// A directory removed when the guard drops, even when the test fails.
-    struct TempDir(PathBuf);
+    /// Generous bound on one background checkpoint write (a few kB) on a loaded
+    /// machine: reached only if the writer is stuck.
+    const WRITE_PATIENCE: std::time::Duration = std::time::Duration::from_secs(60);
 
-    impl TempDir {
-        fn new(name: &str) -> TempDir {
-            let path = std::env::temp_dir().join(format!(
-                "priornav-persistence-{name}-{}",
-                std::process::id()
-            ));
-            let _ = std::fs::remove_dir_all(&path);
-            std::fs::create_dir_all(&path).unwrap();
-            TempDir(path)
-        }
-    }
-
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
+    /// A fresh directory, removed when the guard drops, even when the test fails.
+    fn temp_dir(name: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("priornav-persistence-{name}-"))
+            .tempdir()
+            .unwrap()
     }
 
     fn state(updates: u64) -> Checkpoint {
@@ -382,21 +373,27 @@ mod tests {
         }
     }
 
-    /// Offers `checkpoint` and waits for its outcome.
+    /// Offers `checkpoint` and waits for its outcome (at most [`WRITE_PATIENCE`]).
     fn write(writer: &mut BackgroundCheckpoints, checkpoint: Checkpoint) -> CheckpointOutcome {
+        let updates = checkpoint.counters.updates;
         assert!(writer.offer(checkpoint), "the writer was idle");
+        let deadline = std::time::Instant::now() + WRITE_PATIENCE;
         loop {
             if let Some(outcome) = writer.poll() {
                 return outcome;
             }
+            assert!(
+                std::time::Instant::now() < deadline,
+                "checkpoint {updates} was not written within {WRITE_PATIENCE:?}"
+            );
             std::thread::sleep(std::time::Duration::from_millis(1));
         }
     }
 
     #[test]
     fn background_checkpoints_are_written_pruned_and_readable() {
-        let dir = TempDir::new("written");
-        let run_dir = RunDir::new(&dir.0);
+        let dir = temp_dir("written");
+        let run_dir = RunDir::new(dir.path());
         std::fs::create_dir_all(run_dir.checkpoints_dir()).unwrap();
         let mut writer = BackgroundCheckpoints::start(run_dir.clone(), 3).unwrap();
         for updates in 1..=5 {
@@ -419,8 +416,8 @@ mod tests {
 
     #[test]
     fn an_offer_while_a_write_is_in_flight_is_declined_and_finish_waits_for_it() {
-        let dir = TempDir::new("busy");
-        let run_dir = RunDir::new(&dir.0);
+        let dir = temp_dir("busy");
+        let run_dir = RunDir::new(dir.path());
         std::fs::create_dir_all(run_dir.checkpoints_dir()).unwrap();
         let mut writer = BackgroundCheckpoints::start(run_dir.clone(), 3).unwrap();
         assert!(writer.offer(state(1)));
@@ -435,14 +432,14 @@ mod tests {
 
     #[test]
     fn a_failed_background_write_is_reported_keeps_the_previous_checkpoint_and_is_retried() {
-        let dir = TempDir::new("failing");
-        let run_dir = RunDir::new(&dir.0);
+        let dir = temp_dir("failing");
+        let run_dir = RunDir::new(dir.path());
         std::fs::create_dir_all(run_dir.checkpoints_dir()).unwrap();
         let mut writer = BackgroundCheckpoints::start(run_dir.clone(), 3).unwrap();
         assert!(write(&mut writer, state(1)).result.is_ok());
         // The checkpoint directory disappears behind a regular file: writes fail
         // (also for root, which file permissions would not stop).
-        let aside = dir.0.join("checkpoints.aside");
+        let aside = dir.path().join("checkpoints.aside");
         std::fs::rename(run_dir.checkpoints_dir(), &aside).unwrap();
         std::fs::write(run_dir.checkpoints_dir(), b"not a directory").unwrap();
         let failed = write(&mut writer, state(2));
