@@ -243,14 +243,13 @@ pub fn graph_variant_tables(runs: &[RunRecord]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_runs::{TempDir, report, write_run};
+    use super::super::test_runs::{report, temp_dir, write_run};
     use super::*;
 
     #[test]
     fn every_graph_models_ablations_are_compared_with_its_mined_graph_with_intervals() {
-        let tmp =
-            TempDir(std::env::temp_dir().join(format!("results-variants-{}", std::process::id())));
-        let results = tmp.0.as_path();
+        let tmp = temp_dir("results-variants");
+        let results = tmp.path();
         let model = ["--model", "tc-gcn-self", "--stop"];
         for (seed, mined, random) in [(1, 4, 1), (2, 3, 2)] {
             let seed_text = seed.to_string();

@@ -140,7 +140,7 @@ pub fn last_checkpoint_table(runs: &[RunRecord]) -> String {
 #[cfg(test)]
 mod tests {
     use super::super::results::read_runs;
-    use super::super::test_runs::{TempDir, report, write_run};
+    use super::super::test_runs::{report, temp_dir, write_run};
     use super::*;
     use crate::eval::command::{Selection, SelectionCandidate};
     use runtime::run_dir::RunDir;
@@ -170,10 +170,8 @@ mod tests {
 
     #[test]
     fn the_last_checkpoint_comes_from_eval_last_or_from_a_selection_that_chose_it() {
-        let tmp = TempDir(
-            std::env::temp_dir().join(format!("priornav-last-checkpoint-{}", std::process::id())),
-        );
-        let results = tmp.0.as_path();
+        let tmp = temp_dir("priornav-last-checkpoint");
+        let results = tmp.path();
         // Seed 1: selection chose an earlier checkpoint; its last one, 1 success of 4
         // (SPL 12.5%), is in eval-last.json. Selected: 3 of 4 (SPL 37.5%).
         write_run(

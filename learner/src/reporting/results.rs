@@ -591,7 +591,7 @@ mod tests {
     use sim::catalog::names;
     use sim::metrics::EpisodeRecord;
 
-    use super::super::test_runs::{TempDir, report, write_run};
+    use super::super::test_runs::{report, temp_dir, write_run};
 
     #[test]
     fn the_collapsed_share_counts_the_frames_of_rows_with_entropy_near_zero() {
@@ -617,8 +617,8 @@ mod tests {
 
     #[test]
     fn results_put_methods_in_tables_1_2_and_graph_variants_in_table_3() {
-        let tmp = TempDir(std::env::temp_dir().join(format!("results-md-{}", std::process::id())));
-        let results = tmp.0.as_path();
+        let tmp = temp_dir("results-md");
+        let results = tmp.path();
         write_run(
             results,
             "kitchen-gcn-s1",
@@ -681,9 +681,8 @@ mod tests {
 
     #[test]
     fn budgets_count_a_run_still_training_apart_from_the_mean_wall_time() {
-        let tmp =
-            TempDir(std::env::temp_dir().join(format!("results-budget-{}", std::process::id())));
-        let results = tmp.0.as_path();
+        let tmp = temp_dir("results-budget");
+        let results = tmp.path();
         for seed in ["1", "2"] {
             let report = report("GCN", Some(seed.parse().unwrap()), 4);
             let name = format!("kitchen-gcn-s{seed}");
@@ -727,9 +726,8 @@ mod tests {
 
     #[test]
     fn the_runs_table_shows_the_chosen_checkpoints_validation_spl_and_sr() {
-        let tmp =
-            TempDir(std::env::temp_dir().join(format!("results-runs-{}", std::process::id())));
-        let results = tmp.0.as_path();
+        let tmp = temp_dir("results-runs");
+        let results = tmp.path();
         write_run(
             results,
             "kitchen-gcn-s1",
@@ -769,9 +767,8 @@ mod tests {
 
     #[test]
     fn the_novel_target_table_splits_failures_into_timeouts_and_the_rest() {
-        let tmp =
-            TempDir(std::env::temp_dir().join(format!("results-novel-{}", std::process::id())));
-        let results = tmp.0.as_path();
+        let tmp = temp_dir("results-novel");
+        let results = tmp.path();
         // Every setting: Mug 2 successes, 1 timeout (100 actions, the kitchen's limit),
         // 1 early failure; Apple 1 timeout.
         let mut with_targets = report("GCN", Some(1), 0);
@@ -811,9 +808,8 @@ mod tests {
 
     #[test]
     fn the_claim_table_compares_gcn_with_a3c_scores_with_bootstrap_intervals_and_welch() {
-        let tmp =
-            TempDir(std::env::temp_dir().join(format!("results-claim-{}", std::process::id())));
-        let results = tmp.0.as_path();
+        let tmp = temp_dir("results-claim");
+        let results = tmp.path();
         for (seed, gcn, scores) in [(1, 4, 1), (2, 3, 2)] {
             write_run(
                 results,
@@ -851,9 +847,8 @@ mod tests {
 
     #[test]
     fn an_appendix_follows_the_main_results_one_heading_level_down() {
-        let tmp =
-            TempDir(std::env::temp_dir().join(format!("results-appendix-{}", std::process::id())));
-        let (main, old) = (tmp.0.join("main"), tmp.0.join("old"));
+        let tmp = temp_dir("results-appendix");
+        let (main, old) = (tmp.path().join("main"), tmp.path().join("old"));
         write_run(
             &main,
             "kitchen-gcn-s1",
@@ -869,7 +864,7 @@ mod tests {
         std::fs::write(old.join("discussion.md"), "## Discussion\n\nOld world.\n").unwrap();
         let text = render_results(&ResultsArgs {
             results: main.clone(),
-            out: tmp.0.join("RESULTS.md"),
+            out: tmp.path().join("RESULTS.md"),
             appendix: vec![old.clone(), main.clone()],
         })
         .unwrap();

@@ -6,15 +6,14 @@ use runtime::run_dir::RunDir;
 use sim::RoomType;
 use sim::catalog::names;
 use sim::metrics::EpisodeRecord;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-/// A results directory removed when the guard drops.
-pub(super) struct TempDir(pub(super) PathBuf);
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// A fresh results directory, removed when the guard drops (pass or fail).
+pub(super) fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 /// A report whose every setting has `successes` successes out of 4 episodes, each
