@@ -314,7 +314,11 @@ fn average_column_needs_all_rooms_and_propagates_the_std() {
 
 #[test]
 fn reports_round_trip_through_json_and_bad_files_are_named() {
-    let dir = std::env::temp_dir().join(format!("priornav-eval-test-{}", std::process::id()));
+    let tmp = tempfile::Builder::new()
+        .prefix("priornav-eval-test-")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path();
     let path = dir.join("nested").join("eval.json");
     let original = report(
         RoomType::Bathroom,
@@ -363,7 +367,6 @@ fn reports_round_trip_through_json_and_bad_files_are_named() {
     assert!(err.to_string().contains("garbage.json"), "{err}");
     let err = EvalReport::load(&dir.join("missing.json")).unwrap_err();
     assert!(matches!(err, EvalError::Io { .. }) && err.to_string().contains("missing.json"));
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -818,17 +821,19 @@ fn oracle_novel_sr(
 fn the_anchor_oracle_finds_novel_targets_that_a_random_neighbour_oracle_misses() {
     use learner::eval::oracle::OracleKind;
     use sim::world::WorldVersion;
-    let dir = std::env::temp_dir().join(format!("priornav-oracle-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (a, method) = oracle_novel_sr(WorldVersion::Anchor, OracleKind::Anchor, &dir);
-    let (n, _) = oracle_novel_sr(WorldVersion::Anchor, OracleKind::RandomNeighbour, &dir);
-    let (c, _) = oracle_novel_sr(WorldVersion::Anchor, OracleKind::RandomCategory, &dir);
+    let dir = tempfile::Builder::new()
+        .prefix("priornav-oracle-")
+        .tempdir()
+        .unwrap();
+    let dir = dir.path();
+    let (a, method) = oracle_novel_sr(WorldVersion::Anchor, OracleKind::Anchor, dir);
+    let (n, _) = oracle_novel_sr(WorldVersion::Anchor, OracleKind::RandomNeighbour, dir);
+    let (c, _) = oracle_novel_sr(WorldVersion::Anchor, OracleKind::RandomCategory, dir);
     assert_eq!(method, "Oracle (anchor)");
     println!("novel SR: anchor {a}, random neighbour {n}, random category {c}");
     assert!(a > 0.95, "anchor oracle novel SR {a}");
     assert!(a > n + 0.1, "anchor {a} vs random neighbour {n}");
     assert!(a > c + 0.3, "anchor {a} vs random category {c}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The spread anchor world (calibration round 3): the oracle reads each target's
@@ -840,12 +845,14 @@ fn the_anchor_oracle_finds_novel_targets_that_a_random_neighbour_oracle_misses()
 fn in_the_spread_world_the_anchor_oracle_finds_novel_targets_and_a_random_guide_does_not() {
     use learner::eval::oracle::OracleKind;
     use sim::world::WorldVersion;
-    let dir = std::env::temp_dir().join(format!("priornav-oracle-spread-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (a, _) = oracle_novel_sr(WorldVersion::AnchorSpread, OracleKind::Anchor, &dir);
-    let (c, _) = oracle_novel_sr(WorldVersion::AnchorSpread, OracleKind::RandomCategory, &dir);
+    let dir = tempfile::Builder::new()
+        .prefix("priornav-oracle-spread-")
+        .tempdir()
+        .unwrap();
+    let dir = dir.path();
+    let (a, _) = oracle_novel_sr(WorldVersion::AnchorSpread, OracleKind::Anchor, dir);
+    let (c, _) = oracle_novel_sr(WorldVersion::AnchorSpread, OracleKind::RandomCategory, dir);
     println!("spread world, novel SR: anchor {a}, random category {c}");
     assert!(a > 0.95, "anchor oracle novel SR {a}");
     assert!(c < 0.3, "random-category oracle novel SR {c}");
-    let _ = std::fs::remove_dir_all(&dir);
 }

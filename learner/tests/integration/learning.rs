@@ -60,15 +60,6 @@ fn train_args(model: ModelKind, run_dir: &std::path::Path) -> TrainArgs {
     }
 }
 
-/// A run directory removed when the guard drops, even when the test fails.
-struct RunDir(std::path::PathBuf);
-
-impl Drop for RunDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
 /// (SR, SPL) of `policy(params)` on the fixed seen/known episodes.
 fn seen_known(policy: &Policy<f32>, params: &[f32]) -> (f64, f64) {
     let protocol = EvalProtocol {
@@ -91,14 +82,17 @@ fn seen_known(policy: &Policy<f32>, params: &[f32]) -> (f64, f64) {
 }
 
 fn check_learns(model: ModelKind, name: &str) {
-    let dir = RunDir(
-        std::env::temp_dir().join(format!("priornav-learning-{name}-{}", std::process::id())),
-    );
-    let cfg = train_args(model, &dir.0).resolve().unwrap();
+    // The run directory, inside a directory removed when the guard drops (pass or fail).
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!("priornav-learning-{name}-"))
+        .tempdir()
+        .unwrap();
+    let run_dir = tmp.path().join("run");
+    let cfg = train_args(model, &run_dir).resolve().unwrap();
     let summary = train_serial(&cfg, false, None).unwrap();
     assert!(summary.frames >= FRAMES);
 
-    let run = load_run(&dir.0, None).unwrap();
+    let run = load_run(&run_dir, None).unwrap();
     let (sr, spl) = seen_known(&run.policy, &run.params);
     let (random_sr, random_spl) = seen_known(&Policy::random(4), &[]);
     eprintln!("{name}: SR {sr:.3} SPL {spl:.3}; random SR {random_sr:.3} SPL {random_spl:.3}");

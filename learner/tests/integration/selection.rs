@@ -15,26 +15,18 @@ use sim::graph::GraphVariant;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// The trainer named in the run directory's lock, as `learner train --serial` names it.
+const TRAINER: &str = "learner train --serial";
 /// 4 environments x T = 10: 40 frames per update.
 const FRAMES_PER_UPDATE: u64 = 40;
 const FRAMES: u64 = 200 * 1000;
 
-/// A directory removed when the guard drops, even when the test fails.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> TempDir {
-        let dir = std::env::temp_dir().join(format!("priornav-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        TempDir(dir)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// A fresh directory, removed when the guard drops, even when the test fails.
+fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("priornav-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 fn train_args(run_dir: &Path) -> TrainArgs {
@@ -95,9 +87,10 @@ fn metrics_frames(run_dir: &Path) -> Vec<u64> {
 
 #[test]
 fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
-    let tmp = TempDir::new("selection");
-    let run_dir = tmp.0.join("run");
-    let cfg = learner::train::flags::new_or_resumed(&train_args(&run_dir), None).unwrap();
+    let tmp = temp_dir("selection");
+    let run_dir = tmp.path().join("run");
+    let (cfg, lock) =
+        learner::train::flags::new_or_resumed(&train_args(&run_dir), None, TRAINER).unwrap();
 
     // First sitting: stopped (as by SIGINT) once the first snapshot exists.
     let shutdown = ShutdownFlag::install().unwrap();
@@ -118,12 +111,16 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
     assert!(first.interrupted, "the run was meant to stop early");
     assert!(first.frames < FRAMES, "stopped at {} frames", first.frames);
     assert!(first.checkpoint.is_file());
+    // The first sitting's process is over: its lock goes with it.
+    drop(lock);
 
     // A new run in the same directory is refused; resuming continues it.
-    let refused = learner::train::flags::new_or_resumed(&train_args(&run_dir), None).unwrap_err();
+    let refused =
+        learner::train::flags::new_or_resumed(&train_args(&run_dir), None, TRAINER).unwrap_err();
     assert!(format!("{refused:#}").contains("--resume"), "{refused:#}");
-    let resumed_cfg =
-        learner::train::flags::new_or_resumed(&train_args(&run_dir), Some(&run_dir)).unwrap();
+    let (resumed_cfg, _lock) =
+        learner::train::flags::new_or_resumed(&train_args(&run_dir), Some(&run_dir), TRAINER)
+            .unwrap();
     let second = train_serial(&resumed_cfg, false, None).unwrap();
     assert!(!second.interrupted);
     assert_eq!(
@@ -199,7 +196,7 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
         latest: true,
         with_random: false,
         setting: vec![unseen_novel],
-        out: Some(tmp.0.join("latest.json")),
+        out: Some(tmp.path().join("latest.json")),
         ..args.clone()
     })
     .unwrap();

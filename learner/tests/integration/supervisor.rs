@@ -71,8 +71,11 @@ fn a_kill_after_progress_restarts_at_once_and_is_never_counted_however_soon() {
 
 #[test]
 fn a_progress_marker_names_the_process_that_wrote_it() {
-    let dir = std::env::temp_dir().join(format!("priornav-progress-{}", std::process::id()));
-    let run_dir = runtime::run_dir::RunDir::new(&dir);
+    let dir = tempfile::Builder::new()
+        .prefix("priornav-progress-")
+        .tempdir()
+        .unwrap();
+    let run_dir = runtime::run_dir::RunDir::new(dir.path().join("run"));
     let marker = run_dir.progress_path("actor-3");
     assert!(!runtime::run_dir::made_progress(
         &marker,
@@ -90,7 +93,6 @@ fn a_progress_marker_names_the_process_that_wrote_it() {
         &marker,
         std::process::id()
     ));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
