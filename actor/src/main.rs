@@ -103,6 +103,7 @@ fn run(args: &Args) -> Result<u8> {
 }
 
 fn main() -> ExitCode {
+    runtime::diagnostics::install();
     let args = Args::parse();
     match run(&args) {
         Ok(code) => ExitCode::from(code),

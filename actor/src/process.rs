@@ -228,6 +228,7 @@ where
             return Ok(false);
         };
         self.counters.weights_loaded += 1;
+        tracing::trace!(actor = self.actor.id(), version, "weights loaded");
         match previous {
             None => self.log(&format!("got weights v{version}")),
             Some(old) if version < old => self.log(&format!(
@@ -411,6 +412,10 @@ where
         if let Some(exit) = self.wait_for_learner()? {
             return Ok(exit);
         }
+        tracing::debug!(
+            actor = self.actor.id(),
+            "attached: a learner subscribes to this actor's trajectories"
+        );
         self.last_contact = Instant::now();
         while !self.shutdown.requested() {
             self.watch.switch("taking weights");
@@ -424,6 +429,7 @@ where
                 self.counters.delivered += 1;
                 self.last_contact = Instant::now();
                 if self.counters.delivered == 1 {
+                    tracing::debug!(actor = self.actor.id(), "first message delivered");
                     self.mark_progress();
                 }
             } else {
@@ -473,6 +479,11 @@ pub fn run_actor(
         &cfg.runtime.transport_config(),
         &actor.messages(),
     )?;
+    tracing::debug!(
+        actor = id,
+        run = %cfg.runtime.run_id,
+        "joined the run's shared-memory services"
+    );
     let timing_path = RunDir::new(&cfg.run_dir).timing_path(&format!("actor-{id}"));
     run_on_link(
         cfg,
@@ -529,9 +540,15 @@ pub fn run_remote_actor(
     // 1. An authenticated session (Zenoh reports a refused password like an absent
     //    learner, so both are retried and the last error is shown when giving up).
     let mut said = false;
+    let mut attempts = 0u64;
     let session = loop {
+        attempts += 1;
+        tracing::debug!(actor = id, endpoint = %target.endpoint, attempts, "connecting");
         match remote::RemoteSession::connect(&target.endpoint, &target.credentials) {
-            Ok(session) => break session,
+            Ok(session) => {
+                tracing::debug!(actor = id, endpoint = %target.endpoint, attempts, "connected");
+                break session;
+            }
             Err(error) => {
                 if !said {
                     eprintln!("actor {id}: {error}; retrying until a learner answers");
@@ -560,6 +577,7 @@ pub fn run_remote_actor(
             return Ok(idle());
         }
     };
+    tracing::debug!(actor = id, run = %target.run_id, "the learner sent the run's configuration");
     let mut cfg: RunConfig = serde_json::from_str(&config_json).map_err(|error| {
         RemoteError::Protocol(format!("the learner's config.json does not parse: {error}"))
     })?;

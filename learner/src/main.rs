@@ -52,6 +52,7 @@ enum Command {
 const RUN_DIR_BUSY_EXIT: u8 = 75;
 
 fn main() -> ExitCode {
+    runtime::diagnostics::install();
     let matches = Cli::command().get_matches();
     let mut cli = Cli::from_arg_matches(&matches).unwrap_or_else(|error| error.exit());
     if let (Command::Train(train), Some(("train", flags))) =

@@ -167,7 +167,32 @@ fn parse_pose(text: &str) -> Result<(u16, u16, u8), String> {
     Ok((x, y, h))
 }
 
+/// `RUST_LOG` (tracing-subscriber's filter syntax) turns on diagnostics on stderr;
+/// without it nothing is printed. The other binaries install theirs with
+/// `runtime::diagnostics::install`; sim depends on no workspace crate, so it installs
+/// the same filter and output here.
+fn install_diagnostics() {
+    use tracing_subscriber::EnvFilter;
+    let filter = match std::env::var("RUST_LOG") {
+        Ok(text) if !text.trim().is_empty() => {
+            EnvFilter::builder().parse(&text).unwrap_or_else(|error| {
+                eprintln!(
+                    "warning: RUST_LOG={text:?} is not a valid filter ({error}); diagnostics stay off"
+                );
+                EnvFilter::new("off")
+            })
+        }
+        _ => EnvFilter::new("off"),
+    };
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_env_filter(filter)
+        .try_init();
+}
+
 fn main() -> ExitCode {
+    install_diagnostics();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
@@ -182,6 +207,12 @@ fn run(cli: Cli) -> Result<()> {
         Some(path) => WorldConfig::load(path)?,
         None => WorldConfig::of_version(cli.world, cli.world_seed),
     };
+    tracing::debug!(
+        world = ?cli.world,
+        world_file = ?cli.world_file,
+        world_seed = cli.world_seed,
+        "world configuration ready"
+    );
     match cli.command {
         Command::Stats { json } => stats(cli.world_seed, &world_config, json),
         Command::Probe { seeds, json } => probe(cli.world, seeds, json),

@@ -355,6 +355,11 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     // The learner process draws no random numbers: the state is carried unchanged
     // from checkpoint to checkpoint.
     let rng = resume(&mut learner, run_dir, cfg.seed)?;
+    tracing::debug!(
+        updates = learner.counters().updates,
+        frames = learner.counters().frames,
+        "learner state ready (resumed from a checkpoint when updates > 0)"
+    );
     let writer = CheckpointWriter {
         rng,
         config_json: &config_json,
@@ -516,7 +521,8 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
                         }
                         if checkpoints.snapshot_due(&learner) {
                             watch.switch("checkpointing");
-                            checkpoints.snapshot(&learner)?;
+                            let path = checkpoints.snapshot(&learner)?;
+                            tracing::debug!(path = %path.display(), "selection snapshot written");
                         }
                     }
                     Err(error) => {
@@ -550,6 +556,10 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
         if checkpoints.periodic_due(&learner) {
             watch.switch("checkpointing");
             checkpoints.offer(&learner);
+            tracing::debug!(
+                updates = learner.counters().updates,
+                "periodic checkpoint handed to the writer thread"
+            );
         }
 
         if !received_any {

@@ -264,8 +264,18 @@ impl LearnerGateway {
                     self.counters.decoded += 1;
                     let header = trajectory.raw_header();
                     // Overwritten, not maxed: a restarted actor counts from 0 again.
-                    self.actors
+                    let earlier = self
+                        .actors
                         .insert(header.actor_id, (Instant::now(), header.sequence));
+                    match earlier {
+                        None => tracing::debug!(actor = header.actor_id, "remote actor joined"),
+                        Some((_, sequence)) if header.sequence < sequence => tracing::debug!(
+                            actor = header.actor_id,
+                            "remote actor restarted (its sequence went back from {sequence} to {})",
+                            header.sequence
+                        ),
+                        Some(_) => {}
+                    }
                     accept(trajectory);
                 }
                 Err(error) => {

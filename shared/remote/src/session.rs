@@ -236,12 +236,72 @@ pub fn open_client(
 }
 
 fn open(endpoint: &str, config: &str) -> Result<zenoh::Session, RemoteError> {
+    // Zenoh returns "Unable to connect to any of [..]" and logs why (refused,
+    // unreachable, a certificate or password refused) as a warning: the error names
+    // what it logged while opening.
+    let mark = runtime::diagnostics::ProblemMark::now();
     let zenoh_error = |error: zenoh::Error| RemoteError::Session {
         endpoint: endpoint.to_string(),
-        message: error.to_string(),
+        message: with_logged_reasons(&error.to_string(), &mark.problems_since("zenoh")),
     };
     let config = zenoh::Config::from_json5(config).map_err(zenoh_error)?;
-    zenoh::open(config).wait().map_err(zenoh_error)
+    tracing::debug!(endpoint, "opening a Zenoh session");
+    let session = zenoh::open(config).wait().map_err(zenoh_error)?;
+    tracing::debug!(endpoint, "Zenoh session open");
+    Ok(session)
+}
+
+/// Zenoh's error with the warnings and errors it logged on the way (the reason a
+/// connection failed is only there), each without Zenoh's source locations, without
+/// the warning that repeats the error and without one that another repeats whole
+/// (Zenoh logs a reason, then "Unable to connect to ...! " and the reason again):
+/// `error; Zenoh logged: first; second`.
+fn with_logged_reasons(error: &str, logged: &[String]) -> String {
+    let error = without_source_locations(error);
+    let cleaned: Vec<String> = logged
+        .iter()
+        .map(|text| without_source_locations(text))
+        .filter(|text| !text.is_empty() && *text != error)
+        .collect();
+    let reasons: Vec<String> = cleaned
+        .iter()
+        .filter(|text| {
+            !cleaned
+                .iter()
+                .any(|other| other != *text && other.contains(text.as_str()))
+        })
+        .cloned()
+        .collect();
+    if reasons.is_empty() {
+        return error;
+    }
+    format!("{error}; Zenoh logged: {}", reasons.join("; "))
+}
+
+/// `text` without the source locations Zenoh's errors carry (` at
+/// /home/.../zenoh-link-tcp-1.10.2/src/unicast.rs:287.`), spaces collapsed.
+fn without_source_locations(text: &str) -> String {
+    let mut kept = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(start) = rest.find(" at ") {
+        let after = &rest[start + " at ".len()..];
+        let end = after
+            .find(|c: char| c.is_whitespace() || c == ']')
+            .unwrap_or(after.len());
+        let is_location = after[..end]
+            .trim_end_matches('.')
+            .rsplit_once(".rs:")
+            .is_some_and(|(_, line)| !line.is_empty() && line.bytes().all(|b| b.is_ascii_digit()));
+        if is_location {
+            kept.push_str(&rest[..start]);
+            rest = &after[end..];
+        } else {
+            kept.push_str(&rest[..start + " at ".len()]);
+            rest = after;
+        }
+    }
+    kept.push_str(rest);
+    kept.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
 #[cfg(test)]
@@ -275,5 +335,57 @@ mod tests {
             let error = check_endpoint(bad).unwrap_err().to_string();
             assert!(error.contains(why) && error.contains(bad), "{bad}: {error}");
         }
+    }
+
+    #[test]
+    fn zenoh_messages_lose_their_source_locations_and_keep_their_reason() {
+        let error = "Unable to connect to any of [Single(tcp/127.0.0.1:9)]!  at \
+                     /r/zenoh-1.10.2/src/net/runtime/orchestrator.rs:447.";
+        let logged = [
+            "Can not create a new TCP link bound to tcp/127.0.0.1:9: [127.0.0.1:9: \
+             Connection refused (os error 111)]"
+                .to_string(),
+            "Unable to connect to tcp/127.0.0.1:9! Can not create a new TCP link bound to \
+             tcp/127.0.0.1:9: [127.0.0.1:9: Connection refused (os error 111) at \
+             /r/zenoh-link-commons-1.10.2/src/tcp.rs:105.] at /r/tcp.rs:133."
+                .to_string(),
+            error.to_string(),
+        ];
+        assert_eq!(
+            with_logged_reasons(error, &logged),
+            "Unable to connect to any of [Single(tcp/127.0.0.1:9)]!; Zenoh logged: Unable to \
+             connect to tcp/127.0.0.1:9! Can not create a new TCP link bound to \
+             tcp/127.0.0.1:9: [127.0.0.1:9: Connection refused (os error 111)]"
+        );
+        // Nothing logged: the error alone; an " at " that is no location stays.
+        assert_eq!(with_logged_reasons("bad at home", &[]), "bad at home");
+    }
+
+    /// A client whose learner is not there fails with the reason Zenoh logged (the
+    /// refused TCP connection), not only "Unable to connect": no timing involved, Zenoh
+    /// logs the reason before `open` returns.
+    #[test]
+    fn a_failed_connection_names_the_reason_zenoh_logged() {
+        runtime::diagnostics::install();
+        // A port nobody listens on: bound, then released.
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let credentials = Credentials {
+            user: "priornav".into(),
+            password: "0123456789abcdef".into(),
+            tls: None,
+        };
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let error = open_client(&endpoint, &credentials)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("Zenoh logged") && error.contains("Connection refused"),
+            "{error}"
+        );
+        assert!(!error.contains(".rs:"), "{error}");
     }
 }

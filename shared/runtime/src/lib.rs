@@ -16,7 +16,10 @@
 //! - [`run_dir`]: run-directory layout, checkpoint discovery with fallback, pruning.
 //! - [`run_lock`]: one trainer or evaluator per run directory (an advisory lock).
 //! - [`timing`]: where a process's time goes (`Stopwatch`, `TimeBreakdown`).
+//! - [`diagnostics`]: `RUST_LOG`'s diagnostics on stderr in every process, and the
+//!   latest warnings kept for error messages (a failed Zenoh connection's reason).
 
+pub mod diagnostics;
 pub mod rollout;
 pub mod run_config;
 pub mod run_dir;

@@ -6,6 +6,7 @@
 //! test harness runs the tests of every file in parallel instead of one file after
 //! the other.
 
+mod diagnostics;
 mod harness;
 mod kill_storm;
 mod layering;

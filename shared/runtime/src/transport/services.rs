@@ -198,8 +198,9 @@ impl TransportNode {
             message: format!("{error:?}"),
         })?;
         // iceoryx2 warns on every start that no config file was loaded (we configure
-        // every service in code); show only its errors unless IOX2_LOG_LEVEL says else.
-        iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+        // every service in code); show only its errors unless RUST_LOG or
+        // IOX2_LOG_LEVEL says else.
+        crate::diagnostics::set_iceoryx2_log_level();
         let node = NodeBuilder::new()
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)

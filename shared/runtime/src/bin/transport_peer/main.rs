@@ -31,6 +31,8 @@ const PEER_TIMEOUT: Duration = Duration::from_secs(120);
 const CYCLE: Duration = Duration::from_millis(5);
 
 fn main() -> ExitCode {
+    // RUST_LOG shows iceoryx2's and the runtime's diagnostics of the peer too.
+    runtime::diagnostics::install();
     let args: Vec<String> = std::env::args().skip(1).collect();
     match run(&args) {
         Ok(code) => code,
