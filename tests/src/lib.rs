@@ -5,8 +5,10 @@
 //!
 //! Tests run in parallel (one test process, many threads, plus other engineers' test
 //! processes on the same machine), so nothing here is global: each [`TestRun`] has a
-//! unique directory (`<tmp>/priornav-systest-<test>-<pid>-<n>`) and a unique
-//! `runtime.run_id`, which namespaces its shared-memory services.
+//! unique directory (`<tmp>/priornav-systest-<test>-<pid>-<n>-<random>`, a
+//! [`tempfile::TempDir`]), a unique `runtime.run_id`, which namespaces its
+//! shared-memory services, and, if it listens, a loopback port reserved for it
+//! ([`ReservedPort`]).
 //!
 //! This is test support: its functions panic with a message naming what went wrong
 //! (a panic is how a test fails), they never return half-set-up state.
@@ -18,6 +20,7 @@
 //! - [`MetricsRow`], [`TestRun::metrics`]: `metrics.csv` by column name.
 //! - [`shm_entries`], [`RunMarkers`]: the run's iceoryx2 resources in `/dev/shm`.
 //! - [`signal`], [`processes_mentioning`]: signals by pid, finding grandchildren.
+//! - [`ReservedPort`]: a loopback port no other test (of any test process) can take.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
@@ -409,21 +412,103 @@ pub fn parse_metrics(text: &str) -> Vec<MetricsRow> {
         .collect()
 }
 
-/// A TCP port of 127.0.0.1 that was free a moment ago (the OS picks it): each test
-/// that listens gets its own.
-pub fn free_local_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|listener| listener.local_addr())
-        .map(|address| address.port())
-        .unwrap_or_else(|error| panic!("no free port on 127.0.0.1: {error}"))
+/// Where [`ReservedPort`]s are recorded: one lock file per port, shared by every test
+/// process on the machine (other checkouts of this workspace included). The gateway
+/// tests of `shared/remote` (`gateway.rs`) reserve theirs the same way, in the same
+/// directory and range: keep the two in step.
+const PORT_LOCKS: &str = "priornav-test-ports";
+
+/// How many ports the reservations draw from.
+const PORT_SPAN: u16 = 2000;
+
+/// A loopback port (TCP and UDP) reserved for one test until it drops: a `learner`
+/// told to listen on it (`runtime.listen`) binds it, and binds it again after every
+/// restart, while no other test can take it in between.
+///
+/// Why not bind port 0 and pass the port on: a port the OS handed out and that was
+/// released again is free for anyone, and the next socket anyone binds to port 0, or
+/// any outgoing connection (a Zenoh client's own UDP socket, say), can get it before
+/// the learner binds (this failed a QUIC test in CI). And the learner cannot bind port
+/// 0 itself and report the port: a restarted learner must listen where the remote
+/// actors already connect to, and Zenoh's listening locators are behind its unstable
+/// API. So ports are reserved in two ways at once:
+/// - they come from a range just below the kernel's ephemeral range
+///   (`/proc/sys/net/ipv4/ip_local_port_range`), which the OS never hands out by
+///   itself, neither for port 0 nor for outgoing connections;
+/// - within it, a test holds an exclusive lock (`flock`) on `<tmp>/priornav-test-ports/
+///   <port>.lock` for as long as the reservation lives, so another test of any process
+///   skips that port; the kernel releases the lock when the process ends, however it
+///   ends, so a killed test never leaves a port reserved. A locked port is also
+///   checked to be free (TCP and UDP) of programs that are not tests.
+#[derive(Debug)]
+pub struct ReservedPort {
+    port: u16,
+    /// Holds the lock; the reservation ends when it closes.
+    _lock: File,
 }
 
-/// A UDP port of 127.0.0.1 that was free a moment ago (for a `quic/` endpoint).
-pub fn free_local_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|socket| socket.local_addr())
-        .map(|address| address.port())
-        .unwrap_or_else(|error| panic!("no free UDP port on 127.0.0.1: {error}"))
+impl ReservedPort {
+    /// The port number.
+    pub fn port(&self) -> u16 {
+        self.port
+    }
+}
+
+/// The kernel's ephemeral port range (`ip_local_port_range`; Linux's default if
+/// unreadable).
+fn ephemeral_ports() -> (u16, u16) {
+    std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
+        .ok()
+        .and_then(|text| {
+            let mut bounds = text.split_whitespace().map(|n| n.parse::<u16>().ok());
+            Some((bounds.next()??, bounds.next()??))
+        })
+        .unwrap_or((32768, 60999))
+}
+
+/// The ports reservations come from: the [`PORT_SPAN`] ports right below the ephemeral
+/// range, or right above it if it starts too low.
+fn reservable_ports() -> std::ops::Range<u16> {
+    let (low, high) = ephemeral_ports();
+    if low >= 1024 + PORT_SPAN {
+        low - PORT_SPAN..low
+    } else if high <= u16::MAX - PORT_SPAN {
+        high + 1..high + 1 + PORT_SPAN
+    } else {
+        panic!("the ephemeral port range {low}-{high} leaves no ports to reserve for tests")
+    }
+}
+
+/// Reserves a loopback port for TCP and UDP listeners (see [`ReservedPort`]); panics if
+/// every port of the range is taken.
+pub fn reserve_local_port() -> ReservedPort {
+    let locks = std::env::temp_dir().join(PORT_LOCKS);
+    std::fs::create_dir_all(&locks)
+        .unwrap_or_else(|error| panic!("cannot create {}: {error}", locks.display()));
+    let range = reservable_ports();
+    for port in range.clone() {
+        let path = locks.join(format!("{port}.lock"));
+        // Lock files are never removed: removing one while another process opens it
+        // would let two processes lock two different files of the same name.
+        let lock = File::options()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .unwrap_or_else(|error| panic!("cannot open {}: {error}", path.display()));
+        if lock.try_lock().is_err() {
+            continue;
+        }
+        let free = std::net::TcpListener::bind(("127.0.0.1", port)).is_ok()
+            && std::net::UdpSocket::bind(("127.0.0.1", port)).is_ok();
+        if free {
+            return ReservedPort { port, _lock: lock };
+        }
+    }
+    panic!(
+        "every port of {}..{} on 127.0.0.1 is reserved or in use",
+        range.start, range.end
+    )
 }
 
 /// A process this test started.
@@ -486,11 +571,12 @@ pub fn tiny_config(run_dir: &Path, run_id: &str) -> RunConfig {
 /// Cleanup protocol (`Drop`): every child still running gets SIGKILL and is waited
 /// for; then every process still naming this run directory in its arguments (the
 /// children a supervisor started) gets SIGKILL; if anything had to be killed, dead
-/// iceoryx2 nodes are cleaned; finally the directory is removed. So a failing
+/// iceoryx2 nodes are cleaned; finally the directory is removed (the
+/// [`tempfile::TempDir`] drops after `drop` has killed everything). So a failing
 /// assertion never leaves processes or files behind.
 #[derive(Debug)]
 pub struct TestRun {
-    /// `<tmp>/priornav-systest-<test>-<pid>-<n>`
+    /// `<tmp>/priornav-systest-<test>-<pid>-<n>-<random>`
     pub root: PathBuf,
     /// `<root>/run`: the run directory the processes use.
     pub run_dir: PathBuf,
@@ -499,6 +585,11 @@ pub struct TestRun {
     /// The configuration written by [`Self::write_config`].
     pub config: RunConfig,
     children: Vec<Spawned>,
+    /// Ports reserved by [`Self::reserve_port`]: released when the run drops, after
+    /// [`Drop`] has stopped its processes.
+    ports: Vec<ReservedPort>,
+    /// Removes `root` when the run drops, after [`Drop`] has stopped its processes.
+    _root_dir: tempfile::TempDir,
 }
 
 static RUN_COUNTER: AtomicU32 = AtomicU32::new(0);
@@ -512,8 +603,11 @@ impl TestRun {
             std::process::id(),
             RUN_COUNTER.fetch_add(1, Ordering::SeqCst)
         );
-        let root = std::env::temp_dir().join(format!("priornav-systest-{unique}"));
-        let _ = std::fs::remove_dir_all(&root);
+        let root_dir = tempfile::Builder::new()
+            .prefix(&format!("priornav-systest-{unique}-"))
+            .tempdir()
+            .unwrap_or_else(|error| panic!("cannot create a directory for {unique}: {error}"));
+        let root = root_dir.path().to_path_buf();
         let run_dir = root.join("run");
         std::fs::create_dir_all(root.join("logs"))
             .unwrap_or_else(|error| panic!("cannot create {}: {error}", root.display()));
@@ -524,6 +618,8 @@ impl TestRun {
             run_id: unique,
             config,
             children: Vec::new(),
+            ports: Vec::new(),
+            _root_dir: root_dir,
         }
     }
 
@@ -535,6 +631,16 @@ impl TestRun {
         let path = self.run_dir.join("config.json");
         std::fs::write(&path, text)
             .unwrap_or_else(|error| panic!("cannot write {}: {error}", path.display()));
+    }
+
+    /// A loopback port (TCP and UDP) reserved for this run until it drops, after its
+    /// processes are stopped: no other test can take it while a learner of this run
+    /// listens on it, restarts included ([`ReservedPort`]).
+    pub fn reserve_port(&mut self) -> u16 {
+        let reserved = reserve_local_port();
+        let port = reserved.port();
+        self.ports.push(reserved);
+        port
     }
 
     /// The run directory as the string passed on command lines.
@@ -794,6 +900,6 @@ impl Drop for TestRun {
             // Killed processes leave their iceoryx2 resources behind; free them.
             let _ = runtime::transport::cleanup_dead_nodes(Duration::from_millis(500));
         }
-        let _ = std::fs::remove_dir_all(&self.root);
+        // `_root_dir` removes the directory as the fields drop, after this.
     }
 }

@@ -1,7 +1,54 @@
-//! Tests of the harness itself: metrics parsing and the shared-memory markers (the
-//! `system-tests` library has no unit-test binary of its own: one binary fewer to build).
+//! Tests of the harness itself: metrics parsing, the shared-memory markers, port
+//! reservations and run directories (the `system-tests` library has no unit-test
+//! binary of its own: one binary fewer to build).
 
-use system_tests::{RunMarkers, parse_metrics, shm_entries};
+use system_tests::{RunMarkers, TestRun, parse_metrics, reserve_local_port, shm_entries};
+
+/// Whether the lock file of `port`'s reservation is free to lock right now (and
+/// leaves it unlocked).
+fn reservation_lock_free(port: u16) -> bool {
+    let path = std::env::temp_dir()
+        .join("priornav-test-ports")
+        .join(format!("{port}.lock"));
+    let file = std::fs::File::open(&path)
+        .unwrap_or_else(|error| panic!("no lock file {}: {error}", path.display()));
+    file.try_lock().is_ok()
+}
+
+#[test]
+fn reserved_ports_are_distinct_locked_and_never_ones_the_os_hands_out() {
+    let first = reserve_local_port();
+    let second = reserve_local_port();
+    assert_ne!(first.port(), second.port());
+    let range = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range").unwrap();
+    let bounds: Vec<u16> = range
+        .split_whitespace()
+        .map(|n| n.parse().unwrap())
+        .collect();
+    for port in [first.port(), second.port()] {
+        assert!(
+            port < bounds[0] || port > bounds[1],
+            "{port} is in the ephemeral range {bounds:?}"
+        );
+        // Held: no other test (of this process or another) can reserve it.
+        assert!(!reservation_lock_free(port), "{port} is not locked");
+        // The learner it is for can listen on it, over TCP and UDP.
+        std::net::TcpListener::bind(("127.0.0.1", port)).unwrap();
+        std::net::UdpSocket::bind(("127.0.0.1", port)).unwrap();
+    }
+}
+
+#[test]
+fn a_runs_directory_and_its_reservations_go_when_it_drops() {
+    let mut run = TestRun::new("harness-drop");
+    let port = run.reserve_port();
+    run.write_config();
+    let root = run.root.clone();
+    assert!(run.run_dir.join("config.json").is_file());
+    assert!(!reservation_lock_free(port), "{port} is not locked");
+    drop(run);
+    assert!(!root.exists(), "{} outlived its run", root.display());
+}
 
 #[test]
 fn metrics_are_read_by_column_and_torn_lines_skipped() {

@@ -12,26 +12,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use system_tests::binaries;
 
-/// A directory removed when the guard drops, even when the test fails.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> TempDir {
-        let dir = std::env::temp_dir().join(format!("priornav-own-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        TempDir(dir)
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// A fresh directory, removed when the guard drops, even when the test fails.
+fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("priornav-own-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 fn run(binary: &Path, args: &[&str]) -> Output {
@@ -126,11 +112,11 @@ fn refused(args: &[&str], run_dir: &Path, expected: &[&str]) {
 
 #[test]
 fn own_graph_vectors_and_scenes_train_evaluate_and_reproduce_a_run() {
-    let dir = TempDir::new("train");
+    let dir = temp_dir("train");
     let (learner, sim) = (&binaries().learner, sim_binary());
-    let path = |name: &str| dir.path(name).to_str().unwrap().to_string();
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
 
-    visual_genome(&dir.path("relationships.json"));
+    visual_genome(&dir.path().join("relationships.json"));
     let printed = ok(
         &sim,
         &[
@@ -142,7 +128,7 @@ fn own_graph_vectors_and_scenes_train_evaluate_and_reproduce_a_run() {
         ],
     );
     assert!(printed.contains("edges"), "{printed}");
-    let graph = read_json(&dir.path("g.json"));
+    let graph = read_json(&dir.path().join("g.json"));
     let edges = graph["edges"].as_array().unwrap();
     assert!(
         edges
@@ -151,7 +137,7 @@ fn own_graph_vectors_and_scenes_train_evaluate_and_reproduce_a_run() {
                 || e == &serde_json::json!(["Towel", "TowelHolder"])),
         "towels on the towel holder make an edge: {edges:?}"
     );
-    word_vectors(&dir.path("v.vec"), 100);
+    word_vectors(&dir.path().join("v.vec"), 100);
     let exported = ok(
         &sim,
         &[
@@ -187,7 +173,7 @@ fn own_graph_vectors_and_scenes_train_evaluate_and_reproduce_a_run() {
         "--run-dir",
         &first,
     ]);
-    let config = read_json(&dir.path("run-x/config.json"));
+    let config = read_json(&dir.path().join("run-x/config.json"));
     let ends_with =
         |value: &Value, suffix: &str| value.as_str().is_some_and(|p| p.ends_with(suffix));
     assert!(
@@ -209,13 +195,13 @@ fn own_graph_vectors_and_scenes_train_evaluate_and_reproduce_a_run() {
         learner,
         &["eval", "--run-dir", &first, "--latest", "--episodes", "2"],
     );
-    let report = read_json(&dir.path("run-x/eval.json"));
+    let report = read_json(&dir.path().join("run-x/eval.json"));
     assert!(ends_with(&report["scene_files"], "scenes.json"), "{report}");
 
     // The run's config.json is a valid --config: the second run is the first's twin.
     let second = path("run-y");
     train(&["--config", &path("run-x/config.json"), "--run-dir", &second]);
-    let mut twin = read_json(&dir.path("run-y/config.json"));
+    let mut twin = read_json(&dir.path().join("run-y/config.json"));
     let mut original = config.clone();
     for value in [&mut twin, &mut original] {
         value.as_object_mut().unwrap().remove("run_dir");
@@ -223,7 +209,7 @@ fn own_graph_vectors_and_scenes_train_evaluate_and_reproduce_a_run() {
     assert_eq!(twin, original);
 
     // A scene changed since the run recorded it: evaluation refuses, naming the manifest.
-    let scene_path = dir.path("scenes/bathroom-26.json");
+    let scene_path = dir.path().join("scenes/bathroom-26.json");
     let mut scene = read_json(&scene_path);
     scene["objects"].as_array_mut().unwrap().pop();
     std::fs::write(&scene_path, scene.to_string()).unwrap();
@@ -242,10 +228,10 @@ fn own_graph_vectors_and_scenes_train_evaluate_and_reproduce_a_run() {
 
 #[test]
 fn bad_files_stop_training_naming_the_file_before_a_run_directory_exists() {
-    let dir = TempDir::new("bad");
+    let dir = temp_dir("bad");
     let sim = sim_binary();
-    let path = |name: &str| dir.path(name).to_str().unwrap().to_string();
-    let run_dir = dir.path("never");
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let run_dir = dir.path().join("never");
     let export = |name: &str| {
         ok(
             &sim,
@@ -263,7 +249,7 @@ fn bad_files_stop_training_naming_the_file_before_a_run_directory_exists() {
 
     // A scene with an object off the grid: the file, the object and the reason.
     export("off-grid");
-    let file = dir.path("off-grid/bathroom-03.json");
+    let file = dir.path().join("off-grid/bathroom-03.json");
     let mut scene = read_json(&file);
     let objects = scene["objects"].as_array_mut().unwrap();
     let (index, object) = objects
@@ -285,7 +271,7 @@ fn bad_files_stop_training_naming_the_file_before_a_run_directory_exists() {
 
     // A manifest naming a file that is not there.
     export("missing");
-    let manifest = dir.path("missing/scenes.json");
+    let manifest = dir.path().join("missing/scenes.json");
     let mut listed = read_json(&manifest);
     listed["train"]
         .as_array_mut()
@@ -301,7 +287,7 @@ fn bad_files_stop_training_naming_the_file_before_a_run_directory_exists() {
     // A training scene without any known target category (small objects go too, as
     // some stand on known furniture).
     export("no-target");
-    let file = dir.path("no-target/bathroom-01.json");
+    let file = dir.path().join("no-target/bathroom-01.json");
     let mut scene = read_json(&file);
     let known: Vec<&str> = sim::RoomType::Bathroom
         .train_categories()
@@ -319,9 +305,9 @@ fn bad_files_stop_training_naming_the_file_before_a_run_directory_exists() {
     );
 
     // Word vectors: truncated, and of the wrong dimension on one line.
-    word_vectors(&dir.path("v.vec"), 100);
-    let text = std::fs::read_to_string(dir.path("v.vec")).unwrap();
-    std::fs::write(dir.path("truncated.vec"), &text[..text.len() / 2]).unwrap();
+    word_vectors(&dir.path().join("v.vec"), 100);
+    let text = std::fs::read_to_string(dir.path().join("v.vec")).unwrap();
+    std::fs::write(dir.path().join("truncated.vec"), &text[..text.len() / 2]).unwrap();
     refused(
         &["--word-vectors", &path("truncated.vec")],
         &run_dir,
@@ -330,7 +316,7 @@ fn bad_files_stop_training_naming_the_file_before_a_run_directory_exists() {
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
     let short = lines[3].rsplit_once(' ').unwrap().0.to_string();
     lines[3] = short;
-    std::fs::write(dir.path("short.vec"), lines.join("\n") + "\n").unwrap();
+    std::fs::write(dir.path().join("short.vec"), lines.join("\n") + "\n").unwrap();
     refused(
         &["--word-vectors", &path("short.vec")],
         &run_dir,
@@ -340,7 +326,7 @@ fn bad_files_stop_training_naming_the_file_before_a_run_directory_exists() {
     // A graph naming a category there is not.
     let nodes: Vec<&str> = sim::Class::categories().map(|c| c.name()).collect();
     let graph = serde_json::json!({"nodes": nodes, "edges": [["Towel", "Unicorn"]]});
-    std::fs::write(dir.path("g.json"), graph.to_string()).unwrap();
+    std::fs::write(dir.path().join("g.json"), graph.to_string()).unwrap();
     refused(
         &["--graph-file", &path("g.json")],
         &run_dir,
@@ -348,13 +334,17 @@ fn bad_files_stop_training_naming_the_file_before_a_run_directory_exists() {
     );
 
     // A config file asking for zero environments, and one with a misspelt key.
-    std::fs::write(dir.path("zero.json"), r#"{"envs": 0}"#).unwrap();
+    std::fs::write(dir.path().join("zero.json"), r#"{"envs": 0}"#).unwrap();
     refused(
         &["--config", &path("zero.json")],
         &run_dir,
         &["zero.json", "envs (--envs) must be in 1..=4096, got 0"],
     );
-    std::fs::write(dir.path("typo.toml"), "frames = 100\nlerning_rate = 0.1\n").unwrap();
+    std::fs::write(
+        dir.path().join("typo.toml"),
+        "frames = 100\nlerning_rate = 0.1\n",
+    )
+    .unwrap();
     refused(
         &["--config", &path("typo.toml")],
         &run_dir,

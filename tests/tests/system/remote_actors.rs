@@ -5,24 +5,24 @@
 //! bundle trains while one with another run's certificates, or none, or speaking plain
 //! TCP, is refused.
 //!
-//! Each test listens on its own free port of 127.0.0.1 (TCP, or UDP for QUIC) and names the run directory in
-//! every process's arguments (the remote actor through `--credentials <run>/...`), so
-//! the harness kills whatever outlives a failing test.
+//! Each test listens on a port of 127.0.0.1 reserved for its run (TCP, or UDP for QUIC;
+//! `TestRun::reserve_port`, so no other test can take it, not even while the learner
+//! restarts) and names the run directory in every process's arguments (the remote
+//! actor through `--credentials <run>/...`), so the harness kills whatever outlives a
+//! failing test.
 
 use std::time::Duration;
 
 use remote::session::{TRAJECTORIES_KEY, open_client};
 use runtime::transport::{EpisodeSummary, TrajectoryHeader, TrajectoryLayout, encode_index};
-use system_tests::{
-    Proc, TestRun, binaries, free_local_port, free_local_udp_port, processes_mentioning, wait_until,
-};
+use system_tests::{Proc, TestRun, binaries, processes_mentioning, wait_until};
 use zenoh::Wait;
 
 /// Upper bound for any one step (start-up, a reconnect, a restart).
 const STEP: Duration = Duration::from_secs(90);
 
-/// A supervised run of one local actor that listens on a free loopback port over TCP;
-/// returns the run, the supervisor and the endpoint.
+/// A supervised run of one local actor that listens on a loopback port reserved for it,
+/// over TCP; returns the run, the supervisor and the endpoint.
 fn start_listening(name: &str) -> (TestRun, Proc, String) {
     start_listening_on(name, "tcp")
 }
@@ -30,10 +30,7 @@ fn start_listening(name: &str) -> (TestRun, Proc, String) {
 /// As [`start_listening`], over `transport` (`tcp` or `quic`).
 fn start_listening_on(name: &str, transport: &str) -> (TestRun, Proc, String) {
     let mut run = TestRun::new(name);
-    let port = match transport {
-        "quic" => free_local_udp_port(),
-        _ => free_local_port(),
-    };
+    let port = run.reserve_port();
     let endpoint = format!("{transport}/127.0.0.1:{port}");
     run.config.runtime.actors = 1;
     run.config.runtime.messages_per_update = 2;

@@ -8,15 +8,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use system_tests::{binaries, workspace_root};
 
-/// A directory removed when the guard drops, even when the test fails.
-struct TempDir(PathBuf);
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
 /// The tiny protocol's plan: the bathroom without Stop, GCN, seed 1, 3,200 frames.
 const TINY_PLAN: [&str; 12] = [
     "--no-stop-rooms",
@@ -76,10 +67,10 @@ fn text(output: &Output) -> String {
 #[test]
 fn the_protocol_script_trains_evaluates_reports_and_resumes() {
     let root = fresh_root("protocol");
-    let results = root.0.join("results");
+    let results = root.path().join("results");
     let run = results.join("runs/bathroom-gcn-s1");
 
-    let first = reproduce(&root.0, &[]);
+    let first = reproduce(root.path(), &[]);
     let log = text(&first);
     assert!(first.status.success(), "{log}");
     assert!(log.contains("[train]  bathroom-gcn-s1"), "{log}");
@@ -103,7 +94,7 @@ fn the_protocol_script_trains_evaluates_reports_and_resumes() {
         })
         .count();
     assert!(episode_pictures >= 1, "no episode picture\n{log}");
-    let results_md = std::fs::read_to_string(root.0.join("RESULTS.md")).unwrap();
+    let results_md = std::fs::read_to_string(root.path().join("RESULTS.md")).unwrap();
     let gcn_row = results_md
         .lines()
         .find(|l| l.starts_with("|  | GCN |"))
@@ -120,7 +111,7 @@ fn the_protocol_script_trains_evaluates_reports_and_resumes() {
     );
 
     // A finished run is skipped.
-    let second = reproduce(&root.0, &[]);
+    let second = reproduce(root.path(), &[]);
     let log = text(&second);
     assert!(second.status.success(), "{log}");
     assert!(
@@ -130,7 +121,7 @@ fn the_protocol_script_trains_evaluates_reports_and_resumes() {
 
     // A run with a checkpoint but no evaluation resumes and is evaluated again.
     std::fs::remove_file(run.join("eval.json")).unwrap();
-    let third = reproduce(&root.0, &[]);
+    let third = reproduce(root.path(), &[]);
     let log = text(&third);
     assert!(third.status.success(), "{log}");
     assert!(log.contains("[resume] bathroom-gcn-s1"), "{log}");
@@ -180,14 +171,12 @@ fn train_calls(calls: &str) -> Vec<String> {
         .collect()
 }
 
-/// A fresh, empty directory for one test, removed when the guard drops.
-fn fresh_root(tag: &str) -> TempDir {
-    let root = TempDir(
-        std::env::temp_dir().join(format!("priornav-reproduce-{tag}-{}", std::process::id())),
-    );
-    let _ = std::fs::remove_dir_all(&root.0);
-    std::fs::create_dir_all(&root.0).unwrap();
-    root
+/// A fresh, empty directory for one test, removed when the guard drops (pass or fail).
+fn fresh_root(tag: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("priornav-reproduce-{tag}-"))
+        .tempdir()
+        .unwrap()
 }
 
 /// The script on the tiny plan under `root`, `extra` appended, with the recording
@@ -220,10 +209,10 @@ fn reproduce_recorded(
 #[test]
 fn each_trainer_choice_reaches_learner_train_and_a_resumed_run_keeps_its_own() {
     let root = fresh_root("trainer");
-    let learner = recording_learner(&root.0);
-    let results = root.0.join("results");
+    let learner = recording_learner(root.path());
+    let results = root.path().join("results");
     let run_with = |trainer: &str| {
-        let (out, calls) = reproduce_recorded(&root.0, &learner, &["--trainer", trainer]);
+        let (out, calls) = reproduce_recorded(root.path(), &learner, &["--trainer", trainer]);
         (out, train_calls(&calls))
     };
     let fresh = "--room bathroom --model gcn --seed 1";
@@ -291,8 +280,8 @@ fn each_trainer_choice_reaches_learner_train_and_a_resumed_run_keeps_its_own() {
 #[test]
 fn figures_draw_evaluated_runs_only_and_pictures_need_checkpoints_on_disk() {
     let root = fresh_root("figures");
-    let learner = recording_learner(&root.0);
-    let runs = root.0.join("results/runs");
+    let learner = recording_learner(root.path());
+    let runs = root.path().join("results/runs");
     // Seed 1 is evaluated and committed (no checkpoints); seed 2 is still training.
     let evaluated = runs.join("bathroom-gcn-s1");
     let training = runs.join("bathroom-gcn-s2");
@@ -305,7 +294,7 @@ fn figures_draw_evaluated_runs_only_and_pictures_need_checkpoints_on_disk() {
             std::fs::write(dir.join(file), b"").unwrap();
         }
     }
-    let report = || reproduce_recorded(&root.0, &learner, &["--report-only"]).1;
+    let report = || reproduce_recorded(root.path(), &learner, &["--report-only"]).1;
 
     let calls = report();
     let curves = calls
@@ -355,7 +344,7 @@ fn plan(args: &[&str]) -> Vec<(String, String, String)> {
 #[test]
 fn the_plan_lists_the_paper_ablations_by_default_and_any_models_on_request() {
     let root = fresh_root("plan");
-    let results = root.0.join("results");
+    let results = root.path().join("results");
     let results_arg = results.display().to_string();
     let no_runs = [
         "--no-stop-rooms",

@@ -310,9 +310,11 @@ impl RoguePublisher {
     }
 
     /// Sends until the learner got it (a send can reach nobody while connections are
-    /// being set up); panics after 100 tries.
+    /// being set up, or while the learner's queue stays full); panics if it has not
+    /// after [`STARTUP`].
     fn send(&self, header: &TrajectoryHeader, payload: &[f32]) {
-        for _ in 0..100 {
+        let deadline = std::time::Instant::now() + STARTUP;
+        while std::time::Instant::now() < deadline {
             self.publisher.update_connections().expect("connections");
             let sample = self
                 .publisher
