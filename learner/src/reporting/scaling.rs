@@ -546,12 +546,13 @@ mod tests {
             actors,
             frames_per_s,
         });
-        let dir = std::env::temp_dir().join(format!("priornav-scaling-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let out = dir.join("scaling.png");
+        let dir = tempfile::Builder::new()
+            .prefix("priornav-scaling-")
+            .tempdir()
+            .unwrap();
+        let out = dir.path().join("scaling.png");
         draw(&curve, &measured, &out).unwrap();
         assert!(std::fs::metadata(&out).unwrap().len() > 1000);
-        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
