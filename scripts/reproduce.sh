@@ -10,6 +10,16 @@
 # from it (`--resume`); so the protocol can be done over several sittings, and Ctrl-C
 # (or SIGTERM) stops every run at a checkpoint.
 #
+# Several instances may share one results directory (e.g. one per core, or one per
+# sitting on a shared machine): each run is taken by one instance at a time through
+# an exclusive lock (flock(1)) on runs/.NAME.lock, held from its training to its
+# evaluation; another instance reports it "[busy]" and goes on with the next run. A
+# run directory locked by any other priornav process (`learner train` by hand) is
+# "[busy]" too (the learner's exit status 75).
+#
+# The budget: --frames defaults to 1,000,000 frames per run, NOT the protocol's
+# 8,000,000 (RESULTS.md's runs); the script says so when it starts.
+#
 # The runs (defaults: the full protocol of issue #5):
 #   without stop: ROOMS x METHODS x SEEDS                      (--no-stop-rooms)
 #   with stop:    STOP_ROOMS x METHODS x SEEDS                 (--stop-rooms)
@@ -42,7 +52,8 @@ usage: scripts/reproduce.sh [options]
                          world definition of every run and baseline (default v2; docs/WORLD.md)
   --world-file FILE      a world definition as JSON instead of --world's preset (docs/WORLD.md)
   --seeds LIST           training seeds (default 1,2,3)
-  --frames N             frame budget of every run (default 1000000)
+  --frames N             frame budget of every run (default 1000000, a quick run; the
+                         protocol's, RESULTS.md's, is 8000000)
   --stop-curriculum N    start-distance curriculum of the with-Stop runs, in frames
                          (`learner train --start-curriculum-frames`; default 3/8 of
                          --frames, as world v2's calibration used: 3M of 8M; 0: off)
@@ -77,6 +88,9 @@ EOF
 }
 
 NO_STOP_ROOMS="kitchen,living_room,bedroom,bathroom"
+# RESULTS.md's runs trained 8M frames; the default is a quicker 1M (said loudly below).
+PROTOCOL_FRAMES=8000000
+FRAMES_GIVEN=no
 STOP_ROOMS="kitchen,bathroom"
 METHODS="a3c,a3c-scores,gcn"
 WORLD=v2
@@ -107,7 +121,7 @@ while [[ $# -gt 0 ]]; do
         --world) WORLD="$2"; shift 2 ;;
         --world-file) WORLD_FILE="$2"; shift 2 ;;
         --seeds) SEEDS="$2"; shift 2 ;;
-        --frames) FRAMES="$2"; shift 2 ;;
+        --frames) FRAMES="$2"; FRAMES_GIVEN=yes; shift 2 ;;
         --stop-curriculum) STOP_CURRICULUM="$2"; shift 2 ;;
         --ablations) ABLATIONS="$2"; shift 2 ;;
         --ablation-model) ABLATION_MODEL="$2"; shift 2 ;;
@@ -129,6 +143,8 @@ while [[ $# -gt 0 ]]; do
 done
 
 die() { echo "reproduce.sh: $*" >&2; exit 2; }
+# `learner`'s exit status when another process holds the run directory (EX_TEMPFAIL).
+LEARNER_BUSY=75
 # The repository's RESULTS.md belongs to the default results directory; any other
 # results directory gets its own, so a side experiment never overwrites it.
 if [[ -z "$RESULTS_MD" ]]; then
@@ -237,8 +253,15 @@ if [[ "$PLAN_ONLY" == yes ]]; then
 fi
 
 # --- One run: train (or resume), then evaluate with model selection. ------------------
+# Runs in a subshell of its own (`run_one ... &`): the run's lock is held until it ends.
 run_one() {
-    local name="$1" flags="$2" dir="$RUNS/$1"
+    local name="$1" flags="$2" dir="$RUNS/$1" lock_fd
+    exec {lock_fd}>"$RUNS/.$name.lock"
+    if ! flock -n "$lock_fd"; then
+        echo "[busy]   $name (another reproduce.sh is on it)"
+        return 0
+    fi
+    # Checked under the lock: another instance may have finished it meanwhile.
     if [[ -f "$dir/eval.json" ]]; then
         echo "[skip]   $name (evaluated)"
         return 0
@@ -276,11 +299,20 @@ run_one() {
         # shellcheck disable=SC2206 # flags are words by construction
         train+=($flags "${WORLD_ARGS[@]}" --frames "$FRAMES" --run-dir "$dir" --log-every 1)
     fi
-    if ! "$LEARNER" "${train[@]}" >>"$dir/train.log" 2>&1; then
+    local status=0
+    "$LEARNER" "${train[@]}" >>"$dir/train.log" 2>&1 || status=$?
+    if [[ $status -eq $LEARNER_BUSY ]]; then
+        echo "[busy]   $name ($(tail -n 1 "$dir/train.log"))"
+        return 0
+    elif [[ $status -ne 0 ]]; then
         echo "[FAILED] $name: training, see $dir/train.log" >&2
         return 1
     fi
-    if ! "$LEARNER" eval --run-dir "$dir" --episodes "$EPISODES" >"$dir/eval.log" 2>&1; then
+    "$LEARNER" eval --run-dir "$dir" --episodes "$EPISODES" >"$dir/eval.log" 2>&1 || status=$?
+    if [[ $status -eq $LEARNER_BUSY ]]; then
+        echo "[busy]   $name ($(tail -n 1 "$dir/eval.log"))"
+        return 0
+    elif [[ $status -ne 0 ]]; then
         echo "[FAILED] $name: evaluation, see $dir/eval.log" >&2
         return 1
     fi
@@ -340,16 +372,23 @@ choose_trainer() {
 }
 
 if [[ "$REPORT_ONLY" == no ]]; then
+    if [[ "$FRAMES_GIVEN" == no && "$FRAMES" -ne "$PROTOCOL_FRAMES" ]]; then
+        {
+            echo "reproduce.sh: NOTE: every run trains $FRAMES frames, not the protocol's $PROTOCOL_FRAMES"
+            echo "reproduce.sh: NOTE: (RESULTS.md's runs); pass --frames $PROTOCOL_FRAMES to reproduce them"
+        } >&2
+    fi
     choose_trainer
     # Machine description for RESULTS.md (rewritten each sitting; the last one wins).
+    # The builds (commit, dirty flag, rustc) are not here: every run records its own
+    # in config.json and eval.json, and `learner results` lists them.
     {
         echo "cpu: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')"
         echo "cores: $(nproc)"
         echo "memory: $(awk '/MemTotal/ {printf "%.0f GiB", $2 / 1048576}' /proc/meminfo)"
         echo "os: $(uname -srm)"
-        echo "rustc: $(rustc --version 2>/dev/null || echo unknown)"
-        echo "commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
         echo "trainer: $TRAINER, $JOBS run(s) at a time"
+        echo "frames: $FRAMES per run$([[ "$FRAMES" -ne "$PROTOCOL_FRAMES" ]] && echo " (not the protocol's $PROTOCOL_FRAMES)")"
         echo "world: ${WORLD_FILE:-$WORLD}"
     } >"$RESULTS/machine.txt"
 

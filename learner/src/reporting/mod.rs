@@ -4,6 +4,7 @@
 //! - [`ablations`]: its Table 3, the knowledge-graph ablations.
 //! - [`comparisons`]: its method-against-method tables and the novel targets one by one.
 //! - [`last_checkpoint`]: its table of the selected checkpoint against the last.
+//! - [`machine`]: its Machine section, the builds generated from the runs' provenance.
 //! - [`plots`]: learning curves (SR and SPL vs frames, mean +- std over seeds) as PNG.
 //! - [`episode_picture`]: one episode traced and drawn top-down.
 //! - [`inference`]: bootstrap confidence intervals and Welch's t-test for comparisons.
@@ -16,6 +17,7 @@ pub mod comparisons;
 pub mod episode_picture;
 pub mod inference;
 pub mod last_checkpoint;
+pub mod machine;
 pub mod model_info;
 pub mod plots;
 pub mod render_command;

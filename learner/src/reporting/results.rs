@@ -416,11 +416,18 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
     } else {
         PROTOCOL_BEFORE_PER_SCENE
     });
-    if !machine.trim().is_empty() {
+    let builds: Vec<super::machine::RunBuilds> = runs
+        .iter()
+        .map(|run| super::machine::RunBuilds {
+            name: &run.name,
+            trained: run.config.provenance.as_ref(),
+            evaluated: run.report.as_ref().and_then(|r| r.provenance.as_ref()),
+        })
+        .collect();
+    let machine = super::machine::machine_section(&machine, &builds);
+    if !machine.is_empty() {
         out.push_str("Machine:\n\n");
-        for line in machine.lines().filter(|l| !l.trim().is_empty()) {
-            let _ = writeln!(out, "- {line}");
-        }
+        out.push_str(&machine);
         out.push('\n');
     }
     out.push_str("## Budgets\n\n");

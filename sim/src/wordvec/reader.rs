@@ -21,7 +21,7 @@
 
 use super::{WordVecError, WordVectors};
 use std::collections::{HashMap, HashSet};
-use std::io::{BufRead, BufReader};
+use std::io::Read;
 use std::path::Path;
 
 /// Which words a read keeps.
@@ -41,39 +41,110 @@ pub struct SourceFile {
     pub crc32: u32,
 }
 
-/// The read buffer: large enough that a read is one system call per MiB.
-const READ_BUFFER_BYTES: usize = 1 << 20;
+/// The read chunk: 4 MiB, so a read is one system call per 4 MiB and the chunk is
+/// still in the CPU's cache while its checksum and its lines are found.
+const CHUNK_BYTES: usize = 4 << 20;
+/// Chunks in flight between the reading thread and the parsing one.
+const CHUNKS_IN_FLIGHT: usize = 4;
 
-/// Streams `path` through a [`VectorReader`] that keeps `keep`.
+/// Streams `path` through a [`VectorReader`] that keeps `keep`. A second thread reads
+/// the file in chunks (the system calls and the kernel's copy) while this one takes
+/// each chunk's CRC-32 and finds its lines with a SIMD newline search, so the file is
+/// read once, at about the speed of reading it, with [`CHUNKS_IN_FLIGHT`] chunks of
+/// memory.
 pub(super) fn read_file(
     path: &Path,
     keep: Keep,
+) -> Result<(WordVectors, SourceFile), WordVecError> {
+    read_file_in_chunks(path, keep, CHUNK_BYTES)
+}
+
+/// A chunk of the file: a buffer and how many of its bytes were read.
+type Chunk = (Vec<u8>, usize);
+
+/// [`read_file`] with chunks of `chunk` bytes.
+fn read_file_in_chunks(
+    path: &Path,
+    keep: Keep,
+    chunk: usize,
 ) -> Result<(WordVectors, SourceFile), WordVecError> {
     let io_error = |source| WordVecError::Io {
         path: path.to_path_buf(),
         source,
     };
     let file = std::fs::File::open(path).map_err(io_error)?;
-    let mut input = BufReader::with_capacity(READ_BUFFER_BYTES, file);
     let mut reader = VectorReader::new(&path.display().to_string(), keep);
-    let mut hasher = crc32fast::Hasher::new();
-    let mut bytes = 0u64;
-    let mut line = Vec::new();
-    loop {
-        line.clear();
-        let read = input.read_until(b'\n', &mut line).map_err(io_error)?;
-        if read == 0 {
-            break;
-        }
-        hasher.update(&line);
-        bytes += read as u64;
-        reader.line(line.strip_suffix(b"\n").unwrap_or(&line))?;
+    let (full_tx, full_rx) =
+        std::sync::mpsc::sync_channel::<std::io::Result<Chunk>>(CHUNKS_IN_FLIGHT);
+    let (free_tx, free_rx) = std::sync::mpsc::channel::<Vec<u8>>();
+    for _ in 0..CHUNKS_IN_FLIGHT {
+        // Cannot fail: the receiver is alive.
+        let _ = free_tx.send(vec![0u8; chunk.max(1)]);
     }
-    let source = SourceFile {
-        bytes,
-        crc32: hasher.finalize(),
-    };
-    reader.finish().map(|vectors| (vectors, source))
+    std::thread::scope(|scope| {
+        scope.spawn(move || read_chunks(file, &free_rx, &full_tx));
+        let mut hasher = crc32fast::Hasher::new();
+        let mut bytes = 0u64;
+        // The start of a line whose end is in a later chunk.
+        let mut carry: Vec<u8> = Vec::new();
+        // The reading thread ends the stream when the file ends or a read fails;
+        // returning early (a bad line) drops the receiver, which stops it.
+        for received in full_rx {
+            let (buffer, len) = received.map_err(io_error)?;
+            let data = &buffer[..len];
+            hasher.update(data);
+            bytes += len as u64;
+            let mut line_start = 0;
+            for newline in memchr::memchr_iter(b'\n', data) {
+                if carry.is_empty() {
+                    reader.line(&data[line_start..newline])?;
+                } else {
+                    carry.extend_from_slice(&data[..newline]);
+                    reader.line(&carry)?;
+                    carry.clear();
+                }
+                line_start = newline + 1;
+            }
+            carry.extend_from_slice(&data[line_start..]);
+            // The reading thread may have stopped (a failed read): nothing to return to.
+            let _ = free_tx.send(buffer);
+        }
+        if !carry.is_empty() {
+            reader.line(&carry)?;
+        }
+        let source = SourceFile {
+            bytes,
+            crc32: hasher.finalize(),
+        };
+        reader.finish().map(|vectors| (vectors, source))
+    })
+}
+
+/// The reading thread: fills each free buffer from `file` and sends it on, until the
+/// file ends (the stream closes), a read fails (the error is sent) or the parsing
+/// thread stops listening.
+fn read_chunks(
+    mut file: std::fs::File,
+    free: &std::sync::mpsc::Receiver<Vec<u8>>,
+    full: &std::sync::mpsc::SyncSender<std::io::Result<Chunk>>,
+) {
+    while let Ok(mut buffer) = free.recv() {
+        let mut len = 0;
+        while len < buffer.len() {
+            match file.read(&mut buffer[len..]) {
+                Ok(0) => break,
+                Ok(read) => len += read,
+                Err(error) if error.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(error) => {
+                    let _ = full.send(Err(error));
+                    return;
+                }
+            }
+        }
+        if len == 0 || full.send(Ok((buffer, len))).is_err() {
+            return;
+        }
+    }
 }
 
 /// Reads word-vector text one line at a time (see the module's documentation).
@@ -284,9 +355,10 @@ fn parse_header(line: &[u8]) -> Option<(usize, usize)> {
 
 /// Reads everything `input` holds with `reader` (the unit tests' way in).
 #[cfg(test)]
-fn read_all(input: impl std::io::Read, keep: Keep) -> Result<WordVectors, WordVecError> {
+fn read_all(input: impl Read, keep: Keep) -> Result<WordVectors, WordVecError> {
+    use std::io::BufRead;
     let mut reader = VectorReader::new("test", keep);
-    for line in BufReader::new(input).split(b'\n') {
+    for line in std::io::BufReader::new(input).split(b'\n') {
         reader.line(&line.expect("in-memory reads do not fail"))?;
     }
     reader.finish()
@@ -365,6 +437,24 @@ mod tests {
                 ..
             }
         ));
+    }
+
+    #[test]
+    fn lines_across_chunks_read_as_a_whole_text_does() {
+        let text = "mug 1 2 3\ncoffee machine 0 0 0\n\ncup 4.5 5.25 -6\r\nbowl 7 8 9";
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("v.vec");
+        std::fs::write(&path, text).unwrap();
+        let whole = WordVectors::parse(text, "whole").unwrap();
+        // 1-byte chunks: every line crosses chunks.
+        for chunk in [1, 5, 64, CHUNK_BYTES] {
+            let (vectors, source) = read_file_in_chunks(&path, Keep::All, chunk)
+                .unwrap_or_else(|error| panic!("chunk {chunk}: {error}"));
+            assert_eq!(vectors.rows, whole.rows, "chunk {chunk}");
+            assert_eq!(vectors.values, whole.values, "chunk {chunk}");
+            assert_eq!(source.bytes, text.len() as u64);
+            assert_eq!(source.crc32, crc32fast::hash(text.as_bytes()));
+        }
     }
 
     #[test]

@@ -13,5 +13,6 @@ mod layering;
 mod own_data;
 mod remote_actors;
 mod reproduce;
+mod run_lock;
 mod runtime;
 mod supervisor;
