@@ -116,6 +116,9 @@ impl CheckpointWriter<'_> {
 /// training goes on, the newest checkpoint on disk stays what it was, and the next
 /// one tries again.
 pub fn report_checkpoint(outcome: &CheckpointOutcome) {
+    if let Ok(path) = &outcome.result {
+        tracing::debug!(updates = outcome.updates, path = %path.display(), "checkpoint written");
+    }
     if let Err(error) = &outcome.result {
         say!(
             "warning: checkpoint at update {} not written: {error:#}; training goes on, the \

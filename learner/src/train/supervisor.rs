@@ -641,6 +641,7 @@ fn supervise(
                     note(&format!("cleaned {} dead node(s)", cleaned.cleaned));
                 }
                 child.spawn()?;
+                tracing::debug!(child = %child.name, pid = child.pid, restarts = child.restarts, "restarted");
             }
         }
         std::thread::sleep(POLL);
