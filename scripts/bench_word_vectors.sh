@@ -4,11 +4,14 @@
 # Generates a fastText .vec of 500,075 words x 300 dimensions (1.13 GB, under target/,
 # never committed; scripts/make_word_vectors.py) and measures, in one run, alternating:
 #   read      `cat FILE > /dev/null`: one sequential read of the file (page cache warm)
-#   with      `learner train --serial --frames N --word-vectors FILE`: wall time, peak RSS
-#   without   the same run without --word-vectors
-# and prints the medians, the word vectors' cost (with - without) against one read,
-# and the peak resident memory of each. Then the actors' start-up: a multi-process
-# `learner train` with and without the file, each actor's "starting" time from its
+#   big       `learner train --serial --frames N --word-vectors FILE`: wall time, peak RSS
+#   small     the same run with a file of the same dimension holding only the class
+#             names' words (the same model, nothing else to read)
+#   none      the same run without --word-vectors (the shipped 50-d vectors: a
+#             smaller model), for its peak memory
+# and prints the medians, the big file's cost (big - small) against one read, and
+# the peak resident memory of each. Then the actors' start-up: a multi-process
+# `learner train` with each of the three, each actor's "starting" time from its
 # timing/actor-K.json (actors build their model from config.json's table and never
 # open the source file).
 #
@@ -41,6 +44,10 @@ if [[ -z "$FILE" ]]; then
         python3 scripts/make_word_vectors.py "$FILE"
     fi
 fi
+dim=$(head -n 1 "$FILE" | awk 'NF == 2 {print $2}')
+[[ -n "$dim" ]] || dim=$(head -n 1 "$FILE" | awk '{print NF - 1}')
+SMALL="$work/small.vec"
+python3 scripts/make_word_vectors.py "$SMALL" --words 0 --dim "$dim" >/dev/null
 echo "file: $FILE ($(stat -c %s "$FILE") bytes); learner: $LEARNER; $(nproc) cores"
 cat "$FILE" >/dev/null # warm the page cache: every leg reads it from memory
 
@@ -55,17 +62,20 @@ measure() {
 }
 for i in $(seq 1 "$REPEATS"); do
     measure "$work/read" cat "$FILE"
-    measure "$work/with" "$LEARNER" train --serial --frames "$FRAMES" --word-vectors "$FILE" --run-dir "$work/with-$i"
-    measure "$work/without" "$LEARNER" train --serial --frames "$FRAMES" --run-dir "$work/without-$i"
+    measure "$work/big" "$LEARNER" train --serial --frames "$FRAMES" --word-vectors "$FILE" --run-dir "$work/big-$i"
+    measure "$work/small" "$LEARNER" train --serial --frames "$FRAMES" --word-vectors "$SMALL" --run-dir "$work/small-$i"
+    measure "$work/none" "$LEARNER" train --serial --frames "$FRAMES" --run-dir "$work/none-$i"
 done
 median() { sort -g | awk '{v[NR]=$1} END {print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2}'; }
 col() { awk -v c="$2" '{print $c}' "$work/$1" | median; }
-read_s=$(col read 1); with_s=$(col with 1); without_s=$(col without 1)
-printf 'one sequential read   %7.2f s\n' "$read_s"
-printf 'train with the file   %7.2f s  peak RSS %6.0f MB\n' "$with_s" "$(col with 2 | awk '{print $1 / 1024}')"
-printf 'train without it      %7.2f s  peak RSS %6.0f MB\n' "$without_s" "$(col without 2 | awk '{print $1 / 1024}')"
-awk -v w="$with_s" -v wo="$without_s" -v r="$read_s" \
-    'BEGIN {printf "word vectors cost     %7.2f s = %.2fx one read (medians of %s)\n", w - wo, (w - wo) / r, '"$REPEATS"'}'
+read_s=$(col read 1); big_s=$(col big 1); small_s=$(col small 1)
+mb() { col "$1" 2 | awk '{print $1 / 1024}'; }
+printf 'one sequential read         %7.2f s\n' "$read_s"
+printf 'train, the big file         %7.2f s  peak RSS %6.0f MB\n' "$big_s" "$(mb big)"
+printf 'train, its category words   %7.2f s  peak RSS %6.0f MB\n' "$small_s" "$(mb small)"
+printf 'train, no --word-vectors    %7.2f s  peak RSS %6.0f MB\n' "$(col none 1)" "$(mb none)"
+awk -v b="$big_s" -v s="$small_s" -v r="$read_s" \
+    'BEGIN {printf "the big file costs          %7.2f s = %.2fx one read (medians of %s)\n", b - s, (b - s) / r, '"$REPEATS"'}'
 
 # Actors' start-up, multi-process: the "starting" part of each actor's breakdown.
 starting() {
@@ -76,7 +86,9 @@ parts = [json.loads(p.read_text())["parts"].get("starting", 0.0)
 print(" ".join(f"{s:.3f}" for s in parts))
 PY
 }
-"$LEARNER" train --frames 20000 --skip-eval --word-vectors "$FILE" --run-dir "$work/multi-with" >/dev/null 2>&1
-"$LEARNER" train --frames 20000 --skip-eval --run-dir "$work/multi-without" >/dev/null 2>&1
-echo "actors' start-up with the file:    $(starting "$work/multi-with") s"
-echo "actors' start-up without it:       $(starting "$work/multi-without") s"
+"$LEARNER" train --frames 20000 --skip-eval --word-vectors "$FILE" --run-dir "$work/multi-big" >/dev/null 2>&1
+"$LEARNER" train --frames 20000 --skip-eval --word-vectors "$SMALL" --run-dir "$work/multi-small" >/dev/null 2>&1
+"$LEARNER" train --frames 20000 --skip-eval --run-dir "$work/multi-none" >/dev/null 2>&1
+echo "actors' start-up, the big file:          $(starting "$work/multi-big") s"
+echo "actors' start-up, its category words:    $(starting "$work/multi-small") s"
+echo "actors' start-up, no --word-vectors:     $(starting "$work/multi-none") s"

@@ -66,6 +66,11 @@ fn main() {
         assert_eq!(source.bytes, bytes);
         std::hint::black_box(vectors);
     }
+    let samples = |values: &[f64]| {
+        values.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(" ")
+    };
+    println!("plain read samples (s): {}", samples(&plain));
+    println!("load_category_words samples (s): {}", samples(&reader));
     let (plain, reader) = (median(plain), median(reader));
     println!(
         "{}: {:.2} GB; medians of {repeats}, alternating: plain read {:.3} s ({:.1} GB/s), \

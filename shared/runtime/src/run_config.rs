@@ -258,8 +258,15 @@ impl WordVectorsRef {
     /// a category word missing from it is an error naming the word, the category and
     /// the file.
     pub fn record(path: &std::path::Path) -> Result<WordVectorsRef, String> {
+        let started = std::time::Instant::now();
         let (words, source) =
             sim::wordvec::WordVectors::load_category_words(path).map_err(|e| e.to_string())?;
+        tracing::debug!(
+            path = %path.display(),
+            bytes = source.bytes,
+            seconds = started.elapsed().as_secs_f64(),
+            "word vectors read"
+        );
         let table = words.category_table().map_err(|e| e.to_string())?;
         let dim = words.dim();
         let lines = sim::catalog::Class::categories()

@@ -41,11 +41,13 @@ pub struct SourceFile {
     pub crc32: u32,
 }
 
-/// The read chunk: 4 MiB, so a read is one system call per 4 MiB and the chunk is
-/// still in the CPU's cache while its checksum and its lines are found.
-const CHUNK_BYTES: usize = 4 << 20;
-/// Chunks in flight between the reading thread and the parsing one.
-const CHUNKS_IN_FLIGHT: usize = 4;
+/// The read chunk: 256 KiB, small enough that a chunk the reading thread has just
+/// filled is still in the shared cache when this thread takes its checksum and finds
+/// its lines (4 MiB chunks were 1.9x a plain read of the file, 256 KiB 1.2-1.35x;
+/// `cargo bench -p sim --bench wordvec`, docs/PERFORMANCE.md).
+const CHUNK_BYTES: usize = 256 << 10;
+/// Chunks in flight between the reading thread and the parsing one (2 MiB in all).
+const CHUNKS_IN_FLIGHT: usize = 8;
 
 /// Streams `path` through a [`VectorReader`] that keeps `keep`. A second thread reads
 /// the file in chunks (the system calls and the kernel's copy) while this one takes
@@ -60,7 +62,39 @@ pub(super) fn read_file(
 }
 
 /// A chunk of the file: a buffer and how many of its bytes were read.
-type Chunk = (Vec<u8>, usize);
+type Chunk = (ChunkBuffer, usize);
+
+/// Bytes in a memory page (x86-64, aarch64's usual size).
+const PAGE_BYTES: usize = 4096;
+
+/// A read buffer whose data starts half a page past a page boundary. The kernel copies
+/// a file's data out of page-aligned page-cache pages, and on AMD Zen CPUs its copy
+/// into a destination at nearly the same offset within a page runs about five times
+/// slower. A fresh allocation this large comes from `mmap`, 16 bytes into a page:
+/// reading a 1.13 GB file into one took 0.50 s, at any other offset 0.10 s (measured
+/// here; docs/PERFORMANCE.md, "Word vectors").
+struct ChunkBuffer {
+    bytes: Vec<u8>,
+    start: usize,
+    len: usize,
+}
+
+impl ChunkBuffer {
+    fn new(len: usize) -> ChunkBuffer {
+        let bytes = vec![0u8; len + PAGE_BYTES];
+        let offset = bytes.as_ptr() as usize % PAGE_BYTES;
+        let start = (PAGE_BYTES + PAGE_BYTES / 2 - offset) % PAGE_BYTES;
+        ChunkBuffer { bytes, start, len }
+    }
+
+    fn data(&self) -> &[u8] {
+        &self.bytes[self.start..self.start + self.len]
+    }
+
+    fn data_mut(&mut self) -> &mut [u8] {
+        &mut self.bytes[self.start..self.start + self.len]
+    }
+}
 
 /// [`read_file`] with chunks of `chunk` bytes.
 fn read_file_in_chunks(
@@ -76,10 +110,10 @@ fn read_file_in_chunks(
     let mut reader = VectorReader::new(&path.display().to_string(), keep);
     let (full_tx, full_rx) =
         std::sync::mpsc::sync_channel::<std::io::Result<Chunk>>(CHUNKS_IN_FLIGHT);
-    let (free_tx, free_rx) = std::sync::mpsc::channel::<Vec<u8>>();
+    let (free_tx, free_rx) = std::sync::mpsc::channel::<ChunkBuffer>();
     for _ in 0..CHUNKS_IN_FLIGHT {
         // Cannot fail: the receiver is alive.
-        let _ = free_tx.send(vec![0u8; chunk.max(1)]);
+        let _ = free_tx.send(ChunkBuffer::new(chunk.max(1)));
     }
     std::thread::scope(|scope| {
         scope.spawn(move || read_chunks(file, &free_rx, &full_tx));
@@ -89,9 +123,9 @@ fn read_file_in_chunks(
         let mut carry: Vec<u8> = Vec::new();
         // The reading thread ends the stream when the file ends or a read fails;
         // returning early (a bad line) drops the receiver, which stops it.
-        for received in full_rx {
+        while let Some(received) = receive(&full_rx) {
             let (buffer, len) = received.map_err(io_error)?;
-            let data = &buffer[..len];
+            let data = &buffer.data()[..len];
             hasher.update(data);
             bytes += len as u64;
             let mut line_start = 0;
@@ -120,18 +154,39 @@ fn read_file_in_chunks(
     })
 }
 
+/// The next message, or `None` once the sender is gone. Polls (yielding the core)
+/// for about a millisecond before it sleeps on the channel: the two threads hand
+/// each other a chunk thousands of times per file, and waking a sleeping thread can
+/// cost more than its chunk's work (a first read of a 1.13 GB file took 0.8 s with
+/// sleeping hand-overs, 0.13-0.2 s once the threads were warm).
+fn receive<T>(channel: &std::sync::mpsc::Receiver<T>) -> Option<T> {
+    use std::sync::mpsc::TryRecvError;
+    for _ in 0..POLLS_BEFORE_SLEEPING {
+        match channel.try_recv() {
+            Ok(message) => return Some(message),
+            Err(TryRecvError::Disconnected) => return None,
+            Err(TryRecvError::Empty) => std::thread::yield_now(),
+        }
+    }
+    channel.recv().ok()
+}
+
+/// How many times [`receive`] polls before it sleeps (a yield is about a microsecond).
+const POLLS_BEFORE_SLEEPING: usize = 1000;
+
 /// The reading thread: fills each free buffer from `file` and sends it on, until the
 /// file ends (the stream closes), a read fails (the error is sent) or the parsing
 /// thread stops listening.
 fn read_chunks(
     mut file: std::fs::File,
-    free: &std::sync::mpsc::Receiver<Vec<u8>>,
+    free: &std::sync::mpsc::Receiver<ChunkBuffer>,
     full: &std::sync::mpsc::SyncSender<std::io::Result<Chunk>>,
 ) {
-    while let Ok(mut buffer) = free.recv() {
+    while let Some(mut buffer) = receive(free) {
         let mut len = 0;
-        while len < buffer.len() {
-            match file.read(&mut buffer[len..]) {
+        let data = buffer.data_mut();
+        while len < data.len() {
+            match file.read(&mut data[len..]) {
                 Ok(0) => break,
                 Ok(read) => len += read,
                 Err(error) if error.kind() == std::io::ErrorKind::Interrupted => {}

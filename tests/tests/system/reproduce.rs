@@ -9,7 +9,7 @@ use std::process::{Command, Output};
 use system_tests::{binaries, workspace_root};
 
 /// The tiny protocol's plan: the bathroom without Stop, GCN, seed 1, 3,200 frames.
-const TINY_PLAN: [&str; 12] = [
+pub(crate) const TINY_PLAN: [&str; 12] = [
     "--no-stop-rooms",
     "bathroom",
     "--stop-rooms",

@@ -138,9 +138,13 @@ fn a_busy_run_directory_is_refused_naming_its_holder_and_a_sigkilled_holder_leav
     );
     // The serial trainer stops at a checkpoint on SIGINT and says how to continue.
     run.signal(second, "INT");
-    assert!(run.wait_exit(second, START).is_some(), "SIGINT did not stop it");
     assert!(
-        run.log(second).contains("continue with: learner train --serial --resume"),
+        run.wait_exit(second, START).is_some(),
+        "SIGINT did not stop it"
+    );
+    assert!(
+        run.log(second)
+            .contains("continue with: learner train --serial --resume"),
         "{}",
         run.log(second)
     );
@@ -188,25 +192,9 @@ fn two_reproduce_scripts_on_one_results_directory_never_train_the_same_run_twice
             "bash".into(),
             script.display().to_string(),
         ];
-        args.extend(
-            [
-                "--no-stop-rooms",
-                "bathroom",
-                "--stop-rooms",
-                "",
-                "--methods",
-                "gcn",
-                "--seeds",
-                "1,2",
-                "--ablations",
-                "no",
-                "--jobs",
-                "1",
-                "--trainer",
-                "serial",
-            ]
-            .map(String::from),
-        );
+        // reproduce.rs's tiny plan with two seeds (a later flag wins), one run at a time.
+        args.extend(super::reproduce::TINY_PLAN.map(String::from));
+        args.extend(["--seeds", "1,2", "--jobs", "1", "--trainer", "serial"].map(String::from));
         args.extend([
             "--results".to_string(),
             results.display().to_string(),
