@@ -384,7 +384,12 @@ impl TrainArgs {
     /// again and must still hold what the file recorded.
     fn resolve_over_file(&self, path: &Path) -> Result<RunConfig, String> {
         let named = |error: String| format!("config file {}: {error}", path.display());
-        let file = read_config_file(path)?;
+        let mut file = read_config_file(path)?;
+        // A run's config.json is a valid config file: its provenance is that run's
+        // (the new run records its own, in `new_or_resumed`).
+        if let Some(keys) = file.as_object_mut() {
+            keys.remove("provenance");
+        }
         let flags = serde_json::to_value(self.resolve_flags()?).map_err(|e| e.to_string())?;
         if let Some((key, known)) = unknown_key(&file, &flags) {
             return Err(named(format!(
@@ -645,15 +650,8 @@ mod tests {
     fn a_graph_file_is_recorded_used_and_checked_when_the_model_is_built() {
         use sim::catalog::names::{CoffeeMachine, Mug, Sink};
         use sim::graph::KnowledgeGraph;
-        let dir = std::env::temp_dir().join(format!("priornav-graph-file-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        struct Cleanup(PathBuf);
-        impl Drop for Cleanup {
-            fn drop(&mut self) {
-                let _ = std::fs::remove_dir_all(&self.0);
-            }
-        }
-        let _cleanup = Cleanup(dir.clone());
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
         let path = dir.join("graph.json");
         let graph = KnowledgeGraph::from_edges([(Mug, CoffeeMachine)]).unwrap();
         graph.save_json(&path).unwrap();
@@ -693,15 +691,8 @@ mod tests {
 
     #[test]
     fn word_vectors_of_any_dimension_are_recorded_used_and_checked() {
-        let dir = std::env::temp_dir().join(format!("priornav-words-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        struct Cleanup(PathBuf);
-        impl Drop for Cleanup {
-            fn drop(&mut self) {
-                let _ = std::fs::remove_dir_all(&self.0);
-            }
-        }
-        let _cleanup = Cleanup(dir.clone());
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
         let mut words: Vec<String> = sim::catalog::Class::categories()
             .flat_map(|c| sim::wordvec::split_class_name(c.name()))
             .collect();
@@ -800,23 +791,17 @@ mod tests {
         train.resolve()
     }
 
-    struct TempDir(PathBuf);
+    /// A test's own directory (tempfile's, removed when it drops).
+    struct TempDir(tempfile::TempDir);
     impl TempDir {
         fn new(name: &str) -> TempDir {
-            let dir = std::env::temp_dir().join(format!("priornav-{name}-{}", std::process::id()));
-            let _ = std::fs::remove_dir_all(&dir);
-            std::fs::create_dir_all(&dir).unwrap();
-            TempDir(dir)
+            let prefix = format!("priornav-{name}-");
+            TempDir(tempfile::Builder::new().prefix(&prefix).tempdir().unwrap())
         }
         fn write(&self, name: &str, text: &str) -> String {
-            let path = self.0.join(name);
+            let path = self.0.path().join(name);
             std::fs::write(&path, text).unwrap();
             path.to_str().unwrap().to_string()
-        }
-    }
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_dir_all(&self.0);
         }
     }
 
@@ -864,11 +849,22 @@ mod tests {
             "runs/x",
         ])
         .unwrap();
+        // As a run's config.json is written: with the provenance of the run that made
+        // it, which is that run's, not the copy's.
+        let mut recorded = original.clone();
+        recorded.provenance = Some(runtime::run_config::RunProvenance {
+            created_by: crate::provenance::this_process(),
+            resumed_by: Vec::new(),
+        });
         let path = dir.write(
             "config.json",
-            &serde_json::to_string_pretty(&original).unwrap(),
+            &serde_json::to_string_pretty(&recorded).unwrap(),
         );
         let copy = resolve_given(&["--config", &path, "--run-dir", "runs/y"]).unwrap();
+        assert_eq!(
+            copy.provenance, None,
+            "resolving never invents a provenance"
+        );
         assert_eq!(
             RunConfig {
                 run_dir: original.run_dir.clone(),

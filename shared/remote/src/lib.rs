@@ -27,6 +27,8 @@ pub mod credentials;
 pub mod gateway;
 pub mod link;
 pub mod session;
+#[cfg(test)]
+mod test_ports;
 pub mod tls;
 pub mod wire;
 

@@ -367,12 +367,8 @@ mod tests {
     #[test]
     fn a_failed_connection_names_the_reason_zenoh_logged() {
         runtime::diagnostics::install();
-        // A port nobody listens on: bound, then released.
-        let port = std::net::TcpListener::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port();
+        // A port nobody listens on, reserved so no other test can take it meanwhile.
+        let (port, _reservation) = crate::test_ports::reserve_port();
         let credentials = Credentials {
             user: "priornav".into(),
             password: "0123456789abcdef".into(),
