@@ -67,7 +67,11 @@ fn main() {
         std::hint::black_box(vectors);
     }
     let samples = |values: &[f64]| {
-        values.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(" ")
+        values
+            .iter()
+            .map(|v| format!("{v:.3}"))
+            .collect::<Vec<_>>()
+            .join(" ")
     };
     println!("plain read samples (s): {}", samples(&plain));
     println!("load_category_words samples (s): {}", samples(&reader));
