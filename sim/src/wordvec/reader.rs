@@ -117,12 +117,15 @@ fn read_file_in_chunks(
     }
     std::thread::scope(|scope| {
         scope.spawn(move || read_chunks(file, &free_rx, &full_tx));
+        // This side's ends of both channels move in here: however it returns, they are
+        // dropped before the scope joins the reading thread, which then stops (its
+        // next send or receive fails) instead of waiting for room forever.
+        let (full_rx, free_tx) = (full_rx, free_tx);
         let mut hasher = crc32fast::Hasher::new();
         let mut bytes = 0u64;
         // The start of a line whose end is in a later chunk.
         let mut carry: Vec<u8> = Vec::new();
-        // The reading thread ends the stream when the file ends or a read fails;
-        // returning early (a bad line) drops the receiver, which stops it.
+        // The reading thread ends the stream when the file ends or a read fails.
         while let Some(received) = receive(&full_rx) {
             let (buffer, len) = received.map_err(io_error)?;
             let data = &buffer.data()[..len];
@@ -510,6 +513,29 @@ mod tests {
             assert_eq!(source.bytes, text.len() as u64);
             assert_eq!(source.crc32, crc32fast::hash(text.as_bytes()));
         }
+    }
+
+    #[test]
+    fn a_bad_line_early_in_a_long_file_stops_the_reading_thread() {
+        // Far more bytes than the chunks in flight hold, the error on line 1: the
+        // reading thread must stop when the parser gives up, not wait for room.
+        let mut text = String::from("mug 1 x\n");
+        for i in 0..2000 {
+            text.push_str(&format!("w{i} 1 2\n"));
+        }
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("v.vec");
+        std::fs::write(&path, &text).unwrap();
+        let error = read_file_in_chunks(&path, Keep::All, 64).unwrap_err();
+        assert!(
+            matches!(error, WordVecError::NoValues { line: 1, .. }),
+            "{error}"
+        );
+        let error = read_file_in_chunks(&path, Keep::All, 64 * 1024).unwrap_err();
+        assert!(
+            matches!(error, WordVecError::NoValues { line: 1, .. }),
+            "{error}"
+        );
     }
 
     #[test]

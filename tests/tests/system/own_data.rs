@@ -201,10 +201,19 @@ fn own_graph_vectors_and_scenes_train_evaluate_and_reproduce_a_run() {
     // The run's config.json is a valid --config: the second run is the first's twin.
     let second = path("run-y");
     train(&["--config", &path("run-x/config.json"), "--run-dir", &second]);
+    // Each records the command that made it: the twin's is its own.
     let mut twin = read_json(&dir.path().join("run-y/config.json"));
     let mut original = config.clone();
+    let made_by = |value: &Value| value["provenance"]["created_by"]["command_line"].clone();
+    assert!(
+        made_by(&original).to_string().contains("run-x"),
+        "{original}"
+    );
+    assert!(made_by(&twin).to_string().contains("--config"), "{twin}");
     for value in [&mut twin, &mut original] {
-        value.as_object_mut().unwrap().remove("run_dir");
+        let keys = value.as_object_mut().unwrap();
+        keys.remove("run_dir");
+        keys.remove("provenance");
     }
     assert_eq!(twin, original);
 
