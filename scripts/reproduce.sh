@@ -48,7 +48,7 @@ usage: scripts/reproduce.sh [options]
                          values (a3c,a3c-blind,a3c-scores,gcn,tc-gcn,tc-gcn-self; default
                          a3c,a3c-scores,gcn), and MODEL-identity (tc-gcn-identity,
                          tc-gcn-self-identity: the model on --graph identity, its no-prior control)
-  --world v1|v2|anchor|anchor-spread
+  --world v1|v2|anchor|anchor-spread|anchor-spread-bathroom
                          world definition of every run and baseline (default v2; docs/WORLD.md)
   --world-file FILE      a world definition as JSON instead of --world's preset (docs/WORLD.md)
   --seeds LIST           training seeds (default 1,2,3)
@@ -167,8 +167,8 @@ case "$TRAINER" in
     *) die "--trainer must be auto, serial, multi or gradients" ;;
 esac
 case "$WORLD" in
-    v1|v2|anchor|anchor-spread) ;;
-    *) die "--world must be v1, v2, anchor or anchor-spread" ;;
+    v1|v2|anchor|anchor-spread|anchor-spread-bathroom) ;;
+    *) die "--world must be v1, v2, anchor, anchor-spread or anchor-spread-bathroom" ;;
 esac
 if [[ -n "$WORLD_FILE" ]]; then
     [[ -f "$WORLD_FILE" ]] || die "--world-file: no such file '$WORLD_FILE'"

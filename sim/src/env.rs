@@ -26,6 +26,7 @@ use crate::action::Action;
 use crate::catalog::{Class, RoomType};
 use crate::generator::Split;
 use crate::metrics::EpisodeRecord;
+use crate::priors::PlacementLayout;
 use crate::scene::{Cell, Scene};
 use crate::validate::SceneError;
 use crate::world::{DETECTOR_GEOMETRY_FIELDS, Pose, World, WorldConfig};
@@ -473,10 +474,12 @@ pub enum ObjectSplit {
 }
 
 impl ObjectSplit {
-    pub fn categories(self, room: RoomType) -> &'static [Class] {
+    /// The split's categories of `room` in a world placed by `layout` (the paper's
+    /// split, except where the layout changes it: the spread bathroom).
+    pub fn categories(self, layout: PlacementLayout, room: RoomType) -> &'static [Class] {
         match self {
-            ObjectSplit::Known => room.train_categories(),
-            ObjectSplit::Novel => room.test_categories(),
+            ObjectSplit::Known => layout.train_categories(room),
+            ObjectSplit::Novel => layout.test_categories(room),
         }
     }
 }
@@ -514,7 +517,7 @@ impl TaskSampler {
                 });
             }
             let present: Vec<Class> = objects
-                .categories(room)
+                .categories(world.config().layout, room)
                 .iter()
                 .copied()
                 .filter(|c| !world.start_states(*c).is_empty())

@@ -26,7 +26,7 @@ struct Cli {
     /// World seed: with (room, scene index) it determines every generated scene.
     #[arg(long, global = true, default_value_t = DEFAULT_WORLD_SEED)]
     world_seed: u64,
-    /// World definition: v2 (default), v1, anchor or anchor-spread (docs/WORLD.md).
+    /// World definition: v2 (default), v1, anchor, anchor-spread or anchor-spread-bathroom (docs/WORLD.md).
     #[arg(long, global = true, default_value = "v2")]
     world: WorldVersion,
     /// A world definition as JSON (the `world` object of a run's config.json) instead
@@ -536,7 +536,7 @@ fn stats(world_seed: u64, cfg: &WorldConfig, json: bool) -> Result<()> {
                     .categories_present()
                     .iter()
                     .copied()
-                    .filter(|c| room.all_categories().any(|r| r == *c))
+                    .filter(|c| cfg.layout.all_categories(room).any(|r| r == *c))
                     .collect();
                 cats.push(present.len() as f64);
                 targets_present += present.len();

@@ -145,6 +145,10 @@ pub enum Spot {
     WallNear { of: &'static [Class], within: u16 },
     /// A wall face looking at a piece of one of the `of` classes (see [`facing`]).
     WallFacing { of: &'static [Class] },
+    /// A wall face whose inside cell is more than `beyond` cells from every instance
+    /// of the `from` classes placed so far: a wall anchor that stands apart (the spread
+    /// bathroom's TowelHolder), or a wall object kept out of every anchor's reach.
+    WallApart { from: &'static [Class], beyond: u16 },
     // --- Small objects -------------------------------------------------------------
     /// A free cell of surface furniture of one of the `on` classes (empty: any
     /// surface class).
@@ -179,7 +183,8 @@ impl Spot {
             Spot::Wall
             | Spot::WallAbove { .. }
             | Spot::WallNear { .. }
-            | Spot::WallFacing { .. } => Mount::Wall,
+            | Spot::WallFacing { .. }
+            | Spot::WallApart { .. } => Mount::Wall,
             Spot::Surface { .. } | Spot::SurfaceNear { .. } | Spot::SurfaceFacing { .. } => {
                 Mount::Surface
             }
@@ -196,7 +201,7 @@ impl Spot {
             | Spot::WallNear { of, .. }
             | Spot::WallFacing { of } => (of, &[]),
             Spot::FreeStanding { near, .. } => (near, &[]),
-            Spot::Apart { from, .. } => (from, &[]),
+            Spot::Apart { from, .. } | Spot::WallApart { from, .. } => (from, &[]),
             Spot::Surface { on } => (on, &[]),
             Spot::SurfaceNear { on, of, .. } | Spot::SurfaceFacing { on, of } => (on, of),
             Spot::RunEnd { .. }
@@ -232,7 +237,8 @@ pub struct PlacementPrior {
 impl PlacementPrior {
     /// True for an entry present with probability 1: a generation attempt that cannot
     /// place one of its instances fails, and the generator tries the next seed (the
-    /// spread kitchen's anchors; no other table has such an entry).
+    /// spread kitchen's and the spread bathroom's anchors; no other table has such an
+    /// entry).
     pub fn is_required(&self) -> bool {
         self.presence >= 1.0
     }
@@ -639,6 +645,13 @@ pub enum PlacementLayout {
     /// [`SPREAD_APART`] cells from the others, one novel target on each); the other
     /// rooms as [`PlacementLayout::Anchor`].
     Spread,
+    /// The spread layout with the bathroom rebuilt the same way ([`SPREAD_BATHROOM`]:
+    /// four anchors apart, three furniture pieces and a TowelHolder on the wall, one
+    /// novel target at each), and the bathroom's split extended to four novel targets
+    /// ([`SPREAD_BATHROOM_TEST`]); the kitchen as [`PlacementLayout::Spread`], the
+    /// other rooms as [`PlacementLayout::Anchor`]. The replication's world
+    /// (docs/WORLD.md, The spread bathroom).
+    SpreadBathroom,
 }
 
 impl PlacementLayout {
@@ -647,8 +660,36 @@ impl PlacementLayout {
     pub fn mining_reach(self) -> u16 {
         match self {
             PlacementLayout::Standard => 1,
-            PlacementLayout::Anchor | PlacementLayout::Spread => ANCHOR_REACH,
+            PlacementLayout::Anchor | PlacementLayout::Spread | PlacementLayout::SpreadBathroom => {
+                ANCHOR_REACH
+            }
         }
+    }
+
+    /// The known ("train") target categories of `room` in this layout: the paper's
+    /// (appendix A), except the spread bathroom's ([`SPREAD_BATHROOM_TRAIN`]).
+    pub fn train_categories(self, room: RoomType) -> &'static [Class] {
+        match (self, room) {
+            (PlacementLayout::SpreadBathroom, RoomType::Bathroom) => &SPREAD_BATHROOM_TRAIN,
+            _ => room.train_categories(),
+        }
+    }
+
+    /// The novel ("test") target categories of `room` in this layout, never targets
+    /// in training: the paper's, except the spread bathroom's ([`SPREAD_BATHROOM_TEST`]).
+    pub fn test_categories(self, room: RoomType) -> &'static [Class] {
+        match (self, room) {
+            (PlacementLayout::SpreadBathroom, RoomType::Bathroom) => &SPREAD_BATHROOM_TEST,
+            _ => room.test_categories(),
+        }
+    }
+
+    /// Known and novel categories of `room` in this layout.
+    pub fn all_categories(self, room: RoomType) -> impl Iterator<Item = Class> {
+        self.train_categories(room)
+            .iter()
+            .chain(self.test_categories(room))
+            .copied()
     }
 
     /// The room table this layout builds `room` from: [`table`], except the anchor
@@ -657,7 +698,10 @@ impl PlacementLayout {
     pub fn table(self, room: RoomType) -> &'static RoomPriors {
         match (self, room) {
             (PlacementLayout::Anchor, RoomType::Kitchen) => &ANCHOR_KITCHEN,
-            (PlacementLayout::Spread, RoomType::Kitchen) => &SPREAD_KITCHEN,
+            (PlacementLayout::Spread | PlacementLayout::SpreadBathroom, RoomType::Kitchen) => {
+                &SPREAD_KITCHEN
+            }
+            (PlacementLayout::SpreadBathroom, RoomType::Bathroom) => &SPREAD_BATHROOM,
             _ => table(room),
         }
     }
@@ -668,8 +712,13 @@ impl PlacementLayout {
         let base = self.table(room).entries.iter();
         match self {
             PlacementLayout::Standard => base.collect(),
-            PlacementLayout::Anchor | PlacementLayout::Spread => {
-                let categories: Vec<Class> = room.all_categories().collect();
+            // Written for this layout: its wall targets (TowelHolder, ShowerDoor,
+            // LightSwitch) are the table's own entries, kept whole.
+            PlacementLayout::SpreadBathroom if room == RoomType::Bathroom => {
+                base.chain(self.anchored_objects(room).iter()).collect()
+            }
+            PlacementLayout::Anchor | PlacementLayout::Spread | PlacementLayout::SpreadBathroom => {
+                let categories: Vec<Class> = self.all_categories(room).collect();
                 base.filter(|e| e.is_furniture() || !categories.contains(&e.class))
                     .chain(self.anchored_objects(room).iter())
                     .collect()
@@ -682,7 +731,10 @@ impl PlacementLayout {
     pub fn anchored_objects(self, room: RoomType) -> &'static [PlacementPrior] {
         match (self, room) {
             (PlacementLayout::Standard, _) => &[],
-            (PlacementLayout::Spread, RoomType::Kitchen) => &SPREAD_KITCHEN_ANCHORED,
+            (PlacementLayout::Spread | PlacementLayout::SpreadBathroom, RoomType::Kitchen) => {
+                &SPREAD_KITCHEN_ANCHORED
+            }
+            (PlacementLayout::SpreadBathroom, RoomType::Bathroom) => &SPREAD_BATHROOM_ANCHORED,
             _ => anchor_objects(room),
         }
     }
@@ -840,3 +892,82 @@ static SPREAD_KITCHEN_ANCHORED: [PlacementPrior; 9] = [
     near_anchor(Toaster, NEAR_CABINET), near_anchor(Plate, NEAR_CABINET),
     near_anchor(Apple, NEAR_TABLE), near_anchor(Bread, NEAR_TABLE), near_anchor(Potato, NEAR_TABLE),
 ];
+
+/// The spread bathroom (the replication's room, docs/WORLD.md, The spread bathroom):
+/// the spread kitchen's principles with the bathroom's own anchor categories. No
+/// vanity counter run; four anchors that are graph nodes, each placed more than
+/// [`SPREAD_APART`] cells from those before it: a Sink, a Cabinet and a TableTop (a
+/// washstand table), 2 x 1 each against the walls, then a TowelHolder on a wall. The
+/// Toilet (not a graph node), the ShowerDoor and the LightSwitch keep more than twice
+/// [`ANCHOR_REACH`] from every anchor, so none stands within the mining reach of an
+/// anchor's group. Each anchor holds one known and one novel target
+/// ([`SPREAD_BATHROOM_ANCHORED`]).
+#[rustfmt::skip]
+static SPREAD_BATHROOM: RoomPriors = RoomPriors {
+    room: RoomType::Bathroom,
+    footprint: FootprintPrior { width: 13..=16, height: 13..=16, l_shape_probability: 0.3, notch_percent: 20..=30 },
+    door_clearance: 1,
+    counters: None,
+    entries: &[
+        entry(Sink, 1.0, 1..=1, &[at(1.0, Spot::AgainstWall { size: size(2..=2, 1..=1) })]),
+        entry(Cabinet, 1.0, 1..=1, &[at(1.0, Spot::Apart {
+            from: &[Sink], beyond: SPREAD_APART, against_wall: true, size: size(2..=2, 1..=1),
+        })]),
+        entry(TableTop, 1.0, 1..=1, &[at(1.0, Spot::Apart {
+            from: &[Sink, Cabinet], beyond: SPREAD_APART, against_wall: true, size: size(2..=2, 1..=1),
+        })]),
+        entry(Toilet, 0.9, 1..=1, &[at(1.0, Spot::Apart {
+            from: SPREAD_BATHROOM_FURNITURE_ANCHORS, beyond: 2 * ANCHOR_REACH, against_wall: true,
+            size: size(1..=1, 1..=1),
+        })]),
+        // Wall objects, in this order: the wall anchor first, so that the others can
+        // keep away from it.
+        entry(TowelHolder, 1.0, 1..=1, &[at(1.0, Spot::WallApart {
+            from: SPREAD_BATHROOM_FURNITURE_ANCHORS, beyond: SPREAD_APART,
+        })]),
+        entry(ShowerDoor, 0.9, 1..=1, &[at(1.0, Spot::WallApart {
+            from: SPREAD_BATHROOM_ANCHORS, beyond: 2 * ANCHOR_REACH,
+        })]),
+        entry(LightSwitch, 0.9, 1..=1, &[at(1.0, Spot::WallApart {
+            from: SPREAD_BATHROOM_ANCHORS, beyond: 2 * ANCHOR_REACH,
+        })]),
+        entry(Window, 0.5, 1..=1, &[at(1.0, Spot::WallApart {
+            from: SPREAD_BATHROOM_ANCHORS, beyond: ANCHOR_REACH,
+        })]),
+    ],
+};
+
+/// The spread bathroom's furniture anchors.
+const SPREAD_BATHROOM_FURNITURE_ANCHORS: &[Class] = &[Sink, Cabinet, TableTop];
+/// All four of its anchors.
+const SPREAD_BATHROOM_ANCHORS: &[Class] = &[Sink, Cabinet, TableTop, TowelHolder];
+
+#[rustfmt::skip]
+const WALL_NEAR_TOWEL_HOLDER: &[WeightedSpot] = &[at(1.0, Spot::WallNear { of: &[TowelHolder], within: ANCHOR_REACH })];
+#[rustfmt::skip]
+const WALL_NEAR_TABLE: &[WeightedSpot] = &[at(1.0, Spot::WallNear { of: &[TableTop], within: ANCHOR_REACH })];
+
+/// The spread bathroom's targets by anchor: Sink {SoapBottle, **SoapBar**}, Cabinet
+/// {Candle, **SprayBottle**}, TableTop {Painting on the wall above it, **Watch**},
+/// TowelHolder {ToiletPaper, **Towel**, both on the wall beside it} (novel in bold).
+#[rustfmt::skip]
+static SPREAD_BATHROOM_ANCHORED: [PlacementPrior; 8] = [
+    near_anchor(SoapBar, NEAR_SINK), near_anchor(SoapBottle, NEAR_SINK),
+    near_anchor(SprayBottle, NEAR_CABINET), near_anchor(Candle, NEAR_CABINET),
+    near_anchor(Watch, NEAR_TABLE), near_anchor(Painting, WALL_NEAR_TABLE),
+    near_anchor(Towel, WALL_NEAR_TOWEL_HOLDER), near_anchor(ToiletPaper, WALL_NEAR_TOWEL_HOLDER),
+];
+
+/// The spread bathroom's known targets: the paper's bathroom train categories less
+/// SprayBottle and Watch, which become novel ([`SPREAD_BATHROOM_TEST`]).
+#[rustfmt::skip]
+pub static SPREAD_BATHROOM_TRAIN: [Class; 9] = [
+    Painting, Candle, LightSwitch, Sink, Cabinet, TowelHolder, ToiletPaper, ShowerDoor, SoapBottle,
+];
+
+/// The spread bathroom's novel targets: the paper's two (SoapBar, Towel) and two of
+/// its known ones (SprayBottle, Watch), so that each of the four anchors holds one.
+/// The smallest change to the catalogue that gives a bathroom four anchors with a
+/// novel target each; only this layout reads it.
+#[rustfmt::skip]
+pub static SPREAD_BATHROOM_TEST: [Class; 4] = [SoapBar, Towel, SprayBottle, Watch];

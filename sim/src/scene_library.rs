@@ -262,7 +262,7 @@ impl SceneLibrary {
                     file: entry.file.clone(),
                     error,
                 })?;
-            let targets = room.train_categories();
+            let targets = world.layout.train_categories(room);
             if targets.iter().all(|c| compiled.start_states(*c).is_empty()) {
                 return Err(LibraryError::NoTrainingTarget {
                     file: entry.file.clone(),

@@ -411,7 +411,7 @@ pub fn draw_episode_specs(
     for world in evaluated_worlds(scenes) {
         // The training starts are the world's own list; any start is computed.
         let targets: Vec<(Class, Cow<'_, [u32]>)> = objects
-            .categories(scenes.room())
+            .categories(world.config().layout, scenes.room())
             .iter()
             .filter(|c| !world.start_states(**c).is_empty())
             .map(|&c| {

@@ -111,10 +111,12 @@ pub fn render_episode(args: &RenderEpisodeArgs) -> Result<()> {
         })?,
         // The first novel category that is a target here (present, with a start at
         // least the world's minimum distance away), else the first known one.
-        None => *room
-            .test_categories()
+        None => *env_config
+            .world
+            .layout
+            .test_categories(room)
             .iter()
-            .chain(room.train_categories())
+            .chain(env_config.world.layout.train_categories(room))
             .find(|c| !world.start_states(**c).is_empty())
             .context("no target category of this room type has a start state in this scene")?,
     };

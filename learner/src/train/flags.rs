@@ -165,8 +165,8 @@ pub struct TrainArgs {
     pub world_seed: u64,
     /// World definition (docs/WORLD.md): v2 (limited recognition range, appearances
     /// drawn per world seed, starts at least 5 actions away), v1 (the first world),
-    /// anchor or anchor-spread (the positive controls: only the graph leads to a novel
-    /// target).
+    /// anchor, anchor-spread or anchor-spread-bathroom (the positive controls: only the
+    /// graph leads to a novel target).
     #[arg(long, default_value = "v2")]
     pub world: WorldVersion,
     /// A world definition as JSON (the `world` object of a run's config.json, every

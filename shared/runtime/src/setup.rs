@@ -18,7 +18,7 @@ use sim::world::WorldConfig;
 use std::sync::Arc;
 
 /// The environment configuration of a run: the paper's settings, stop or not, in
-/// `world` (see `sim::world::WorldConfig`: v1, v2, anchor or anchor-spread).
+/// `world` (see `sim::world::WorldConfig`: v1, v2, anchor, anchor-spread or anchor-spread-bathroom).
 pub fn env_config(with_stop: bool, world: &WorldConfig) -> EnvConfig {
     EnvConfig {
         with_stop,

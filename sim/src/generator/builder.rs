@@ -38,7 +38,12 @@ pub(super) fn try_generate(
         .filter_map(|e| SceneBuilder::roll(e, &mut rng).map(|count| (e, count)))
         .collect();
     for &(entry, _) in &present {
-        builder.place_instances(entry, 1, &mut rng);
+        let placed = builder.place_instances(entry, 1, &mut rng);
+        // A required wall object (the spread bathroom's TowelHolder) is required as
+        // furniture is: without it the attempt is discarded.
+        if entry.is_required() && placed == 0 {
+            return None;
+        }
     }
     for &(entry, count) in &present {
         builder.place_instances(entry, count.saturating_sub(1), &mut rng);
@@ -499,7 +504,8 @@ impl SceneBuilder {
             Spot::Wall
             | Spot::WallAbove { .. }
             | Spot::WallNear { .. }
-            | Spot::WallFacing { .. } => {
+            | Spot::WallFacing { .. }
+            | Spot::WallApart { .. } => {
                 let faces: Vec<(Cell, Side)> = self
                     .visible_wall_faces()
                     .into_iter()

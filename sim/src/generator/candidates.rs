@@ -372,6 +372,9 @@ impl SceneBuilder {
             Spot::WallAbove { of } => self.class_at(c).is_some_and(|k| of.contains(&k)),
             Spot::WallNear { of, within } => self.distance_to(c, of).is_some_and(|d| d <= *within),
             Spot::WallFacing { of } => self.faces_any(c, side, of),
+            Spot::WallApart { from, beyond } => {
+                self.distance_to(c, from).is_none_or(|d| d > *beyond)
+            }
             _ => false,
         }
     }

@@ -26,6 +26,11 @@ pub enum WorldVersion {
     /// five anchors that stand apart, one novel target at each of four.
     #[serde(rename = "anchor-spread")]
     AnchorSpread,
+    /// The replication's world: anchor-spread with the bathroom rebuilt on the same
+    /// principles (four anchors apart, one novel target at each; its split extended to
+    /// four novel targets). Everything else, the kitchen included, as anchor-spread.
+    #[serde(rename = "anchor-spread-bathroom")]
+    AnchorSpreadBathroom,
 }
 
 impl WorldVersion {
@@ -35,15 +40,17 @@ impl WorldVersion {
             WorldVersion::V2 => "v2",
             WorldVersion::Anchor => "anchor",
             WorldVersion::AnchorSpread => "anchor-spread",
+            WorldVersion::AnchorSpreadBathroom => "anchor-spread-bathroom",
         }
     }
 
     /// Every version, in the order they were defined.
-    pub const ALL: [WorldVersion; 4] = [
+    pub const ALL: [WorldVersion; 5] = [
         WorldVersion::V1,
         WorldVersion::V2,
         WorldVersion::Anchor,
         WorldVersion::AnchorSpread,
+        WorldVersion::AnchorSpreadBathroom,
     ];
 
     pub fn parse(text: &str) -> Option<WorldVersion> {
@@ -59,7 +66,7 @@ impl std::fmt::Display for WorldVersion {
 
 /// A world name that is none of [`WorldVersion::ALL`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown world '{0}' (v1, v2, anchor or anchor-spread)")]
+#[error("unknown world '{0}' (v1, v2, anchor, anchor-spread or anchor-spread-bathroom)")]
 pub struct UnknownWorld(pub String);
 
 impl std::str::FromStr for WorldVersion {
@@ -230,6 +237,17 @@ impl WorldConfig {
         }
     }
 
+    /// The spread world with the spread bathroom too
+    /// ([`PlacementLayout::SpreadBathroom`]): the replication's world (docs/WORLD.md,
+    /// The spread bathroom); everything else as [`WorldConfig::anchor_spread`].
+    pub fn anchor_spread_bathroom(world_seed: u64) -> WorldConfig {
+        WorldConfig {
+            version: WorldVersion::AnchorSpreadBathroom,
+            layout: PlacementLayout::SpreadBathroom,
+            ..WorldConfig::anchor_spread(world_seed)
+        }
+    }
+
     /// Reads a world definition written as JSON: the `world` object of a run's
     /// `config.json`, every field present (docs/WORLD.md lists them). The file is
     /// checked ([`WorldConfig::check`]) before it is returned.
@@ -257,6 +275,7 @@ impl WorldConfig {
             WorldVersion::V2 => WorldConfig::v2(world_seed),
             WorldVersion::Anchor => WorldConfig::anchor(world_seed),
             WorldVersion::AnchorSpread => WorldConfig::anchor_spread(world_seed),
+            WorldVersion::AnchorSpreadBathroom => WorldConfig::anchor_spread_bathroom(world_seed),
         }
     }
 

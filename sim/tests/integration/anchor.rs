@@ -287,3 +287,176 @@ fn the_anchor_worlds_graphs_tie_each_novel_kitchen_target_to_its_anchor() {
     // The standard world's graph is mined as before (156 edges at the default seed).
     assert_eq!(KnowledgeGraph::builtin(DEFAULT_WORLD_SEED).num_edges(), 156);
 }
+
+/// The spread bathroom's four anchors: three furniture pieces and a wall anchor.
+const SPREAD_BATHROOM_ANCHORS: [Class; 4] = [
+    names::Sink,
+    names::Cabinet,
+    names::TableTop,
+    names::TowelHolder,
+];
+
+#[test]
+fn the_spread_bathrooms_anchors_stand_apart_and_each_holds_one_novel_target_beside_a_known_one() {
+    let layout = PlacementLayout::SpreadBathroom;
+    let room = RoomType::Bathroom;
+    let novel = layout.test_categories(room);
+    let known = layout.train_categories(room);
+    // The split: the paper's two novel bathroom targets and two of its known ones.
+    assert_eq!(
+        novel,
+        &[
+            names::SoapBar,
+            names::Towel,
+            names::SprayBottle,
+            names::Watch
+        ]
+    );
+    assert!(novel.iter().all(|c| !known.contains(c)));
+    let paper: Vec<Class> = room.all_categories().collect();
+    let mut ours: Vec<Class> = layout.all_categories(room).collect();
+    ours.sort();
+    let mut theirs = paper.clone();
+    theirs.sort();
+    assert_eq!(ours, theirs, "the same categories, split differently");
+    for anchor in SPREAD_BATHROOM_ANCHORS {
+        let group: Vec<Class> = layout
+            .anchored_objects(room)
+            .iter()
+            .map(|e| e.class)
+            .filter(|c| layout.anchor_of(room, *c) == Some(anchor))
+            .collect();
+        assert_eq!(
+            group.iter().filter(|c| novel.contains(c)).count(),
+            1,
+            "{anchor}: {group:?}"
+        );
+        assert_eq!(
+            group.iter().filter(|c| known.contains(c)).count(),
+            1,
+            "{anchor}: {group:?}"
+        );
+    }
+    for index in 1..=30 {
+        let scene = generate_scene_in(layout, room, index, DEFAULT_WORLD_SEED);
+        let pieces: Vec<(Class, Vec<sim::Cell>)> = scene
+            .objects
+            .iter()
+            .filter(|o| SPREAD_BATHROOM_ANCHORS.contains(&o.class))
+            .map(|o| (o.class, cells_of(&o.placement)))
+            .collect();
+        for anchor in SPREAD_BATHROOM_ANCHORS {
+            assert_eq!(
+                pieces.iter().filter(|(c, _)| *c == anchor).count(),
+                1,
+                "bathroom scene {index}: {anchor} is not placed exactly once"
+            );
+        }
+        let gap = |a: &[sim::Cell], b: &[sim::Cell]| {
+            a.iter()
+                .flat_map(|p| {
+                    b.iter()
+                        .map(move |q| p.x.abs_diff(q.x).max(p.y.abs_diff(q.y)))
+                })
+                .min()
+                .unwrap()
+        };
+        for (i, (a, cells_a)) in pieces.iter().enumerate() {
+            for (b, cells_b) in &pieces[i + 1..] {
+                let apart = gap(cells_a, cells_b);
+                assert!(
+                    apart > SPREAD_APART,
+                    "bathroom scene {index}: {a} and {b} are {apart} cells apart"
+                );
+            }
+        }
+        // Every small target of the room is beside its anchor; the wall targets that
+        // belong to no group (ShowerDoor, LightSwitch) keep out of every group's reach.
+        for object in scene.objects.iter().filter(|o| {
+            !matches!(o.placement, Placement::Furniture { .. })
+                && layout.all_categories(room).any(|c| c == o.class)
+                && !SPREAD_BATHROOM_ANCHORS.contains(&o.class)
+        }) {
+            let here = cells_of(&object.placement);
+            let nearest_anchor = |anchor: Class| {
+                let (_, cells) = pieces.iter().find(|(c, _)| *c == anchor).unwrap();
+                gap(&here, cells)
+            };
+            match layout.anchor_of(room, object.class) {
+                Some(anchor) => assert!(
+                    nearest_anchor(anchor) <= ANCHOR_REACH,
+                    "bathroom scene {index}: {} is not beside its {anchor}",
+                    object.class
+                ),
+                None => {
+                    for anchor in SPREAD_BATHROOM_ANCHORS {
+                        assert!(
+                            nearest_anchor(anchor) > 2 * ANCHOR_REACH,
+                            "bathroom scene {index}: {} is within reach of the {anchor}'s group",
+                            object.class
+                        );
+                    }
+                }
+            }
+        }
+    }
+    // The other rooms are anchor-spread's, scene for scene.
+    for other in [RoomType::Kitchen, RoomType::LivingRoom, RoomType::Bedroom] {
+        assert_eq!(
+            generate_scene_in(layout, other, 3, DEFAULT_WORLD_SEED),
+            generate_scene_in(PlacementLayout::Spread, other, 3, DEFAULT_WORLD_SEED)
+        );
+        assert_eq!(
+            layout.test_categories(other),
+            PlacementLayout::Spread.test_categories(other)
+        );
+    }
+    let cfg = WorldConfig::of_version(WorldVersion::AnchorSpreadBathroom, 3);
+    assert_eq!(
+        "anchor-spread-bathroom".parse::<WorldVersion>().unwrap(),
+        WorldVersion::AnchorSpreadBathroom
+    );
+    assert_eq!(cfg.layout, layout);
+    assert_eq!(
+        WorldConfig {
+            version: WorldVersion::AnchorSpread,
+            layout: PlacementLayout::Spread,
+            ..cfg
+        },
+        WorldConfig::anchor_spread(3),
+        "the replication's world differs from anchor-spread in its layout only"
+    );
+}
+
+#[test]
+fn the_spread_bathrooms_graph_ties_each_novel_target_to_its_group_only() {
+    let layout = PlacementLayout::SpreadBathroom;
+    let room = RoomType::Bathroom;
+    let graph = KnowledgeGraph::builtin_in(layout, DEFAULT_WORLD_SEED);
+    let bathroom: Vec<Class> = layout.all_categories(room).collect();
+    for novel in layout.test_categories(room) {
+        let anchor = layout.anchor_of(room, *novel).unwrap();
+        assert!(
+            graph.has_edge(*novel, anchor),
+            "{novel} is not linked to its anchor {anchor}"
+        );
+        // Among the bathroom's categories, its neighbours are its anchor and its
+        // anchor-mate.
+        for neighbour in graph.neighbours(*novel) {
+            if !bathroom.contains(&neighbour) {
+                continue;
+            }
+            let group = layout.anchor_of(room, neighbour).or(Some(neighbour));
+            assert_eq!(
+                group,
+                Some(anchor),
+                "{novel} is linked to {neighbour}, outside its group"
+            );
+        }
+    }
+    // The spread kitchen's graph ties hold in this layout too.
+    for novel in RoomType::Kitchen.test_categories() {
+        let anchor = layout.anchor_of(RoomType::Kitchen, *novel).unwrap();
+        assert!(graph.has_edge(*novel, anchor));
+    }
+}
