@@ -10,6 +10,8 @@
 //! - [`cli`]: the command-line vocabulary several commands share (value parsers, the
 //!   world a pair of flags names).
 //! - [`metrics_csv`]: a run's `metrics.csv`, one row per progress line.
+//! - [`weights`]: the shipped weights file (safetensors: a model's parameter tensors
+//!   and its run's config), `learner export-weights`; `learner eval --weights` reads it.
 
 pub mod cli;
 pub mod eval;
@@ -19,3 +21,4 @@ pub mod reporting;
 #[cfg(test)]
 mod test_support;
 pub mod train;
+pub mod weights;

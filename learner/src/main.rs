@@ -24,6 +24,10 @@ enum Command {
     Train(Box<learner::train::flags::TrainCommand>),
     /// Evaluate a trained run on the paper's four settings (seen/unseen x known/novel).
     Eval(learner::eval::EvalArgs),
+    /// Export a run's checkpoint (by default the one model selection chose) as a weights
+    /// file: its parameter tensors and config in safetensors (docs/WEIGHTS.md), which
+    /// `learner eval --weights` evaluates.
+    ExportWeights(learner::weights::ExportWeightsArgs),
     /// Evaluate the random baseline of a room type on the same protocol.
     EvalRandom(learner::eval::RandomBaselineArgs),
     /// Evaluate a scripted oracle (the target's anchor, or a random graph neighbour, as
@@ -94,6 +98,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Train(train) => learner::train::train_command(&train),
         Command::Eval(args) => learner::eval::command::eval_command_locked(&args).map(|_| ()),
+        Command::ExportWeights(args) => learner::weights::export_command(&args),
         Command::EvalRandom(args) => {
             let report = args.run()?;
             print!("{}", learner::eval::report_summary(&report));

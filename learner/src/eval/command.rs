@@ -10,6 +10,11 @@
 //! Selection reads known objects only, so when it picks an earlier checkpoint than the
 //! last, the last one is evaluated on unseen scenes with novel objects too and written
 //! beside the report (`eval-last.json`): the figure selection could not have favoured.
+//!
+//! A weights file (`learner eval --weights FILE`, [`crate::weights`]) is one
+//! checkpoint's parameters: it is evaluated as that checkpoint would be, with the run
+//! directory's config.json when `--run-dir` is given, else with the config stored in
+//! the file, and `--expect-records` checks that it reproduces an earlier report.
 
 use crate::eval::{self, EvalArgs, EvalReport, EvalSetting, ReportIdentity, SettingResult};
 use anyhow::{Context, Result, bail};
@@ -78,6 +83,124 @@ pub fn load_run(run_dir: &Path, checkpoint: Option<&Path>) -> Result<LoadedRun> 
         config: run.config,
         checkpoint: run.path,
     })
+}
+
+/// Loads a weights file: the model from `run_dir`'s config.json when given (checked
+/// against the file's tensors; a config that differs from the one stored in the file
+/// in more than its provenance is reported), else from the config stored in the file.
+pub fn load_weights(weights: &Path, run_dir: Option<&Path>) -> Result<LoadedRun> {
+    let file = crate::weights::WeightsFile::read(weights)?;
+    let stored = &file.metadata().config;
+    let config = match run_dir {
+        Some(dir) => {
+            let config = RunDir::new(dir).read_config()?;
+            let differences = config_differences(&config, stored);
+            if !differences.is_empty() {
+                eprintln!(
+                    "warning: {} differs from the config {} was exported with in {}; evaluating with the run directory's",
+                    RunDir::new(dir).config_path().display(),
+                    weights.display(),
+                    differences.join(", ")
+                );
+            }
+            config
+        }
+        None => stored.clone(),
+    };
+    let model = setup::model_for_run(&config)
+        .with_context(|| format!("building the model of {}", weights.display()))?;
+    let params = file.params(model.layout(), config.model.slug())?;
+    Ok(LoadedRun {
+        frames_trained: file.metadata().frames,
+        params,
+        policy: Policy::Network(Box::new(model)),
+        config,
+        checkpoint: weights.to_path_buf(),
+    })
+}
+
+/// The top-level keys in which two run configs differ, their provenance and the run
+/// directory's path (where it trained) aside.
+fn config_differences(a: &RunConfig, b: &RunConfig) -> Vec<String> {
+    let object = |config: &RunConfig| match serde_json::to_value(config) {
+        Ok(serde_json::Value::Object(mut map)) => {
+            map.remove("provenance");
+            map.remove("run_dir");
+            map
+        }
+        _ => serde_json::Map::new(),
+    };
+    let (a, b) = (object(a), object(b));
+    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    keys.into_iter()
+        .filter(|key| a.get(*key) != b.get(*key))
+        .cloned()
+        .collect()
+}
+
+/// Checks that `report` reproduces `expected`: the same room, method, seed, Stop,
+/// frames trained and seeds, and for each of `report`'s settings the same episode
+/// records, in order. Returns the number of episodes compared; the error says what
+/// differs (the first differing record of each setting, and how many differ).
+pub fn compare_records(report: &EvalReport, expected: &EvalReport) -> Result<usize, String> {
+    let mut problems = Vec::new();
+    let identity = |r: &EvalReport| {
+        format!(
+            "{} {} seed {:?}, stop {}, {:?} frames, eval seed {}, action seed {}, world seed {}",
+            r.method,
+            r.room.slug(),
+            r.seed,
+            r.with_stop,
+            r.frames_trained,
+            r.eval_seed,
+            r.action_seed,
+            r.world_seed
+        )
+    };
+    if identity(report) != identity(expected) {
+        problems.push(format!(
+            "evaluated {}, expected {}",
+            identity(report),
+            identity(expected)
+        ));
+    }
+    let mut compared = 0;
+    for result in &report.settings {
+        let Some(other) = expected.setting(result.setting) else {
+            problems.push(format!("{}: not in the expected report", result.setting));
+            continue;
+        };
+        if result.records.len() != other.records.len() {
+            problems.push(format!(
+                "{}: {} episodes, expected {}",
+                result.setting,
+                result.records.len(),
+                other.records.len()
+            ));
+            continue;
+        }
+        let differing: Vec<usize> = (0..result.records.len())
+            .filter(|&i| result.records[i] != other.records[i])
+            .collect();
+        if let Some(&first) = differing.first() {
+            problems.push(format!(
+                "{}: {} of {} records differ, the first at episode {first}: {:?}, expected {:?}",
+                result.setting,
+                differing.len(),
+                result.records.len(),
+                result.records[first],
+                other.records[first]
+            ));
+        }
+        compared += result.records.len();
+    }
+    if problems.is_empty() {
+        Ok(compared)
+    } else {
+        Err(problems.join("; "))
+    }
 }
 
 /// One checkpoint model selection considered, and how it did on validation.
@@ -213,7 +336,8 @@ pub fn last_checkpoint_report_path(args: &EvalArgs) -> PathBuf {
                 .to_string_lossy();
             report_path.with_file_name(format!("{stem}-last.json"))
         }
-        None => RunDir::new(&args.run_dir).last_checkpoint_report_path(),
+        None => RunDir::new(args.run_dir.as_deref().unwrap_or(Path::new(".")))
+            .last_checkpoint_report_path(),
     }
 }
 
@@ -337,14 +461,11 @@ fn evaluate_run(run: &LoadedRun, args: &EvalArgs, settings: &[EvalSetting]) -> R
 /// report goes outside the run directory writes nothing there and takes no lock: it
 /// may run while the run trains.
 pub fn eval_command_locked(args: &EvalArgs) -> Result<EvalReport> {
-    let selects = args.checkpoint.is_none() && !args.latest && !args.validation;
-    let writes_in_run_dir = selects || in_directory(&args.report_path(), &args.run_dir);
-    let _lock = match writes_in_run_dir {
-        true => Some(RunLock::acquire(
-            &RunDir::new(&args.run_dir),
-            "learner eval",
-        )?),
-        false => None,
+    let _lock = match &args.run_dir {
+        Some(run_dir) if args.selects() || in_directory(&args.report_path(), run_dir) => {
+            Some(RunLock::acquire(&RunDir::new(run_dir), "learner eval")?)
+        }
+        _ => None,
     };
     eval_command(args)
 }
@@ -359,10 +480,17 @@ fn in_directory(path: &Path, dir: &Path) -> bool {
 /// Evaluates a run on the protocol `args` describes; writes and returns the report.
 /// The caller holds the run directory's lock (see [`eval_command_locked`]).
 pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
-    let (run, selection) = if args.checkpoint.is_some() || args.latest || args.validation {
-        (load_run(&args.run_dir, args.checkpoint.as_deref())?, None)
+    // Read first: it may be the report this evaluation overwrites.
+    let expected = match &args.expect_records {
+        Some(path) => Some((path, EvalReport::load(path)?)),
+        None => None,
+    };
+    let (run, selection) = if let Some(weights) = &args.weights {
+        (load_weights(weights, args.run_dir.as_deref())?, None)
+    } else if !args.selects() {
+        (load_run(args.run_dir()?, args.checkpoint.as_deref())?, None)
     } else {
-        let (run, selection) = select_on_validation(&args.run_dir, args)?;
+        let (run, selection) = select_on_validation(args.run_dir()?, args)?;
         (run, Some(selection))
     };
     let report = evaluate_run(&run, args, &args.settings())?;
@@ -370,7 +498,7 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     if let Some(selection) = &selection {
         // Before the report: a run with eval.json counts as evaluated (reproduce.sh).
         let last = last_checkpoint_report_path(args);
-        evaluate_last_checkpoint(&args.run_dir, selection, args, &last)?;
+        evaluate_last_checkpoint(args.run_dir()?, selection, args, &last)?;
     }
     report.save(&path)?;
     let baseline = if args.with_random {
@@ -397,9 +525,26 @@ pub fn eval_command(args: &EvalArgs) -> Result<EvalReport> {
     let markdown_path = path.with_extension("md");
     std::fs::write(&markdown_path, &markdown)
         .with_context(|| format!("cannot write {}", markdown_path.display()))?;
-    println!("checkpoint {}", run.checkpoint.display());
+    match &args.weights {
+        Some(weights) => println!("weights {}", weights.display()),
+        None => println!("checkpoint {}", run.checkpoint.display()),
+    }
     print!("{}", eval::report_summary(&report));
     print!("\n{plain}");
     println!("report: {} and {}", path.display(), markdown_path.display());
+    if let Some((expected_path, expected)) = &expected {
+        match compare_records(&report, expected) {
+            Ok(episodes) => println!(
+                "records identical to {} ({} settings, {episodes} episodes)",
+                expected_path.display(),
+                report.settings.len()
+            ),
+            Err(differences) => bail!(
+                "the evaluation (saved at {}) does not reproduce {}: {differences}",
+                path.display(),
+                expected_path.display()
+            ),
+        }
+    }
     Ok(report)
 }

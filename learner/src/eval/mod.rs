@@ -439,18 +439,32 @@ fn parse_reported_setting(name: &str) -> Result<EvalSetting, String> {
         })
 }
 
-/// `learner eval`: evaluate a trained run's checkpoint on the paper's four settings
-/// (or on the validation setting, to pick the checkpoint).
+/// `learner eval`: evaluate a trained run's checkpoint, or a weights file, on the
+/// paper's four settings (or on the validation setting, to pick the checkpoint).
 #[derive(clap::Args, Clone, Debug)]
 pub struct EvalArgs {
-    /// Run directory of the trained model (its config.json and checkpoints/).
-    #[arg(long)]
-    pub run_dir: PathBuf,
+    /// Run directory of the trained model (its config.json and checkpoints/). With
+    /// --weights it may be left out: the config is then the one in the weights file.
+    #[arg(long, required_unless_present = "weights")]
+    pub run_dir: Option<PathBuf>,
     /// Checkpoint file to evaluate. Default: model selection, the run's snapshot or
     /// kept checkpoint with the best validation SPL (written to
     /// <run_dir>/selection.json).
     #[arg(long, conflicts_with = "latest")]
     pub checkpoint: Option<PathBuf>,
+    /// A weights file to evaluate (`learner export-weights`, docs/WEIGHTS.md): with
+    /// --run-dir, with that run's config.json (which must build a model of the file's
+    /// tensors), the report going to <run_dir>/eval.json as for a checkpoint; alone,
+    /// with the run's config stored in the file, the report going to
+    /// runs/eval-<file stem>.json. No model selection: the file is one checkpoint's.
+    #[arg(long, conflicts_with_all = ["checkpoint", "latest"])]
+    pub weights: Option<PathBuf>,
+    /// Fail unless the evaluation reproduces this report (an earlier eval.json of the
+    /// same weights; it may be the report being overwritten): the same room, method,
+    /// seed, frames and seeds, and for every evaluated setting the same episode
+    /// records, one by one.
+    #[arg(long)]
+    pub expect_records: Option<PathBuf>,
     /// Evaluate the run's newest valid checkpoint instead of selecting on validation.
     #[arg(long)]
     pub latest: bool,
@@ -486,16 +500,46 @@ impl EvalArgs {
         }
     }
 
-    /// Where the report goes.
+    /// Where the report goes: `--out`, else the run directory's eval.json
+    /// (eval-validation.json), else, for a weights file evaluated alone,
+    /// `runs/eval-<file stem>[-validation].json`.
     pub fn report_path(&self) -> PathBuf {
-        self.out.clone().unwrap_or_else(|| {
-            let run_dir = runtime::run_dir::RunDir::new(&self.run_dir);
-            if self.validation {
-                run_dir.validation_report_path()
-            } else {
-                run_dir.eval_report_path()
+        if let Some(out) = &self.out {
+            return out.clone();
+        }
+        match (&self.run_dir, &self.weights) {
+            (Some(run_dir), _) => {
+                let run_dir = runtime::run_dir::RunDir::new(run_dir);
+                if self.validation {
+                    run_dir.validation_report_path()
+                } else {
+                    run_dir.eval_report_path()
+                }
             }
-        })
+            (None, weights) => {
+                let stem = weights
+                    .as_deref()
+                    .and_then(Path::file_stem)
+                    .unwrap_or_default()
+                    .to_string_lossy();
+                let suffix = if self.validation { "-validation" } else { "" };
+                PathBuf::from("runs").join(format!("eval-{stem}{suffix}.json"))
+            }
+        }
+    }
+
+    /// The run directory; an error when neither it nor a weights file was given
+    /// (the command line cannot say that, a caller building the arguments can).
+    pub fn run_dir(&self) -> anyhow::Result<&Path> {
+        self.run_dir
+            .as_deref()
+            .ok_or_else(|| anyhow::anyhow!("learner eval needs --run-dir DIR or --weights FILE"))
+    }
+
+    /// Whether the evaluation runs model selection first: no checkpoint, weights
+    /// file, `--latest` or `--validation` says which weights to evaluate.
+    pub fn selects(&self) -> bool {
+        self.checkpoint.is_none() && self.weights.is_none() && !self.latest && !self.validation
     }
 }
 
@@ -748,6 +792,32 @@ mod tests {
         );
         assert!(parse(&["--setting", "unseen-novel", "--validation"]).is_err());
         assert!(parse(&["--setting", "nowhere"]).is_err());
+    }
+
+    #[test]
+    fn a_weights_file_is_evaluated_with_or_without_its_run_directory() {
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            eval: EvalArgs,
+        }
+        use clap::Parser as _;
+        let parse =
+            |argv: &[&str]| Cli::try_parse_from(["eval"].iter().chain(argv)).map(|c| c.eval);
+        let alone = parse(&["--weights", "w/kitchen-gcn-stop-s1.safetensors"]).unwrap();
+        assert!(!alone.selects());
+        assert_eq!(
+            alone.report_path(),
+            Path::new("runs/eval-kitchen-gcn-stop-s1.json")
+        );
+        assert!(alone.run_dir().is_err());
+        let with_run = parse(&["--weights", "w.safetensors", "--run-dir", "r"]).unwrap();
+        assert_eq!(with_run.report_path(), Path::new("r/eval.json"));
+        assert!(parse(&["--run-dir", "r"]).unwrap().selects());
+        // Neither a run nor weights; weights with another choice of checkpoint.
+        assert!(parse(&[]).is_err());
+        assert!(parse(&["--weights", "w", "--checkpoint", "c"]).is_err());
+        assert!(parse(&["--weights", "w", "--latest"]).is_err());
     }
 
     #[test]

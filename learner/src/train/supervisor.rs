@@ -722,8 +722,10 @@ fn check_shared_memory(
 /// baseline beside it (the main job's final table).
 fn evaluate_finished_run(run_dir: &Path) -> Result<()> {
     let eval_args = EvalArgs {
-        run_dir: run_dir.to_path_buf(),
+        run_dir: Some(run_dir.to_path_buf()),
         checkpoint: None,
+        weights: None,
+        expect_records: None,
         latest: false,
         validation: false,
         setting: Vec::new(),

@@ -142,8 +142,10 @@ fn a_serial_run_snapshots_stops_resumes_and_selects_on_validation() {
 
     // Model selection: every candidate on validation, the best SPL chosen.
     let args = EvalArgs {
-        run_dir: run_dir.clone(),
+        run_dir: Some(run_dir.clone()),
         checkpoint: None,
+        weights: None,
+        expect_records: None,
         latest: false,
         validation: false,
         setting: Vec::new(),
