@@ -726,32 +726,92 @@ fn the_default_adjacency_products_are_sparse_for_a_mined_sized_graph_and_dense_f
     }
 }
 
+/// Random parameters for `problem`'s model, every entry (weights and biases alike)
+/// uniform in `[-0.7, 0.7]`, with the check that no bias is zero: initial parameters
+/// have zero biases, which would hide a bias that belongs to a node index.
+fn random_params_with_biases(problem: &TinyProblem, seed: u64) -> Vec<f64> {
+    let layout = problem.model.layout();
+    let params = random_vec(&mut ChaCha8Rng::seed_from_u64(seed), layout.len(), 0.7);
+    let biases: Vec<_> = layout
+        .entries()
+        .iter()
+        .filter(|e| e.name.ends_with(".bias"))
+        .collect();
+    assert!(
+        biases.iter().any(|e| e.name.starts_with("tc1."))
+            && biases.iter().any(|e| e.name.starts_with("query.")),
+        "the target graph's biases are in the layout: {:?}",
+        biases.iter().map(|e| &e.name).collect::<Vec<_>>()
+    );
+    for entry in biases {
+        assert!(
+            params[entry.range()].iter().all(|v| *v != 0.0),
+            "{} has a zero entry",
+            entry.name
+        );
+    }
+    params
+}
+
 #[test]
 fn permuting_the_nodes_leaves_the_tc_gcn_policy_and_value_unchanged() {
+    // Random parameters, biases included, several draws: with the initial
+    // parameters (zero biases) a bias per node index would go unseen.
     for kind in [ModelKind::TcGcn, ModelKind::TcGcnSelf] {
-        let problem = tiny_problem(kind, 51);
-        let params = params_of(&problem, 7);
-        let (logits, values) = problem.outputs(&params, &mut Workspace::new(), problem.inputs());
-        for order in [[4, 3, 2, 1, 0], [2, 0, 4, 1, 3], [1, 2, 3, 4, 0]] {
-            let other = permuted(&problem, &order);
-            let (p_logits, p_values) =
-                other.outputs(&params, &mut Workspace::new(), other.inputs());
-            for (a, b) in logits
-                .iter()
-                .chain(&values)
-                .zip(p_logits.iter().chain(&p_values))
-            {
-                assert!(
-                    (a - b).abs() <= 1e-12 * a.abs().max(1.0),
-                    "{kind}, {order:?}: {a} vs {b}"
-                );
+        for param_seed in [7, 8, 9] {
+            let problem = tiny_problem(kind, 51);
+            let params = random_params_with_biases(&problem, param_seed);
+            let (logits, values) =
+                problem.outputs(&params, &mut Workspace::new(), problem.inputs());
+            // The graph branch is alive with these parameters: the trunk reads no
+            // detector, so the readings of detector 3 (node 2's) reach the output
+            // through the graph branch alone, and they move it. An unchanged output
+            // under relabelling then means something.
+            let dims = *problem.model.dims();
+            let mut scores = problem.scores.clone();
+            for sample in 0..problem.batch {
+                for field in 0..4 {
+                    scores[sample * dims.detections_len() + field * dims.scores_len + 3] += 0.3;
+                }
+            }
+            let moved = problem.outputs(
+                &params,
+                &mut Workspace::new(),
+                ModelInputs {
+                    scores: &scores,
+                    ..problem.inputs()
+                },
+            );
+            assert_ne!(
+                (logits.clone(), values.clone()),
+                moved,
+                "{kind}, parameters {param_seed}: the graph branch is dead"
+            );
+            for order in [[4, 3, 2, 1, 0], [2, 0, 4, 1, 3], [1, 2, 3, 4, 0]] {
+                let other = permuted(&problem, &order);
+                let (p_logits, p_values) =
+                    other.outputs(&params, &mut Workspace::new(), other.inputs());
+                for (a, b) in logits
+                    .iter()
+                    .chain(&values)
+                    .zip(p_logits.iter().chain(&p_values))
+                {
+                    assert!(
+                        (a - b).abs() <= 1e-12 * a.abs().max(1.0),
+                        "{kind}, parameters {param_seed}, {order:?}: {a} vs {b}"
+                    );
+                }
             }
         }
     }
     // The paper's GCN reads z by node index, so the same relabelling changes it: the
     // check above can tell an equivariant model from one that is not.
     let gcn = tiny_problem(ModelKind::Gcn, 51);
-    let gcn_params = params_of(&gcn, 7);
+    let gcn_params = random_vec(
+        &mut ChaCha8Rng::seed_from_u64(7),
+        gcn.model.layout().len(),
+        0.7,
+    );
     let (gcn_logits, _) = gcn.outputs(&gcn_params, &mut Workspace::new(), gcn.inputs());
     let other = permuted(&gcn, &[2, 0, 4, 1, 3]);
     let (moved, _) = other.outputs(&gcn_params, &mut Workspace::new(), other.inputs());
@@ -875,19 +935,87 @@ fn only_the_self_path_tells_a_targets_own_evidence_from_its_neighbours() {
     assert!(!same(&kept.0, &kept.1), "TC-GCN-self tells them apart");
 }
 
+/// A weights generation is a promise about the weights only: whatever a TC-GCN keeps
+/// under it must not carry one batch's targets or observations (visual features,
+/// detector readings) into the next. Each pass through one promised workspace, and
+/// the backward pass after it, equals a fresh workspace's.
 #[test]
-fn a_weights_generation_cannot_carry_one_batchs_targets_into_the_next_tc_gcn_pass() {
-    let problem = tiny_problem(ModelKind::TcGcn, 57);
-    let params = params_of(&problem, 13);
-    let mut promised = Workspace::new();
-    promised.set_weights_generation(Some(1));
-    for targets in [[4u32, 1, 1], [0, 2, 3], [3, 3, 0]] {
-        let inputs = ModelInputs {
-            targets: &targets,
-            ..problem.inputs()
+fn a_weights_generation_cannot_carry_one_batchs_targets_or_observations_into_the_next_tc_gcn_pass()
+{
+    for kind in [ModelKind::TcGcn, ModelKind::TcGcnSelf] {
+        let problem = tiny_problem(kind, 57);
+        let params = random_params_with_biases(&problem, 13);
+        let dims = *problem.model.dims();
+        let mut rng = ChaCha8Rng::seed_from_u64(58);
+        let mut other_observations = || {
+            let visual = random_vec(&mut rng, problem.batch * dims.visual_len, 1.0);
+            let scores: Vec<f64> = (0..problem.batch * dims.detections_len())
+                .map(|_| rng.random::<f64>())
+                .collect();
+            (visual, scores)
         };
-        let fresh = problem.outputs(&params, &mut Workspace::new(), inputs);
-        assert_eq!(problem.outputs(&params, &mut promised, inputs), fresh);
+        // (targets, visual, scores): the targets alone, the visual features alone, the
+        // detector readings alone, then all three, then back to the first batch.
+        let (visual_b, _) = other_observations();
+        let (_, scores_c) = other_observations();
+        let (visual_d, scores_d) = other_observations();
+        let batches: Vec<([u32; 3], Vec<f64>, Vec<f64>)> = vec![
+            ([4, 1, 1], problem.visual.clone(), problem.scores.clone()),
+            ([0, 2, 3], problem.visual.clone(), problem.scores.clone()),
+            ([0, 2, 3], visual_b.clone(), problem.scores.clone()),
+            ([0, 2, 3], visual_b, scores_c),
+            ([3, 3, 0], visual_d, scores_d),
+            ([4, 1, 1], problem.visual.clone(), problem.scores.clone()),
+        ];
+        let mut promised = Workspace::new();
+        promised.set_weights_generation(Some(1));
+        let mut previous: Option<(Vec<f64>, Vec<f64>)> = None;
+        for (step, (targets, visual, scores)) in batches.iter().enumerate() {
+            let inputs = ModelInputs {
+                batch: problem.batch,
+                visual,
+                scores,
+                targets,
+            };
+            let fresh = problem.outputs(&params, &mut Workspace::new(), inputs);
+            // Every change of input changes the output, so a stale value would show.
+            if let Some(previous) = &previous {
+                assert_ne!(
+                    *previous, fresh,
+                    "{kind}, batch {step}: the input is unread"
+                );
+            }
+            assert_eq!(
+                problem.outputs(&params, &mut promised, inputs),
+                fresh,
+                "{kind}, batch {step}"
+            );
+            // The gradient of the promised pass is the fresh pass's too.
+            let backward = |workspace: &mut Workspace<f64>| {
+                let mut grads = vec![0.0; params.len()];
+                problem
+                    .model
+                    .backward(
+                        &params,
+                        workspace,
+                        inputs,
+                        (&problem.logit_coeffs, &problem.value_coeffs),
+                        &mut grads,
+                    )
+                    .unwrap();
+                grads
+            };
+            if step % 2 == 1 {
+                let mut fresh_workspace = Workspace::new();
+                problem.outputs(&params, &mut fresh_workspace, inputs);
+                assert_eq!(
+                    backward(&mut promised),
+                    backward(&mut fresh_workspace),
+                    "{kind}, batch {step}: gradients"
+                );
+            }
+            previous = Some(fresh);
+        }
     }
 }
 
