@@ -150,26 +150,29 @@ fn variant_label(variant: &GraphVariant) -> String {
 }
 
 /// One row of [`graph_variant_tables`]: a graph's label, its place in the table
-/// ([`variant_order`]) and its runs' reports.
-type GraphRow<'a> = (String, (u8, u32), Vec<&'a EvalReport>);
+/// ([`variant_order`]) and its evaluated runs.
+type GraphRow<'a> = (String, (u8, u32), Vec<&'a RunRecord>);
 
 /// Every graph model's ablations with the statistics of the comparisons: for each
 /// model, room and Stop setting with evaluated runs on a graph other than the mined
 /// one and its identity control, one row per graph (the random graphs pooled) with
 /// its seeds, its unseen/novel and unseen/known SPL and SR, and its difference from
-/// the mined graph on unseen/novel (95% paired hierarchical bootstrap intervals,
-/// Welch's p over seed means). Runs on a user's graph file are left out (their
-/// "mined" graph is another graph).
-pub fn graph_variant_tables(runs: &[RunRecord]) -> String {
+/// the mined graph on unseen/novel, per metric: the 95% intervals of the episode-level
+/// and the scene-clustered paired hierarchical bootstraps, Welch's p and the exact
+/// permutation p over seed means. Runs on a user's graph file are left out (their
+/// "mined" graph is another graph). An error names the runs when two of them were not
+/// evaluated on the same episodes.
+pub fn graph_variant_tables(runs: &[RunRecord]) -> anyhow::Result<String> {
+    use super::comparisons::{Metric, compare_setting, difference_text, p_values_text, selected};
     let novel = ABLATION_SETTING;
     let known = EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Known);
     type Key = (learning::model::ModelKind, RoomType, bool);
     let mut groups: Vec<(Key, Vec<GraphRow>)> = Vec::new();
     for run in runs {
         let config = &run.config;
-        let Some(report) = run.report.as_ref() else {
+        if run.report.is_none() {
             continue;
-        };
+        }
         if !config.model.uses_graph() || config.graph_file.is_some() {
             continue;
         }
@@ -183,8 +186,8 @@ pub fn graph_variant_tables(runs: &[RunRecord]) -> String {
         };
         let label = variant_label(&config.graph);
         match rows.iter_mut().find(|(l, _, _)| *l == label) {
-            Some((_, _, reports)) => reports.push(report),
-            None => rows.push((label, variant_order(&config.graph), vec![report])),
+            Some((_, _, members)) => members.push(run),
+            None => rows.push((label, variant_order(&config.graph), vec![run])),
         }
     }
     let mut out = String::new();
@@ -194,19 +197,22 @@ pub fn graph_variant_tables(runs: &[RunRecord]) -> String {
             continue;
         }
         rows.sort_by_key(|(_, order, _)| *order);
-        let mined: Vec<&EvalReport> = rows
+        let mined: Vec<&RunRecord> = rows
             .iter()
             .find(|(_, order, _)| order.0 == 0)
-            .map(|(_, _, reports)| reports.clone())
+            .map(|(_, _, members)| members.clone())
             .unwrap_or_default();
         let _ = writeln!(
             out,
             "**{}, {room}, {}**: SPL / SR (%) mean ± std over seeds; the differences are \
-             unseen/novel, this graph minus the mined graph (for a graph with one seed \
-             the interval holds only the episodes' noise, not the seeds').\n\n\
+             unseen/novel, this graph minus the mined graph, in points with the 95% \
+             intervals of the episode-level bootstrap and of the scene-clustered one \
+             (\"scenes\"); the p-values are Welch's and the exact permutation test's over \
+             the seeds' means of the column's metric (for a graph with one seed the \
+             intervals hold only the episodes' and scenes' noise, not the seeds').\n\n\
              | graph | seeds | unseen/novel SPL | unseen/novel SR | unseen/known SPL | \
-             SPL vs mined [95% CI] | SR vs mined [95% CI] | Welch p (SPL) |\n\
-             |---|---|---|---|---|---|---|---|",
+             SPL vs mined [95% CI] | SPL p | SR vs mined [95% CI] | SR p |\n\
+             |---|---|---|---|---|---|---|---|---|",
             model.label(),
             if with_stop {
                 "with Stop"
@@ -214,31 +220,44 @@ pub fn graph_variant_tables(runs: &[RunRecord]) -> String {
                 "without Stop"
             },
         );
-        for (label, order, reports) in &rows {
-            let (difference_spl, difference_sr, p) = if order.0 == 0 {
-                ("reference".to_string(), String::new(), String::new())
+        for (label, order, members) in &rows {
+            let mut cells = Vec::new();
+            if order.0 == 0 {
+                cells.extend([
+                    "reference".to_string(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                ]);
             } else {
-                match super::comparisons::compare_setting(reports, &mined, novel) {
-                    Some((spl, sr)) => (
-                        super::comparisons::difference_text(&spl),
-                        super::comparisons::difference_text(&sr),
-                        super::comparisons::p_text(&spl),
-                    ),
-                    None => ("-".into(), "-".into(), "-".into()),
+                match compare_setting(&selected(members), &selected(&mined), novel)? {
+                    Some((spl, sr)) => {
+                        for c in [spl, sr] {
+                            cells.push(difference_text(&c));
+                            cells.push(p_values_text(&c));
+                        }
+                    }
+                    None => cells.extend(["-".to_string(), "-".into(), "-".into(), "-".into()]),
                 }
+            }
+            let reports: Vec<&EvalReport> =
+                members.iter().filter_map(|r| r.report.as_ref()).collect();
+            let stats = |setting, metric: Metric| {
+                stats_text(setting_stats(&reports, setting, |s| metric.of_setting(s)))
             };
             let _ = writeln!(
                 out,
-                "| {label} | {} | {} | {} | {} | {difference_spl} | {difference_sr} | {p} |",
-                reports.len(),
-                stats_text(setting_stats(reports, novel, |s| s.spl)),
-                stats_text(setting_stats(reports, novel, |s| s.success_rate)),
-                stats_text(setting_stats(reports, known, |s| s.spl)),
+                "| {label} | {} | {} | {} | {} | {} |",
+                members.len(),
+                stats(novel, Metric::Spl),
+                stats(novel, Metric::Sr),
+                stats(known, Metric::Spl),
+                cells.join(" | "),
             );
         }
         out.push('\n');
     }
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -294,35 +313,51 @@ mod tests {
             Some(&report("TC-GCN", Some(1), 4)),
         );
 
-        let table = graph_variant_tables(&crate::reporting::results::read_runs(results).unwrap());
+        let table =
+            graph_variant_tables(&crate::reporting::results::read_runs(results).unwrap()).unwrap();
         assert!(
             table.contains("**TC-GCN-self, kitchen, with Stop**"),
             "{table}"
         );
         assert!(!table.contains("**TC-GCN, kitchen"), "{table}");
         // The mined graph: SPL 50 and 37.5, SR 100 and 75; the random graphs pooled
-        // over their two seeds (SPL 12.5 and 25), 25 points behind; Welch's p is that
-        // of the claim table's test (the same numbers the other way round).
+        // over their two seeds (SPL 12.5 and 25), 25 points behind; Welch's p and the
+        // permutation p (2/6, its floor) are those of the claim table's test (the
+        // same numbers the other way round), each named by its metric's column.
         assert!(
             table.contains(
-                "| mined | 2 | 43.8 ± 8.8 (n=2) | 87.5 ± 17.7 (n=2) | 43.8 ± 8.8 (n=2) | reference |  |  |"
+                "| mined | 2 | 43.8 ± 8.8 (n=2) | 87.5 ± 17.7 (n=2) | 43.8 ± 8.8 (n=2) | reference |  |  |  |"
             ),
+            "{table}"
+        );
+        assert!(
+            table.contains("| SPL vs mined [95% CI] | SPL p | SR vs mined [95% CI] | SR p |"),
             "{table}"
         );
         let random = table
             .lines()
             .find(|l| l.starts_with("| random (seed = run seed) | 2 | 18.8 ± 8.8 (n=2) |"))
             .unwrap_or_else(|| panic!("{table}"));
-        assert!(random.contains("| -25.0 ["), "{random}");
-        assert!(random.contains("| -50.0 ["), "{random}");
-        assert!(random.ends_with("| 0.106 |"), "{random}");
-        // One seed of the full graph: its row, Welch undefined; rows in graph order.
         assert!(
-            table.contains("| full | 1 | 25.0 | 50.0 | 25.0 | -18.8 ["),
-            "{table}"
+            random.ends_with(
+                "| -25.0 [-50.0, +0.0]; scenes [-50.0, +0.0] | Welch 0.106; permutation 0.333 (floor 0.333) \
+                 | -50.0 [-100.0, +0.0]; scenes [-100.0, +0.0] | Welch 0.106; permutation 0.333 (floor 0.333) |"
+            ),
+            "{random}"
+        );
+        // One seed of the full graph (SR 50) against the mined graph's two (100, 75):
+        // Welch undefined; the permutation test's 3 relabellings have |difference|
+        // 0.375, 0.375 and 0: p = 2/3, floor 1/3. Rows in graph order.
+        let full = table
+            .lines()
+            .find(|l| l.starts_with("| full | 1 | 25.0 | 50.0 | 25.0 | -18.8 ["))
+            .unwrap_or_else(|| panic!("{table}"));
+        assert!(
+            full.ends_with("| Welch -; permutation 0.667 (floor 0.333) |"),
+            "{full}"
         );
         assert!(table.find("| mined").unwrap() < table.find("| full").unwrap());
         assert!(table.find("| full").unwrap() < table.find("| random").unwrap());
-        assert!(graph_variant_tables(&[]).is_empty());
+        assert!(graph_variant_tables(&[]).unwrap().is_empty());
     }
 }

@@ -1,74 +1,299 @@
 //! The comparisons RESULTS.md makes: one method against another per room, Stop setting
-//! and evaluation setting, with `inference`'s bootstrap intervals and Welch's test, and
-//! the novel targets one by one.
+//! and evaluation setting, with `inference`'s bootstrap intervals (episode-level and
+//! scene-clustered), Welch's test and the exact permutation test, each p named by its
+//! metric; and the novel targets one by one.
+//!
+//! Every comparison pairs methods on identical episodes, and checks it first
+//! ([`paired_episodes`]): two runs are compared only when their reports were drawn
+//! from the same episode list (room, eval seed, world seed, world definition, scene
+//! files) and agree on every episode's scene, target and shortest path length L, in
+//! order. eval.json does not record an episode's start pose; with the same list
+//! parameters the start poses are the same draws, and L (the start's distance to the
+//! target) is the per-episode trace of the start pose the records keep. Runs that
+//! differ are an error naming them, not a silently mispaired row.
 
+use super::inference::{Comparison, PairedComparison, Permutation, SeedEpisodes};
 use super::results::{RunRecord, setting_stats, stats_text};
-use crate::eval::{EvalReport, EvalSetting, SceneSplit, canonical_method, is_table_method};
+use crate::eval::{
+    EvalReport, EvalSetting, SceneSplit, SettingResult, canonical_method, is_table_method,
+};
+use anyhow::{Result, bail};
 use sim::RoomType;
 use sim::env::ObjectSplit;
+use sim::metrics::EpisodeRecord;
 use std::fmt::Write as _;
 
-/// Per-episode values of one setting, per seed: SPL terms, or successes as 0/1.
-fn seed_episodes(
-    reports: &[&EvalReport],
-    setting: EvalSetting,
-    value: fn(&sim::metrics::EpisodeRecord) -> f64,
-) -> crate::reporting::inference::SeedEpisodes {
-    reports
-        .iter()
-        .filter_map(|r| r.setting(setting))
-        .map(|s| s.records.iter().map(value).collect())
+/// The two metrics every comparison reports, in table order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Metric {
+    Spl,
+    Sr,
+}
+
+impl Metric {
+    pub(super) fn label(self) -> &'static str {
+        match self {
+            Metric::Spl => "SPL",
+            Metric::Sr => "SR",
+        }
+    }
+
+    /// The metric's per-episode value: the SPL term, or success as 0/1.
+    pub(super) fn episode_value(self, record: &EpisodeRecord) -> f64 {
+        match self {
+            Metric::Spl => record.spl_term(),
+            Metric::Sr => f64::from(u8::from(record.success)),
+        }
+    }
+
+    /// The metric of a whole setting.
+    pub(super) fn of_setting(self, result: &SettingResult) -> f64 {
+        match self {
+            Metric::Spl => result.spl,
+            Metric::Sr => result.success_rate,
+        }
+    }
+}
+
+/// One evaluation of a run on one setting, named by the run for error messages.
+#[derive(Clone, Copy)]
+pub(super) struct Evaluated<'a> {
+    pub run: &'a RunRecord,
+    /// `eval.json`, or `eval-last.json` for the last checkpoint.
+    pub report: &'a EvalReport,
+    pub file: &'static str,
+}
+
+impl Evaluated<'_> {
+    fn name(&self) -> String {
+        format!("{} ({})", self.run.name, self.file)
+    }
+}
+
+/// The selected-checkpoint evaluations (`eval.json`) of `runs`.
+pub(super) fn selected<'a>(runs: &[&'a RunRecord]) -> Vec<Evaluated<'a>> {
+    runs.iter()
+        .filter_map(|run| {
+            run.report.as_ref().map(|report| Evaluated {
+                run,
+                report,
+                file: "eval.json",
+            })
+        })
         .collect()
 }
 
-/// Reports `a` against reports `b` on one setting: the SPL and the SR comparisons
-/// (`inference::compare`); `None` where either has no seed of it or their episode
-/// lists differ.
-pub(super) fn compare_setting(
-    a: &[&EvalReport],
-    b: &[&EvalReport],
+/// Checks that every evaluation of `evaluated` that has `setting` ran the same
+/// episodes as the first one: the same episode list parameters (room, eval seed,
+/// world seed, world definition, scene files) and, episode by episode in order, the
+/// same scene, target and shortest path length. Returns the episodes' scenes (the
+/// clusters of the scene-clustered bootstrap), `None` when no evaluation has the
+/// setting, and an error naming the first two runs that differ and how.
+pub(super) fn paired_episodes(
+    evaluated: &[Evaluated],
     setting: EvalSetting,
-) -> Option<(
-    crate::reporting::inference::Comparison,
-    crate::reporting::inference::Comparison,
-)> {
-    let spl_terms = |r: &[&EvalReport]| seed_episodes(r, setting, |e| e.spl_term());
-    let successes =
-        |r: &[&EvalReport]| seed_episodes(r, setting, |e| f64::from(u8::from(e.success)));
-    Some((
-        crate::reporting::inference::compare(&spl_terms(a), &spl_terms(b))?,
-        crate::reporting::inference::compare(&successes(a), &successes(b))?,
+) -> Result<Option<Vec<u32>>> {
+    let mut with_setting = evaluated
+        .iter()
+        .filter_map(|e| e.report.setting(setting).map(|result| (e, result)));
+    let Some((first, reference)) = with_setting.next() else {
+        return Ok(None);
+    };
+    for (other, result) in with_setting {
+        if let Some(difference) = episode_difference((first, reference), (other, result)) {
+            bail!(
+                "refusing to compare {} with {} on {setting}: they were not evaluated on                  the same episodes ({difference}); evaluate both with the same protocol                  (`learner eval` with the same --eval-seed, --episodes, world and scenes)",
+                first.name(),
+                other.name()
+            );
+        }
+    }
+    Ok(Some(
+        reference.records.iter().map(|r| r.scene_index).collect(),
     ))
 }
 
-/// Welch's p with three decimals, `-` where it is undefined.
-pub(super) fn p_text(c: &crate::reporting::inference::Comparison) -> String {
-    c.welch_p
-        .map_or_else(|| "-".to_string(), |p| format!("{p:.3}"))
+/// How the episodes of `a` and `b` differ, if they do.
+fn episode_difference(
+    (a, ra): (&Evaluated, &SettingResult),
+    (b, rb): (&Evaluated, &SettingResult),
+) -> Option<String> {
+    let (x, y) = (a.report, b.report);
+    if x.room != y.room {
+        return Some(format!("room {} against {}", x.room, y.room));
+    }
+    if x.eval_seed != y.eval_seed {
+        return Some(format!("eval seed {} against {}", x.eval_seed, y.eval_seed));
+    }
+    if x.world_seed != y.world_seed {
+        return Some(format!(
+            "world seed {} against {}",
+            x.world_seed, y.world_seed
+        ));
+    }
+    if x.scene_files != y.scene_files {
+        let shown = |files: &Option<std::path::PathBuf>| {
+            files
+                .as_ref()
+                .map_or("the built-in scenes".to_string(), |p| {
+                    p.display().to_string()
+                })
+        };
+        return Some(format!(
+            "scenes {} against {}",
+            shown(&x.scene_files),
+            shown(&y.scene_files)
+        ));
+    }
+    if a.run.config.world != b.run.config.world {
+        return Some("different world definitions in their config.json".into());
+    }
+    if ra.records.len() != rb.records.len() {
+        return Some(format!(
+            "{} episodes against {}",
+            ra.records.len(),
+            rb.records.len()
+        ));
+    }
+    let identity = |r: &EpisodeRecord| (r.scene_index, r.target, r.shortest);
+    ra.records
+        .iter()
+        .zip(&rb.records)
+        .position(|(p, q)| identity(p) != identity(q))
+        .map(|i| {
+            let (p, q) = (&ra.records[i], &rb.records[i]);
+            format!(
+                "episode {i}: scene {}, target {}, L {} against scene {}, target {}, L {}",
+                p.scene_index, p.target, p.shortest, q.scene_index, q.target, q.shortest
+            )
+        })
 }
 
-/// A difference in points with its bootstrap interval: `+25.0 [+12.5, +37.5]`.
-pub(super) fn difference_text(c: &crate::reporting::inference::Comparison) -> String {
+/// Per-episode values of one setting and metric, per evaluation that has it.
+fn seed_episodes(evaluated: &[Evaluated], setting: EvalSetting, metric: Metric) -> SeedEpisodes {
+    evaluated
+        .iter()
+        .filter_map(|e| e.report.setting(setting))
+        .map(|s| s.records.iter().map(|r| metric.episode_value(r)).collect())
+        .collect()
+}
+
+/// Evaluations `a` against evaluations `b` on one setting: the SPL and the SR
+/// comparisons (`inference::compare`), after checking that every one of them ran the
+/// same episodes (an error naming the runs otherwise); `None` where either has no
+/// evaluation of the setting.
+pub(super) fn compare_setting(
+    a: &[Evaluated],
+    b: &[Evaluated],
+    setting: EvalSetting,
+) -> Result<Option<(Comparison, Comparison)>> {
+    let all: Vec<Evaluated> = a.iter().chain(b).copied().collect();
+    let Some(scenes) = paired_episodes(&all, setting)? else {
+        return Ok(None);
+    };
+    let compare = |metric| {
+        super::inference::compare(
+            &seed_episodes(a, setting, metric),
+            &seed_episodes(b, setting, metric),
+            &scenes,
+        )
+    };
+    Ok(compare(Metric::Spl).zip(compare(Metric::Sr)))
+}
+
+/// Two evaluations of each run (`a[i]` and `b[i]` of the same run) on one setting:
+/// the paired SPL and SR comparisons (`inference::compare_paired`), after the same
+/// check of the episodes; `None` where the setting is missing from any of them.
+pub(super) fn compare_paired_setting(
+    a: &[Evaluated],
+    b: &[Evaluated],
+    setting: EvalSetting,
+) -> Result<Option<(PairedComparison, PairedComparison)>> {
+    let complete = |e: &[Evaluated]| e.iter().all(|e| e.report.setting(setting).is_some());
+    if a.len() != b.len() || !complete(a) || !complete(b) {
+        return Ok(None);
+    }
+    let all: Vec<Evaluated> = a.iter().chain(b).copied().collect();
+    let Some(scenes) = paired_episodes(&all, setting)? else {
+        return Ok(None);
+    };
+    let compare = |metric| {
+        super::inference::compare_paired(
+            &seed_episodes(a, setting, metric),
+            &seed_episodes(b, setting, metric),
+            &scenes,
+        )
+    };
+    Ok(compare(Metric::Spl).zip(compare(Metric::Sr)))
+}
+
+/// A p-value with three decimals, `<0.001` below that, `-` where it is undefined.
+pub(super) fn p_value_text(p: Option<f64>) -> String {
+    match p {
+        None => "-".to_string(),
+        Some(p) if p < 0.001 => "<0.001".to_string(),
+        Some(p) => format!("{p:.3}"),
+    }
+}
+
+/// Welch's p, `-` where it is undefined.
+pub(super) fn p_text(c: &Comparison) -> String {
+    p_value_text(c.welch_p)
+}
+
+/// The permutation test's p with its floor: `0.008 (floor 0.008)`.
+pub(super) fn permutation_text(permutation: Option<Permutation>) -> String {
+    match permutation {
+        None => "-".to_string(),
+        Some(t) => format!(
+            "{} (floor {})",
+            p_value_text(Some(t.p)),
+            p_value_text(Some(t.floor))
+        ),
+    }
+}
+
+/// An interval in points: `[+12.5, +37.5]`.
+pub(super) fn interval_text(low: f64, high: f64) -> String {
+    format!("[{:+.1}, {:+.1}]", 100.0 * low, 100.0 * high)
+}
+
+/// A difference in points with both intervals:
+/// `+25.0 [+12.5, +37.5]; scenes [+5.0, +45.0]`.
+pub(super) fn difference_text(c: &Comparison) -> String {
     format!(
-        "{:+.1} [{:+.1}, {:+.1}]",
+        "{:+.1} {}; scenes {}",
         100.0 * c.difference,
-        100.0 * c.ci_low,
-        100.0 * c.ci_high
+        interval_text(c.ci_low, c.ci_high),
+        interval_text(c.scene_ci_low, c.scene_ci_high)
     )
 }
 
-/// What an SPL comparison of `a` against `b` shows: a difference whose 95% interval
-/// excludes zero, or none; with fewer than 2 seeds of either method, no verdict (the
-/// interval would only hold the episodes' noise, not the seeds').
-fn verdict(a: &str, spl: &crate::reporting::inference::Comparison) -> String {
-    if spl.n_a < 2 || spl.n_b < 2 {
+/// Both p-values of a comparison: `Welch 0.106; permutation 0.333 (floor 0.333)`.
+pub(super) fn p_values_text(c: &Comparison) -> String {
+    format!(
+        "Welch {}; permutation {}",
+        p_text(c),
+        permutation_text(c.permutation)
+    )
+}
+
+/// What a comparison of `a` against `b` shows on its metric, read from the
+/// scene-clustered interval: a difference whose 95% interval excludes zero, or none;
+/// with fewer than 2 seeds of either method, no verdict (the interval would only hold
+/// the episodes' noise, not the seeds').
+fn verdict(a: &str, c: &Comparison) -> String {
+    if c.n_a < 2 || c.n_b < 2 {
         "fewer than 2 seeds: no verdict".into()
-    } else if spl.ci_low > 0.0 {
-        format!("{a} ahead (95% CI above 0)")
-    } else if spl.ci_high < 0.0 {
-        format!("{a} behind (95% CI below 0)")
+    } else if c.scene_ci_low > 0.0 {
+        format!("{a} ahead (scene-clustered 95% CI above 0)")
+    } else if c.scene_ci_high < 0.0 {
+        format!("{a} behind (scene-clustered 95% CI below 0)")
+    } else if c.decided() {
+        "not shown across scenes (the scene-clustered 95% CI includes 0; the episode-level one does not)"
+            .into()
     } else {
-        "no difference shown (95% CI includes 0)".into()
+        "no difference shown (both 95% CIs include 0)".into()
     }
 }
 
@@ -93,66 +318,79 @@ const COMPARED_SETTINGS: [(&str, EvalSetting); 4] = [
 ];
 
 /// Method `a` against method `b` (table method names), per room and Stop setting
-/// where both have evaluated runs: SPL of each (mean ± std over seeds), the
-/// differences in SPL and SR with 95% intervals from a paired hierarchical bootstrap
-/// (seeds resampled per method, the shared episodes resampled once per replicate),
-/// Welch's t-test over the seeds' SPL means, and the verdict.
-pub fn comparison_table(runs: &[RunRecord], a: &str, b: &str) -> String {
-    let reports_of = |room: RoomType, with_stop: bool, method: &str| -> Vec<&EvalReport> {
+/// where both have evaluated runs, two rows per evaluation setting, SPL then SR: each
+/// method's mean ± std over seeds, the difference in points with its 95% intervals
+/// from the episode-level and the scene-clustered paired hierarchical bootstraps,
+/// Welch's t-test and the exact permutation test over the seeds' means of that
+/// metric, and the verdict (read from the scene-clustered interval). An error names
+/// the runs when two of them were not evaluated on the same episodes.
+pub fn comparison_table(runs: &[RunRecord], a: &str, b: &str) -> Result<String> {
+    let runs_of = |room: RoomType, with_stop: bool, method: &str| -> Vec<&RunRecord> {
         runs.iter()
             .filter(|r| r.config.room == room && r.config.with_stop == with_stop)
             .filter(|r| canonical_method(&r.method()) == canonical_method(method))
-            .filter_map(|r| r.report.as_ref())
+            .filter(|r| r.report.is_some())
             .collect()
     };
     let mut out = format!(
-        "| room | Stop | setting | {a} SPL | {b} SPL | SPL difference [95% CI] | SR difference [95% CI] | Welch p (SPL) | n | verdict |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n"
+        "| room | Stop | setting | metric | {a} | {b} | difference | 95% CI, episodes | \
+         95% CI, scene-clustered | Welch p | permutation p (floor) | n | verdict |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     let mut rows = 0;
     for room in RoomType::ALL {
         for with_stop in [true, false] {
             let (ra, rb) = (
-                reports_of(room, with_stop, a),
-                reports_of(room, with_stop, b),
+                selected(&runs_of(room, with_stop, a)),
+                selected(&runs_of(room, with_stop, b)),
             );
             if ra.is_empty() || rb.is_empty() {
                 continue;
             }
             for (name, setting) in COMPARED_SETTINGS {
-                let spl = |reports: &[&EvalReport]| setting_stats(reports, setting, |s| s.spl);
-                let (Some(sa), Some(sb)) = (spl(&ra), spl(&rb)) else {
+                let Some((spl_cmp, sr_cmp)) = compare_setting(&ra, &rb, setting)? else {
                     continue;
                 };
-                let Some((spl_cmp, sr_cmp)) = compare_setting(&ra, &rb, setting) else {
-                    continue;
-                };
-                let p = p_text(&spl_cmp);
-                let _ = writeln!(
-                    out,
-                    "| {room} | {} | {name} | {} | {} | {} | {} | {p} | {} vs {} | {} |",
-                    if with_stop { "yes" } else { "no" },
-                    stats_text(Some(sa)),
-                    stats_text(Some(sb)),
-                    difference_text(&spl_cmp),
-                    difference_text(&sr_cmp),
-                    spl_cmp.n_a,
-                    spl_cmp.n_b,
-                    verdict(a, &spl_cmp)
-                );
+                for (metric, c) in [(Metric::Spl, spl_cmp), (Metric::Sr, sr_cmp)] {
+                    let stats = |e: &[Evaluated]| {
+                        let reports: Vec<&EvalReport> = e.iter().map(|e| e.report).collect();
+                        stats_text(setting_stats(&reports, setting, |s| metric.of_setting(s)))
+                    };
+                    let _ = writeln!(
+                        out,
+                        "| {room} | {} | {name} | {} | {} | {} | {:+.1} | {} | {} | {} | {} | \
+                         {} vs {} seeds, {} scene{} | {} |",
+                        if with_stop { "yes" } else { "no" },
+                        metric.label(),
+                        stats(&ra),
+                        stats(&rb),
+                        100.0 * c.difference,
+                        interval_text(c.ci_low, c.ci_high),
+                        interval_text(c.scene_ci_low, c.scene_ci_high),
+                        p_text(&c),
+                        permutation_text(c.permutation),
+                        c.n_a,
+                        c.n_b,
+                        c.scenes,
+                        if c.scenes == 1 { "" } else { "s" },
+                        verdict(a, &c)
+                    );
+                }
                 rows += 1;
             }
         }
     }
     if rows == 0 {
-        return format!("No room has evaluated runs of both {a} and {b} yet.\n");
+        return Ok(format!(
+            "No room has evaluated runs of both {a} and {b} yet.\n"
+        ));
     }
-    out
+    Ok(out)
 }
 
 /// The paper's claim, as the control asks it: GCN against A3C-scores (the same
 /// detector scores, no graph).
-pub fn claim_table(runs: &[RunRecord]) -> String {
+pub fn claim_table(runs: &[RunRecord]) -> Result<String> {
     comparison_table(runs, "GCN", "A3C-scores")
 }
 
@@ -243,4 +481,114 @@ pub fn novel_target_table(runs: &[RunRecord]) -> String {
         return "No evaluated runs yet.\n".into();
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::results::read_runs;
+    use super::super::test_runs::{report, temp_dir, write_run};
+    use super::*;
+    use sim::catalog::names;
+
+    /// GCN and A3C-scores, two seeds each, A3C-scores seed 2 with `flags` and its
+    /// report changed by `change`; the claim table's result.
+    fn claim_with(flags: &[&str], change: impl Fn(&mut EvalReport)) -> Result<String> {
+        let tmp = temp_dir("comparisons-pairing");
+        let results = tmp.path();
+        for seed in [1u64, 2] {
+            let seed_text = seed.to_string();
+            write_run(
+                results,
+                &format!("kitchen-gcn-s{seed}"),
+                &["--model", "gcn", "--seed", &seed_text],
+                Some(&report("GCN", Some(seed), 3)),
+            );
+            let mut scores = report("A3C-scores", Some(seed), 1);
+            let mut all_flags = vec!["--model", "a3c-scores", "--seed", &seed_text];
+            if seed == 2 {
+                change(&mut scores);
+                all_flags.extend_from_slice(flags);
+            }
+            write_run(
+                results,
+                &format!("kitchen-a3c-scores-s{seed}"),
+                &all_flags,
+                Some(&scores),
+            );
+        }
+        claim_table(&read_runs(results).unwrap())
+    }
+
+    fn each_record(report: &mut EvalReport, change: impl Fn(usize, &mut EpisodeRecord)) {
+        for setting in &mut report.settings {
+            let mut records = setting.records.clone();
+            for (i, record) in records.iter_mut().enumerate() {
+                change(i, record);
+            }
+            *setting = SettingResult::from_records(setting.setting, records);
+        }
+    }
+
+    #[test]
+    fn runs_evaluated_on_different_episodes_are_refused_with_their_names() {
+        assert!(claim_with(&[], |_| {}).unwrap().contains("| SR |"));
+        let refused = |flags: &[&str], change: &dyn Fn(&mut EvalReport), why: &str| {
+            let error = claim_with(flags, change).unwrap_err().to_string();
+            for needle in [
+                "refusing to compare kitchen-gcn-s1 (eval.json) with kitchen-a3c-scores-s2 \
+                 (eval.json) on ",
+                why,
+            ] {
+                assert!(error.contains(needle), "{needle:?} not in {error:?}");
+            }
+        };
+        refused(
+            &[],
+            &|r: &mut EvalReport| r.eval_seed = 7,
+            "eval seed 1 against 7",
+        );
+        refused(
+            &[],
+            &|r: &mut EvalReport| r.world_seed = 9,
+            "world seed 1 against 9",
+        );
+        refused(
+            &["--world", "v1"],
+            &|_: &mut EvalReport| {},
+            "different world definitions in their config.json",
+        );
+        // Same parameters, but one episode's target differs, or its start (its
+        // shortest path length L), or its scene, or an episode is missing.
+        refused(
+            &[],
+            &|r: &mut EvalReport| {
+                each_record(r, |i, e| {
+                    if i == 2 {
+                        e.target = names::Apple;
+                    }
+                })
+            },
+            "episode 2: scene 26, target Mug, L 5 against scene 26, target Apple, L 5",
+        );
+        refused(
+            &[],
+            &|r: &mut EvalReport| each_record(r, |i, e| e.shortest += u32::from(i == 3)),
+            "episode 3: scene 26, target Mug, L 5 against scene 26, target Mug, L 6",
+        );
+        refused(
+            &[],
+            &|r: &mut EvalReport| each_record(r, |i, e| e.scene_index += u32::from(i == 0)),
+            "episode 0: scene 26, target Mug, L 5 against scene 27",
+        );
+        refused(
+            &[],
+            &|r: &mut EvalReport| {
+                for setting in &mut r.settings {
+                    let records = setting.records[..3].to_vec();
+                    *setting = SettingResult::from_records(setting.setting, records);
+                }
+            },
+            "4 episodes against 3",
+        );
+    }
 }

@@ -7,24 +7,53 @@
 //! `eval-last.json` existed, whose selection chose another, have none (their
 //! checkpoints are not kept in the repository) and are counted apart.
 
+use super::comparisons::{Evaluated, compare_paired_setting, interval_text, permutation_text};
 use super::results::{RunRecord, format_frames};
 use crate::eval::command::LAST_CHECKPOINT_SETTING;
 use crate::eval::{MeanStd, SettingResult};
 use std::fmt::Write as _;
 
-/// A run's figures at the selected and at the last checkpoint, when it has both.
+/// A run's evaluations at the selected and at the last checkpoint, when it has both.
 struct SelectedAndLast<'a> {
-    selected: &'a SettingResult,
-    last: &'a SettingResult,
+    selected: Evaluated<'a>,
+    last: Evaluated<'a>,
 }
 
-/// `run`'s selected and last figures on [`LAST_CHECKPOINT_SETTING`]; `None` when it
-/// is unevaluated or its last checkpoint was never evaluated.
+impl SelectedAndLast<'_> {
+    fn selected(&self) -> &SettingResult {
+        self.selected
+            .report
+            .setting(LAST_CHECKPOINT_SETTING)
+            .expect("checked by selected_and_last")
+    }
+
+    fn last(&self) -> &SettingResult {
+        self.last
+            .report
+            .setting(LAST_CHECKPOINT_SETTING)
+            .expect("checked by selected_and_last")
+    }
+}
+
+/// `run`'s selected and last evaluations with [`LAST_CHECKPOINT_SETTING`]; `None` when
+/// it is unevaluated or its last checkpoint was never evaluated.
 fn selected_and_last(run: &RunRecord) -> Option<SelectedAndLast<'_>> {
     let report = run.report.as_ref()?;
-    let selected = report.setting(LAST_CHECKPOINT_SETTING)?;
+    report.setting(LAST_CHECKPOINT_SETTING)?;
+    let selected = Evaluated {
+        run,
+        report,
+        file: "eval.json",
+    };
     let last = match (&run.last_report, &run.selection) {
-        (Some(last), _) => last.setting(LAST_CHECKPOINT_SETTING)?,
+        (Some(last), _) => {
+            last.setting(LAST_CHECKPOINT_SETTING)?;
+            Evaluated {
+                run,
+                report: last,
+                file: "eval-last.json",
+            }
+        }
         (None, Some(selection)) if selection.chosen + 1 == selection.candidates.len() => selected,
         _ => return None,
     };
@@ -32,9 +61,14 @@ fn selected_and_last(run: &RunRecord) -> Option<SelectedAndLast<'_>> {
 }
 
 /// One row per room, method and Stop setting with an evaluated run: the runs with a
-/// last-checkpoint figure, where their selected checkpoints were, and SPL / SR in % at
-/// the selected and the last checkpoint (mean ± sample std over those runs).
-pub fn last_checkpoint_table(runs: &[RunRecord]) -> String {
+/// last-checkpoint figure, where their selected checkpoints were, SPL / SR in % at
+/// the selected and the last checkpoint (mean ± sample std over those runs), and per
+/// metric the last minus the selected with the 95% interval of the scene-clustered
+/// paired bootstrap (scenes, episodes within them, and runs, each run's two
+/// checkpoints drawn together) and the exact sign-flip permutation test over the
+/// runs' differences. An error names the runs when two evaluations of a row were not
+/// on the same episodes.
+pub fn last_checkpoint_table(runs: &[RunRecord]) -> anyhow::Result<String> {
     struct Row<'a> {
         key: (String, String, bool),
         evaluated: usize,
@@ -67,7 +101,7 @@ pub fn last_checkpoint_table(runs: &[RunRecord]) -> String {
         rows[index].pairs.extend(selected_and_last(run));
     }
     if rows.is_empty() {
-        return "No evaluated run yet.\n".to_string();
+        return Ok("No evaluated run yet.\n".to_string());
     }
     let mut out = format!(
         "Unseen scenes with novel objects ({LAST_CHECKPOINT_SETTING}), SPL / success rate \
@@ -79,9 +113,15 @@ pub fn last_checkpoint_table(runs: &[RunRecord]) -> String {
          `learner eval` wrote `eval-last.json`, whose selection chose an earlier \
          checkpoint, have no last-checkpoint figure (checkpoints are not kept). \
          \"Selected at\" is the range of the selected checkpoints' frames over every \
-         evaluated run.\n\n\
+         evaluated run. Last minus selected is in points per metric, with the 95% \
+         interval of a scene-clustered paired bootstrap (the test scenes, the episodes \
+         within them and the runs resampled, each run's two checkpoints together) and \
+         the p of an exact sign-flip permutation test over the runs' differences of that \
+         metric (all 2^runs sign patterns; its floor, 2 / 2^runs, beside it).\n\n\
          | Room | Method | Stop | Runs | Selected at (frames) | Selected | Last | \
-         Last minus selected (SPL) |\n|---|---|---|---|---|---|---|---|\n"
+         Last minus selected, SPL [95% CI, scenes] | SPL p (sign-flip) | \
+         Last minus selected, SR [95% CI, scenes] | SR p (sign-flip) |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for row in &rows {
         let (room, method, stop) = &row.key;
@@ -105,7 +145,7 @@ pub fn last_checkpoint_table(runs: &[RunRecord]) -> String {
         if row.pairs.is_empty() {
             let _ = writeln!(
                 out,
-                "| {room} | {method} | {stop} | {runs} | {frames} | - | - | - |"
+                "| {room} | {method} | {stop} | {runs} | {frames} | - | - | - | - | - | - |"
             );
             continue;
         }
@@ -120,21 +160,36 @@ pub fn last_checkpoint_table(runs: &[RunRecord]) -> String {
             _ => "-".to_string(),
         };
         let selected = figures(
-            of(&|p| 100.0 * p.selected.spl),
-            of(&|p| 100.0 * p.selected.success_rate),
+            of(&|p| 100.0 * p.selected().spl),
+            of(&|p| 100.0 * p.selected().success_rate),
         );
         let last = figures(
-            of(&|p| 100.0 * p.last.spl),
-            of(&|p| 100.0 * p.last.success_rate),
+            of(&|p| 100.0 * p.last().spl),
+            of(&|p| 100.0 * p.last().success_rate),
         );
-        let difference = of(&|p| 100.0 * (p.last.spl - p.selected.spl))
-            .map_or("-".to_string(), |d| format!("{:+.1}", d.mean));
+        let lasts: Vec<Evaluated> = row.pairs.iter().map(|p| p.last).collect();
+        let selecteds: Vec<Evaluated> = row.pairs.iter().map(|p| p.selected).collect();
+        let mut cells = Vec::new();
+        match compare_paired_setting(&lasts, &selecteds, LAST_CHECKPOINT_SETTING)? {
+            Some((spl, sr)) => {
+                for c in [spl, sr] {
+                    cells.push(format!(
+                        "{:+.1} {}",
+                        100.0 * c.difference,
+                        interval_text(c.scene_ci_low, c.scene_ci_high)
+                    ));
+                    cells.push(permutation_text(c.permutation));
+                }
+            }
+            None => cells.extend(["-".to_string(), "-".into(), "-".into(), "-".into()]),
+        }
         let _ = writeln!(
             out,
-            "| {room} | {method} | {stop} | {runs} | {frames} | {selected} | {last} | {difference} |"
+            "| {room} | {method} | {stop} | {runs} | {frames} | {selected} | {last} | {} |",
+            cells.join(" | ")
         );
     }
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -229,7 +284,7 @@ mod tests {
             Some(&later),
         );
 
-        let table = last_checkpoint_table(&read_runs(results).unwrap());
+        let table = last_checkpoint_table(&read_runs(results).unwrap()).unwrap();
         let row = |method: &str| {
             table
                 .lines()
@@ -239,14 +294,46 @@ mod tests {
         };
         // Seeds 1 and 2: selected 37.5 and 37.5 SPL (75 and 75 SR); last 12.5 and 37.5
         // (25 and 75 SR); selected at 1,000 frames (the fixture's) and 2,000 (seed 3).
+        // Last minus selected: -25 and 0 SPL points, the four sign patterns all as
+        // far from 0 (|sum| 25): sign-flip p = 1, floor 2/4. The scene-clustered
+        // interval resamples the two runs together with their two checkpoints.
         assert_eq!(
             row("A3C"),
             "| kitchen | A3C | no | 2 of 3 | 1k-2k | 37.5 ± 0.0 / 75.0 ± 0.0 | \
-             25.0 ± 17.7 / 50.0 ± 35.4 | -12.5 |"
+             25.0 ± 17.7 / 50.0 ± 35.4 | -12.5 [-37.5, +0.0] | 1.000 (floor 0.500) | \
+             -25.0 [-75.0, +0.0] | 1.000 (floor 0.500) |"
         );
         assert_eq!(
             row("GCN"),
-            "| kitchen | GCN | no | 0 of 2 | 1k | - | - | - |"
+            "| kitchen | GCN | no | 0 of 2 | 1k | - | - | - | - | - | - |"
+        );
+    }
+    #[test]
+    fn a_last_checkpoint_evaluated_on_other_episodes_is_refused() {
+        let tmp = temp_dir("priornav-last-checkpoint-pairing");
+        let results = tmp.path();
+        write_run(
+            results,
+            "kitchen-a3c-s1",
+            &["--model", "a3c", "--seed", "1"],
+            Some(&report("A3C", Some(1), 3)),
+        );
+        write_selection(results, "kitchen-a3c-s1", &selection(1, 3));
+        let mut last = report("A3C", Some(1), 1);
+        last.settings
+            .retain(|s| s.setting == LAST_CHECKPOINT_SETTING);
+        last.eval_seed = 5;
+        last.save(&RunDir::new(results.join("runs/kitchen-a3c-s1")).last_checkpoint_report_path())
+            .unwrap();
+        let error = last_checkpoint_table(&read_runs(results).unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains(
+                "refusing to compare kitchen-a3c-s1 (eval-last.json) with kitchen-a3c-s1 \
+                 (eval.json) on unseen-novel"
+            ) && error.contains("eval seed 5 against 1"),
+            "{error}"
         );
     }
 }

@@ -170,7 +170,7 @@ fn read_baselines(results: &Path) -> Result<Vec<EvalReport>> {
 pub(super) fn setting_stats(
     reports: &[&EvalReport],
     setting: EvalSetting,
-    metric: fn(&crate::eval::SettingResult) -> f64,
+    metric: impl Fn(&crate::eval::SettingResult) -> f64,
 ) -> Option<MeanStd> {
     let samples: Vec<f64> = reports
         .iter()
@@ -461,16 +461,28 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
 
     out.push_str("## GCN against A3C-scores (the paper's claim, with its control)\n\n");
     out.push_str(
-        "SPL in %, mean ± sample std over seeds (n seeds). A3C-scores gets the same \
-         detector scores as the GCN through a fully connected layer, without the graph, so \
-         a GCN lead over it is what the graph adds. Differences are in points (GCN minus \
-         A3C-scores), with 95% intervals from a paired hierarchical bootstrap (2,000 \
-         replicates: each method's seeds resampled, the episodes, which every method \
-         shares, resampled once per replicate); Welch's t-test compares the seeds' SPL \
-         means. The verdict reads the SPL interval: a difference is shown when it \
-         excludes zero.\n\n",
+        "SPL and SR in %, mean ± sample std over seeds (n seeds), one row per metric: \
+         every interval, p and verdict of a row is that row's metric. A3C-scores gets \
+         the same detector scores as the GCN through a fully connected layer, without \
+         the graph, so a GCN lead over it is what the graph adds. Differences are in \
+         points (GCN minus A3C-scores), with two 95% intervals from paired hierarchical \
+         bootstraps (2,000 replicates each): the episode-level one resamples each \
+         method's seeds and the episodes, which every method shares, once per \
+         replicate, as if the episodes were independent; the scene-clustered one \
+         resamples the test scenes first, then the episodes within each drawn scene \
+         (shared by both methods), then each method's seeds, so the five test scenes \
+         count as five draws, not as 1,250 episodes. Welch's t-test and an exact \
+         permutation test (every one of the C(n_a + n_b, n_a) relabellings of the \
+         seeds' means between the two methods, two-sided) compare the seeds' means of \
+         the row's metric; the permutation p cannot go below its floor, shown beside \
+         it: 2/252 = 0.008 for 5 vs 5 seeds, 2/20 = 0.1 for 3 vs 3. Methods are paired \
+         on identical episodes: the compared runs' eval.json must come from the same \
+         episode list (room, eval seed, world seed, world definition, scenes) and agree \
+         on every episode's scene, target and shortest path length, or `learner \
+         results` stops with an error naming the runs. The verdict reads the \
+         scene-clustered interval: a difference is shown when it excludes zero.\n\n",
     );
-    out.push_str(&super::comparisons::claim_table(&runs));
+    out.push_str(&super::comparisons::claim_table(&runs)?);
     out.push('\n');
     out.push_str("## Novel targets one by one\n\n");
     out.push_str(
@@ -493,25 +505,27 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
         ));
     }
     for (a, b, title) in &comparisons {
-        let table = super::comparisons::comparison_table(&runs, a, b);
+        let table = super::comparisons::comparison_table(&runs, a, b)?;
         if !table.starts_with("No room") {
             let _ = write!(out, "## {title}\n\nAs above.\n\n{table}\n");
         }
     }
 
     out.push_str("## The selected checkpoint and the last\n\n");
-    out.push_str(&super::last_checkpoint::last_checkpoint_table(&runs));
+    out.push_str(&super::last_checkpoint::last_checkpoint_table(&runs)?);
     out.push('\n');
 
     out.push_str("## Knowledge-graph ablations\n\n");
     out.push_str(&super::ablations::ablation_table(&runs));
     out.push('\n');
-    let variants = super::ablations::graph_variant_tables(&runs);
+    let variants = super::ablations::graph_variant_tables(&runs)?;
     if !variants.is_empty() {
         out.push_str(
             "### Every graph model's ablations, with intervals\n\n\
-             As the comparisons above: 95% intervals from the paired hierarchical \
-             bootstrap, Welch's t-test over the seeds' SPL means.\n\n",
+             As the comparisons above: per metric, the 95% intervals of the \
+             episode-level and the scene-clustered paired hierarchical bootstraps, and \
+             Welch's and the exact permutation test's p over the seeds' means of that \
+             metric (the permutation p with its floor).\n\n",
         );
         out.push_str(&variants);
     }
@@ -832,24 +846,29 @@ mod tests {
             );
         }
         let runs = read_runs(results).unwrap();
-        let table = claim_table(&runs);
+        let table = claim_table(&runs).unwrap();
         // SPL = SR / 2: GCN 50 and 37.5, A3C-scores 12.5 and 25 (std 8.8 each); SR
         // difference 50 points. Two seeds of four episodes: the bootstrap's interval
         // reaches 0 (both GCN draws the 3-of-4 seed on its failed episode, ...), and
-        // Welch's t = 2.83 at df = 2 gives p = 0.106: no difference shown. A decisive
-        // case is in `inference`'s tests.
-        assert!(
-            table.contains(
-                "| kitchen | no | unseen scenes, novel objects | 43.8 ± 8.8 (n=2) | 18.8 ± 8.8 (n=2) | +25.0 [+0.0, +50.0] | +50.0 [+0.0, +100.0] | 0.106 | 2 vs 2 | no difference shown (95% CI includes 0) |"
-            ),
-            "{table}"
-        );
+        // Welch's t = 2.83 at df = 2 gives p = 0.106: no difference shown. The four
+        // episodes are all in scene 26, so the scene-clustered bootstrap draws that
+        // scene every time and differs from the episode-level one only by its stream.
+        // The permutation test splits the pooled seed means (SR 1, 0.75, 0.25, 0.5)
+        // 2 + 2 in 6 ways; the observed split and its mirror are the most extreme
+        // (|difference| 0.5), so p = 2/6, its floor. A decisive case is in
+        // `inference`'s tests.
+        for row in [
+            "| kitchen | no | unseen scenes, novel objects | SPL | 43.8 ± 8.8 (n=2) | 18.8 ± 8.8 (n=2) | +25.0 | [+0.0, +50.0] | [+0.0, +50.0] | 0.106 | 0.333 (floor 0.333) | 2 vs 2 seeds, 1 scene | no difference shown (both 95% CIs include 0) |",
+            "| kitchen | no | unseen scenes, novel objects | SR | 87.5 ± 17.7 (n=2) | 37.5 ± 17.7 (n=2) | +50.0 | [+0.0, +100.0] | [+0.0, +100.0] | 0.106 | 0.333 (floor 0.333) | 2 vs 2 seeds, 1 scene | no difference shown (both 95% CIs include 0) |",
+        ] {
+            assert!(table.contains(row), "{row}\n{table}");
+        }
         // One seed each: no verdict.
         std::fs::remove_dir_all(results.join("runs/kitchen-gcn-s2")).unwrap();
-        let table = claim_table(&read_runs(results).unwrap());
+        let table = claim_table(&read_runs(results).unwrap()).unwrap();
         assert!(table.contains("fewer than 2 seeds: no verdict"), "{table}");
         std::fs::remove_dir_all(results.join("runs")).unwrap();
-        assert!(claim_table(&[]).starts_with("No room has"));
+        assert!(claim_table(&[]).unwrap().starts_with("No room has"));
     }
 
     #[test]
