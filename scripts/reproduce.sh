@@ -20,6 +20,13 @@
 # The budget: --frames defaults to 1,000,000 frames per run, NOT the protocol's
 # 8,000,000 (RESULTS.md's runs); the script says so when it starts.
 #
+# --from-weights trains nothing: it re-evaluates the shipped weights files
+# (DIR/weights/NAME.safetensors, `learner export-weights`; docs/WEIGHTS.md) of the
+# results directory (default results/anchor-spread, the positive control), each with
+# its run's committed config.json on the same episodes, checks the records against
+# the committed eval.json (`learner eval --expect-records`), writes eval.json and
+# eval.md again, and regenerates the directory's RESULTS.md with `learner results`.
+#
 # The runs (defaults: the full protocol of issue #5):
 #   without stop: ROOMS x METHODS x SEEDS                      (--no-stop-rooms)
 #   with stop:    STOP_ROOMS x METHODS x SEEDS                 (--stop-rooms)
@@ -79,6 +86,11 @@ usage: scripts/reproduce.sh [options]
   --episodes N           evaluation episodes per scene per setting (default 250, the paper's)
   --picture-tries N      action seeds tried per room for a success and a failure picture (default 40)
   --report-only          skip training and evaluation; redraw figures and RESULTS.md
+  --from-weights         train nothing: re-evaluate the shipped weights files of --results
+                         (default results/anchor-spread), DIR/weights/NAME.safetensors, each
+                         with DIR/runs/NAME's config.json, check that each reproduces its
+                         committed eval.json record for record, rewrite it, and regenerate
+                         RESULTS.md (--jobs evaluations at a time, default one per core)
   --plan                 print the runs (name, train flags; "done" for an evaluated one)
                          and exit without training
   -h, --help             this text
@@ -112,6 +124,8 @@ EPISODES=250
 PICTURE_TRIES=40
 REPORT_ONLY=no
 PLAN_ONLY=no
+FROM_WEIGHTS=no
+RESULTS_GIVEN=no
 
 while [[ $# -gt 0 ]]; do
     case "$1" in
@@ -131,18 +145,21 @@ while [[ $# -gt 0 ]]; do
         --ablation-seeds) ABLATION_SEEDS="$2"; shift 2 ;;
         --jobs) JOBS="$2"; shift 2 ;;
         --trainer) TRAINER="$2"; shift 2 ;;
-        --results) RESULTS="$2"; shift 2 ;;
+        --results) RESULTS="$2"; RESULTS_GIVEN=yes; shift 2 ;;
         --results-md) RESULTS_MD="$2"; shift 2 ;;
         --episodes) EPISODES="$2"; shift 2 ;;
         --picture-tries) PICTURE_TRIES="$2"; shift 2 ;;
         --report-only) REPORT_ONLY=yes; shift ;;
         --plan) PLAN_ONLY=yes; shift ;;
+        --from-weights) FROM_WEIGHTS=yes; shift ;;
         -h|--help) usage; exit 0 ;;
         *) echo "reproduce.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
     esac
 done
 
 die() { echo "reproduce.sh: $*" >&2; exit 2; }
+# The shipped weights are the positive control's (docs/WEIGHTS.md).
+if [[ "$FROM_WEIGHTS" == yes && "$RESULTS_GIVEN" == no ]]; then RESULTS=results/anchor-spread; fi
 # `learner`'s exit status when another process holds the run directory (EX_TEMPFAIL).
 LEARNER_BUSY=75
 # The repository's RESULTS.md belongs to the default results directory; any other
@@ -189,6 +206,76 @@ if [[ -z "${LEARNER:-}" ]]; then
     cargo build --release -p learner
     LEARNER=target/release/learner
 fi
+# --- --from-weights: the shipped weights instead of training. ------------------------
+# One file: evaluate it with its run's config, check the records, rewrite eval.json.
+# Exit status 0: the committed records reproduced; 3: they did not; 1: it failed.
+eval_weights() {
+    local file="$1" dir="$2" log="$3" name status=0 started=$SECONDS
+    name=$(basename "$dir")
+    "$LEARNER" eval --weights "$file" --run-dir "$dir" --episodes "$EPISODES" \
+        --expect-records "$dir/eval.json" >"$log" 2>&1 || status=$?
+    if [[ $status -eq 0 ]]; then
+        echo "[same]    $name ($((SECONDS - started)) s) $(grep -m1 'unseen-novel' "$log" | tr -s ' ')"
+    elif grep -q 'does not reproduce' "$log"; then
+        echo "[DIFFERS] $name: $(tail -n 1 "$log" | cut -c1-300)" >&2
+        return 3
+    else
+        echo "[FAILED]  $name: $(tail -n 1 "$log"), see $log" >&2
+        return 1
+    fi
+}
+
+from_weights() {
+    local weights_dir="$RESULTS/weights" runs="$RESULTS/runs" logs="target/from-weights"
+    local files file name status same=0 differ=0 failed=0 started=$SECONDS
+    shopt -s nullglob
+    files=("$weights_dir"/*.safetensors)
+    shopt -u nullglob
+    [[ ${#files[@]} -gt 0 ]] ||
+        die "--from-weights: no weights files in $weights_dir (*.safetensors); docs/WEIGHTS.md says which are shipped"
+    for file in "${files[@]}"; do
+        name=$(basename "$file" .safetensors)
+        [[ -f "$runs/$name/config.json" && -f "$runs/$name/eval.json" ]] ||
+            die "--from-weights: $file has no run directory $runs/$name with config.json and eval.json"
+    done
+    if [[ "$PLAN_ONLY" == yes ]]; then
+        for file in "${files[@]}"; do
+            printf 'weights\t%s\t%s\n' "$file" "$runs/$(basename "$file" .safetensors)"
+        done
+        return 0
+    fi
+    [[ -n "$JOBS" ]] || JOBS=$(nproc)
+    mkdir -p "$logs"
+    echo "[weights] ${#files[@]} file(s) in $weights_dir, $JOBS evaluation(s) at a time, $EPISODES episodes per scene"
+    for file in "${files[@]}"; do
+        while [[ $(jobs -rp | wc -l) -ge $JOBS ]]; do
+            status=0; wait -n || status=$?
+            case $status in 0) same=$((same + 1)) ;; 3) differ=$((differ + 1)) ;; *) failed=$((failed + 1)) ;; esac
+        done
+        name=$(basename "$file" .safetensors)
+        eval_weights "$file" "$runs/$name" "$logs/$name.log" &
+    done
+    while [[ $(jobs -rp | wc -l) -gt 0 ]]; do
+        status=0; wait -n || status=$?
+        case $status in 0) same=$((same + 1)) ;; 3) differ=$((differ + 1)) ;; *) failed=$((failed + 1)) ;; esac
+    done
+    local appendix=()
+    if [[ "$RESULTS" == results ]]; then
+        for dir in results/anchor results/v1; do
+            if [[ -d "$dir/runs" ]]; then appendix+=(--appendix "$dir"); fi
+        done
+    fi
+    "$LEARNER" results --results "$RESULTS" "${appendix[@]}" --out "$RESULTS_MD"
+    echo "[weights] $same of ${#files[@]} reproduced their committed records exactly, $differ differ, $failed failed ($((SECONDS - started)) s); $RESULTS_MD regenerated"
+    [[ $differ -eq 0 && $failed -eq 0 ]]
+}
+
+if [[ "$FROM_WEIGHTS" == yes ]]; then
+    status=0
+    from_weights || status=$?
+    exit $status
+fi
+
 # Methods are the model registry's slugs; the learner knows them (model-info refuses
 # any other name with the list of valid ones).
 for method in $(split "$METHODS") $([[ "$ABLATIONS" == yes ]] && echo "$ABLATION_MODEL"); do
