@@ -25,8 +25,11 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Bootstrap replicates behind every interval.
+/// Replicates of the episode-level bootstrap.
 pub const BOOTSTRAP_REPLICATES: usize = 2000;
+/// Replicates of the scene-clustered bootstrap (docs/PREREGISTRATION.md registers
+/// 10,000 for the replication's analysis).
+pub const SCENE_BOOTSTRAP_REPLICATES: usize = 10_000;
 /// Seed of the episode-level bootstrap's resampling.
 pub const BOOTSTRAP_SEED: u64 = 0x0b00_7571_2a90;
 /// Seed of the scene-clustered bootstrap's resampling.
@@ -147,7 +150,7 @@ pub fn compare(a: &SeedEpisodes, b: &SeedEpisodes, scenes: &[u32]) -> Option<Com
     let clusters = scene_clusters(scenes);
     let mut rng = ChaCha8Rng::seed_from_u64(SCENE_BOOTSTRAP_SEED);
     replicates.clear();
-    for _ in 0..BOOTSTRAP_REPLICATES {
+    for _ in 0..SCENE_BOOTSTRAP_REPLICATES {
         picked.clear();
         for _ in 0..clusters.len() {
             let cluster = &clusters[rng.random_range(0..clusters.len())];
@@ -279,9 +282,9 @@ pub fn compare_paired(
     let differences: Vec<f64> = a.iter().zip(b).map(|(x, y)| mean(x) - mean(y)).collect();
     let clusters = scene_clusters(scenes);
     let mut rng = ChaCha8Rng::seed_from_u64(SCENE_BOOTSTRAP_SEED);
-    let mut replicates = Vec::with_capacity(BOOTSTRAP_REPLICATES);
+    let mut replicates = Vec::with_capacity(SCENE_BOOTSTRAP_REPLICATES);
     let mut picked = Vec::with_capacity(episodes);
-    for _ in 0..BOOTSTRAP_REPLICATES {
+    for _ in 0..SCENE_BOOTSTRAP_REPLICATES {
         picked.clear();
         for _ in 0..clusters.len() {
             let cluster = &clusters[rng.random_range(0..clusters.len())];

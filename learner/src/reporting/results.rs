@@ -466,9 +466,9 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
          the same detector scores as the GCN through a fully connected layer, without \
          the graph, so a GCN lead over it is what the graph adds. Differences are in \
          points (GCN minus A3C-scores), with two 95% intervals from paired hierarchical \
-         bootstraps (2,000 replicates each): the episode-level one resamples each \
-         method's seeds and the episodes, which every method shares, once per \
-         replicate, as if the episodes were independent; the scene-clustered one \
+         bootstraps: the episode-level one (2,000 replicates) resamples each method's \
+         seeds and the episodes, which every method shares, once per replicate, as if \
+         the episodes were independent; the scene-clustered one (10,000 replicates) \
          resamples the test scenes first, then the episodes within each drawn scene \
          (shared by both methods), then each method's seeds, so the five test scenes \
          count as five draws, not as 1,250 episodes. Welch's t-test and an exact \
@@ -478,8 +478,9 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
          it: 2/252 = 0.008 for 5 vs 5 seeds, 2/20 = 0.1 for 3 vs 3. Methods are paired \
          on identical episodes: the compared runs' eval.json must come from the same \
          episode list (room, eval seed, world seed, world definition, scenes) and agree \
-         on every episode's scene, target and shortest path length, or `learner \
-         results` stops with an error naming the runs. The verdict reads the \
+         on every episode's scene, target and shortest path length L (eval.json records \
+         no start pose; L, the start's distance to the target, stands for it), or \
+         `learner results` stops with an error naming the runs. The verdict reads the \
          scene-clustered interval: a difference is shown when it excludes zero.\n\n",
     );
     out.push_str(&super::comparisons::claim_table(&runs)?);
