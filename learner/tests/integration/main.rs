@@ -1,4 +1,4 @@
-//! Integration tests of the learner crate: evaluation, learning, plots, model selection, `learner serve`, supervisor.
+//! Integration tests of the learner crate: evaluation, learning, plots, model selection, `learner serve`, supervisor, weights files.
 //!
 //! One test binary for the crate's integration tests (each file below is a module):
 //! the suite builds and links one release binary instead of one per file, and the
@@ -11,3 +11,4 @@ mod plots;
 mod selection;
 mod serve;
 mod supervisor;
+mod weights;
