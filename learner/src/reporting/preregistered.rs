@@ -22,9 +22,9 @@ use super::results::RunRecord;
 use crate::eval::{EvalSetting, SceneSplit};
 use anyhow::Result;
 use learning::model::ModelKind;
-use sim::graph::GraphVariant;
 use sim::RoomType;
 use sim::env::ObjectSplit;
+use sim::graph::GraphVariant;
 use sim::world::WorldVersion;
 use std::fmt::Write as _;
 
@@ -118,9 +118,7 @@ fn permutation_p(c: &Comparison) -> f64 {
 
 /// H1 on D1's SR comparison.
 pub fn h1(d1_sr: &Comparison) -> bool {
-    d1_sr.difference >= SMALLEST_GAIN
-        && d1_sr.decided_by_scenes()
-        && permutation_p(d1_sr) < ALPHA
+    d1_sr.difference >= SMALLEST_GAIN && d1_sr.decided_by_scenes() && permutation_p(d1_sr) < ALPHA
 }
 
 /// H2 on D2's SR comparison, given D1's.
@@ -156,7 +154,8 @@ fn evaluated(runs: &[RunRecord], arm: Arm) -> Vec<&RunRecord> {
 
 /// Whether `runs` hold any of the registered runs (finished or not).
 pub fn applies(runs: &[RunRecord]) -> bool {
-    runs.iter().any(|run| Arm::ALL.iter().any(|arm| arm.holds(run)))
+    runs.iter()
+        .any(|run| Arm::ALL.iter().any(|arm| arm.holds(run)))
 }
 
 /// The analysis, `None` until every arm has an evaluated run for every registered
@@ -241,10 +240,25 @@ pub fn section(runs: &[RunRecord], heading: &str) -> Result<String> {
         "| difference | metric | value | scene-clustered 95% CI | permutation p (floor) \
          | episode-level 95% CI | Welch p | n |\n|---|---|---|---|---|---|---|---|"
     );
-    row(&mut out, "D1: TC-GCN-self − A3C-scores", "SR", &analysis.d1.1);
-    row(&mut out, "D1: TC-GCN-self − A3C-scores", "SPL", &analysis.d1.0);
+    row(
+        &mut out,
+        "D1: TC-GCN-self − A3C-scores",
+        "SR",
+        &analysis.d1.1,
+    );
+    row(
+        &mut out,
+        "D1: TC-GCN-self − A3C-scores",
+        "SPL",
+        &analysis.d1.0,
+    );
     row(&mut out, "D2: TC-GCN-self − identity", "SR", &analysis.d2.1);
-    row(&mut out, "D2: TC-GCN-self − identity", "SPL", &analysis.d2.0);
+    row(
+        &mut out,
+        "D2: TC-GCN-self − identity",
+        "SPL",
+        &analysis.d2.0,
+    );
     let yes_no = |b: bool| if b { "holds" } else { "does not hold" };
     let _ = writeln!(
         out,
@@ -284,7 +298,10 @@ mod tests {
     fn h1_needs_twenty_points_an_interval_above_zero_and_a_small_permutation_p() {
         assert!(h1(&comparison(0.20, (0.05, 0.35), 0.008)));
         assert!(!h1(&comparison(0.199, (0.05, 0.35), 0.008)), "below +20");
-        assert!(!h1(&comparison(0.30, (-0.01, 0.5), 0.008)), "interval has 0");
+        assert!(
+            !h1(&comparison(0.30, (-0.01, 0.5), 0.008)),
+            "interval has 0"
+        );
         assert!(!h1(&comparison(0.30, (0.1, 0.5), 0.05)), "p not below 0.05");
         let mut untested = comparison(0.30, (0.1, 0.5), 0.008);
         untested.permutation = None;
@@ -295,7 +312,10 @@ mod tests {
     fn h2_needs_the_identity_graph_to_lose_half_of_the_gain() {
         let d1 = comparison(0.40, (0.2, 0.6), 0.008);
         assert!(h2(&d1, &comparison(0.20, (0.05, 0.35), 0.008)));
-        assert!(!h2(&d1, &comparison(0.19, (0.05, 0.35), 0.008)), "under half");
+        assert!(
+            !h2(&d1, &comparison(0.19, (0.05, 0.35), 0.008)),
+            "under half"
+        );
         assert!(!h2(&d1, &comparison(0.30, (-0.05, 0.6), 0.008)), "interval");
         assert!(!h2(&d1, &comparison(0.30, (0.1, 0.6), 0.06)), "p");
     }
