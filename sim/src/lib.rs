@@ -25,10 +25,13 @@
 //! - [`graph`]: the knowledge graph: mining, Visual Genome loader, normalisation,
 //!   ablations.
 //! - [`render`]: top-down PNG pictures of scenes, agent poses and paths.
+//! - [`edges`]: what a frame shows of small objects against the success rule, measured
+//!   (`sim edges`).
 
 pub mod action;
 pub mod appearance;
 pub mod catalog;
+pub mod edges;
 pub mod env;
 pub mod error_text;
 pub mod generator;

@@ -133,6 +133,22 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The world's edges, measured over every scene (1-30) and pose: how far small
+    /// targets are recognised against the success distance, and whether a wall object
+    /// beyond the recognition range shows (sim::edges). Measures the worlds of
+    /// --worlds (the global --world is not read), or the one of --world-file.
+    Edges {
+        /// Worlds to measure, comma-separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "v2,anchor,anchor-spread,anchor-spread-bathroom"
+        )]
+        worlds: Vec<WorldVersion>,
+        /// Print JSON instead of tables.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// The splits `sim export --split` writes.
@@ -216,6 +232,16 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Stats { json } => stats(cli.world_seed, &world_config, json),
         Command::Probe { seeds, json } => probe(cli.world, seeds, json),
+        Command::Edges { worlds, json } => {
+            let configs = match cli.world_file {
+                Some(_) => vec![world_config],
+                None => worlds
+                    .iter()
+                    .map(|v| WorldConfig::of_version(*v, cli.world_seed))
+                    .collect(),
+            };
+            edges(&configs, cli.world_seed, json)
+        }
         Command::Render {
             room,
             scene,
@@ -703,6 +729,127 @@ fn probe(version: WorldVersion, seeds: u64, json: bool) -> Result<()> {
     }
     println!(
         "\n(world v2 targets: names->looks <= 2x chance; ray->class >= 95% within 1 m, <= 35% beyond range)"
+    );
+    Ok(())
+}
+
+/// `sim edges`: per world, a table of recognition against success and one of wall
+/// objects beyond range, per room type.
+fn edges(configs: &[WorldConfig], world_seed: u64, json: bool) -> Result<()> {
+    use sim::edges::{SmallKind, measure_room};
+    let mut all = Vec::new();
+    for cfg in configs {
+        for room in RoomType::ALL {
+            all.push(
+                measure_room(room, cfg, world_seed, sim::edges::SCENES)
+                    .with_context(|| format!("measuring {room} in world {}", cfg.version.name()))?,
+            );
+        }
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&all)?);
+        return Ok(());
+    }
+    let metres = |m: Option<f32>| m.map_or("any".to_string(), |m| format!("{m:.2}"));
+    for (cfg, rooms) in configs.iter().zip(all.chunks(RoomType::ALL.len())) {
+        println!(
+            "world {}, seed {world_seed}: scenes {}-{}, every pose of the reachable region; small recognition range {} m, success distance {:.2} m\n",
+            cfg.version.name(),
+            sim::edges::SCENES.start(),
+            sim::edges::SCENES.end(),
+            metres(cfg.small_recognition_m),
+            cfg.visibility_m,
+        );
+        println!(
+            "(a) small targets recognised against success\n{:<12} {:>16} {:>10} {:>8} {:>9} {:>10} {:>24} {:>8} {:>7} {:>24}",
+            "room",
+            "small (recog.)",
+            "pairs",
+            "ray m",
+            "centre m",
+            "success m",
+            "not visible (d/fov/los)",
+            "actions",
+            "starts",
+            "max success m by kind"
+        );
+        for r in rooms {
+            let a = &r.recognition;
+            let kinds: Vec<String> = r
+                .recognition_by_kind
+                .iter()
+                .map(|(kind, k)| match kind {
+                    SmallKind::Surface => format!("s {:.3}", k.max_success_m),
+                    SmallKind::WallFace => format!("w {:.3}", k.max_success_m),
+                    SmallKind::WallOverFurniture => format!("wf {:.3}", k.max_success_m),
+                })
+                .collect();
+            println!(
+                "{:<12} {:>16} {:>10} {:>8.3} {:>9.3} {:>10.3} {:>24} {:>8} {:>7} {:>24}",
+                r.room.slug(),
+                format!("{} ({})", a.objects, a.recognised_objects),
+                a.recognised_pairs,
+                a.max_ray_m,
+                a.max_centre_m,
+                a.max_success_m,
+                format!(
+                    "{:.1}% ({}/{}/{})",
+                    100.0 * a.not_visible_share(),
+                    a.not_visible_beyond_success,
+                    a.not_visible_outside_fov,
+                    a.not_visible_occluded
+                ),
+                a.max_actions_to_success,
+                a.recognised_at_starts,
+                kinds.join(" "),
+            );
+        }
+        println!(
+            "\n(b) rays meeting a wall object they do not recognise, against the same pose without it\n{:<12} {:>12} {:>38} {:>10} {:>50}",
+            "room",
+            "bare faces",
+            "on a wall face: rays/slot/det (>noise)",
+            "max diff",
+            "over furniture: rays/slot/det (objects, novel) to m"
+        );
+        for r in rooms {
+            let (w, f) = (&r.wall_face_beyond, &r.wall_over_furniture_beyond);
+            println!(
+                "{:<12} {:>12} {:>38} {:>10.3} {:>50}",
+                r.room.slug(),
+                r.bare_face_rays_beyond,
+                format!(
+                    "{} / {} / {} ({})",
+                    w.rays, w.slot_differs, w.detector_differs, w.detector_differs_beyond_noise
+                ),
+                w.max_score_difference.max(f.max_score_difference),
+                format!(
+                    "{} / {} / {} ({}, {}) {:.2}",
+                    f.rays,
+                    f.slot_differs,
+                    f.detector_differs,
+                    f.objects_told_apart,
+                    f.novel_told_apart,
+                    f.max_slot_differs_m
+                ),
+            );
+        }
+        let checks: Vec<String> = rooms
+            .iter()
+            .filter(|r| !r.checks.all_zero())
+            .map(|r| format!("{}: {:?}", r.room.slug(), r.checks))
+            .collect();
+        if checks.is_empty() {
+            println!(
+                "\nchecks: every ray matches the world's records, every slot and detector reading is explained ({} rays)\n",
+                rooms.iter().map(|r| r.checks.rays).sum::<usize>()
+            );
+        } else {
+            println!("\nCHECKS FAILED: {}\n", checks.join("; "));
+        }
+    }
+    println!(
+        "(small: target instances on a surface or a wall, (recognised from some pose); pairs: (pose, instance) recognised by a ray;\n ray m: largest hit distance of a recognising ray (what recognition measures); centre m: eye to the instance's cell centre;\n success m: eye to its anchor, as the success check measures (s surface, w wall face, wf wall over furniture);\n not visible: share of pairs whose category is not visible, by reason: beyond the success distance / outside the field of view / line of sight;\n actions: most actions from a recognising pose to seeing the category; starts: pairs at episode-start distance (the world's minimum);\n bare faces: rays on a bare wall face beyond the small range; slot/det: rays whose slot / noiseless detector readings differ without the object,\n (>noise): of those, a score differs by more than the env's ±0.02 noise can hide; max diff: largest such score difference;\n objects: wall objects told apart, novel: of them the room's novel targets; to m: farthest ray whose slot tells one apart)"
     );
     Ok(())
 }

@@ -1,4 +1,4 @@
-//! Integration tests of the simulator: CLI, generator, knowledge graph, priors, rendering, scene files, word vectors, world compilation.
+//! Integration tests of the simulator: CLI, the world's edges, generator, knowledge graph, priors, rendering, scene files, word vectors, world compilation.
 //!
 //! One test binary for the crate's integration tests (each file below is a module):
 //! the suite builds and links one release binary instead of one per file, and the
@@ -9,6 +9,7 @@
 
 mod anchor;
 mod cli;
+mod edges;
 mod generator;
 mod graph;
 mod priors;
