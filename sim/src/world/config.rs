@@ -19,7 +19,7 @@ pub enum WorldVersion {
     /// Limited recognition range, per-world-seed appearances, minimum start distance.
     V2,
     /// The positive control: v2's looks and starts, a detector for every target
-    /// category, small objects recognised only within the success distance, every
+    /// category, small objects recognised only about as far as the success distance, every
     /// small target beside one furniture anchor, and names that carry nothing.
     Anchor,
     /// The anchor world with the spread kitchen (calibration round 3): no counters,
@@ -124,7 +124,10 @@ pub const V2_MIN_START_ACTIONS: MinStartActions = MinStartActions {
 };
 
 /// The anchor world's recognition range of small objects, metres: the success
-/// distance, so a small target cannot be recognised before success is possible.
+/// distance. Recognition measures to where a ray meets the object and success to its
+/// cell centre, so a small target is recognised up to 1.12 m away (a wall target above
+/// furniture 1.23 m), a few actions before success is possible (docs/WORLD.md, The
+/// world's edges).
 pub const ANCHOR_SMALL_RECOGNITION_M: f32 = 1.0;
 
 /// How a scene is turned into a world: perception and success geometry.
