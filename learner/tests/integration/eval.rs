@@ -423,7 +423,7 @@ fn episode_lists_are_fixed_by_their_seeds_and_start_out_of_sight() {
                 .filter(|&i| {
                     setting
                         .objects
-                        .categories(RoomType::Kitchen)
+                        .categories(EnvConfig::default().world.layout, RoomType::Kitchen)
                         .iter()
                         .any(|c| !scenes.world(i).unwrap().start_states(*c).is_empty())
                 })
@@ -439,7 +439,7 @@ fn episode_lists_are_fixed_by_their_seeds_and_start_out_of_sight() {
                 assert!(
                     setting
                         .objects
-                        .categories(RoomType::Kitchen)
+                        .categories(EnvConfig::default().world.layout, RoomType::Kitchen)
                         .contains(&spec.target)
                 );
                 let world = scenes.world(spec.scene_index).unwrap();
