@@ -142,8 +142,9 @@ fn config_differences(a: &RunConfig, b: &RunConfig) -> Vec<String> {
 
 /// Checks that `report` reproduces `expected`: the same room, method, seed, Stop,
 /// frames trained and seeds, and for each of `report`'s settings the same episode
-/// records, in order. Returns the number of episodes compared; the error says what
-/// differs (the first differing record of each setting, and how many differ).
+/// records, in order, and the same start poses where both reports record them.
+/// Returns the number of episodes compared; the error says what differs (the first
+/// differing record or start pose of each setting, and how many differ).
 pub fn compare_records(report: &EvalReport, expected: &EvalReport) -> Result<usize, String> {
     let mut problems = Vec::new();
     let identity = |r: &EvalReport| {
@@ -193,6 +194,26 @@ pub fn compare_records(report: &EvalReport, expected: &EvalReport) -> Result<usi
                 result.records[first],
                 other.records[first]
             ));
+        }
+        // Start poses where both reports have them (eval.json written before they
+        // were recorded has none).
+        if let (Some(starts), Some(expected_starts)) = (&result.starts, &other.starts) {
+            let differing = starts
+                .iter()
+                .zip(expected_starts)
+                .filter(|(a, b)| a != b)
+                .count();
+            let first = starts.iter().zip(expected_starts).position(|(a, b)| a != b);
+            if let Some(first) = first {
+                problems.push(format!(
+                    "{}: {differing} of {} start poses differ, the first at episode {first}: \
+                     {}, expected {}",
+                    result.setting,
+                    starts.len(),
+                    starts[first],
+                    expected_starts[first]
+                ));
+            }
         }
         compared += result.records.len();
     }

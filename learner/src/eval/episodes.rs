@@ -246,6 +246,33 @@ pub struct EpisodeSpec {
     pub heading: u8,
 }
 
+impl EpisodeSpec {
+    /// Where the episode starts.
+    pub fn start(&self) -> StartPose {
+        StartPose {
+            cell: self.cell,
+            heading: self.heading,
+        }
+    }
+}
+
+/// An episode's start pose: its cell and heading, as eval.json records it for every
+/// episode (`runner::SettingResult::starts`), so that comparisons can check that two
+/// runs ran the same episodes (`reporting::comparisons::paired_episodes`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct StartPose {
+    pub cell: Cell,
+    /// `0..8` (0 = north, clockwise in 45-degree steps).
+    pub heading: u8,
+}
+
+impl std::fmt::Display for StartPose {
+    /// `(3, 7) heading 2`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} heading {}", self.cell, self.heading)
+    }
+}
+
 /// The compiled scenes of one (room type, scene split), shared by the settings that
 /// run in them (known and novel objects use the same scenes).
 #[derive(Clone, Debug)]

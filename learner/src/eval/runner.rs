@@ -13,7 +13,7 @@
 //! may round differently at another batch size, which can flip a rare sample.
 
 use super::EvalError;
-use super::episodes::{EpisodeSpec, EvalSetting, SceneSet};
+use super::episodes::{EpisodeSpec, EvalSetting, SceneSet, StartPose};
 use learning::model::{ModelInputs, ModelOutputs, Policy, Workspace};
 use learning::sampling::sample_action;
 use rand::SeedableRng;
@@ -182,7 +182,12 @@ impl EpisodeActor for PolicyActor<'_> {
 }
 
 /// What one setting measured. Rates are fractions in `[0, 1]`.
+///
+/// Saved with the episode records as columns (see [`stored`]); reports written as a
+/// list of records, and reports written before the start poses were recorded, still
+/// load.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(into = "stored::Setting", try_from = "stored::Setting")]
 pub struct SettingResult {
     pub setting: EvalSetting,
     /// N.
@@ -195,20 +200,47 @@ pub struct SettingResult {
     pub mean_length: f64,
     /// Mean L (shortest possible actions) over all episodes.
     pub mean_shortest: f64,
-    /// One record per episode, in the order of the episode list. Saved as columns
-    /// (see [`record_columns`]); reports written as a list of records still load.
-    #[serde(with = "record_columns")]
+    /// One record per episode, in the order of the episode list.
     pub records: Vec<EpisodeRecord>,
+    /// Each episode's start pose, `starts[i]` that of `records[i]`: every evaluation
+    /// records them ([`evaluate_with`]); `None` in reports written before eval.json
+    /// had them, and in results built from bare records ([`SettingResult::from_records`]).
+    pub starts: Option<Vec<StartPose>>,
 }
 
-/// The episode records of a report as columns: `success` a string of `0`/`1`, then
-/// one array per field. A report of 10,000 episodes takes ~0.2 MB instead of ~1.5 MB
-/// as a list of objects. Reading accepts both forms; columns of unequal length are
-/// an error naming the field.
-mod record_columns {
-    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+/// A setting result as eval.json stores it: the episode records as columns,
+/// `success` a string of `0`/`1`, then one array per field, and the start poses as
+/// `start_x` and `start_y` (the cell) and `start_heading` (a string of digits `0` to
+/// `7`, one per episode). A report of 10,000 episodes takes ~0.18 MB without the
+/// start poses (instead of ~1.5 MB as a list of objects), ~0.24 MB with them.
+/// Reading accepts a list of records too, and columns without the start poses
+/// (reports written before them); columns of unequal length, a start column without
+/// the other two, or a character that is not a digit of its range are an error
+/// naming the field.
+mod stored {
+    use super::super::episodes::{EvalSetting, StartPose};
+    use serde::{Deserialize, Serialize};
     use sim::catalog::Class;
     use sim::metrics::EpisodeRecord;
+    use sim::scene::Cell;
+
+    #[derive(Serialize, Deserialize)]
+    pub(super) struct Setting {
+        setting: EvalSetting,
+        episodes: usize,
+        success_rate: f64,
+        spl: f64,
+        mean_length: f64,
+        mean_shortest: f64,
+        records: Records,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    #[serde(untagged)]
+    enum Records {
+        Columns(Columns),
+        Rows(Vec<EpisodeRecord>),
+    }
 
     #[derive(Serialize, Deserialize)]
     struct Columns {
@@ -217,76 +249,153 @@ mod record_columns {
         shortest: Vec<u32>,
         target: Vec<Class>,
         scene_index: Vec<u32>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        start_x: Option<Vec<u16>>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        start_y: Option<Vec<u16>>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        start_heading: Option<String>,
     }
 
-    #[derive(Deserialize)]
-    #[serde(untagged)]
-    enum Stored {
-        Columns(Columns),
-        Rows(Vec<EpisodeRecord>),
+    /// `text`'s characters as digits below `radix`; an error names `field`, the first
+    /// character that is not one, and `what` it should be.
+    fn digits(field: &str, text: &str, radix: u32, what: &str) -> Result<Vec<u8>, String> {
+        text.chars()
+            .enumerate()
+            .map(|(i, c)| match c.to_digit(10) {
+                Some(d) if d < radix => Ok(d as u8),
+                _ => Err(format!("records.{field}[{i}] is '{c}', not {what}")),
+            })
+            .collect()
     }
 
-    pub fn serialize<S: Serializer>(records: &[EpisodeRecord], s: S) -> Result<S::Ok, S::Error> {
-        Columns {
-            success: records
-                .iter()
-                .map(|r| if r.success { '1' } else { '0' })
-                .collect(),
-            actions: records.iter().map(|r| r.actions).collect(),
-            shortest: records.iter().map(|r| r.shortest).collect(),
-            target: records.iter().map(|r| r.target).collect(),
-            scene_index: records.iter().map(|r| r.scene_index).collect(),
+    impl From<super::SettingResult> for Setting {
+        fn from(result: super::SettingResult) -> Setting {
+            let records = &result.records;
+            let starts = result.starts.as_deref();
+            let columns = Columns {
+                success: records
+                    .iter()
+                    .map(|r| if r.success { '1' } else { '0' })
+                    .collect(),
+                actions: records.iter().map(|r| r.actions).collect(),
+                shortest: records.iter().map(|r| r.shortest).collect(),
+                target: records.iter().map(|r| r.target).collect(),
+                scene_index: records.iter().map(|r| r.scene_index).collect(),
+                start_x: starts.map(|s| s.iter().map(|p| p.cell.x).collect()),
+                start_y: starts.map(|s| s.iter().map(|p| p.cell.y).collect()),
+                start_heading: starts.map(|s| {
+                    s.iter()
+                        .map(|p| char::from_digit(u32::from(p.heading), 10).unwrap_or('?'))
+                        .collect()
+                }),
+            };
+            Setting {
+                setting: result.setting,
+                episodes: result.episodes,
+                success_rate: result.success_rate,
+                spl: result.spl,
+                mean_length: result.mean_length,
+                mean_shortest: result.mean_shortest,
+                records: Records::Columns(columns),
+            }
         }
-        .serialize(s)
     }
 
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<EpisodeRecord>, D::Error> {
-        use serde::de::Error;
-        let columns = match Stored::deserialize(d)? {
-            Stored::Rows(records) => return Ok(records),
-            Stored::Columns(columns) => columns,
-        };
+    impl TryFrom<Setting> for super::SettingResult {
+        type Error = String;
+
+        fn try_from(stored: Setting) -> Result<super::SettingResult, String> {
+            let (records, starts) = match stored.records {
+                Records::Rows(records) => (records, None),
+                Records::Columns(columns) => from_columns(columns)?,
+            };
+            Ok(super::SettingResult {
+                setting: stored.setting,
+                episodes: stored.episodes,
+                success_rate: stored.success_rate,
+                spl: stored.spl,
+                mean_length: stored.mean_length,
+                mean_shortest: stored.mean_shortest,
+                records,
+                starts,
+            })
+        }
+    }
+
+    type Episodes = (Vec<EpisodeRecord>, Option<Vec<StartPose>>);
+
+    fn from_columns(columns: Columns) -> Result<Episodes, String> {
         let n = columns.success.len();
-        for (name, len) in [
+        let mut lengths = vec![
             ("actions", columns.actions.len()),
             ("shortest", columns.shortest.len()),
             ("target", columns.target.len()),
             ("scene_index", columns.scene_index.len()),
-        ] {
+        ];
+        let starts = match (&columns.start_x, &columns.start_y, &columns.start_heading) {
+            (None, None, None) => None,
+            (Some(x), Some(y), Some(heading)) => {
+                lengths.extend([
+                    ("start_x", x.len()),
+                    ("start_y", y.len()),
+                    ("start_heading", heading.len()),
+                ]);
+                Some((x, y, heading))
+            }
+            (x, y, heading) => {
+                let present = |name, there: bool| there.then_some(name);
+                let given: Vec<&str> = [
+                    present("start_x", x.is_some()),
+                    present("start_y", y.is_some()),
+                    present("start_heading", heading.is_some()),
+                ]
+                .into_iter()
+                .flatten()
+                .collect();
+                return Err(format!(
+                    "records has {} without the rest of start_x, start_y and start_heading",
+                    given.join(" and ")
+                ));
+            }
+        };
+        for (name, len) in lengths {
             if len != n {
-                return Err(D::Error::custom(format!(
+                return Err(format!(
                     "records.{name} has {len} entries, records.success has {n}"
-                )));
+                ));
             }
         }
-        columns
-            .success
-            .chars()
-            .enumerate()
-            .map(|(i, flag)| {
-                let success = match flag {
-                    '1' => true,
-                    '0' => false,
-                    other => {
-                        return Err(D::Error::custom(format!(
-                            "records.success[{i}] is '{other}', not 0 or 1"
-                        )));
-                    }
-                };
-                Ok(EpisodeRecord {
-                    success,
-                    actions: columns.actions[i],
-                    shortest: columns.shortest[i],
-                    target: columns.target[i],
-                    scene_index: columns.scene_index[i],
-                })
+        let successes = digits("success", &columns.success, 2, "0 or 1")?;
+        let records = (0..n)
+            .map(|i| EpisodeRecord {
+                success: successes[i] == 1,
+                actions: columns.actions[i],
+                shortest: columns.shortest[i],
+                target: columns.target[i],
+                scene_index: columns.scene_index[i],
             })
-            .collect()
+            .collect();
+        let starts = match starts {
+            None => None,
+            Some((x, y, heading)) => {
+                let headings = digits("start_heading", heading, 8, "a heading from 0 to 7")?;
+                Some(
+                    (0..n)
+                        .map(|i| StartPose {
+                            cell: Cell::new(x[i], y[i]),
+                            heading: headings[i],
+                        })
+                        .collect(),
+                )
+            }
+        };
+        Ok((records, starts))
     }
 }
 
 impl SettingResult {
-    /// The metrics of `records` (all zero for an empty list).
+    /// The metrics of `records` (all zero for an empty list), without start poses.
     pub fn from_records(setting: EvalSetting, records: Vec<EpisodeRecord>) -> SettingResult {
         let mean = |value: fn(&EpisodeRecord) -> u32| {
             if records.is_empty() {
@@ -303,6 +412,29 @@ impl SettingResult {
             mean_length: mean(|r| r.actions),
             mean_shortest: mean(|r| r.shortest),
             records,
+            starts: None,
+        }
+    }
+
+    /// [`SettingResult::from_records`] with each episode's start pose, `starts[i]`
+    /// that of `records[i]`.
+    ///
+    /// # Panics
+    /// When `starts` and `records` are not equally long (a caller's bug: both come
+    /// from one episode list).
+    pub fn from_records_at(
+        setting: EvalSetting,
+        records: Vec<EpisodeRecord>,
+        starts: Vec<StartPose>,
+    ) -> SettingResult {
+        assert_eq!(
+            starts.len(),
+            records.len(),
+            "one start pose per episode record"
+        );
+        SettingResult {
+            starts: Some(starts),
+            ..SettingResult::from_records(setting, records)
         }
     }
 }
@@ -440,5 +572,157 @@ pub fn evaluate_with<A: EpisodeActor + ?Sized>(
         .enumerate()
         .map(|(episode, record)| record.ok_or(EvalError::EpisodeUnfinished { episode }))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(SettingResult::from_records(setting, records))
+    let starts = specs.iter().map(EpisodeSpec::start).collect();
+    Ok(SettingResult::from_records_at(setting, records, starts))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::episodes::SceneSplit;
+    use sim::catalog::names;
+    use sim::env::ObjectSplit;
+    use sim::scene::Cell;
+
+    fn result(starts: bool) -> SettingResult {
+        let records = vec![
+            EpisodeRecord {
+                success: true,
+                actions: 7,
+                shortest: 5,
+                target: names::Mug,
+                scene_index: 26,
+            },
+            EpisodeRecord {
+                success: false,
+                actions: 100,
+                shortest: 12,
+                target: names::Apple,
+                scene_index: 27,
+            },
+        ];
+        let setting = EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel);
+        if starts {
+            let poses = vec![
+                StartPose {
+                    cell: Cell::new(3, 11),
+                    heading: 0,
+                },
+                StartPose {
+                    cell: Cell::new(14, 2),
+                    heading: 7,
+                },
+            ];
+            SettingResult::from_records_at(setting, records, poses)
+        } else {
+            SettingResult::from_records(setting, records)
+        }
+    }
+
+    fn load(value: &serde_json::Value) -> Result<SettingResult, String> {
+        serde_json::from_value(value.clone()).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn start_poses_are_saved_as_columns_and_reports_without_them_still_load() {
+        let with = result(true);
+        let text = serde_json::to_string(&with).unwrap();
+        for column in [
+            r#""success":"10""#,
+            r#""start_x":[3,14],"start_y":[11,2],"start_heading":"07""#,
+        ] {
+            assert!(text.contains(column), "{column} not in {text}");
+        }
+        assert_eq!(serde_json::from_str::<SettingResult>(&text).unwrap(), with);
+
+        // Written before the start poses (columns without them, or a list of
+        // records): the same records, no start poses.
+        let without = result(false);
+        let old = serde_json::to_string(&without).unwrap();
+        assert!(!old.contains("start_"), "{old}");
+        let loaded: SettingResult = serde_json::from_str(&old).unwrap();
+        assert_eq!(
+            (loaded.records.clone(), loaded.starts.clone()),
+            (with.records.clone(), None)
+        );
+        assert_eq!(loaded, without);
+        let mut rows: serde_json::Value = serde_json::from_str(&text).unwrap();
+        rows["records"] = serde_json::to_value(&with.records).unwrap();
+        assert_eq!(load(&rows).unwrap(), without);
+    }
+
+    #[test]
+    fn every_evaluated_episode_records_its_start_pose() {
+        // The random policy on 3 episodes in each unseen kitchen: the records carry
+        // their specs' start poses, in the episode list's order.
+        let config = EnvConfig::default();
+        let setting = EvalSetting::new(SceneSplit::Unseen, ObjectSplit::Novel);
+        let scenes = SceneSet::generate(
+            sim::RoomType::Kitchen,
+            setting.scenes,
+            sim::generator::DEFAULT_WORLD_SEED,
+            &config.world,
+        )
+        .unwrap();
+        let specs = super::super::episodes::draw_episode_specs(
+            &scenes,
+            setting.objects,
+            setting.starts,
+            3,
+            7,
+        )
+        .unwrap();
+        let random = Policy::random(config.num_actions());
+        let result = evaluate(
+            &random,
+            &[],
+            &scenes,
+            setting,
+            &specs,
+            &config,
+            &EvalOptions::default(),
+        )
+        .unwrap();
+        let starts: Vec<StartPose> = specs.iter().map(EpisodeSpec::start).collect();
+        assert_eq!(result.starts.as_deref(), Some(&starts[..]));
+        assert_eq!(result.records.len(), specs.len());
+    }
+
+    #[test]
+    fn broken_start_columns_are_named() {
+        let good: serde_json::Value = serde_json::to_value(result(true)).unwrap();
+        let broken = |change: &dyn Fn(&mut serde_json::Value)| {
+            let mut value = good.clone();
+            change(&mut value["records"]);
+            load(&value).unwrap_err()
+        };
+        for (change, problem) in [
+            (
+                &(|r: &mut serde_json::Value| r["start_heading"] = "0".into())
+                    as &dyn Fn(&mut serde_json::Value),
+                "records.start_heading has 1 entries, records.success has 2",
+            ),
+            (
+                &|r: &mut serde_json::Value| r["start_x"] = serde_json::json!([3, 14, 1]),
+                "records.start_x has 3 entries",
+            ),
+            (
+                &|r: &mut serde_json::Value| r["start_heading"] = "08".into(),
+                "records.start_heading[1] is '8', not a heading from 0 to 7",
+            ),
+            (
+                &|r: &mut serde_json::Value| {
+                    r.as_object_mut().unwrap().remove("start_y");
+                },
+                "records has start_x and start_heading without the rest",
+            ),
+            (
+                &|r: &mut serde_json::Value| r["success"] = "1x".into(),
+                "records.success[1] is 'x', not 0 or 1",
+            ),
+        ] {
+            let error = broken(change);
+            assert!(error.contains(problem), "{problem:?} not in {error:?}");
+        }
+    }
 }

@@ -6,14 +6,16 @@
 //! Every comparison pairs methods on identical episodes, and checks it first
 //! ([`paired_episodes`]): two runs are compared only when their reports were drawn
 //! from the same episode list (room, eval seed, world seed, world definition, scene
-//! files) and agree on every episode's scene, target and shortest path length L, in
-//! order. eval.json does not record an episode's start pose; with the same list
-//! parameters the start poses are the same draws, and L (the start's distance to the
-//! target) is the per-episode trace of the start pose the records keep. Runs that
-//! differ are an error naming them, not a silently mispaired row.
+//! files) and agree on every episode's (scene, target, start pose), in order. Reports
+//! written before eval.json recorded the start poses are checked by (scene, target,
+//! shortest path length L) instead: with the same list parameters the start poses
+//! are the same draws, and L (the start's distance to the target) is the per-episode
+//! trace of the start that those records keep. Runs that differ are an error naming
+//! both and the first differing episode, not a silently mispaired row.
 
 use super::inference::{Comparison, PairedComparison, Permutation, SeedEpisodes};
 use super::results::{RunRecord, setting_stats, stats_text};
+use crate::eval::episodes::StartPose;
 use crate::eval::{
     EvalReport, EvalSetting, SceneSplit, SettingResult, canonical_method, is_table_method,
 };
@@ -86,26 +88,45 @@ pub(super) fn selected<'a>(runs: &[&'a RunRecord]) -> Vec<Evaluated<'a>> {
 /// Checks that every evaluation of `evaluated` that has `setting` ran the same
 /// episodes as the first one: the same episode list parameters (room, eval seed,
 /// world seed, world definition, scene files) and, episode by episode in order, the
-/// same scene, target and shortest path length. Returns the episodes' scenes (the
-/// clusters of the scene-clustered bootstrap), `None` when no evaluation has the
-/// setting, and an error naming the first two runs that differ and how.
+/// same scene, target and start pose (cell and heading). Where either of two reports
+/// predates the start poses (`SettingResult::starts` is `None`: every eval.json
+/// written before they were recorded), that pair is checked by scene, target and
+/// shortest path length L instead, and an error says so. An evaluation with start
+/// poses is also checked against the first one that has them, so reports that have
+/// them are compared by start pose with each other even when the first report has
+/// none. Returns the episodes' scenes (the clusters of the scene-clustered
+/// bootstrap), `None` when no evaluation has the setting, and an error naming the two
+/// runs that differ and their first differing episode.
 pub(super) fn paired_episodes(
     evaluated: &[Evaluated],
     setting: EvalSetting,
 ) -> Result<Option<Vec<u32>>> {
-    let mut with_setting = evaluated
+    let with_setting: Vec<(&Evaluated, &SettingResult)> = evaluated
         .iter()
-        .filter_map(|e| e.report.setting(setting).map(|result| (e, result)));
-    let Some((first, reference)) = with_setting.next() else {
+        .filter_map(|e| e.report.setting(setting).map(|result| (e, result)))
+        .collect();
+    let Some(&(_, reference)) = with_setting.first() else {
         return Ok(None);
     };
-    for (other, result) in with_setting {
-        if let Some(difference) = episode_difference((first, reference), (other, result)) {
-            bail!(
-                "refusing to compare {} with {} on {setting}: they were not evaluated on                  the same episodes ({difference}); evaluate both with the same protocol                  (`learner eval` with the same --eval-seed, --episodes, world and scenes)",
-                first.name(),
-                other.name()
-            );
+    let first_posed = with_setting.iter().position(|(_, r)| r.starts.is_some());
+    for (i, &other) in with_setting.iter().enumerate().skip(1) {
+        let mut against = vec![0];
+        if let Some(posed) = first_posed.filter(|&p| p != 0 && p != i)
+            && other.1.starts.is_some()
+        {
+            against.push(posed);
+        }
+        for j in against {
+            let first = with_setting[j];
+            if let Some(difference) = episode_difference(first, other) {
+                bail!(
+                    "refusing to compare {} with {} on {setting}: they were not evaluated on \
+                     the same episodes ({difference}); evaluate both with the same protocol \
+                     (`learner eval` with the same --eval-seed, --episodes, world and scenes)",
+                    first.0.name(),
+                    other.0.name()
+                );
+            }
         }
     }
     Ok(Some(
@@ -113,7 +134,9 @@ pub(super) fn paired_episodes(
     ))
 }
 
-/// How the episodes of `a` and `b` differ, if they do.
+/// How the episodes of `a` and `b` differ, if they do: their list parameters, their
+/// count, or the first episode whose scene, target and start pose differ (scene,
+/// target and L where either report has no start poses).
 fn episode_difference(
     (a, ra): (&Evaluated, &SettingResult),
     (b, rb): (&Evaluated, &SettingResult),
@@ -155,16 +178,47 @@ fn episode_difference(
             rb.records.len()
         ));
     }
+    let records = ra.records.iter().zip(&rb.records);
+    if let (Some(sa), Some(sb)) = (&ra.starts, &rb.starts) {
+        let identity = |(r, s): (&EpisodeRecord, &StartPose)| (r.scene_index, r.target, *s);
+        return records
+            .zip(sa.iter().zip(sb))
+            .map(|((p, q), (s, t))| (identity((p, s)), identity((q, t))))
+            .position(|(p, q)| p != q)
+            .map(|i| {
+                let (p, q) = (&ra.records[i], &rb.records[i]);
+                format!(
+                    "episode {i}: scene {}, target {}, start {} against scene {}, target {}, \
+                     start {}",
+                    p.scene_index, p.target, sa[i], q.scene_index, q.target, sb[i]
+                )
+            });
+    }
+    // Reports written before eval.json recorded start poses: L, the start's distance
+    // to the target, is the per-episode trace of the start they keep.
     let identity = |r: &EpisodeRecord| (r.scene_index, r.target, r.shortest);
-    ra.records
+    let without: Vec<String> = [(a, ra), (b, rb)]
         .iter()
-        .zip(&rb.records)
-        .position(|(p, q)| identity(p) != identity(q))
+        .filter(|(_, r)| r.starts.is_none())
+        .map(|(e, _)| e.name())
+        .collect();
+    records
+        .map(|(p, q)| (identity(p), identity(q)))
+        .position(|(p, q)| p != q)
         .map(|i| {
             let (p, q) = (&ra.records[i], &rb.records[i]);
             format!(
-                "episode {i}: scene {}, target {}, L {} against scene {}, target {}, L {}",
-                p.scene_index, p.target, p.shortest, q.scene_index, q.target, q.shortest
+                "episode {i}, checked by scene, target and shortest path length L because \
+                 {} {} no start poses: scene {}, target {}, L {} against scene {}, \
+                 target {}, L {}",
+                without.join(" and "),
+                if without.len() == 1 { "has" } else { "have" },
+                p.scene_index,
+                p.target,
+                p.shortest,
+                q.scene_index,
+                q.target,
+                q.shortest
             )
         })
 }
@@ -445,7 +499,19 @@ pub fn novel_target_table(runs: &[RunRecord]) -> String {
                     .join(" | "),
                 "---|".repeat(methods.len())
             );
-            for target in room.test_categories() {
+            // The novel categories of the runs' world layout (the spread bathroom's
+            // differ from the paper's), in order, each once.
+            let mut targets: Vec<sim::catalog::Class> = Vec::new();
+            for (_, runs) in &methods {
+                for run in runs {
+                    for &target in run.config.world.layout.test_categories(room) {
+                        if !targets.contains(&target) {
+                            targets.push(target);
+                        }
+                    }
+                }
+            }
+            for target in &targets {
                 let cells: Vec<String> = methods
                     .iter()
                     .map(|(_, runs)| {
@@ -490,33 +556,44 @@ mod tests {
     use super::*;
     use sim::catalog::names;
 
-    /// GCN and A3C-scores, two seeds each, A3C-scores seed 2 with `flags` and its
-    /// report changed by `change`; the claim table's result.
-    fn claim_with(flags: &[&str], change: impl Fn(&mut EvalReport)) -> Result<String> {
+    /// GCN and A3C-scores, two seeds each (written in that order), every report
+    /// changed by `every` and A3C-scores seed 2's then by `change`, A3C-scores seed 2
+    /// with `flags`; the claim table's result.
+    fn claim_with_all(
+        flags: &[&str],
+        every: &dyn Fn(&str, &mut EvalReport),
+        change: impl Fn(&mut EvalReport),
+    ) -> Result<String> {
         let tmp = temp_dir("comparisons-pairing");
         let results = tmp.path();
         for seed in [1u64, 2] {
             let seed_text = seed.to_string();
+            let name = format!("kitchen-gcn-s{seed}");
+            let mut gcn = report("GCN", Some(seed), 3);
+            every(&name, &mut gcn);
             write_run(
                 results,
-                &format!("kitchen-gcn-s{seed}"),
+                &name,
                 &["--model", "gcn", "--seed", &seed_text],
-                Some(&report("GCN", Some(seed), 3)),
+                Some(&gcn),
             );
+            let name = format!("kitchen-a3c-scores-s{seed}");
             let mut scores = report("A3C-scores", Some(seed), 1);
+            every(&name, &mut scores);
             let mut all_flags = vec!["--model", "a3c-scores", "--seed", &seed_text];
             if seed == 2 {
                 change(&mut scores);
                 all_flags.extend_from_slice(flags);
             }
-            write_run(
-                results,
-                &format!("kitchen-a3c-scores-s{seed}"),
-                &all_flags,
-                Some(&scores),
-            );
+            write_run(results, &name, &all_flags, Some(&scores));
         }
         claim_table(&read_runs(results).unwrap())
+    }
+
+    /// [`claim_with_all`] with the fixture's reports, which have no start poses (as
+    /// eval.json written before they were recorded).
+    fn claim_with(flags: &[&str], change: impl Fn(&mut EvalReport)) -> Result<String> {
+        claim_with_all(flags, &|_, _| {}, change)
     }
 
     fn each_record(report: &mut EvalReport, change: impl Fn(usize, &mut EpisodeRecord)) {
@@ -525,7 +602,31 @@ mod tests {
             for (i, record) in records.iter_mut().enumerate() {
                 change(i, record);
             }
+            let starts = setting.starts.clone();
             *setting = SettingResult::from_records(setting.setting, records);
+            setting.starts = starts;
+        }
+    }
+
+    /// Gives every setting of `report` start poses: episode `i` starts at cell
+    /// `(i, 1)` facing north.
+    fn with_starts(report: &mut EvalReport) {
+        for setting in &mut report.settings {
+            let starts = (0..setting.records.len())
+                .map(|i| StartPose {
+                    cell: sim::scene::Cell::new(i as u16, 1),
+                    heading: 0,
+                })
+                .collect();
+            *setting =
+                SettingResult::from_records_at(setting.setting, setting.records.clone(), starts);
+        }
+    }
+
+    /// Turns episode `i`'s start in every setting of `report` to heading 3.
+    fn turn_start(report: &mut EvalReport, i: usize) {
+        for setting in &mut report.settings {
+            setting.starts.as_mut().unwrap()[i].heading = 3;
         }
     }
 
@@ -558,7 +659,11 @@ mod tests {
             "different world definitions in their config.json",
         );
         // Same parameters, but one episode's target differs, or its start (its
-        // shortest path length L), or its scene, or an episode is missing.
+        // shortest path length L: these reports have no start poses), or its scene,
+        // or an episode is missing.
+        let by_length = "checked by scene, target and shortest path length L because \
+                         kitchen-gcn-s1 (eval.json) and kitchen-a3c-scores-s2 (eval.json) \
+                         have no start poses: ";
         refused(
             &[],
             &|r: &mut EvalReport| {
@@ -568,17 +673,23 @@ mod tests {
                     }
                 })
             },
-            "episode 2: scene 26, target Mug, L 5 against scene 26, target Apple, L 5",
+            &format!(
+                "episode 2, {by_length}scene 26, target Mug, L 5 against scene 26, target \
+                 Apple, L 5"
+            ),
         );
         refused(
             &[],
             &|r: &mut EvalReport| each_record(r, |i, e| e.shortest += u32::from(i == 3)),
-            "episode 3: scene 26, target Mug, L 5 against scene 26, target Mug, L 6",
+            &format!(
+                "episode 3, {by_length}scene 26, target Mug, L 5 against scene 26, target \
+                 Mug, L 6"
+            ),
         );
         refused(
             &[],
             &|r: &mut EvalReport| each_record(r, |i, e| e.scene_index += u32::from(i == 0)),
-            "episode 0: scene 26, target Mug, L 5 against scene 27",
+            &format!("episode 0, {by_length}scene 26, target Mug, L 5 against scene 27"),
         );
         refused(
             &[],
@@ -590,5 +701,110 @@ mod tests {
             },
             "4 episodes against 3",
         );
+    }
+
+    #[test]
+    fn runs_with_start_poses_are_paired_by_them() {
+        // Every report records the same start poses: paired, the same table as
+        // without them.
+        let every = |_: &str, r: &mut EvalReport| with_starts(r);
+        let paired = claim_with_all(&[], &every, |_| {}).unwrap();
+        assert_eq!(paired, claim_with(&[], |_| {}).unwrap());
+        // One start pose differs (L does not: the fallback would not see it).
+        let error = claim_with_all(&[], &every, |r| turn_start(r, 1))
+            .unwrap_err()
+            .to_string();
+        let needle = "refusing to compare kitchen-gcn-s1 (eval.json) with \
+                      kitchen-a3c-scores-s2 (eval.json) on unseen-novel: they were not \
+                      evaluated on the same episodes (episode 1: scene 26, target Mug, start \
+                      (1, 1) heading 0 against scene 26, target Mug, start (1, 1) heading 3); \
+                      evaluate both";
+        assert!(error.contains(needle), "{needle:?} not in {error:?}");
+        // So does a target, with the start poses equal.
+        let error = claim_with_all(&[], &every, |r| {
+            each_record(r, |i, e| {
+                if i == 0 {
+                    e.target = names::Apple;
+                }
+            })
+        })
+        .unwrap_err()
+        .to_string();
+        let needle = "(episode 0: scene 26, target Mug, start (0, 1) heading 0 against scene \
+                      26, target Apple, start (0, 1) heading 0)";
+        assert!(error.contains(needle), "{needle:?} not in {error:?}");
+    }
+
+    #[test]
+    fn reports_without_start_poses_fall_back_to_the_shortest_path_length() {
+        // The first report (GCN seed 1) predates the start poses, the others have
+        // them. Against it the check is by L, which a turned start does not change;
+        // the reports with start poses are checked against the first of them (GCN
+        // seed 2) by start pose, which refuses the turned one.
+        let every = |name: &str, r: &mut EvalReport| {
+            if name != "kitchen-gcn-s1" {
+                with_starts(r);
+            }
+        };
+        assert_eq!(
+            claim_with_all(&[], &every, |_| {}).unwrap(),
+            claim_with(&[], |_| {}).unwrap()
+        );
+        let error = claim_with_all(&[], &every, |r| turn_start(r, 2))
+            .unwrap_err()
+            .to_string();
+        let needle = "refusing to compare kitchen-gcn-s2 (eval.json) with \
+                      kitchen-a3c-scores-s2 (eval.json) on unseen-novel: they were not \
+                      evaluated on the same episodes (episode 2: scene 26, target Mug, start \
+                      (2, 1) heading 0 against scene 26, target Mug, start (2, 1) heading 3)";
+        assert!(error.contains(needle), "{needle:?} not in {error:?}");
+        // A report with start poses against one without: by L, naming the one without.
+        let error = claim_with_all(&[], &every, |r| {
+            each_record(r, |i, e| e.shortest += u32::from(i == 1))
+        })
+        .unwrap_err()
+        .to_string();
+        let needle = "refusing to compare kitchen-gcn-s1 (eval.json) with \
+                      kitchen-a3c-scores-s2 (eval.json) on unseen-novel: they were not \
+                      evaluated on the same episodes (episode 1, checked by scene, target \
+                      and shortest path length L because kitchen-gcn-s1 (eval.json) has no \
+                      start poses: scene 26, target Mug, L 5 against scene 26, target Mug, \
+                      L 6)";
+        assert!(error.contains(needle), "{needle:?} not in {error:?}");
+    }
+
+    #[test]
+    fn the_novel_targets_are_the_world_layouts() {
+        // The spread bathroom's novel categories are not the paper's bathroom ones.
+        let tmp = temp_dir("comparisons-novel-targets");
+        let results = tmp.path();
+        let mut bathroom = report("GCN", Some(1), 2);
+        bathroom.room = RoomType::Bathroom;
+        write_run(
+            results,
+            "bathroom-gcn-s1",
+            &[
+                "--model",
+                "gcn",
+                "--room",
+                "bathroom",
+                "--world",
+                "anchor-spread-bathroom",
+            ],
+            Some(&bathroom),
+        );
+        let runs = read_runs(results).unwrap();
+        let table = novel_target_table(&runs);
+        let layout = sim::priors::PlacementLayout::SpreadBathroom;
+        let rows: Vec<String> = layout
+            .test_categories(RoomType::Bathroom)
+            .iter()
+            .map(|c| format!("| {c} |"))
+            .collect();
+        assert!(layout.test_categories(RoomType::Bathroom) != RoomType::Bathroom.test_categories());
+        for row in &rows {
+            assert!(table.contains(row.as_str()), "{row} not in {table}");
+        }
+        assert_eq!(table.matches("\n| ").count(), rows.len() + 1, "{table}");
     }
 }

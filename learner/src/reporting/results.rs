@@ -478,10 +478,16 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
          it: 2/252 = 0.008 for 5 vs 5 seeds, 2/20 = 0.1 for 3 vs 3. Methods are paired \
          on identical episodes: the compared runs' eval.json must come from the same \
          episode list (room, eval seed, world seed, world definition, scenes) and agree \
-         on every episode's scene, target and shortest path length L (eval.json records \
-         no start pose; L, the start's distance to the target, stands for it), or \
-         `learner results` stops with an error naming the runs. The verdict reads the \
-         scene-clustered interval: a difference is shown when it excludes zero.\n\n",
+         on every episode's scene, target and start pose (cell and heading), or \
+         `learner results` stops with an error naming both runs and the first episode \
+         that differs; where either report was written before eval.json recorded start \
+         poses, the check is by scene, target and shortest path length L instead (L, \
+         the start's distance to the target, is what those records keep of the start).",
+    );
+    out.push_str(&start_pose_note(&runs));
+    out.push_str(
+        " The verdict reads the scene-clustered interval: a difference is shown when it \
+         excludes zero.\n\n",
     );
     out.push_str(&super::comparisons::claim_table(&runs)?);
     out.push('\n');
@@ -603,6 +609,32 @@ pub fn results_command(args: &ResultsArgs) -> Result<()> {
         .with_context(|| format!("cannot write {}", args.out.display()))?;
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// Which pairing check the comparisons of `runs` got, after a space: how many
+/// evaluated runs' eval.json record every episode's start pose (nothing without
+/// evaluated runs).
+fn start_pose_note(runs: &[RunRecord]) -> String {
+    let reports: Vec<&EvalReport> = runs.iter().filter_map(|r| r.report.as_ref()).collect();
+    let posed = reports
+        .iter()
+        .filter(|r| r.settings.iter().all(|s| s.starts.is_some()))
+        .count();
+    if reports.is_empty() {
+        String::new()
+    } else if posed == reports.len() {
+        " Every eval.json here records its start poses.".to_string()
+    } else if posed == 0 {
+        " No eval.json here records start poses (all were written before), so every pairing \
+         here is checked by scene, target and L."
+            .to_string()
+    } else {
+        format!(
+            " {posed} of {} runs' eval.json record start poses; a pair with one that does not \
+             is checked by scene, target and L.",
+            reports.len()
+        )
+    }
 }
 
 #[cfg(test)]
