@@ -2,7 +2,8 @@
 //! 3,200-frame budget, 12 evaluation episodes): it trains, selects a checkpoint on
 //! validation, evaluates, draws the curves and an episode, writes RESULTS.md; run
 //! again it skips the finished run; with the evaluation removed it resumes the run
-//! from its checkpoint and evaluates it again.
+//! from its checkpoint and evaluates it again; with the run's weights exported,
+//! `--from-weights` re-evaluates them and finds its records again.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -126,6 +127,36 @@ fn the_protocol_script_trains_evaluates_reports_and_resumes() {
     assert!(third.status.success(), "{log}");
     assert!(log.contains("[resume] bathroom-gcn-s1"), "{log}");
     assert!(run.join("eval.json").is_file(), "{log}");
+
+    // --from-weights: without weights files it says so; with the run's selected
+    // checkpoint exported, it re-evaluates it, finds the committed records again,
+    // and regenerates RESULTS.md.
+    let none = reproduce(root.path(), &["--from-weights"]);
+    assert_eq!(none.status.code(), Some(2), "{}", text(&none));
+    assert!(
+        text(&none).contains("no weights files in"),
+        "{}",
+        text(&none)
+    );
+    let weights = results.join("weights/bathroom-gcn-s1.safetensors");
+    let export = Command::new(&binaries().learner)
+        .args(["export-weights", "--run-dir"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&weights)
+        .output()
+        .unwrap();
+    assert!(export.status.success(), "{}", text(&export));
+    std::fs::remove_file(root.path().join("RESULTS.md")).unwrap();
+    let from_weights = reproduce(root.path(), &["--from-weights"]);
+    let log = text(&from_weights);
+    assert!(from_weights.status.success(), "{log}");
+    assert!(log.contains("[same]    bathroom-gcn-s1"), "{log}");
+    assert!(
+        log.contains("1 of 1 reproduced their committed records exactly, 0 differ, 0 failed"),
+        "{log}"
+    );
+    assert!(root.path().join("RESULTS.md").is_file(), "{log}");
 }
 
 #[test]
