@@ -21,6 +21,7 @@
 //!   shortest-path distances).
 //! - [`env`]: the episode state machine: reset, step, rewards, observations.
 //! - [`metrics`]: success rate and SPL.
+//! - [`protocol`]: the evaluation's fixed episode lists and per-episode seeds.
 //! - [`wordvec`]: fastText / GloVe text loaders and the shipped 50-d vectors.
 //! - [`graph`]: the knowledge graph: mining, Visual Genome loader, normalisation,
 //!   ablations.
@@ -39,6 +40,7 @@ pub mod graph;
 pub mod metrics;
 pub mod priors;
 pub mod probe;
+pub mod protocol;
 pub mod render;
 pub mod scene;
 pub mod scene_library;

@@ -1,7 +1,7 @@
 //! Top-down PNG pictures: a scene with its furniture, wall and small objects, an
 //! agent pose with its field of view, a trajectory and the target's instances
-//! ([`render_scene_png`]); and the knowledge graph as a circle layout
-//! ([`render_graph_png`]).
+//! ([`render_scene_png`], or in memory with [`render_scene_rgb`]); and the knowledge
+//! graph as a circle layout ([`render_graph_png`]).
 //!
 //! Pictures are for people: debugging the generator and the priors, looking at
 //! what an agent did in an episode, and showing the graph. They are drawn with
@@ -245,6 +245,25 @@ pub fn render_scene_png(picture: &ScenePicture, out: &Path) -> Result<(), Render
     };
     draw_scene(&canvas, picture, &layout).map_err(draw_error)?;
     canvas.present().map_err(|e| draw_error(e.to_string()))
+}
+
+/// Draws `picture` in memory instead of a file: `(rgb, width, height)`, `rgb` row-major
+/// `[height][width][3]` bytes, the pixels [`render_scene_png`] would write (the Python
+/// environment's `render()` returns them as an array).
+pub fn render_scene_rgb(picture: &ScenePicture) -> Result<(Vec<u8>, u32, u32), RenderError> {
+    let layout = SceneLayout::new(picture)?;
+    let (width, height) = layout.image_size;
+    let mut rgb = vec![0u8; width as usize * height as usize * 3];
+    {
+        let canvas = BitMapBackend::with_buffer(&mut rgb, layout.image_size).into_drawing_area();
+        let draw_error = |message: String| RenderError::Draw {
+            path: PathBuf::from("(memory)"),
+            message,
+        };
+        draw_scene(&canvas, picture, &layout).map_err(draw_error)?;
+        canvas.present().map_err(|e| draw_error(e.to_string()))?;
+    }
+    Ok((rgb, width, height))
 }
 
 /// Draws the knowledge graph: `node_names[i]` on a circle in the given order
