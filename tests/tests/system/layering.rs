@@ -8,7 +8,8 @@
 //! ```
 //!
 //! `learning` (the math) builds without the simulator, iceoryx2, clap or anyhow;
-//! `sim` depends on no other workspace crate; the actor never depends on the learner.
+//! `sim` depends on no other workspace crate; the actor never depends on the learner;
+//! the Python binding (`sim/python`) uses `sim` and `learning` only.
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -63,6 +64,17 @@ fn the_simulator_depends_on_no_other_workspace_crate() {
         "sim",
         &[
             "learning", "runtime", "remote", "actor", "learner", "iceoryx2", "zenoh",
+        ],
+    );
+}
+
+#[test]
+fn the_python_binding_builds_on_the_simulator_and_the_math_alone() {
+    // sim/python: no processes, IPC or network in a Python extension module.
+    assert_none_of(
+        "sim/python",
+        &[
+            "runtime", "remote", "actor", "learner", "iceoryx2", "zenoh", "clap", "anyhow",
         ],
     );
 }
