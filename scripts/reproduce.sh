@@ -261,7 +261,7 @@ from_weights() {
     done
     local appendix=()
     if [[ "$RESULTS" == results ]]; then
-        for dir in results/anchor results/v1; do
+        for dir in results/anchor-spread results/anchor-spread-bathroom results/anchor results/v1; do
             if [[ -d "$dir/runs" ]]; then appendix+=(--appendix "$dir"); fi
         done
     fi
@@ -546,11 +546,12 @@ pictures() {
 for room in $(split "$NO_STOP_ROOMS"); do pictures "$RUNS/$room-gcn-s1" "$room"; done
 for room in $(split "$STOP_ROOMS"); do pictures "$RUNS/$room-gcn-stop-s1" "$room-stop"; done
 
-# The repository's RESULTS.md keeps the positive control's runs (results/anchor) and
-# world v1's (results/v1) as its appendices.
+# The repository's RESULTS.md keeps the positive controls' runs (results/anchor-spread,
+# its registered replication results/anchor-spread-bathroom, results/anchor) and world
+# v1's (results/v1) as its appendices; its first screen summarises them all.
 appendix=()
 if [[ "$RESULTS" == results ]]; then
-    for dir in results/anchor results/v1; do
+    for dir in results/anchor-spread results/anchor-spread-bathroom results/anchor results/v1; do
         if [[ -d "$dir/runs" ]]; then appendix+=(--appendix "$dir"); fi
     done
 fi

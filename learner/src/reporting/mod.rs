@@ -14,6 +14,7 @@
 //!   permutation test over seed means with its floor, Welch's t-test for reference.
 //! - [`render_command`]: `render-episode`, one traced episode as a PNG.
 //! - [`model_info`]: `model-info`, parameter count and FLOPs per frame.
+//! - [`summary`]: RESULTS.md's first screen, the findings of every results directory.
 //! - [`scaling`]: `scaling`, the multi-process trainer's throughput model against runs.
 
 pub mod ablations;
@@ -28,5 +29,6 @@ pub mod preregistered;
 pub mod render_command;
 pub mod results;
 pub mod scaling;
+pub mod summary;
 #[cfg(test)]
 mod test_runs;

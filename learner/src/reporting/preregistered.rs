@@ -146,21 +146,38 @@ pub struct Analysis {
 }
 
 /// The registered runs of `arm` among `runs` that have their evaluation.
-fn evaluated(runs: &[RunRecord], arm: Arm) -> Vec<&RunRecord> {
+fn evaluated<'a>(runs: &[&'a RunRecord], arm: Arm) -> Vec<&'a RunRecord> {
     runs.iter()
+        .copied()
         .filter(|run| arm.holds(run) && run.report.is_some())
         .collect()
 }
 
 /// Whether `runs` hold any of the registered runs (finished or not).
-pub fn applies(runs: &[RunRecord]) -> bool {
+pub fn applies(runs: &[&RunRecord]) -> bool {
     runs.iter()
         .any(|run| Arm::ALL.iter().any(|arm| arm.holds(run)))
 }
 
+/// How many registered runs of each arm are evaluated: `TC-GCN-self 2 of 5, ...`.
+pub fn progress(runs: &[&RunRecord]) -> String {
+    Arm::ALL
+        .iter()
+        .map(|&arm| {
+            format!(
+                "{} {} of {}",
+                arm.label(),
+                evaluated(runs, arm).len(),
+                SEEDS.len()
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The analysis, `None` until every arm has an evaluated run for every registered
 /// seed; an error where the runs were not evaluated on the same episodes.
-pub fn analyse(runs: &[RunRecord]) -> Result<Option<Analysis>> {
+pub fn analyse(runs: &[&RunRecord]) -> Result<Option<Analysis>> {
     let arms: Vec<Vec<&RunRecord>> = Arm::ALL.iter().map(|&a| evaluated(runs, a)).collect();
     if arms.iter().any(|runs| runs.len() < SEEDS.len()) {
         return Ok(None);
@@ -199,7 +216,7 @@ fn row(out: &mut String, name: &str, metric: &str, c: &Comparison) {
 
 /// The section's Markdown: the registered analysis, or how many registered runs are
 /// in while it is incomplete.
-pub fn section(runs: &[RunRecord], heading: &str) -> Result<String> {
+pub fn section(runs: &[&RunRecord], heading: &str) -> Result<String> {
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -215,23 +232,12 @@ pub fn section(runs: &[RunRecord], heading: &str) -> Result<String> {
         FRAMES
     );
     let Some(analysis) = analyse(runs)? else {
-        let counts: Vec<String> = Arm::ALL
-            .iter()
-            .map(|&arm| {
-                format!(
-                    "{} {} of {}",
-                    arm.label(),
-                    evaluated(runs, arm).len(),
-                    SEEDS.len()
-                )
-            })
-            .collect();
         let _ = writeln!(
             out,
             "Not yet computed: the registered runs evaluated so far are {}. The analysis \
              is reported when every one is in; the tables below show what has finished, \
              with its n.\n",
-            counts.join(", ")
+            progress(runs)
         );
         return Ok(out);
     };

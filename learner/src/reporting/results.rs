@@ -405,6 +405,19 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
         args.out.display(),
         results.display()
     );
+    // The first screen, in the document that gathers several results directories:
+    // the findings of all of them together, and summary.md's paragraph.
+    if !args.appendix.is_empty() {
+        let appendix_runs = args
+            .appendix
+            .iter()
+            .map(|dir| read_runs(dir))
+            .collect::<Result<Vec<_>>>()?;
+        let every_run: Vec<&RunRecord> =
+            runs.iter().chain(appendix_runs.iter().flatten()).collect();
+        let paragraph = std::fs::read_to_string(results.join("summary.md")).unwrap_or_default();
+        out.push_str(&super::summary::findings(&every_run, &paragraph)?);
+    }
     // Reports from before the per-scene protocol have no any-start settings; their
     // directory is described as it was evaluated.
     let per_scene_protocol = reports
@@ -429,6 +442,11 @@ pub fn render_results(args: &ResultsArgs) -> Result<String> {
         out.push_str("Machine:\n\n");
         out.push_str(&machine);
         out.push('\n');
+    }
+    // A registered analysis is reported first, as registered (docs/PREREGISTRATION.md).
+    let run_refs: Vec<&RunRecord> = runs.iter().collect();
+    if super::preregistered::applies(&run_refs) {
+        out.push_str(&super::preregistered::section(&run_refs, "##")?);
     }
     out.push_str("## Budgets\n\n");
     out.push_str(&budget_summary(&runs));
