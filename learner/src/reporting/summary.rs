@@ -205,3 +205,65 @@ fn replication_rows(runs: &[&RunRecord], table: &mut String) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reporting::results::read_runs;
+    use crate::reporting::test_runs::{report, temp_dir, write_run};
+
+    #[test]
+    fn the_first_screen_has_a_row_per_finding_with_runs_and_says_where_the_replication_stands() {
+        let dir = temp_dir("summary");
+        let results = dir.path();
+        assert_eq!(findings(&[], "").unwrap(), "", "no runs, no summary");
+        for seed in [1u64, 2] {
+            let gcn = report("GCN", Some(seed), 3);
+            let scores = report("A3C-scores", Some(seed), 1);
+            let s = seed.to_string();
+            write_run(
+                results,
+                &format!("kitchen-gcn-s{seed}"),
+                &["--model", "gcn", "--seed", &s],
+                Some(&gcn),
+            );
+            write_run(
+                results,
+                &format!("kitchen-a3c-scores-s{seed}"),
+                &["--model", "a3c-scores", "--seed", &s],
+                Some(&scores),
+            );
+        }
+        let runs = read_runs(results).unwrap();
+        let refs: Vec<&RunRecord> = runs.iter().collect();
+        let text = findings(&refs, "The paragraph.").unwrap();
+        // 3 of 4 against 1 of 4 successes: +50 points, without Stop (no Stop runs).
+        assert!(
+            text.contains("| world v2 | kitchen | GCN − A3C-scores | +50.0 |"),
+            "{text}"
+        );
+        assert!(text.contains("2 vs 2"), "{text}");
+        assert!(text.trim_end().ends_with("The paragraph."), "{text}");
+        assert!(!text.contains("replication"), "no run of its world yet");
+        // A calibration run of the replication's world: the row says none is in.
+        write_run(
+            results,
+            "bathroom-a3c-stop-s1",
+            &[
+                "--world",
+                "anchor-spread-bathroom",
+                "--room",
+                "bathroom",
+                "--stop",
+            ],
+            None,
+        );
+        let runs = read_runs(results).unwrap();
+        let refs: Vec<&RunRecord> = runs.iter().collect();
+        let text = findings(&refs, "").unwrap();
+        assert!(
+            text.contains("in progress: TC-GCN-self 0 of 5, A3C-scores 0 of 5"),
+            "{text}"
+        );
+    }
+}
