@@ -16,9 +16,7 @@ use crate::episode::{EpisodeInfo, Episodes, StepRefused, Transition};
 use crate::errors::{ResetNeeded, guard, internal, value_error};
 use crate::single::refused;
 use crate::spec::{Spec, SpecArgs};
-use numpy::{
-    Element, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods,
-};
+use numpy::{Element, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use sim::action::Action;
@@ -615,48 +613,11 @@ impl VecEnv {
         actions: PyReadonlyArray1<'py, i64>,
     ) -> PyResult<Bound<'py, PyTuple>> {
         guard(|| {
-            let n = self.slots.len();
-            if actions.len() != n {
-                return Err(value_error(format!(
-                    "actions must have shape ({n},), got ({},)",
-                    actions.len()
-                )));
+            match actions.as_slice() {
+                Ok(contiguous) => self.take_actions(contiguous)?,
+                Err(_) => self.take_actions(&actions.as_array().to_vec())?,
             }
-            let set = Action::action_set(self.spec.env.with_stop);
-            for (i, &a) in actions.as_array().iter().enumerate() {
-                self.actions[i] = usize::try_from(a)
-                    .ok()
-                    .and_then(|a| set.get(a).copied())
-                    .ok_or_else(|| {
-                        value_error(format!(
-                            "actions[{i}] = {a} is out of range: the action space is Discrete({})",
-                            set.len()
-                        ))
-                    })?;
-            }
-            let refusals: Vec<(usize, StepRefused)> = self
-                .slots
-                .iter()
-                .enumerate()
-                .filter(|(_, s)| !(self.mode == Autoreset::NextStep && s.reset_pending))
-                .filter_map(|(i, s)| {
-                    if !s.episodes.started() {
-                        Some((i, StepRefused::NeverReset))
-                    } else if !s.episodes.is_running() {
-                        Some((i, StepRefused::EpisodeOver))
-                    } else {
-                        None
-                    }
-                })
-                .collect();
-            if let Some(&(_, first)) = refusals.first() {
-                let rows: Vec<usize> = refusals.iter().map(|(i, _)| *i).collect();
-                let error = refused(first);
-                return Err(ResetNeeded::new_err(format!(
-                    "sub-environments {rows:?}: {}",
-                    error.value(py)
-                )));
-            }
+            self.check_running(py)?;
             let mode = self.mode;
             let actions = std::mem::take(&mut self.actions);
             let result = self.call(
@@ -678,6 +639,39 @@ impl VecEnv {
                 any_ended,
             )
                 .into_pyobject(py)
+        })
+    }
+
+    /// Steps once per row of `actions` (`[K, N]`) in this one call, into the
+    /// environment's own arrays, and returns the seconds it took: a step's Rust side
+    /// without Python between steps, the bench's reference for what the Python layer
+    /// adds (`sim/python/bench.py`).
+    fn step_many(
+        &mut self,
+        py: Python<'_>,
+        actions: numpy::PyReadonlyArray2<'_, i64>,
+    ) -> PyResult<f64> {
+        guard(|| {
+            let actions = actions.as_array();
+            let start = std::time::Instant::now();
+            for row in actions.rows() {
+                let row: Vec<i64> = row.iter().copied().collect();
+                self.take_actions(&row)?;
+                self.check_running(py)?;
+                let taken = std::mem::take(&mut self.actions);
+                let copy = std::mem::replace(&mut self.copy, false);
+                let result = self.call(
+                    py,
+                    Work::Step {
+                        actions: &taken,
+                        mode: self.mode,
+                    },
+                );
+                self.copy = copy;
+                self.actions = taken;
+                result?;
+            }
+            Ok(start.elapsed().as_secs_f64())
         })
     }
 
@@ -718,6 +712,61 @@ impl VecEnv {
 }
 
 impl VecEnv {
+    /// Checks `actions` (one per sub-environment) against the action set into
+    /// `self.actions`.
+    fn take_actions(&mut self, actions: &[i64]) -> PyResult<()> {
+        let n = self.slots.len();
+        if actions.len() != n {
+            return Err(value_error(format!(
+                "actions must have shape ({n},), got ({},)",
+                actions.len()
+            )));
+        }
+        let set = Action::action_set(self.spec.env.with_stop);
+        for (i, &a) in actions.iter().enumerate() {
+            self.actions[i] = usize::try_from(a)
+                .ok()
+                .and_then(|a| set.get(a).copied())
+                .ok_or_else(|| {
+                    value_error(format!(
+                        "actions[{i}] = {a} is out of range: the action space is Discrete({})",
+                        set.len()
+                    ))
+                })?;
+        }
+        Ok(())
+    }
+
+    /// `ResetNeeded` naming the sub-environments a step would find with no running
+    /// episode (none is stepped then).
+    fn check_running(&self, py: Python<'_>) -> PyResult<()> {
+        let refusals: Vec<(usize, StepRefused)> = self
+            .slots
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| !(self.mode == Autoreset::NextStep && s.reset_pending))
+            .filter_map(|(i, s)| {
+                if !s.episodes.started() {
+                    Some((i, StepRefused::NeverReset))
+                } else if !s.episodes.is_running() {
+                    Some((i, StepRefused::EpisodeOver))
+                } else {
+                    None
+                }
+            })
+            .collect();
+        match refusals.first() {
+            None => Ok(()),
+            Some(&(_, first)) => {
+                let rows: Vec<usize> = refusals.iter().map(|(i, _)| *i).collect();
+                Err(ResetNeeded::new_err(format!(
+                    "sub-environments {rows:?}: {}",
+                    refused(first).value(py)
+                )))
+            }
+        }
+    }
+
     /// Runs `work` over every row with the GIL released, into fresh arrays (or the
     /// environment's own when `copy` is off).
     fn call(&mut self, py: Python<'_>, work: Work<'_>) -> PyResult<(Arrays, bool)> {

@@ -114,3 +114,34 @@ def test_actions_of_any_integer_dtype_are_taken():
     for dtype in (np.int8, np.uint16, np.int32, np.int64):
         envs.step(np.array([0, 1, 2], dtype=dtype))
     envs.step([0, 3, 1])
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED])
+def test_copy_false_gives_the_same_values_as_copy_true(mode):
+    fresh = priornav.PriorNavVectorEnv(5, "bathroom", stop=True, autoreset_mode=mode)
+    shared = priornav.PriorNavVectorEnv(5, "bathroom", stop=True, autoreset_mode=mode, copy=False)
+    assert_same(fresh.reset(seed=4), shared.reset(seed=4))
+    rng = np.random.default_rng(1)
+    for t in range(120):
+        actions = rng.integers(0, 5, size=5)
+        a, b = fresh.step(actions), shared.step(actions)
+        b = ({k: v.copy() for k, v in b[0].items()}, *b[1:4], {k: v.copy() for k, v in b[4].items()})
+        for name, x, y in zip(("obs", "reward", "terminated", "truncated", "infos"), a, b):
+            assert_same(x, y, f"step {t} {name}")
+        if mode is AutoresetMode.DISABLED and (a[2] | a[3]).any():
+            mask = a[2] | a[3]
+            assert_same(fresh.reset(options={"reset_mask": mask}), shared.reset(options={"reset_mask": mask}))
+
+
+def test_step_many_is_the_same_steps():
+    one = priornav.PriorNavVectorEnv(4, "kitchen", copy=False)
+    many = priornav.PriorNavVectorEnv(4, "kitchen", copy=False)
+    one.reset(seed=3)
+    many.reset(seed=3)
+    actions = np.random.default_rng(2).integers(0, 4, size=(50, 4), dtype=np.int64)
+    for row in actions:
+        one.step(row)
+    many._native.step_many(actions)
+    after = many.step(np.zeros(4, dtype=np.int64))[0]
+    before = one.step(np.zeros(4, dtype=np.int64))[0]
+    assert_same(dict(after), dict(before))
