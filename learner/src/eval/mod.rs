@@ -555,7 +555,7 @@ pub struct RandomBaselineArgs {
     /// World seed the scenes are generated from (use the trained runs' value).
     #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
     pub world_seed: u64,
-    /// World definition: v2, v1, anchor or anchor-spread (use the trained runs' value).
+    /// World definition: v2, v1, anchor, anchor-spread or anchor-spread-bathroom (use the trained runs' value).
     #[arg(long, default_value = "v2")]
     pub world: sim::world::WorldVersion,
     /// A world definition as JSON instead of --world's preset (use the trained runs'
@@ -627,7 +627,7 @@ pub struct OracleArgs {
     /// World seed the scenes (and the mined graph) come from.
     #[arg(long, default_value_t = sim::generator::DEFAULT_WORLD_SEED)]
     pub world_seed: u64,
-    /// World definition (the oracle is meant for `anchor` and `anchor-spread`).
+    /// World definition (the oracle is meant for `anchor`, `anchor-spread` and `anchor-spread-bathroom`).
     #[arg(long, default_value = "anchor")]
     pub world: sim::world::WorldVersion,
     /// A world definition as JSON instead of --world's preset.
