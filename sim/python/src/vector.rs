@@ -360,8 +360,10 @@ impl Arrays {
         }
     }
 
-    /// Arrays whose contents are undefined until written: for a step, which writes
-    /// every element of every row.
+    /// Arrays for a step, which writes every element of every row: the numeric ones
+    /// left uninitialised until then (a step's observation is ~70 KB per 16 rows, and
+    /// fresh zeroed pages would cost page faults every step), the flags zeroed (a
+    /// `bool` must never hold another byte, even before it is written).
     fn uninit(py: Python<'_>, spec: &Spec, n: usize) -> Arrays {
         fn u1<T: Element>(py: Python<'_>, n: usize) -> Py<PyArray1<T>> {
             // SAFETY: every element is written before Python reads the array.
@@ -378,17 +380,17 @@ impl Arrays {
                 target: u1(py, n),
                 target_vector: PyArray2::new(py, [n, spec.word_dim], false).unbind(),
                 reward: u1(py, n),
-                terminated: u1(py, n),
-                truncated: u1(py, n),
+                terminated: zeros1(py, n),
+                truncated: zeros1(py, n),
                 info: [
-                    u1::<bool>(py, n).into_any(),
+                    zeros1::<bool>(py, n).into_any(),
                     u1::<i64>(py, n).into_any(),
                     u1::<i64>(py, n).into_any(),
                     u1::<i64>(py, n).into_any(),
                     u1::<i64>(py, n).into_any(),
                     u1::<f64>(py, n).into_any(),
                 ],
-                ended: u1(py, n),
+                ended: zeros1(py, n),
             }
         }
     }

@@ -101,10 +101,12 @@ fn virtual_environment(root: &Path) -> PathBuf {
 }
 
 /// The package as a wheel installs it: `priornav/*.py` and the workspace's cdylib as
-/// `priornav/_native.abi3.so`, in a directory of its own.
+/// `priornav/_native.abi3.so`, in a directory of its own. The cdylib is the one the
+/// test command builds, in `target/release/deps/` (cargo copies a library up to
+/// `target/release/` only when it is asked for by name, as `cargo build` does).
 fn install_package(root: &Path, into: &Path) {
     let library = target_dir()
-        .join("release")
+        .join("release/deps")
         .join(if cfg!(target_os = "macos") {
             "libpriornav_native.dylib"
         } else {
