@@ -58,12 +58,10 @@ fn a_busy_run_directory_is_refused_naming_its_holder_and_a_sigkilled_holder_leav
     let pid = run.pid(first);
     let holds = format!("pid {pid}, learner train --serial");
     assert!(
+        // A finished checkpoint, not the temporary file of one being written: a
+        // trainer stopped mid-write and then killed would leave nothing to resume.
         wait_until(START, || lock_holder(&run.run_dir).contains(&holds)
-            && run
-                .run_dir
-                .join("checkpoints")
-                .read_dir()
-                .is_ok_and(|mut d| d.next().is_some())),
+            && !run.checkpoints().is_empty()),
         "the serial trainer never held the lock with a checkpoint written:\n{}",
         run.all_logs()
     );
