@@ -13,7 +13,7 @@
 //! may round differently at another batch size, which can flip a rare sample.
 
 use super::EvalError;
-use super::episodes::{EpisodeSpec, EvalSetting, SceneSet, StartPose};
+use super::episodes::{EpisodeSpec, EvalSetting, SceneSet, StartPose, episode_seeds};
 use learning::model::{ModelInputs, ModelOutputs, Policy, Workspace};
 use learning::sampling::sample_action;
 use rand::SeedableRng;
@@ -22,7 +22,6 @@ use serde::{Deserialize, Serialize};
 use sim::action::Action;
 use sim::env::{Env, EnvConfig, ObservationLayout};
 use sim::metrics::{self, EpisodeRecord};
-use sim::seeds::splitmix64;
 use sim::world::World;
 use std::sync::Arc;
 
@@ -30,10 +29,6 @@ use std::sync::Arc;
 /// forward pass runs at GEMM speed, small enough that the tail of a list (when fewer
 /// episodes remain than slots) stays short.
 pub const DEFAULT_BATCH: usize = 32;
-
-/// Stream tag mixed into an episode's seed for its detector-noise RNG, so the noise
-/// and the action samples are independent streams.
-const NOISE_STREAM: u64 = 0x6E6F_6973_6500_0001;
 
 /// How to run an episode list: lockstep width and the action-sampling seed.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -48,7 +43,7 @@ impl Default for EvalOptions {
     fn default() -> EvalOptions {
         EvalOptions {
             batch: DEFAULT_BATCH,
-            action_seed: 1,
+            action_seed: sim::protocol::DEFAULT_ACTION_SEED,
         }
     }
 }
@@ -504,23 +499,18 @@ pub fn evaluate_with<A: EpisodeActor + ?Sized>(
                 })
         })
         .collect::<Result<Vec<Arc<World>>, _>>()?;
-    let episode_seed = |episode: usize| {
-        splitmix64(
-            splitmix64(splitmix64(options.action_seed) ^ (scenes.room() as u64 + 1))
-                ^ setting.seed_code(),
-        ) ^ splitmix64(episode as u64)
-    };
     let start = |episode: usize| -> Result<(Env, ChaCha8Rng), EvalError> {
         let spec = &specs[episode];
-        let seed = episode_seed(episode);
-        let mut env = Env::new(env_config, splitmix64(seed ^ NOISE_STREAM));
+        let (actions_seed, noise_seed) =
+            episode_seeds(options.action_seed, scenes.room(), setting, episode);
+        let mut env = Env::new(env_config, noise_seed);
         env.reset_at(
             Arc::clone(&worlds[episode]),
             spec.target,
             spec.cell,
             spec.heading,
         )?;
-        Ok((env, ChaCha8Rng::seed_from_u64(seed)))
+        Ok((env, ChaCha8Rng::seed_from_u64(actions_seed)))
     };
 
     // Running episodes: parallel vectors, one entry per occupied slot.
