@@ -1,6 +1,7 @@
-//! The hand-written backward pass into a flat gradient buffer, the graph branch's
+//! The hand-written backward pass into a flat gradient buffer, the model's branch
 //! included.
 
+use super::branch::BranchCall;
 use super::*;
 
 impl<T: Real> Model<T> {
@@ -27,10 +28,8 @@ impl<T: Real> Model<T> {
         check_len("d_values", batch, d_values.len())?;
         check_len("grads", self.layout.len(), grads.len())?;
         let ws = workspace;
-        // The graph branch's backward overwrites the node buffers with gradients.
-        ws.weights_work_of = None;
         let (embed, hidden) = (self.sizes.embed, self.sizes.joint_hidden);
-        let width = joint_width(self.kind, &self.sizes);
+        let width = self.joint_width();
 
         // Heads: both feed d_hidden.
         ws.d_logits.copy_from_slice(d_logits);
@@ -96,147 +95,21 @@ impl<T: Real> Model<T> {
             grads,
             None,
         );
-        if let Some(branch) = &self.graph_branch {
-            self.graph_backward(branch, params, ws, &inputs, grads);
-        }
-        if let Some(branch) = &self.target_graph {
-            self.target_graph_backward(branch, params, ws, &inputs, grads);
-        }
-        if let Some(scores) = &self.scores_branch {
-            scores.backward(
-                self.par(batch * self.dims.scores_len * embed),
+        // The branch (graph or scores), from d_joint[:, 2E..]
+        let branch_width = self.branch.joint_width();
+        self.branch.backward(
+            BranchCall {
+                model: self,
                 params,
-                (
-                    self.score_rows(&inputs),
-                    RowMajor::columns(&ws.joint_in, batch, width, 2 * embed, embed),
-                ),
-                RowMajorMut::columns(&mut ws.d_joint, batch, width, 2 * embed, embed),
-                grads,
-                None,
-            );
-        }
+                inputs,
+            },
+            &mut ws.branch,
+            (
+                RowMajor::columns(&ws.joint_in, batch, width, 2 * embed, branch_width),
+                RowMajorMut::columns(&mut ws.d_joint, batch, width, 2 * embed, branch_width),
+            ),
+            grads,
+        );
         Ok(())
-    }
-
-    pub(super) fn graph_backward(
-        &self,
-        branch: &GraphBranch,
-        params: &[T],
-        ws: &mut Workspace<T>,
-        inputs: &ModelInputs<'_, T>,
-        grads: &mut [T],
-    ) {
-        let (batch, nodes) = (inputs.batch, self.dims.num_nodes);
-        let (embed, hidden) = (self.sizes.embed, self.sizes.gcn_hidden);
-        let width = joint_width(self.kind, &self.sizes);
-        let graph = self.graph();
-        // FC(N -> E): d_graph_in [B, N], then transpose into dz [N, B]
-        branch.graph.backward(
-            self.par(batch * nodes * embed),
-            params,
-            (
-                RowMajor::new(&ws.graph_in, batch, nodes),
-                RowMajor::columns(&ws.joint_in, batch, width, 2 * embed, embed),
-            ),
-            RowMajorMut::columns(&mut ws.d_joint, batch, width, 2 * embed, embed),
-            grads,
-            Some((
-                RowMajorMut::new(&mut ws.d_graph_in, batch, nodes),
-                Accum::Replace,
-            )),
-        );
-        for node in 0..nodes {
-            for sample in 0..batch {
-                ws.d_node_scores[node * batch + sample] = ws.d_graph_in[sample * nodes + node];
-            }
-        }
-        // GCN layer 3 -> d_h2
-        branch.gcn3.backward(
-            self.par(nodes * batch * hidden),
-            params,
-            graph,
-            (
-                NodeMajor {
-                    data: &ws.h2,
-                    batch,
-                    features: hidden,
-                },
-                &ws.node_scores,
-            ),
-            GraphConvGrads {
-                d_output: &mut ws.d_node_scores,
-                scratch: &mut ws.product3,
-                grads,
-                d_input: Some(&mut ws.d_h2),
-            },
-        );
-        // GCN layer 2 -> d_h1
-        branch.gcn2.backward(
-            self.par(nodes * batch * hidden * hidden),
-            params,
-            graph,
-            (
-                NodeMajor {
-                    data: &ws.h1,
-                    batch,
-                    features: hidden,
-                },
-                &ws.h2,
-            ),
-            GraphConvGrads {
-                d_output: &mut ws.d_h2,
-                scratch: &mut ws.product,
-                grads,
-                d_input: Some(&mut ws.d_h1),
-            },
-        );
-        // GCN layer 1 -> ds [B, E], dXw [N, E]
-        branch.gcn1.backward(
-            self.par(nodes * embed * hidden),
-            params,
-            graph,
-            (
-                GraphInputs {
-                    batch,
-                    score_embed: &ws.score_embed,
-                    node_embed: &ws.node_embed,
-                },
-                &ws.h1,
-            ),
-            GraphInputScratch {
-                score_proj: &mut ws.score_proj,
-                node_proj: &mut ws.node_proj,
-                node_term: &mut ws.node_term,
-            },
-            GraphInputGrads {
-                d_output: &mut ws.d_h1,
-                grads,
-                d_score_embed: &mut ws.d_score_embed,
-                d_node_embed: &mut ws.d_node_embed,
-            },
-        );
-        // FC_s and FC_w (inputs are data and constants: no input gradient)
-        branch.scores.backward(
-            self.par(batch * self.dims.scores_len * embed),
-            params,
-            (
-                self.score_rows(inputs),
-                RowMajor::new(&ws.score_embed, batch, embed),
-            ),
-            RowMajorMut::new(&mut ws.d_score_embed, batch, embed),
-            grads,
-            None,
-        );
-        branch.node_word.backward(
-            self.par(nodes * self.dims.word_dim * embed),
-            params,
-            (
-                RowMajor::new(&self.node_words, nodes, self.dims.word_dim),
-                RowMajor::new(&ws.node_embed, nodes, embed),
-            ),
-            RowMajorMut::new(&mut ws.d_node_embed, nodes, embed),
-            grads,
-            None,
-        );
     }
 }

@@ -1,6 +1,7 @@
-//! The batched forward pass: input checks, the A3C trunk and the graph branch, into a
-//! reusable [`Workspace`].
+//! The batched forward pass: input checks, the A3C trunk and the model's branch, into
+//! a reusable [`Workspace`].
 
+use super::branch::BranchCall;
 use super::*;
 
 impl<T: Real> Model<T> {
@@ -70,11 +71,7 @@ impl<T: Real> Model<T> {
         check_len("outputs.values", batch, outputs.values.len())?;
         let ws = workspace;
         ws.prepare(self, batch);
-        let (embed, width, word_dim) = (
-            self.sizes.embed,
-            joint_width(self.kind, &self.sizes),
-            self.dims.word_dim,
-        );
+        let (embed, width, word_dim) = (self.sizes.embed, self.joint_width(), self.dims.word_dim);
 
         // Visual branch -> joint_in[:, 0..E]
         self.visual.forward(
@@ -102,21 +99,24 @@ impl<T: Real> Model<T> {
             RowMajor::new(&ws.target_words, batch, word_dim),
             RowMajorMut::columns(&mut ws.joint_in, batch, width, embed, embed),
         );
-        // Graph branch (GCN) or score branch (A3C-scores) -> joint_in[:, 2E..3E]
-        if let Some(branch) = &self.graph_branch {
-            self.graph_forward(branch, params, ws, &inputs);
-        }
-        if let Some(branch) = &self.target_graph {
-            self.target_graph_forward(branch, params, ws, &inputs);
-        }
-        if let Some(scores) = &self.scores_branch {
-            scores.forward(
-                self.par(batch * self.dims.scores_len * embed),
+        // The branch (graph or scores) -> joint_in[:, 2E..]
+        let weights = ws.weights_key(params);
+        self.branch.forward(
+            BranchCall {
+                model: self,
                 params,
-                self.score_rows(&inputs),
-                RowMajorMut::columns(&mut ws.joint_in, batch, width, 2 * embed, embed),
-            );
-        }
+                inputs,
+            },
+            weights,
+            &mut ws.branch,
+            RowMajorMut::columns(
+                &mut ws.joint_in,
+                batch,
+                width,
+                2 * embed,
+                self.branch.joint_width(),
+            ),
+        );
         // Joint layer and heads
         let hidden = self.sizes.joint_hidden;
         self.joint.forward(
@@ -159,97 +159,5 @@ impl<T: Real> Model<T> {
             adj_row_sums: &self.adj_row_sums,
             nodes: self.dims.num_nodes,
         }
-    }
-
-    pub(super) fn graph_forward(
-        &self,
-        branch: &GraphBranch,
-        params: &[T],
-        ws: &mut Workspace<T>,
-        inputs: &ModelInputs<'_, T>,
-    ) {
-        let (batch, nodes) = (inputs.batch, self.dims.num_nodes);
-        let (embed, hidden) = (self.sizes.embed, self.sizes.gcn_hidden);
-        let width = joint_width(self.kind, &self.sizes);
-        let graph = self.graph();
-        // s [B, E] and Xw [N, E]
-        branch.scores.forward(
-            self.par(batch * self.dims.scores_len * embed),
-            params,
-            self.score_rows(inputs),
-            RowMajorMut::new(&mut ws.score_embed, batch, embed),
-        );
-        // The batch-independent work: once per weights generation when the caller
-        // vouches for one, else in every call.
-        let key = ws.weights_key(params);
-        if key.is_none() || ws.weights_work_of != key {
-            branch.node_word.forward(
-                self.par(nodes * self.dims.word_dim * embed),
-                params,
-                RowMajor::new(&self.node_words, nodes, self.dims.word_dim),
-                RowMajorMut::new(&mut ws.node_embed, nodes, embed),
-            );
-            branch.gcn1.forward_node_term(
-                self.par(nodes * embed * hidden),
-                params,
-                graph,
-                &ws.node_embed,
-                &mut ws.node_proj,
-                &mut ws.node_term,
-            );
-            ws.weights_work_of = key;
-        }
-        // h1 [N, B, G]
-        branch.gcn1.forward_with_node_term(
-            self.par(nodes * embed * hidden),
-            params,
-            graph,
-            GraphInputs {
-                batch,
-                score_embed: &ws.score_embed,
-                node_embed: &ws.node_embed,
-            },
-            &mut ws.score_proj,
-            &ws.node_term,
-            &mut ws.h1,
-        );
-        // h2 [N, B, G]
-        branch.gcn2.forward(
-            self.par(nodes * batch * hidden * hidden),
-            params,
-            graph,
-            NodeMajor {
-                data: &ws.h1,
-                batch,
-                features: hidden,
-            },
-            &mut ws.product,
-            &mut ws.h2,
-        );
-        // z [N, B]
-        branch.gcn3.forward(
-            self.par(nodes * batch * hidden),
-            params,
-            graph,
-            NodeMajor {
-                data: &ws.h2,
-                batch,
-                features: hidden,
-            },
-            &mut ws.product3,
-            &mut ws.node_scores,
-        );
-        // graph_in [B, N] = z^T
-        for node in 0..nodes {
-            for sample in 0..batch {
-                ws.graph_in[sample * nodes + node] = ws.node_scores[node * batch + sample];
-            }
-        }
-        branch.graph.forward(
-            self.par(batch * nodes * embed),
-            params,
-            RowMajor::new(&ws.graph_in, batch, nodes),
-            RowMajorMut::columns(&mut ws.joint_in, batch, width, 2 * embed, embed),
-        );
     }
 }

@@ -1,13 +1,23 @@
-//! The registry of model variants: [`ModelKind`] and what each one is and reads.
+//! The registry of model variants: [`ModelKind`], what each one is and reads, and the
+//! branch it adds to the A3C trunk ([`ModelKind::branch`], the one place that maps a
+//! kind to code).
 
 use serde::{Deserialize, Serialize};
+
+use super::branch::DeclareBranch;
+use super::gcn::GcnBranch;
+use super::no_branch::NoBranch;
+use super::scores::ScoresBranch;
+use super::target_graph::TargetGraphBranch;
+use crate::scalar::Real;
 
 /// Which network.
 ///
 /// This enum is the registry of model variants: every property that the trainer,
 /// evaluation, tables, plots and `model-info` need of a variant (its names, which
-/// inputs it reads) is a method here, so a new variant touches its own files and this
-/// one `impl`.
+/// inputs it reads) is a method here, and `ModelKind::branch` says which branch it
+/// adds to the A3C trunk, so a new variant is its branch's file and its rows here
+/// (docs/MODEL.md, "Adding a model").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ModelKind {
@@ -74,6 +84,22 @@ impl ModelKind {
         ModelKind::TcGcn,
         ModelKind::TcGcnSelf,
     ];
+
+    /// The branch this kind adds to the A3C trunk beside the visual and semantic
+    /// embeddings: the only place that maps a kind to the code it runs.
+    pub(super) fn branch<T: Real>(self) -> DeclareBranch<T> {
+        match self {
+            ModelKind::A3c | ModelKind::A3cBlind => NoBranch::declare,
+            ModelKind::A3cScores => ScoresBranch::declare,
+            ModelKind::Gcn => GcnBranch::declare,
+            ModelKind::TcGcn => |layout, dims, sizes| {
+                TargetGraphBranch::declare(layout, dims, sizes, NodeUpdate::Mixed)
+            },
+            ModelKind::TcGcnSelf => |layout, dims, sizes| {
+                TargetGraphBranch::declare(layout, dims, sizes, NodeUpdate::SelfAndNeighbours)
+            },
+        }
+    }
 
     /// The registry row of this kind.
     pub const fn info(self) -> ModelInfo {

@@ -28,6 +28,13 @@
 //! negative, and nothing else feeds the graph embedding; the `FC(N -> E) + ReLU` that
 //! follows already supplies the nonlinearity. So `z` is linear.
 //!
+//! Structure: every model is this A3C trunk plus one `Branch` (`branch.rs`) that
+//! writes the joint input's third block (none, the scores, the GCN or the
+//! target-conditioned graph), one file each: `no_branch.rs`, `scores.rs`, `gcn.rs`,
+//! `target_graph.rs`. The registry (`ModelKind::branch` in `kind.rs`) maps a kind to
+//! its branch; the trunk (`forward.rs`, `backward.rs`, `reuse.rs`) never asks which
+//! kind it runs.
+//!
 //! Batching: inputs are row-major `[B, ...]`; the GCN activations are node-major
 //! `[N, B, G]` so that each GCN layer is two GEMMs for the whole batch (see
 //! [`crate::layers`]). Concatenated features are column blocks of one `[B, 3E]` buffer,
@@ -48,17 +55,23 @@ use crate::layers::{
 use crate::params::{ParamError, ParamInit, ParamLayout};
 use crate::scalar::Real;
 
+mod adjacency;
 mod backward;
+mod branch;
 mod forward;
+mod gcn;
 mod kind;
+mod no_branch;
 mod reuse;
+mod scores;
 pub mod target_graph;
 
+pub use adjacency::AdjacencyProducts;
 pub use kind::{ModelInfo, ModelKind, NodeUpdate, UnknownModel};
 pub use reuse::{ActingWeights, RolloutActivations};
-pub use target_graph::AdjacencyProducts;
 
-use target_graph::{TargetGraphBranch, TargetGraphWork};
+use adjacency::SparseAdjacency;
+use branch::{Branch, BranchWork};
 
 /// Products smaller than this many multiply-adds run single-threaded even when the model
 /// is given several threads ([`Model::set_threads`]): below ~2M MACs (~20 µs on one
@@ -271,23 +284,6 @@ pub struct ModelOutputs<'a, T> {
     pub values: &'a mut [T],
 }
 
-/// The graph branch's layers (GCN model only).
-#[derive(Clone, Debug, PartialEq)]
-struct GraphBranch {
-    /// FC_s: scores [C] -> E, ReLU.
-    scores: Dense,
-    /// FC_w: node word vector [D] -> E, ReLU.
-    node_word: Dense,
-    /// GCN layer 1: [2E] -> G, ReLU.
-    gcn1: GraphInputConv,
-    /// GCN layer 2: G -> G, ReLU.
-    gcn2: GraphConv,
-    /// GCN layer 3: G -> 1, linear (see the module doc).
-    gcn3: GraphConv,
-    /// FC: [N] -> E, ReLU.
-    graph: Dense,
-}
-
 /// An A3C or GCN network: its layers (parameter ranges), constants and layout.
 /// Parameters are passed to every call as a flat slice, so weights received over IPC
 /// are used in place.
@@ -299,11 +295,9 @@ pub struct Model<T> {
     layout: ParamLayout,
     visual: Dense,
     semantic: Dense,
-    graph_branch: Option<GraphBranch>,
-    /// A3C-scores only: `FC(scores [C] -> E)` into the joint input's third block.
-    scores_branch: Option<Dense>,
-    /// TC-GCN only: the target-conditioned graph branch.
-    target_graph: Option<TargetGraphBranch>,
+    /// What the kind adds to the trunk, declared after `semantic` and before `joint`
+    /// (the registry's `ModelKind::branch`).
+    branch: Box<dyn Branch<T>>,
     joint: Dense,
     policy: Dense,
     value: Dense,
@@ -312,7 +306,7 @@ pub struct Model<T> {
     /// [N, N]
     adj_norm: Vec<T>,
     /// `adj_norm` by rows when it is sparse (TC-GCN's products over the edges only).
-    adj_sparse: Option<target_graph::SparseAdjacency<T>>,
+    adj_sparse: Option<SparseAdjacency<T>>,
     /// [N]
     adj_row_sums: Vec<T>,
     /// [N]: each node's detector (TC-GCN only; empty otherwise).
@@ -364,14 +358,6 @@ impl<T: Real> Model<T> {
         if kind.uses_scores() && dims.scores_len == 0 {
             return Err(ModelError::ZeroDimension { name: "scores_len" });
         }
-        if kind == ModelKind::Gcn && sizes.gcn_hidden == 0 {
-            return Err(ModelError::ZeroDimension { name: "gcn_hidden" });
-        }
-        if kind.target_graph().is_some() && sizes.node_hidden == 0 {
-            return Err(ModelError::ZeroDimension {
-                name: "node_hidden",
-            });
-        }
         let (nodes, embed) = (dims.num_nodes, sizes.embed);
         check_len(
             "node_words",
@@ -379,20 +365,42 @@ impl<T: Real> Model<T> {
             constants.node_words.len(),
         )?;
         check_finite("node_words", &constants.node_words)?;
-        let adj_row_sums = match kind {
-            ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores => Vec::new(),
-            ModelKind::Gcn | ModelKind::TcGcn | ModelKind::TcGcnSelf => {
-                check_len("adj_norm", nodes * nodes, constants.adj_norm.len())?;
-                check_finite("adj_norm", &constants.adj_norm)?;
-                constants
-                    .adj_norm
-                    .chunks_exact(nodes)
-                    .map(|row| row.iter().copied().sum())
-                    .collect()
-            }
-        };
 
-        let (node_detectors, word_cosines) = if kind.target_graph().is_some() {
+        let mut layout = ParamLayout::new(kind.slug());
+        let relu = Activation::Relu;
+        let visual = Dense::declare(
+            &mut layout,
+            "visual",
+            (dims.visual_len, embed),
+            relu,
+            ParamInit::HeUniform,
+        );
+        let semantic = Dense::declare(
+            &mut layout,
+            "semantic",
+            (dims.word_dim, embed),
+            relu,
+            ParamInit::HeUniform,
+        );
+        let branch = kind.branch::<T>()(&mut layout, &dims, &sizes);
+        if let Some((name, _)) = branch.nonzero_widths().into_iter().find(|(_, w)| *w == 0) {
+            return Err(ModelError::ZeroDimension { name });
+        }
+        let reads = branch.constants_read();
+        let (adj_row_sums, adj_sparse) = if reads.adjacency {
+            check_len("adj_norm", nodes * nodes, constants.adj_norm.len())?;
+            check_finite("adj_norm", &constants.adj_norm)?;
+            let row_sums = constants
+                .adj_norm
+                .chunks_exact(nodes)
+                .map(|row| row.iter().copied().sum())
+                .collect();
+            let sparse = SparseAdjacency::if_sparse(&constants.adj_norm, nodes);
+            (row_sums, sparse)
+        } else {
+            (Vec::new(), None)
+        };
+        let (node_detectors, word_cosines) = if reads.node_detectors {
             check_len("node_detectors", nodes, constants.node_detectors.len())?;
             if let Some(index) = constants
                 .node_detectors
@@ -412,80 +420,10 @@ impl<T: Real> Model<T> {
             (Vec::new(), Vec::new())
         };
 
-        let mut layout = ParamLayout::new(kind.slug());
-        let relu = Activation::Relu;
-        let visual = Dense::declare(
-            &mut layout,
-            "visual",
-            (dims.visual_len, embed),
-            relu,
-            ParamInit::HeUniform,
-        );
-        let semantic = Dense::declare(
-            &mut layout,
-            "semantic",
-            (dims.word_dim, embed),
-            relu,
-            ParamInit::HeUniform,
-        );
-        let graph_branch = (kind == ModelKind::Gcn).then(|| {
-            let hidden = sizes.gcn_hidden;
-            GraphBranch {
-                scores: Dense::declare(
-                    &mut layout,
-                    "scores",
-                    (dims.scores_len, embed),
-                    relu,
-                    ParamInit::HeUniform,
-                ),
-                node_word: Dense::declare(
-                    &mut layout,
-                    "node_word",
-                    (dims.word_dim, embed),
-                    relu,
-                    ParamInit::HeUniform,
-                ),
-                gcn1: GraphInputConv::declare(&mut layout, "gcn1", embed, hidden),
-                gcn2: GraphConv::declare(
-                    &mut layout,
-                    "gcn2",
-                    (hidden, hidden),
-                    relu,
-                    ParamInit::HeUniform,
-                ),
-                gcn3: GraphConv::declare(
-                    &mut layout,
-                    "gcn3",
-                    (hidden, 1),
-                    Activation::Identity,
-                    ParamInit::XavierUniform { gain: 1.0 },
-                ),
-                graph: Dense::declare(
-                    &mut layout,
-                    "graph",
-                    (nodes, embed),
-                    relu,
-                    ParamInit::HeUniform,
-                ),
-            }
-        });
-        let scores_branch = (kind == ModelKind::A3cScores).then(|| {
-            Dense::declare(
-                &mut layout,
-                "scores",
-                (dims.scores_len, embed),
-                relu,
-                ParamInit::HeUniform,
-            )
-        });
-        let target_graph = kind
-            .target_graph()
-            .map(|update| TargetGraphBranch::declare(&mut layout, &dims, &sizes, update));
-        let joint_in = joint_width(kind, &sizes);
         let joint = Dense::declare(
             &mut layout,
             "joint",
-            (joint_in, sizes.joint_hidden),
+            (2 * embed + branch.joint_width(), sizes.joint_hidden),
             relu,
             ParamInit::HeUniform,
         );
@@ -512,17 +450,12 @@ impl<T: Real> Model<T> {
             layout,
             visual,
             semantic,
-            graph_branch,
-            scores_branch,
-            target_graph,
+            branch,
             joint,
             policy,
             value,
             node_words: constants.node_words,
-            adj_sparse: target_graph::SparseAdjacency::if_sparse(
-                &constants.adj_norm,
-                dims.num_nodes,
-            ),
+            adj_sparse,
             adj_norm: constants.adj_norm,
             adj_row_sums,
             node_detectors,
@@ -566,14 +499,11 @@ impl<T: Real> Model<T> {
 /// (the usual A3C practice of a near-zero policy initialisation).
 const POLICY_INIT_GAIN: f64 = 0.01;
 
-/// Width of the joint layer's input: [visual, semantic], [visual, semantic, scores]
-/// or [visual, semantic, graph].
-fn joint_width(kind: ModelKind, sizes: &ModelSizes) -> usize {
-    match kind {
-        ModelKind::A3c | ModelKind::A3cBlind => 2 * sizes.embed,
-        ModelKind::A3cScores | ModelKind::Gcn | ModelKind::TcGcn | ModelKind::TcGcnSelf => {
-            3 * sizes.embed
-        }
+impl<T: Real> Model<T> {
+    /// Width of the joint layer's input: [visual, semantic] and the branch's block
+    /// ([visual, semantic, scores] or [visual, semantic, graph]).
+    fn joint_width(&self) -> usize {
+        2 * self.sizes.embed + self.branch.joint_width()
     }
 }
 
@@ -586,37 +516,12 @@ pub struct Workspace<T> {
     forward_batch: Option<usize>,
     /// The weights generation the caller vouches for ([`Workspace::set_weights_generation`]).
     weights_generation: Option<u64>,
-    /// Which weights `node_embed`, `node_proj` and `node_term` hold the GCN's
-    /// batch-independent work for; `None`: nothing reusable.
-    weights_work_of: Option<WeightsKey>,
     /// [B, D]
     target_words: Vec<T>,
     /// [B, 2E or 3E]: visual | semantic | graph embeddings.
     joint_in: Vec<T>,
     /// [B, H]
     hidden: Vec<T>,
-    /// [B, E]
-    score_embed: Vec<T>,
-    /// [N, E]
-    node_embed: Vec<T>,
-    /// [B, G]
-    score_proj: Vec<T>,
-    /// [N, G]
-    node_proj: Vec<T>,
-    /// [N, G]
-    node_term: Vec<T>,
-    /// [N, B, G]
-    h1: Vec<T>,
-    /// [N, B, G]
-    product: Vec<T>,
-    /// [N, B, G]
-    h2: Vec<T>,
-    /// [N, B]
-    product3: Vec<T>,
-    /// [N, B]: the GCN's output z.
-    node_scores: Vec<T>,
-    /// [B, N]: z transposed, the input of FC(N -> E).
-    graph_in: Vec<T>,
     /// Empty: heads have identity activations, so their outputs are not needed for
     /// masking and the backward pass is given this zero-row view instead.
     logits_unused: Vec<T>,
@@ -628,27 +533,15 @@ pub struct Workspace<T> {
     d_hidden: Vec<T>,
     /// [B, 2E or 3E]
     d_joint: Vec<T>,
-    /// [B, N]
-    d_graph_in: Vec<T>,
-    /// [N, B]
-    d_node_scores: Vec<T>,
-    /// [N, B, G]
-    d_h2: Vec<T>,
-    /// [N, B, G]
-    d_h1: Vec<T>,
-    /// [B, E]
-    d_score_embed: Vec<T>,
-    /// [N, E]
-    d_node_embed: Vec<T>,
-    /// TC-GCN's graph branch.
-    target_graph: TargetGraphWork<T>,
+    /// The branch's activations and gradients.
+    branch: BranchWork,
 }
 
 /// Names one set of parameter values: the caller's generation plus the slice it was
 /// given, so that another parameter buffer never matches (a model of other sizes is
 /// caught by [`Workspace::prepare`]; one workspace serves one model).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct WeightsKey {
+pub(crate) struct WeightsKey {
     generation: u64,
     address: usize,
     len: usize,
@@ -685,12 +578,8 @@ impl<T: Real> Workspace<T> {
         let zero = T::default();
         let dims = &model.dims;
         let sizes = &model.sizes;
-        let width = joint_width(model.kind, sizes);
-        let (nodes, embed, hidden) = (dims.num_nodes, sizes.embed, sizes.gcn_hidden);
+        let width = model.joint_width();
         self.forward_batch = None;
-        if self.node_embed.len() != nodes * embed || self.node_term.len() != nodes * hidden {
-            self.weights_work_of = None;
-        }
         let resize = |buffer: &mut Vec<T>, len: usize| buffer.resize(len, zero);
         resize(&mut self.target_words, batch * dims.word_dim);
         resize(&mut self.joint_in, batch * width);
@@ -699,33 +588,7 @@ impl<T: Real> Workspace<T> {
         resize(&mut self.d_values, batch);
         resize(&mut self.d_hidden, batch * sizes.joint_hidden);
         resize(&mut self.d_joint, batch * width);
-        if model.kind == ModelKind::Gcn {
-            resize(&mut self.score_embed, batch * embed);
-            resize(&mut self.node_embed, nodes * embed);
-            resize(&mut self.score_proj, batch * hidden);
-            resize(&mut self.node_proj, nodes * hidden);
-            resize(&mut self.node_term, nodes * hidden);
-            for buffer in [
-                &mut self.h1,
-                &mut self.product,
-                &mut self.h2,
-                &mut self.d_h1,
-                &mut self.d_h2,
-            ] {
-                resize(buffer, nodes * batch * hidden);
-            }
-            for buffer in [
-                &mut self.product3,
-                &mut self.node_scores,
-                &mut self.graph_in,
-                &mut self.d_graph_in,
-                &mut self.d_node_scores,
-            ] {
-                resize(buffer, nodes * batch);
-            }
-            resize(&mut self.d_score_embed, batch * embed);
-            resize(&mut self.d_node_embed, nodes * embed);
-        }
+        model.branch.prepare(model, &mut self.branch, batch);
     }
 }
 
@@ -806,75 +669,36 @@ impl<T: Real> Policy<T> {
     }
 }
 
+/// The branch `kind` adds to the trunk, declared alone, for its widths and costs
+/// (the element type does not change them).
+fn declared_branch(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) -> Box<dyn Branch<f32>> {
+    kind.branch::<f32>()(&mut ParamLayout::new(kind.slug()), dims, sizes)
+}
+
 /// FLOPs (2 per multiply-add, GEMMs only) per frame of a forward pass and of the
 /// matching backward pass, counting the work that scales with the batch size.
 ///
-/// The GCN also does work once per call, shared by the whole batch (the node word
-/// embedding and `Â Xw W_bottom`): see [`flops_per_call`].
+/// The graph branches also do work once per call, shared by the whole batch (the node
+/// word embedding, and the GCN's `Â Xw W_bottom`): see [`flops_per_call`].
 pub fn flops_per_frame(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) -> (u64, u64) {
     let fc = |inputs: usize, outputs: usize| 2 * (inputs * outputs) as u64;
     let (embed, hidden, actions) = (sizes.embed, sizes.joint_hidden, dims.num_actions);
-    let width = joint_width(kind, sizes);
+    let branch = declared_branch(kind, dims, sizes);
+    let width = 2 * embed + branch.joint_width();
     // Layers whose input is data have no input gradient: backward = 1x forward;
     // the others: weight gradient + input gradient = 2x forward.
     let data_fed = fc(dims.visual_len, embed) + fc(dims.word_dim, embed);
     let inner = fc(width, hidden) + fc(hidden, actions) + fc(hidden, 1);
-    let (mut forward, mut backward) = (data_fed + inner, data_fed + 2 * inner);
-    if kind == ModelKind::A3cScores {
-        let scores = fc(dims.scores_len, embed);
-        forward += scores;
-        backward += scores;
-    }
-    if let Some(update) = kind.target_graph() {
-        let (nodes, g) = (dims.num_nodes, sizes.node_hidden);
-        let word = target_graph::word_embed_width(g);
-        let propagate = fc(nodes * nodes, g);
-        // X W, and X W_self beside it when the node's own features have their path.
-        let products = match update {
-            NodeUpdate::Mixed => 1,
-            NodeUpdate::SelfAndNeighbours => 2,
-        };
-        let layer1 = products * fc(nodes * (target_graph::NODE_EVIDENCE + word), g) + propagate;
-        let layers = 2 * (products * fc(nodes * (g + 2), g) + propagate);
-        // The query, the attention logits and pooling (2 N G), the readout.
-        let readout = fc(g, g) + 2 * fc(nodes, g) + fc(3 * g, embed);
-        forward += layer1 + layers + readout;
-        backward += 2 * (layer1 + layers + readout);
-    }
-    if kind == ModelKind::Gcn {
-        let (nodes, gcn) = (dims.num_nodes, sizes.gcn_hidden);
-        let scores = fc(dims.scores_len, embed);
-        // Layer 1 per sample: P = s W_top; the sum a P + Q (not a GEMM) is not counted.
-        let layer1 = fc(embed, gcn);
-        let layer2 = fc(nodes * gcn, gcn) + fc(nodes * nodes, gcn);
-        let layer3 = fc(nodes * gcn, 1) + fc(nodes * nodes, 1);
-        let graph_fc = fc(nodes, embed);
-        forward += scores + layer1 + layer2 + layer3 + graph_fc;
-        // Layer 1 backward: dP = a^T dZ (N G), dW_top (E G), ds (E G).
-        let layer1_backward = fc(nodes, gcn) + 2 * layer1;
-        backward += scores + layer1_backward + 2 * (layer2 + layer3 + graph_fc);
-    }
-    (forward, backward)
+    let (branch_forward, branch_backward) = branch.flops_per_frame(dims);
+    (
+        data_fed + inner + branch_forward,
+        data_fed + 2 * inner + branch_backward,
+    )
 }
 
 /// FLOPs (2 per multiply-add) done once per forward / backward call whatever the batch
-/// size: the GCN's node word embedding and node term `Â (Xw W_bottom)`. Zero for the
-/// A3C kinds.
+/// size: the graph branches' node word embedding and the GCN's node term
+/// `Â (Xw W_bottom)`. Zero for the A3C kinds.
 pub fn flops_per_call(kind: ModelKind, dims: &ModelDims, sizes: &ModelSizes) -> (u64, u64) {
-    if kind.target_graph().is_some() {
-        let word = target_graph::word_embed_width(sizes.node_hidden);
-        let node_word = 2 * (dims.num_nodes * dims.word_dim * word) as u64;
-        return (node_word, node_word);
-    }
-    if kind != ModelKind::Gcn {
-        return (0, 0);
-    }
-    let (nodes, embed, gcn) = (dims.num_nodes, sizes.embed, sizes.gcn_hidden);
-    let node_word = 2 * (nodes * dims.word_dim * embed) as u64;
-    let node_proj = 2 * (nodes * embed * gcn) as u64;
-    let node_term = 2 * (nodes * nodes * gcn) as u64;
-    (
-        node_word + node_proj + node_term,
-        node_word + node_term + 2 * node_proj,
-    )
+    declared_branch(kind, dims, sizes).flops_per_call(dims)
 }

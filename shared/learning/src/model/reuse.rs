@@ -99,7 +99,7 @@ impl<T: Real> RolloutActivations<T> {
         copy_rows(&mut self.logits, logits, actions, t, batch);
         copy_rows(&mut self.values, values, 1, t, batch);
         let (dims, sizes) = (&model.dims, &model.sizes);
-        let width = joint_width(model.kind, sizes);
+        let width = model.joint_width();
         copy_rows(
             &mut ws.target_words,
             &step.target_words,
@@ -109,42 +109,17 @@ impl<T: Real> RolloutActivations<T> {
         );
         copy_rows(&mut ws.joint_in, &step.joint_in, width, t, batch);
         copy_rows(&mut ws.hidden, &step.hidden, sizes.joint_hidden, t, batch);
-        let nodes = dims.num_nodes;
-        if model.graph_branch.is_some() {
-            if t == 0 {
-                // Batch-independent: the same in every step of one set of weights.
-                ws.node_embed.copy_from_slice(&step.node_embed);
-            }
-            copy_rows(
-                &mut ws.score_embed,
-                &step.score_embed,
-                sizes.embed,
-                t,
-                batch,
-            );
-            copy_rows(&mut ws.graph_in, &step.graph_in, nodes, t, batch);
-            let node_major = NodeRows {
-                nodes,
-                t,
-                batch,
-                total,
-            };
-            node_major.copy(&mut ws.node_scores, &step.node_scores, 1);
-            node_major.copy(&mut ws.h1, &step.h1, sizes.gcn_hidden);
-            node_major.copy(&mut ws.h2, &step.h2, sizes.gcn_hidden);
-        }
-        if let Some(branch) = &model.target_graph {
-            let rows = NodeRows {
-                nodes,
-                t,
-                batch,
-                total,
-            };
-            ws.target_graph.store_step(&step.target_graph, branch, rows);
+        let rows = NodeRows {
+            nodes: dims.num_nodes,
+            t,
+            batch,
+            total,
+        };
+        if !model.branch.store_step(&mut ws.branch, &step.branch, rows) {
+            self.weights = None;
+            return;
         }
         self.stored += 1;
-        // Nothing in the gathered workspace is a node-term cache for any weights.
-        ws.weights_work_of = None;
         if self.stored == self.steps {
             ws.forward_batch = Some(total);
         }

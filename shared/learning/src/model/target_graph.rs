@@ -33,8 +33,12 @@
 //! embedding is recomputed in every call (`N D W` multiply-adds, a few thousand), so no
 //! cached value can leak from one batch's targets into another's.
 
-use super::*;
 use std::ops::Range;
+
+use super::adjacency::{Transpose, mat, mat_mut};
+use super::branch::{Branch, BranchCall, ConstantsRead};
+use super::reuse::{NodeRows, copy_rows};
+use super::*;
 
 /// Raw per-node features before the word embedding: score, has-detector bit, bearing
 /// sine, bearing cosine, distance, is-target flag, cosine to the target's word.
@@ -67,20 +71,24 @@ pub(super) struct TargetGraphBranch {
     hidden: usize,
     /// W.
     word_embed: usize,
+    /// How a layer combines a node's own features with its neighbours'.
+    update: NodeUpdate,
 }
 
 /// Width W of the node word embedding for a node width G.
-pub(super) fn word_embed_width(node_hidden: usize) -> usize {
+fn word_embed_width(node_hidden: usize) -> usize {
     (node_hidden / 4).max(1)
 }
 
 impl TargetGraphBranch {
-    pub(super) fn declare(
+    /// Declares the branch whose layers update nodes by `update` (TC-GCN: `Mixed`,
+    /// TC-GCN-self: `SelfAndNeighbours`).
+    pub(super) fn declare<T: Real>(
         layout: &mut ParamLayout,
         dims: &ModelDims,
         sizes: &ModelSizes,
         update: NodeUpdate,
-    ) -> TargetGraphBranch {
+    ) -> Box<dyn Branch<T>> {
         let hidden = sizes.node_hidden;
         let word_embed = word_embed_width(hidden);
         let node_word = Dense::declare(
@@ -130,7 +138,7 @@ impl TargetGraphBranch {
             Activation::Relu,
             ParamInit::HeUniform,
         );
-        TargetGraphBranch {
+        Box::new(TargetGraphBranch {
             node_word,
             layers,
             self_weights,
@@ -138,7 +146,8 @@ impl TargetGraphBranch {
             readout,
             hidden,
             word_embed,
-        }
+            update,
+        })
     }
 
     fn layer_in(&self, layer: usize) -> usize {
@@ -153,7 +162,7 @@ impl TargetGraphBranch {
 
 /// The branch's activations and gradients, kept between calls.
 #[derive(Clone, Debug, Default)]
-pub(super) struct TargetGraphWork<T> {
+struct TargetGraphWork<T> {
     /// [N, W]: the node word embedding.
     node_embed: Vec<T>,
     /// [N, B, NODE_EVIDENCE + W]: layer 1's input.
@@ -193,7 +202,7 @@ pub(super) struct TargetGraphWork<T> {
 }
 
 impl<T: Real> TargetGraphWork<T> {
-    pub(super) fn prepare(&mut self, branch: &TargetGraphBranch, nodes: usize, batch: usize) {
+    fn prepare(&mut self, branch: &TargetGraphBranch, nodes: usize, batch: usize) {
         let zero = T::default();
         let g = branch.hidden;
         let resize = |buffer: &mut Vec<T>, len: usize| buffer.resize(len, zero);
@@ -230,17 +239,15 @@ impl<T: Real> TargetGraphWork<T> {
 impl<T: Real> TargetGraphWork<T> {
     /// Gathers one rollout step's activations (`step`, after a forward over
     /// `rows.batch` samples) into their rows of this work, prepared for `rows.total`
-    /// samples when the step is the first (see [`super::reuse`]).
-    pub(super) fn store_step(
+    /// samples (see [`super::reuse`]).
+    fn store_step(
         &mut self,
         step: &TargetGraphWork<T>,
         branch: &TargetGraphBranch,
-        rows: super::reuse::NodeRows,
+        rows: NodeRows,
     ) {
-        use super::reuse::copy_rows;
         let (g, t, batch) = (branch.hidden, rows.t, rows.batch);
         if t == 0 {
-            self.prepare(branch, rows.nodes, rows.total);
             // Batch-independent: the same in every step of one set of weights.
             self.node_embed.copy_from_slice(&step.node_embed);
         }
@@ -281,14 +288,6 @@ fn dot_of<T: Real>(a: &[T], b: &[T]) -> T {
     a.iter().zip(b).map(|(x, y)| *x * *y).sum()
 }
 
-fn mat<T: Real>(data: &[T], rows: usize, cols: usize) -> MatRef<'_, T> {
-    MatRef::from_row_major_slice(&data[..rows * cols], rows, cols)
-}
-
-fn mat_mut<T: Real>(data: &mut [T], rows: usize, cols: usize) -> MatMut<'_, T> {
-    MatMut::from_row_major_slice_mut(&mut data[..rows * cols], rows, cols)
-}
-
 /// The input side of one product `X W` (`X`: `[rows, in_dim]`) being differentiated.
 #[derive(Clone, Copy)]
 struct ProductGradient<'a, T> {
@@ -298,178 +297,32 @@ struct ProductGradient<'a, T> {
     out_dim: usize,
 }
 
-/// Which of `Â` and `Âᵀ` a product with the adjacency uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) enum Transpose {
-    No,
-    Yes,
-}
-
-/// Above this share of non-zero entries the adjacency products stay dense GEMMs (the
-/// fully connected graph); below it they run over the graph's edges only. A mined
-/// graph's Â has about 3.7 non-zeros per row of 53 (self-loops included), 7% of its
-/// entries, so the sparse product does about a fourteenth of the dense one's work.
-const SPARSE_MAX_DENSITY: f64 = 0.25;
-
-/// The non-zero entries of a square matrix, row by row: row `r`'s are
-/// `entries[starts[r]..starts[r + 1]]`, as (column, value).
-#[derive(Clone, Debug, PartialEq)]
-pub(super) struct SparseRows<T> {
-    starts: Vec<usize>,
-    entries: Vec<(usize, T)>,
-}
-
-impl<T: Real> SparseRows<T> {
-    /// The rows of the `n x n` row-major `matrix` (of its transpose with
-    /// [`Transpose::Yes`]).
-    fn of(matrix: &[T], n: usize, transpose: Transpose) -> SparseRows<T> {
-        let at = |row: usize, col: usize| match transpose {
-            Transpose::No => matrix[row * n + col],
-            Transpose::Yes => matrix[col * n + row],
-        };
-        let mut starts = Vec::with_capacity(n + 1);
-        let mut entries = Vec::new();
-        starts.push(0);
-        for row in 0..n {
-            for col in 0..n {
-                let value = at(row, col);
-                if value != T::default() {
-                    entries.push((col, value));
-                }
-            }
-            starts.push(entries.len());
-        }
-        SparseRows { starts, entries }
-    }
-
-    /// The share of the matrix's entries that are non-zero.
-    fn density(&self) -> f64 {
-        let n = self.starts.len() - 1;
-        self.entries.len() as f64 / (n * n).max(1) as f64
-    }
-
-    /// `out = M x` for `x` and `out` row-major with rows `row_len` long.
-    fn times(&self, x: &[T], row_len: usize, out: &mut [T]) {
-        for (row, out_row) in out.chunks_exact_mut(row_len).enumerate() {
-            out_row.fill(T::default());
-            for &(col, value) in &self.entries[self.starts[row]..self.starts[row + 1]] {
-                let x_row = &x[col * row_len..(col + 1) * row_len];
-                for (total, &v) in out_row.iter_mut().zip(x_row) {
-                    *total += value * v;
-                }
-            }
-        }
-    }
-}
-
-/// `Â` and `Âᵀ` by rows, for a sparse enough adjacency (see [`SparseRows::of`]).
-#[derive(Clone, Debug, PartialEq)]
-pub(super) struct SparseAdjacency<T> {
-    rows: SparseRows<T>,
-    transposed_rows: SparseRows<T>,
-}
-
-impl<T: Real> SparseAdjacency<T> {
-    /// The rows of `adj_norm` (`[nodes, nodes]`) and of its transpose.
-    pub(super) fn of(adj_norm: &[T], nodes: usize) -> SparseAdjacency<T> {
-        SparseAdjacency {
-            rows: SparseRows::of(adj_norm, nodes, Transpose::No),
-            transposed_rows: SparseRows::of(adj_norm, nodes, Transpose::Yes),
-        }
-    }
-
-    /// The products a model uses by default: sparse when at most
-    /// [`SPARSE_MAX_DENSITY`] of the entries are non-zero, else `None` (dense).
-    pub(super) fn if_sparse(adj_norm: &[T], nodes: usize) -> Option<SparseAdjacency<T>> {
-        let sparse = SparseAdjacency::of(adj_norm, nodes);
-        (sparse.rows.density() <= SPARSE_MAX_DENSITY).then_some(sparse)
-    }
-}
-
-/// How a TC-GCN multiplies by the adjacency Â (see [`Model::set_adjacency_products`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum AdjacencyProducts {
-    /// Over the graph's edges when at most a quarter of Â's entries are non-zero (every
-    /// mined or ablated graph), else dense: what a model starts with.
-    Auto,
-    /// Always one dense GEMM.
-    Dense,
-    /// Always over the non-zero entries.
-    Sparse,
-}
-
-impl<T: Real> Model<T> {
-    /// Chooses how the target graph's products with Â run. Every choice computes the
-    /// same values up to float rounding; [`AdjacencyProducts::Auto`] (the default) is
-    /// the fast one, the others let tests and benchmarks compare both paths.
-    pub fn set_adjacency_products(&mut self, products: AdjacencyProducts) {
-        let nodes = self.dims.num_nodes;
-        self.adj_sparse = match products {
-            AdjacencyProducts::Auto => SparseAdjacency::if_sparse(&self.adj_norm, nodes),
-            AdjacencyProducts::Dense => None,
-            AdjacencyProducts::Sparse => Some(SparseAdjacency::of(&self.adj_norm, nodes)),
-        };
-    }
-
-    /// Whether the products with Â run over its non-zero entries.
-    pub fn sparse_adjacency(&self) -> bool {
-        self.adj_sparse.is_some()
-    }
-
-    /// `out = Â x` (`Âᵀ x` with [`Transpose::Yes`]) for `x`, `out` of `[N, row_len]`
-    /// row-major: over the graph's edges when Â is sparse, else one dense GEMM. Both
-    /// give the same values up to float rounding (a test checks it).
-    fn adjacency_times(&self, transpose: Transpose, x: &[T], row_len: usize, out: &mut [T]) {
-        let nodes = self.dims.num_nodes;
-        if let Some(sparse) = &self.adj_sparse {
-            let rows = match transpose {
-                Transpose::No => &sparse.rows,
-                Transpose::Yes => &sparse.transposed_rows,
-            };
-            rows.times(x, row_len, out);
-            return;
-        }
-        let adjacency = mat(&self.adj_norm, nodes, nodes);
-        let adjacency = match transpose {
-            Transpose::No => adjacency,
-            Transpose::Yes => adjacency.transpose(),
-        };
-        matmul(
-            mat_mut(out, nodes, row_len),
-            Accum::Replace,
-            adjacency,
-            mat(x, nodes, row_len),
-            T::from_f64(1.0),
-            self.par(nodes * nodes * row_len),
-        );
-    }
-}
-
-impl<T: Real> Model<T> {
+impl TargetGraphBranch {
     /// `Â (X W) + b` (plus `X W_self` with a self weight), then ReLU, into `increment`
     /// (`[N, B, G]`); `product` is scratch.
     #[allow(clippy::too_many_arguments)]
-    fn target_graph_layer(
+    fn layer_forward<T: Real>(
         &self,
-        layer: &Dense,
-        self_weight: Option<&Range<usize>>,
+        model: &Model<T>,
+        layer: usize,
         params: &[T],
         input: &[T],
         batch: usize,
         product: &mut [T],
         increment: &mut [T],
     ) {
-        let nodes = self.dims.num_nodes;
-        let (rows, g) = (nodes * batch, layer.out_dim);
+        let (dense, self_weight) = (&self.layers[layer], self.self_weight(layer));
+        let nodes = model.dims.num_nodes;
+        let (rows, g) = (nodes * batch, dense.out_dim);
         matmul(
             mat_mut(product, rows, g),
             Accum::Replace,
-            mat(input, rows, layer.in_dim),
-            mat(&params[layer.weight.clone()], layer.in_dim, g),
+            mat(input, rows, dense.in_dim),
+            mat(&params[dense.weight.clone()], dense.in_dim, g),
             T::from_f64(1.0),
-            self.par(rows * layer.in_dim * g),
+            model.par(rows * dense.in_dim * g),
         );
-        self.adjacency_times(
+        model.adjacency_times(
             Transpose::No,
             &product[..rows * g],
             batch * g,
@@ -479,13 +332,13 @@ impl<T: Real> Model<T> {
             matmul(
                 mat_mut(increment, rows, g),
                 Accum::Add,
-                mat(input, rows, layer.in_dim),
-                mat(&params[self_weight.clone()], layer.in_dim, g),
+                mat(input, rows, dense.in_dim),
+                mat(&params[self_weight.clone()], dense.in_dim, g),
                 T::from_f64(1.0),
-                self.par(rows * layer.in_dim * g),
+                model.par(rows * dense.in_dim * g),
             );
         }
-        let bias = &params[layer.bias.clone()];
+        let bias = &params[dense.bias.clone()];
         for row in increment[..rows * g].chunks_exact_mut(g) {
             for (value, &offset) in row.iter_mut().zip(bias) {
                 *value = (*value + offset).relu();
@@ -493,77 +346,37 @@ impl<T: Real> Model<T> {
         }
     }
 
-    /// Backward of `X W` given `d_product = dL/d(X W)`: `dW += Xᵀ d_product` and
-    /// `dX (accum)= d_product Wᵀ`.
-    fn product_backward(
-        &self,
-        product: ProductGradient<'_, T>,
-        d_product: &[T],
-        weight: &[T],
-        d_weight: &mut [T],
-        d_input: &mut [T],
-        input_accum: Accum,
-    ) {
-        let ProductGradient {
-            input,
-            rows,
-            in_dim,
-            out_dim,
-        } = product;
-        let one = T::from_f64(1.0);
-        let par = self.par(rows * in_dim * out_dim);
-        matmul(
-            mat_mut(d_weight, in_dim, out_dim),
-            Accum::Add,
-            mat(input, rows, in_dim).transpose(),
-            mat(d_product, rows, out_dim),
-            one,
-            par,
-        );
-        matmul(
-            mat_mut(d_input, rows, in_dim),
-            input_accum,
-            mat(d_product, rows, out_dim),
-            mat(weight, in_dim, out_dim).transpose(),
-            one,
-            par,
+    /// `Xw = ReLU(FC_w(word table))`, recomputed in every call.
+    fn node_word_forward<T: Real>(&self, call: BranchCall<'_, T>, work: &mut TargetGraphWork<T>) {
+        let (model, nodes) = (call.model, call.model.dims.num_nodes);
+        self.node_word.forward(
+            model.par(nodes * model.dims.word_dim * self.word_embed),
+            call.params,
+            RowMajor::new(&model.node_words, nodes, model.dims.word_dim),
+            RowMajorMut::new(&mut work.node_embed, nodes, self.word_embed),
         );
     }
 
-    pub(super) fn target_graph_forward(
-        &self,
-        branch: &TargetGraphBranch,
-        params: &[T],
-        ws: &mut Workspace<T>,
-        inputs: &ModelInputs<'_, T>,
-    ) {
-        let (batch, nodes) = (inputs.batch, self.dims.num_nodes);
-        let detectors = self.dims.scores_len;
-        let readings = self.dims.detections_len();
-        let (g, w) = (branch.hidden, branch.word_embed);
-        let embed = self.sizes.embed;
-        let width = joint_width(self.kind, &self.sizes);
-        let work = &mut ws.target_graph;
-        work.prepare(branch, nodes, batch);
-        branch.node_word.forward(
-            self.par(nodes * self.dims.word_dim * w),
-            params,
-            RowMajor::new(&self.node_words, nodes, self.dims.word_dim),
-            RowMajorMut::new(&mut work.node_embed, nodes, w),
-        );
-        // Layer 1's input and the flag/cosine columns of every layer's buffer.
+    /// Layer 1's input `x0 = [r, Xw]` and the flag and cosine columns of every layer's
+    /// buffer.
+    fn node_inputs<T: Real>(&self, call: BranchCall<'_, T>, work: &mut TargetGraphWork<T>) {
+        let (model, inputs) = (call.model, call.inputs);
+        let (batch, nodes) = (inputs.batch, model.dims.num_nodes);
+        let detectors = model.dims.scores_len;
+        let readings = model.dims.detections_len();
+        let (g, w) = (self.hidden, self.word_embed);
         let zero = T::default();
         let one = T::from_f64(1.0);
-        let in0 = branch.layer_in(0);
+        let in0 = self.layer_in(0);
         let stride = g + TARGET_FEATURES;
         for node in 0..nodes {
             for (sample, &target) in inputs.targets.iter().enumerate() {
                 let target = target as usize;
                 let reading = &inputs.scores[sample * readings..(sample + 1) * readings];
                 let flag = if node == target { one } else { zero };
-                let cosine = self.word_cosines[node * nodes + target];
+                let cosine = model.word_cosines[node * nodes + target];
                 let row = &mut work.x0[(node * batch + sample) * in0..][..in0];
-                match self.node_detectors[node] {
+                match model.node_detectors[node] {
                     Some(d) => {
                         row[0] = reading[d];
                         row[1] = one;
@@ -586,7 +399,13 @@ impl<T: Real> Model<T> {
                 }
             }
         }
-        // The layers: h1 = ReLU(...), h_l = h_{l-1} + ReLU(...).
+    }
+
+    /// The layers: `h1 = ReLU(...)`, `h_l = h_{l-1} + ReLU(...)`.
+    fn layers_forward<T: Real>(&self, call: BranchCall<'_, T>, work: &mut TargetGraphWork<T>) {
+        let (batch, nodes) = (call.inputs.batch, call.model.dims.num_nodes);
+        let g = self.hidden;
+        let stride = g + TARGET_FEATURES;
         for layer in 0..LAYERS {
             let (done, rest) = work.h.split_at_mut(layer);
             let input: &[T] = if layer == 0 {
@@ -594,10 +413,10 @@ impl<T: Real> Model<T> {
             } else {
                 &done[layer - 1]
             };
-            self.target_graph_layer(
-                &branch.layers[layer],
-                branch.self_weight(layer),
-                params,
+            self.layer_forward(
+                call.model,
+                layer,
+                call.params,
                 input,
                 batch,
                 &mut work.product,
@@ -617,7 +436,25 @@ impl<T: Real> Model<T> {
                 }
             }
         }
-        // Readout: the target node's features, attention pooling keyed on them, max.
+    }
+
+    /// Readout: the target node's features, attention pooling keyed on them, the max
+    /// over nodes, and `FC([t, a, m] -> E)` into `output`.
+    fn readout_forward<T: Real>(
+        &self,
+        call: BranchCall<'_, T>,
+        work: &mut TargetGraphWork<T>,
+        output: RowMajorMut<'_, T>,
+    ) {
+        let BranchCall {
+            model,
+            params,
+            inputs,
+        } = call;
+        let (batch, nodes) = (inputs.batch, model.dims.num_nodes);
+        let g = self.hidden;
+        let stride = g + TARGET_FEATURES;
+        let zero = T::default();
         let last = &work.h[LAYERS - 1];
         let node_row = |node: usize, sample: usize| {
             let at = (node * batch + sample) * stride;
@@ -627,7 +464,7 @@ impl<T: Real> Model<T> {
             work.target_feat[sample * g..(sample + 1) * g]
                 .copy_from_slice(node_row(target as usize, sample));
         }
-        branch.query.forward(
+        self.query.forward(
             Par::Seq,
             params,
             RowMajor::new(&work.target_feat, batch, g),
@@ -670,44 +507,42 @@ impl<T: Real> Model<T> {
                 }
             }
         }
-        branch.readout.forward(
-            self.par(batch * 3 * g * embed),
+        self.readout.forward(
+            model.par(batch * 3 * g * self.readout.out_dim),
             params,
             RowMajor::new(&work.readout_in, batch, 3 * g),
-            RowMajorMut::columns(&mut ws.joint_in, batch, width, 2 * embed, embed),
+            output,
         );
     }
 
-    pub(super) fn target_graph_backward(
+    /// Backward of the readout FC: `d_readout_in = dL/d[t, a, m]`.
+    fn readout_backward<T: Real>(
         &self,
-        branch: &TargetGraphBranch,
-        params: &[T],
-        ws: &mut Workspace<T>,
-        inputs: &ModelInputs<'_, T>,
+        call: BranchCall<'_, T>,
+        work: &mut TargetGraphWork<T>,
+        (output, d_output): (RowMajor<'_, T>, RowMajorMut<'_, T>),
         grads: &mut [T],
     ) {
-        let (batch, nodes) = (inputs.batch, self.dims.num_nodes);
-        let (g, w) = (branch.hidden, branch.word_embed);
-        let embed = self.sizes.embed;
-        let width = joint_width(self.kind, &self.sizes);
-        let stride = g + TARGET_FEATURES;
-        let zero = T::default();
-        let work = &mut ws.target_graph;
-        branch.readout.backward(
-            self.par(batch * 3 * g * embed),
-            params,
-            (
-                RowMajor::new(&work.readout_in, batch, 3 * g),
-                RowMajor::columns(&ws.joint_in, batch, width, 2 * embed, embed),
-            ),
-            RowMajorMut::columns(&mut ws.d_joint, batch, width, 2 * embed, embed),
+        let (batch, g) = (call.inputs.batch, self.hidden);
+        self.readout.backward(
+            call.model.par(batch * 3 * g * self.readout.out_dim),
+            call.params,
+            (RowMajor::new(&work.readout_in, batch, 3 * g), output),
+            d_output,
             grads,
             Some((
                 RowMajorMut::new(&mut work.d_readout_in, batch, 3 * g),
                 Accum::Replace,
             )),
         );
-        // dL/dh3 from the attention pooling and the max; dq from the attention.
+    }
+
+    /// dL/dh3 from the attention pooling and the max (into `d_h`), dL/dq from the
+    /// attention (into `d_query`), and dL/dt from the readout (into `d_target_feat`).
+    fn pooling_backward<T: Real>(&self, nodes: usize, batch: usize, work: &mut TargetGraphWork<T>) {
+        let g = self.hidden;
+        let stride = g + TARGET_FEATURES;
+        let zero = T::default();
         let scale = T::from_f64(1.0 / (g as f64).sqrt());
         let last = &work.h[LAYERS - 1];
         work.d_h.fill(zero);
@@ -743,10 +578,20 @@ impl<T: Real> Model<T> {
                 work.d_h[(node * batch + sample) * g + j] += d_max[j];
             }
         }
-        // The query's backward adds into dt; then dt goes to the target node.
-        branch.query.backward(
+    }
+
+    /// The query's backward adds into dt; then dt goes to the target node's row of
+    /// `d_h`.
+    fn query_backward<T: Real>(
+        &self,
+        call: BranchCall<'_, T>,
+        work: &mut TargetGraphWork<T>,
+        grads: &mut [T],
+    ) {
+        let (batch, g) = (call.inputs.batch, self.hidden);
+        self.query.backward(
             Par::Seq,
-            params,
+            call.params,
             (
                 RowMajor::new(&work.target_feat, batch, g),
                 RowMajor::new(&[], 0, g),
@@ -758,84 +603,112 @@ impl<T: Real> Model<T> {
                 Accum::Add,
             )),
         );
-        for (sample, &target) in inputs.targets.iter().enumerate() {
+        for (sample, &target) in call.inputs.targets.iter().enumerate() {
             let d_row = &mut work.d_h[(target as usize * batch + sample) * g..][..g];
             for (d, &dt) in d_row.iter_mut().zip(&work.d_target_feat[sample * g..]) {
                 *d += dt;
             }
         }
-        // The layers, last to first. On entry to each, d_h holds dL/dh_l.
-        let rows = nodes * batch;
-        for layer in (0..LAYERS).rev() {
-            let dense = &branch.layers[layer];
-            let in_dim = dense.in_dim;
-            // d_pre = dh_l masked by the ReLU of the increment.
-            let increment = &work.increment[layer];
-            for ((d_pre, &d_h), &value) in work.d_pre[..rows * g]
-                .iter_mut()
-                .zip(&work.d_h[..rows * g])
-                .zip(&increment[..rows * g])
-            {
-                *d_pre = if value > zero { d_h } else { zero };
+    }
+
+    /// Backward of layer `layer`: on entry `d_h` holds dL/dh_l; on return, for
+    /// `layer > 0`, dL/dh_{l-1}, and `d_input` dL/d(layer input) (for layer 1, the
+    /// word embedding's part of it).
+    fn layer_backward<T: Real>(
+        &self,
+        call: BranchCall<'_, T>,
+        layer: usize,
+        work: &mut TargetGraphWork<T>,
+        grads: &mut [T],
+    ) {
+        let (model, params) = (call.model, call.params);
+        let (batch, g) = (call.inputs.batch, self.hidden);
+        let rows = model.dims.num_nodes * batch;
+        let zero = T::default();
+        let dense = &self.layers[layer];
+        let in_dim = dense.in_dim;
+        // d_pre = dh_l masked by the ReLU of the increment.
+        let increment = &work.increment[layer];
+        for ((d_pre, &d_h), &value) in work.d_pre[..rows * g]
+            .iter_mut()
+            .zip(&work.d_h[..rows * g])
+            .zip(&increment[..rows * g])
+        {
+            *d_pre = if value > zero { d_h } else { zero };
+        }
+        let d_bias = &mut grads[dense.bias.clone()];
+        for row in work.d_pre[..rows * g].chunks_exact(g) {
+            for (total, &d) in d_bias.iter_mut().zip(row) {
+                *total += d;
             }
-            let d_bias = &mut grads[dense.bias.clone()];
-            for row in work.d_pre[..rows * g].chunks_exact(g) {
-                for (total, &d) in d_bias.iter_mut().zip(row) {
-                    *total += d;
-                }
-            }
-            // dM = Âᵀ d_pre, the gradient of X W, into `product`.
-            self.adjacency_times(
-                Transpose::Yes,
-                &work.d_pre[..rows * g],
-                batch * g,
-                &mut work.product[..rows * g],
-            );
-            let input: &[T] = if layer == 0 {
-                &work.x0
-            } else {
-                &work.h[layer - 1]
-            };
-            let product = ProductGradient {
-                input,
-                rows,
-                in_dim,
-                out_dim: g,
-            };
-            self.product_backward(
-                product,
-                &work.product,
+        }
+        // dM = Âᵀ d_pre, the gradient of X W, into `product`.
+        model.adjacency_times(
+            Transpose::Yes,
+            &work.d_pre[..rows * g],
+            batch * g,
+            &mut work.product[..rows * g],
+        );
+        let input: &[T] = if layer == 0 {
+            &work.x0
+        } else {
+            &work.h[layer - 1]
+        };
+        let product = ProductGradient {
+            input,
+            rows,
+            in_dim,
+            out_dim: g,
+        };
+        product_backward(
+            model,
+            product,
+            &work.product,
+            (
                 &params[dense.weight.clone()],
                 &mut grads[dense.weight.clone()],
-                &mut work.d_input,
-                Accum::Replace,
-            );
-            // The self path: d_pre is the gradient of X W_self itself.
-            if let Some(self_weight) = branch.self_weight(layer) {
-                self.product_backward(
-                    product,
-                    &work.d_pre,
+            ),
+            &mut work.d_input,
+            Accum::Replace,
+        );
+        // The self path: d_pre is the gradient of X W_self itself.
+        if let Some(self_weight) = self.self_weight(layer) {
+            product_backward(
+                model,
+                product,
+                &work.d_pre,
+                (
                     &params[self_weight.clone()],
                     &mut grads[self_weight.clone()],
-                    &mut work.d_input,
-                    Accum::Add,
-                );
-            }
-            if layer > 0 {
-                // h_l = h_{l-1} + increment: dh_{l-1} = dh_l (already in d_h) + dX[:, :G]
-                // (the flag and cosine columns are data).
-                for row in 0..rows {
-                    let d_x = &work.d_input[row * in_dim..row * in_dim + g];
-                    let d_row = &mut work.d_h[row * g..(row + 1) * g];
-                    for (d, &dx) in d_row.iter_mut().zip(d_x) {
-                        *d += dx;
-                    }
+                ),
+                &mut work.d_input,
+                Accum::Add,
+            );
+        }
+        if layer > 0 {
+            // h_l = h_{l-1} + increment: dh_{l-1} = dh_l (already in d_h) + dX[:, :G]
+            // (the flag and cosine columns are data).
+            for row in 0..rows {
+                let d_x = &work.d_input[row * in_dim..row * in_dim + g];
+                let d_row = &mut work.d_h[row * g..(row + 1) * g];
+                for (d, &dx) in d_row.iter_mut().zip(d_x) {
+                    *d += dx;
                 }
             }
         }
-        // dXw[n] = Σ_b dX0[n, b, NODE_EVIDENCE..], then FC_w's backward.
-        let in0 = branch.layer_in(0);
-        work.d_node_embed.fill(zero);
+    }
+
+    /// `dXw[n] = Σ_b dX0[n, b, NODE_EVIDENCE..]`, then FC_w's backward.
+    fn node_word_backward<T: Real>(
+        &self,
+        call: BranchCall<'_, T>,
+        work: &mut TargetGraphWork<T>,
+        grads: &mut [T],
+    ) {
+        let model = call.model;
+        let (batch, nodes) = (call.inputs.batch, model.dims.num_nodes);
+        let (w, in0) = (self.word_embed, self.layer_in(0));
+        work.d_node_embed.fill(T::default());
         for node in 0..nodes {
             let d_row = &mut work.d_node_embed[node * w..(node + 1) * w];
             for sample in 0..batch {
@@ -845,16 +718,143 @@ impl<T: Real> Model<T> {
                 }
             }
         }
-        branch.node_word.backward(
-            self.par(nodes * self.dims.word_dim * w),
-            params,
+        self.node_word.backward(
+            model.par(nodes * model.dims.word_dim * w),
+            call.params,
             (
-                RowMajor::new(&self.node_words, nodes, self.dims.word_dim),
+                RowMajor::new(&model.node_words, nodes, model.dims.word_dim),
                 RowMajor::new(&work.node_embed, nodes, w),
             ),
             RowMajorMut::new(&mut work.d_node_embed, nodes, w),
             grads,
             None,
         );
+    }
+}
+
+/// Backward of `X W` given `d_product = dL/d(X W)`: `dW += Xᵀ d_product` and
+/// `dX (accum)= d_product Wᵀ`.
+fn product_backward<T: Real>(
+    model: &Model<T>,
+    product: ProductGradient<'_, T>,
+    d_product: &[T],
+    (weight, d_weight): (&[T], &mut [T]),
+    d_input: &mut [T],
+    input_accum: Accum,
+) {
+    let ProductGradient {
+        input,
+        rows,
+        in_dim,
+        out_dim,
+    } = product;
+    let one = T::from_f64(1.0);
+    let par = model.par(rows * in_dim * out_dim);
+    matmul(
+        mat_mut(d_weight, in_dim, out_dim),
+        Accum::Add,
+        mat(input, rows, in_dim).transpose(),
+        mat(d_product, rows, out_dim),
+        one,
+        par,
+    );
+    matmul(
+        mat_mut(d_input, rows, in_dim),
+        input_accum,
+        mat(d_product, rows, out_dim),
+        mat(weight, in_dim, out_dim).transpose(),
+        one,
+        par,
+    );
+}
+
+impl<T: Real> Branch<T> for TargetGraphBranch {
+    fn joint_width(&self) -> usize {
+        self.readout.out_dim
+    }
+
+    fn constants_read(&self) -> ConstantsRead {
+        ConstantsRead {
+            adjacency: true,
+            node_detectors: true,
+        }
+    }
+
+    fn nonzero_widths(&self) -> Vec<(&'static str, usize)> {
+        vec![("node_hidden", self.hidden)]
+    }
+
+    fn prepare(&self, model: &Model<T>, work: &mut BranchWork, batch: usize) {
+        work.get_mut::<TargetGraphWork<T>>()
+            .prepare(self, model.dims.num_nodes, batch);
+    }
+
+    /// Ignores the weights promise: everything, the node word embedding included, is
+    /// recomputed in every call.
+    fn forward(
+        &self,
+        call: BranchCall<'_, T>,
+        _weights: Option<WeightsKey>,
+        work: &mut BranchWork,
+        output: RowMajorMut<'_, T>,
+    ) {
+        let work = work.get_mut::<TargetGraphWork<T>>();
+        self.node_word_forward(call, work);
+        self.node_inputs(call, work);
+        self.layers_forward(call, work);
+        self.readout_forward(call, work, output);
+    }
+
+    fn backward(
+        &self,
+        call: BranchCall<'_, T>,
+        work: &mut BranchWork,
+        output: (RowMajor<'_, T>, RowMajorMut<'_, T>),
+        grads: &mut [T],
+    ) {
+        let work = work.get_mut::<TargetGraphWork<T>>();
+        self.readout_backward(call, work, output, grads);
+        self.pooling_backward(call.model.dims.num_nodes, call.inputs.batch, work);
+        self.query_backward(call, work, grads);
+        for layer in (0..LAYERS).rev() {
+            self.layer_backward(call, layer, work, grads);
+        }
+        self.node_word_backward(call, work, grads);
+    }
+
+    fn store_step(&self, gathered: &mut BranchWork, step: &BranchWork, rows: NodeRows) -> bool {
+        let Some(step) = step.get::<TargetGraphWork<T>>() else {
+            return false;
+        };
+        gathered
+            .get_mut::<TargetGraphWork<T>>()
+            .store_step(step, self, rows);
+        true
+    }
+
+    fn flops_per_frame(&self, dims: &ModelDims) -> (u64, u64) {
+        let fc = |inputs: usize, outputs: usize| 2 * (inputs * outputs) as u64;
+        let (nodes, g) = (dims.num_nodes, self.hidden);
+        let propagate = fc(nodes * nodes, g);
+        // X W, and X W_self beside it when the node's own features have their path.
+        let products = match self.update {
+            NodeUpdate::Mixed => 1,
+            NodeUpdate::SelfAndNeighbours => 2,
+        };
+        let layer1 = products * fc(nodes * (NODE_EVIDENCE + self.word_embed), g) + propagate;
+        let layers = 2 * (products * fc(nodes * (g + 2), g) + propagate);
+        // The query, the attention logits and pooling (2 N G), the readout.
+        let readout = fc(g, g) + 2 * fc(nodes, g) + fc(3 * g, self.readout.out_dim);
+        let forward = layer1 + layers + readout;
+        (forward, 2 * forward)
+    }
+
+    fn flops_per_call(&self, dims: &ModelDims) -> (u64, u64) {
+        let node_word = 2 * (dims.num_nodes * dims.word_dim * self.word_embed) as u64;
+        (node_word, node_word)
+    }
+
+    fn clone_box(&self) -> Box<dyn Branch<T>> {
+        Box::new(self.clone())
     }
 }
