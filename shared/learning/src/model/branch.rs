@@ -60,6 +60,10 @@ pub(super) trait Branch<T>: std::fmt::Debug + Send + Sync {
     /// [`ModelSizes`] name.
     fn nonzero_widths(&self) -> Vec<(&'static str, usize)>;
 
+    /// Whether forward passes under one weights promise reuse work computed from the
+    /// weights alone (see [`Branch::forward`]).
+    fn reuses_weights_work(&self) -> bool;
+
     /// Sizes its work for `batch` samples (called by [`Workspace::prepare`]).
     fn prepare(&self, model: &Model<T>, work: &mut BranchWork, batch: usize);
 

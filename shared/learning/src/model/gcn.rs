@@ -143,6 +143,10 @@ impl<T: Real> Branch<T> for GcnBranch {
         vec![("gcn_hidden", self.hidden)]
     }
 
+    fn reuses_weights_work(&self) -> bool {
+        true
+    }
+
     fn prepare(&self, model: &Model<T>, work: &mut BranchWork, batch: usize) {
         let work = work.get_mut::<GcnWork<T>>();
         let (nodes, embed, hidden) = (model.dims.num_nodes, self.embed, self.hidden);

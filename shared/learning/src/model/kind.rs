@@ -68,6 +68,10 @@ pub struct ModelInfo {
     pub uses_graph: bool,
     /// Whether the network is told the target (everything but the blind control).
     pub knows_target: bool,
+    /// Whether relabelling the graph's nodes (the word table, the graph, the detector
+    /// map and the targets together) leaves its outputs unchanged: no parameter
+    /// belongs to a node index (false for the GCN, whose readout reads `z` by node).
+    pub node_order_free: bool,
     /// The target-conditioned graph branch's node update, for the kinds that have that
     /// branch (and so a `--graph identity` control that reports and scripts name
     /// `<label> identity` and `<slug>-identity`).
@@ -111,6 +115,7 @@ impl ModelKind {
                 uses_scores: false,
                 uses_graph: false,
                 knows_target: true,
+                node_order_free: true,
                 target_graph: None,
             },
             ModelKind::A3cBlind => ModelInfo {
@@ -120,6 +125,7 @@ impl ModelKind {
                 uses_scores: false,
                 uses_graph: false,
                 knows_target: false,
+                node_order_free: true,
                 target_graph: None,
             },
             ModelKind::A3cScores => ModelInfo {
@@ -129,6 +135,7 @@ impl ModelKind {
                 uses_scores: true,
                 uses_graph: false,
                 knows_target: true,
+                node_order_free: true,
                 target_graph: None,
             },
             ModelKind::Gcn => ModelInfo {
@@ -138,6 +145,7 @@ impl ModelKind {
                 uses_scores: true,
                 uses_graph: true,
                 knows_target: true,
+                node_order_free: false,
                 target_graph: None,
             },
             ModelKind::TcGcn => ModelInfo {
@@ -147,6 +155,7 @@ impl ModelKind {
                 uses_scores: true,
                 uses_graph: true,
                 knows_target: true,
+                node_order_free: true,
                 target_graph: Some(NodeUpdate::Mixed),
             },
             ModelKind::TcGcnSelf => ModelInfo {
@@ -156,6 +165,7 @@ impl ModelKind {
                 uses_scores: true,
                 uses_graph: true,
                 knows_target: true,
+                node_order_free: true,
                 target_graph: Some(NodeUpdate::SelfAndNeighbours),
             },
         }
@@ -202,6 +212,11 @@ impl ModelKind {
     /// Whether the network is told the target.
     pub fn knows_target(self) -> bool {
         self.info().knows_target
+    }
+
+    /// Whether relabelling the graph's nodes leaves the outputs unchanged.
+    pub fn node_order_free(self) -> bool {
+        self.info().node_order_free
     }
 
     /// The node update of the kind's target-conditioned graph branch, if it has one.

@@ -484,6 +484,13 @@ impl<T: Real> Model<T> {
         &self.sizes
     }
 
+    /// Whether forward passes through a workspace under one weights generation
+    /// ([`Workspace::set_weights_generation`]) reuse work computed from the weights
+    /// alone (the GCN's node word embedding and node term) instead of recomputing it.
+    pub fn reuses_weights_work(&self) -> bool {
+        self.branch.reuses_weights_work()
+    }
+
     /// The parameter layout.
     pub fn layout(&self) -> &ParamLayout {
         &self.layout

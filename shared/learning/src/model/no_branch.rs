@@ -35,6 +35,10 @@ impl<T: Real> Branch<T> for NoBranch {
         Vec::new()
     }
 
+    fn reuses_weights_work(&self) -> bool {
+        false
+    }
+
     fn prepare(&self, _model: &Model<T>, _work: &mut BranchWork, _batch: usize) {}
 
     fn forward(

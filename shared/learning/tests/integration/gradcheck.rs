@@ -506,17 +506,19 @@ impl TinyProblem {
     }
 }
 
-fn whole_model_check(kind: ModelKind) {
-    whole_model_check_except(kind, &[]);
+/// The parameters of `kind` whose gradient is identically zero by construction: the
+/// semantic weights of a model not told the target (its word input is zeros).
+fn zero_gradient_entries(kind: ModelKind) -> &'static [&'static str] {
+    if kind.knows_target() {
+        &[]
+    } else {
+        &["semantic.weight"]
+    }
 }
 
-/// [`whole_model_check`], where the entries named in `zero_gradient` may (must) have an
-/// identically zero gradient.
-fn whole_model_check_except(kind: ModelKind, zero_gradient: &[&str]) {
-    whole_model_check_with(tiny_problem(kind, 21), zero_gradient);
-}
-
-/// The whole-model check on a given problem.
+/// Every parameter entry's gradient against central finite differences, on a given
+/// problem; the entries named in `zero_gradient` must have an identically zero
+/// gradient, every other one a non-zero one.
 fn whole_model_check_with(problem: TinyProblem, zero_gradient: &[&str]) {
     let mut rng = ChaCha8Rng::seed_from_u64(22);
     // Random values everywhere (biases too), so every bias gradient is exercised.
@@ -550,19 +552,13 @@ fn whole_model_check_with(problem: TinyProblem, zero_gradient: &[&str]) {
     }
 }
 
+/// Every registered model, its branch included, on every parameter: a new model is
+/// checked by being in [`ModelKind::ALL`].
 #[test]
-fn whole_a3c_model_matches_finite_differences_on_every_parameter() {
-    whole_model_check(ModelKind::A3c);
-}
-
-#[test]
-fn whole_gcn_model_including_the_graph_branch_matches_finite_differences_on_every_parameter() {
-    whole_model_check(ModelKind::Gcn);
-}
-
-#[test]
-fn whole_tc_gcn_model_including_the_target_graph_matches_finite_differences_on_every_parameter() {
-    whole_model_check(ModelKind::TcGcn);
+fn every_registered_model_matches_finite_differences_on_every_parameter() {
+    for kind in ModelKind::ALL {
+        whole_model_check_with(tiny_problem(kind, 21), zero_gradient_entries(kind));
+    }
 }
 
 /// The tiny problem with its nodes relabelled by `order` (new node `i` is old node
@@ -611,16 +607,16 @@ fn permuted(problem: &TinyProblem, order: &[usize]) -> TinyProblem {
     }
 }
 
-#[test]
-fn whole_tc_gcn_self_model_including_the_self_path_matches_finite_differences_on_every_parameter() {
-    whole_model_check(ModelKind::TcGcnSelf);
+/// The kinds that read the knowledge graph, so that the products with Â apply.
+fn graph_kinds() -> impl Iterator<Item = ModelKind> {
+    ModelKind::ALL.into_iter().filter(|kind| kind.uses_graph())
 }
 
 #[test]
-fn the_target_graph_checks_with_its_sparse_adjacency_products_too() {
+fn every_graph_model_checks_with_sparse_adjacency_products_too() {
     // The tiny graph's Â is too dense for the default to take the sparse path (a
     // 53-node mined graph's is not; next test), so it is forced here.
-    for kind in [ModelKind::TcGcn, ModelKind::TcGcnSelf] {
+    for kind in graph_kinds() {
         let mut problem = tiny_problem(kind, 21);
         assert!(
             !problem.model.sparse_adjacency(),
@@ -630,7 +626,7 @@ fn the_target_graph_checks_with_its_sparse_adjacency_products_too() {
             .model
             .set_adjacency_products(AdjacencyProducts::Sparse);
         assert!(problem.model.sparse_adjacency());
-        whole_model_check_with(problem, &[]);
+        whole_model_check_with(problem, zero_gradient_entries(kind));
     }
 }
 
@@ -643,14 +639,12 @@ fn sparse_and_dense_adjacency_products_give_the_same_outputs_and_gradients() {
     let asymmetric: Vec<f64> = (0..nodes * nodes)
         .map(|i| if i % 3 == 1 { 0.0 } else { rng.random::<f64>() })
         .collect();
-    let problems = [ModelKind::TcGcn, ModelKind::TcGcnSelf]
-        .into_iter()
-        .flat_map(|kind| {
-            [
-                tiny_problem(kind, 31),
-                tiny_problem_on(kind, 31, asymmetric.clone()),
-            ]
-        });
+    let problems = graph_kinds().flat_map(|kind| {
+        [
+            tiny_problem(kind, 31),
+            tiny_problem_on(kind, 31, asymmetric.clone()),
+        ]
+    });
     for mut problem in problems {
         let kind = problem.model.kind();
         let mut rng = ChaCha8Rng::seed_from_u64(32);
@@ -737,12 +731,7 @@ fn random_params_with_biases(problem: &TinyProblem, seed: u64) -> Vec<f64> {
         .iter()
         .filter(|e| e.name.ends_with(".bias"))
         .collect();
-    assert!(
-        biases.iter().any(|e| e.name.starts_with("tc1."))
-            && biases.iter().any(|e| e.name.starts_with("query.")),
-        "the target graph's biases are in the layout: {:?}",
-        biases.iter().map(|e| &e.name).collect::<Vec<_>>()
-    );
+    assert!(!biases.is_empty(), "the layout has biases");
     for entry in biases {
         assert!(
             params[entry.range()].iter().all(|v| *v != 0.0),
@@ -753,41 +742,47 @@ fn random_params_with_biases(problem: &TinyProblem, seed: u64) -> Vec<f64> {
     params
 }
 
+/// Relabelling the nodes leaves the outputs of every model the registry calls
+/// node-order-free unchanged ([`ModelKind::node_order_free`]), and changes those of
+/// every other one, so the check can tell the two apart.
 #[test]
-fn permuting_the_nodes_leaves_the_tc_gcn_policy_and_value_unchanged() {
-    // Random parameters, biases included, several draws: with the initial
-    // parameters (zero biases) a bias per node index would go unseen.
-    for kind in [ModelKind::TcGcn, ModelKind::TcGcnSelf] {
+fn permuting_the_nodes_leaves_exactly_the_node_order_free_models_unchanged() {
+    const ORDERS: [[usize; 5]; 3] = [[4, 3, 2, 1, 0], [2, 0, 4, 1, 3], [1, 2, 3, 4, 0]];
+    for kind in ModelKind::ALL {
+        // Random parameters, biases included, several draws: with the initial
+        // parameters (zero biases) a bias per node index would go unseen.
         for param_seed in [7, 8, 9] {
             let problem = tiny_problem(kind, 51);
             let params = random_params_with_biases(&problem, param_seed);
             let (logits, values) =
                 problem.outputs(&params, &mut Workspace::new(), problem.inputs());
-            // The graph branch is alive with these parameters: the trunk reads no
-            // detector, so the readings of detector 3 (node 2's) reach the output
-            // through the graph branch alone, and they move it. An unchanged output
-            // under relabelling then means something.
-            let dims = *problem.model.dims();
-            let mut scores = problem.scores.clone();
-            for sample in 0..problem.batch {
-                for field in 0..4 {
-                    scores[sample * dims.detections_len() + field * dims.scores_len + 3] += 0.3;
+            if kind.uses_scores() {
+                // The scores are alive with these parameters: the readings of
+                // detector 3 (node 2's) move the output. An unchanged output under
+                // relabelling then means something.
+                let dims = *problem.model.dims();
+                let mut scores = problem.scores.clone();
+                for sample in 0..problem.batch {
+                    for field in 0..4 {
+                        scores[sample * dims.detections_len() + field * dims.scores_len + 3] += 0.3;
+                    }
                 }
+                let moved = problem.outputs(
+                    &params,
+                    &mut Workspace::new(),
+                    ModelInputs {
+                        scores: &scores,
+                        ..problem.inputs()
+                    },
+                );
+                assert_ne!(
+                    (logits.clone(), values.clone()),
+                    moved,
+                    "{kind}, parameters {param_seed}: the scores are unread"
+                );
             }
-            let moved = problem.outputs(
-                &params,
-                &mut Workspace::new(),
-                ModelInputs {
-                    scores: &scores,
-                    ..problem.inputs()
-                },
-            );
-            assert_ne!(
-                (logits.clone(), values.clone()),
-                moved,
-                "{kind}, parameters {param_seed}: the graph branch is dead"
-            );
-            for order in [[4, 3, 2, 1, 0], [2, 0, 4, 1, 3], [1, 2, 3, 4, 0]] {
+            let mut largest_change: f64 = 0.0;
+            for order in ORDERS {
                 let other = permuted(&problem, &order);
                 let (p_logits, p_values) =
                     other.outputs(&params, &mut Workspace::new(), other.inputs());
@@ -796,31 +791,22 @@ fn permuting_the_nodes_leaves_the_tc_gcn_policy_and_value_unchanged() {
                     .chain(&values)
                     .zip(p_logits.iter().chain(&p_values))
                 {
-                    assert!(
-                        (a - b).abs() <= 1e-12 * a.abs().max(1.0),
-                        "{kind}, parameters {param_seed}, {order:?}: {a} vs {b}"
-                    );
+                    largest_change = largest_change.max((a - b).abs() / a.abs().max(1.0));
                 }
+            }
+            if kind.node_order_free() {
+                assert!(
+                    largest_change <= 1e-12,
+                    "{kind}, parameters {param_seed}: relabelling moved an output by {largest_change}"
+                );
+            } else {
+                assert!(
+                    largest_change > 1e-9,
+                    "{kind}, parameters {param_seed}: relabelling changed nothing"
+                );
             }
         }
     }
-    // The paper's GCN reads z by node index, so the same relabelling changes it: the
-    // check above can tell an equivariant model from one that is not.
-    let gcn = tiny_problem(ModelKind::Gcn, 51);
-    let gcn_params = random_vec(
-        &mut ChaCha8Rng::seed_from_u64(7),
-        gcn.model.layout().len(),
-        0.7,
-    );
-    let (gcn_logits, _) = gcn.outputs(&gcn_params, &mut Workspace::new(), gcn.inputs());
-    let other = permuted(&gcn, &[2, 0, 4, 1, 3]);
-    let (moved, _) = other.outputs(&gcn_params, &mut Workspace::new(), other.inputs());
-    assert!(
-        gcn_logits
-            .iter()
-            .zip(&moved)
-            .any(|(a, b)| (a - b).abs() > 1e-9)
-    );
 }
 
 #[test]
@@ -940,9 +926,8 @@ fn only_the_self_path_tells_a_targets_own_evidence_from_its_neighbours() {
 /// detector readings) into the next. Each pass through one promised workspace, and
 /// the backward pass after it, equals a fresh workspace's.
 #[test]
-fn a_weights_generation_cannot_carry_one_batchs_targets_or_observations_into_the_next_tc_gcn_pass()
-{
-    for kind in [ModelKind::TcGcn, ModelKind::TcGcnSelf] {
+fn a_weights_generation_cannot_carry_one_batchs_targets_or_observations_into_the_next_pass() {
+    for kind in ModelKind::ALL {
         let problem = tiny_problem(kind, 57);
         let params = random_params_with_biases(&problem, 13);
         let dims = *problem.model.dims();
@@ -971,6 +956,13 @@ fn a_weights_generation_cannot_carry_one_batchs_targets_or_observations_into_the
         promised.set_weights_generation(Some(1));
         let mut previous: Option<(Vec<f64>, Vec<f64>)> = None;
         for (step, (targets, visual, scores)) in batches.iter().enumerate() {
+            // Whether this batch differs from the previous one in an input the kind reads.
+            let read_change = step > 0 && {
+                let (last_targets, last_visual, last_scores) = &batches[step - 1];
+                (kind.knows_target() && last_targets != targets)
+                    || last_visual != visual
+                    || (kind.uses_scores() && last_scores != scores)
+            };
             let inputs = ModelInputs {
                 batch: problem.batch,
                 visual,
@@ -978,8 +970,9 @@ fn a_weights_generation_cannot_carry_one_batchs_targets_or_observations_into_the
                 targets,
             };
             let fresh = problem.outputs(&params, &mut Workspace::new(), inputs);
-            // Every change of input changes the output, so a stale value would show.
-            if let Some(previous) = &previous {
+            // Every change of a read input changes the output, so a stale value would
+            // show.
+            if let Some(previous) = previous.as_ref().filter(|_| read_change) {
                 assert_ne!(
                     *previous, fresh,
                     "{kind}, batch {step}: the input is unread"
@@ -1020,14 +1013,9 @@ fn a_weights_generation_cannot_carry_one_batchs_targets_or_observations_into_the
 }
 
 #[test]
-fn whole_a3c_scores_model_matches_finite_differences_on_every_parameter() {
-    whole_model_check(ModelKind::A3cScores);
-}
-
-#[test]
-fn a3c_blind_matches_finite_differences_and_ignores_the_target() {
-    // The word input is zeros: the semantic weights get no gradient, only its bias.
-    whole_model_check_except(ModelKind::A3cBlind, &["semantic.weight"]);
+fn a3c_blind_ignores_the_target() {
+    // Its gradients are checked with every model's; the word input is zeros, so the
+    // semantic weights get no gradient there, only its bias.
     let problem = tiny_problem(ModelKind::A3cBlind, 41);
     let params = problem.model.initial_params(3);
     let outputs = |targets: &[u32]| {
@@ -1053,15 +1041,17 @@ fn params_of(problem: &TinyProblem, seed: u64) -> Vec<f64> {
 
 #[test]
 fn backward_accumulates_into_the_gradient_buffer() {
-    let problem = tiny_problem(ModelKind::Gcn, 31);
-    let params = problem.model.initial_params(5);
-    let once = problem.analytic(&params);
-    let mut workspace = Workspace::new();
-    problem.loss(&params, &mut workspace);
-    let mut twice = once.clone();
-    problem.backward_into(&params, &mut workspace, &mut twice);
-    for (a, b) in once.iter().zip(&twice) {
-        assert!((2.0 * a - b).abs() <= 1e-12 * a.abs().max(1.0));
+    for kind in ModelKind::ALL {
+        let problem = tiny_problem(kind, 31);
+        let params = problem.model.initial_params(5);
+        let once = problem.analytic(&params);
+        let mut workspace = Workspace::new();
+        problem.loss(&params, &mut workspace);
+        let mut twice = once.clone();
+        problem.backward_into(&params, &mut workspace, &mut twice);
+        for (a, b) in once.iter().zip(&twice) {
+            assert!((2.0 * a - b).abs() <= 1e-12 * a.abs().max(1.0), "{kind}");
+        }
     }
 }
 
@@ -1075,72 +1065,92 @@ fn model_kinds_are_named_by_their_slugs_in_config_files() {
     }
 }
 
+/// Under one weights generation every model gives a fresh pass's outputs and
+/// gradients; the models that say they reuse weights work
+/// ([`Model::reuses_weights_work`]) really do (a broken promise shows), the others
+/// recompute everything in every call; a new generation or none recomputes.
 #[test]
-fn a_weights_generation_reuses_the_gcn_node_terms_and_gives_the_same_outputs_and_gradients() {
-    let problem = tiny_problem(ModelKind::Gcn, 41);
-    let mut params = problem.model.initial_params(9);
-    let fresh = |params: &[f64], inputs| problem.outputs(params, &mut Workspace::new(), inputs);
-    let other_scores: Vec<f64> = problem.scores.iter().map(|s| 1.0 - s).collect();
-    let other_inputs = ModelInputs {
-        scores: &other_scores,
-        ..problem.inputs()
-    };
+fn a_weights_generation_gives_the_same_outputs_and_gradients_and_reuses_what_the_model_says() {
+    for kind in ModelKind::ALL {
+        let problem = tiny_problem(kind, 41);
+        let mut params = random_params_with_biases(&problem, 9);
+        let fresh = |params: &[f64], inputs| problem.outputs(params, &mut Workspace::new(), inputs);
+        let other_visual: Vec<f64> = problem.visual.iter().map(|v| 1.0 - v).collect();
+        let other_scores: Vec<f64> = problem.scores.iter().map(|s| 1.0 - s).collect();
+        let other_inputs = ModelInputs {
+            visual: &other_visual,
+            scores: &other_scores,
+            ..problem.inputs()
+        };
 
-    let mut reused = Workspace::new();
-    reused.set_weights_generation(Some(1));
-    // Two calls of one generation with different observations: exactly a fresh pass.
-    assert_eq!(
-        problem.outputs(&params, &mut reused, problem.inputs()),
-        fresh(&params, problem.inputs())
-    );
-    assert_eq!(
-        problem.outputs(&params, &mut reused, other_inputs),
-        fresh(&params, other_inputs)
-    );
-    // And its backward equals the fresh one's.
-    let mut grads = vec![0.0; params.len()];
-    problem.outputs(&params, &mut reused, problem.inputs());
-    problem.backward_into(&params, &mut reused, &mut grads);
-    assert_eq!(grads, problem.analytic(&params));
+        let mut reused = Workspace::new();
+        reused.set_weights_generation(Some(1));
+        // Two calls of one generation with different observations: exactly a fresh pass.
+        assert_eq!(
+            problem.outputs(&params, &mut reused, problem.inputs()),
+            fresh(&params, problem.inputs()),
+            "{kind}"
+        );
+        assert_eq!(
+            problem.outputs(&params, &mut reused, other_inputs),
+            fresh(&params, other_inputs),
+            "{kind}"
+        );
+        // And its backward equals the fresh one's.
+        let mut grads = vec![0.0; params.len()];
+        problem.outputs(&params, &mut reused, problem.inputs());
+        problem.backward_into(&params, &mut reused, &mut grads);
+        assert_eq!(grads, problem.analytic(&params), "{kind}");
 
-    // The node terms really are reused: weights changed in place under the same
-    // generation (a broken promise) still act with the old node terms...
-    problem.outputs(&params, &mut reused, problem.inputs());
-    for value in params.iter_mut() {
-        *value *= 1.5;
+        // Weights changed in place under the same generation (a broken promise): a
+        // model that reuses weights work still acts with the old, one that does not
+        // acts with the new.
+        problem.outputs(&params, &mut reused, problem.inputs());
+        for value in params.iter_mut() {
+            *value *= 1.5;
+        }
+        let after_broken_promise = problem.outputs(&params, &mut reused, problem.inputs());
+        assert_eq!(
+            after_broken_promise != fresh(&params, problem.inputs()),
+            problem.model.reuses_weights_work(),
+            "{kind}: stale outputs after a broken promise"
+        );
+        // A new generation recomputes.
+        reused.set_weights_generation(Some(2));
+        assert_eq!(
+            problem.outputs(&params, &mut reused, problem.inputs()),
+            fresh(&params, problem.inputs()),
+            "{kind}"
+        );
+        // No promise: every call recomputes, as an update loop needs.
+        reused.set_weights_generation(None);
+        for value in params.iter_mut() {
+            *value *= 0.5;
+        }
+        assert_eq!(
+            problem.outputs(&params, &mut reused, problem.inputs()),
+            fresh(&params, problem.inputs()),
+            "{kind}"
+        );
     }
-    let stale = problem.outputs(&params, &mut reused, problem.inputs());
-    assert_ne!(stale, fresh(&params, problem.inputs()));
-    // ...and a new generation recomputes them.
-    reused.set_weights_generation(Some(2));
-    assert_eq!(
-        problem.outputs(&params, &mut reused, problem.inputs()),
-        fresh(&params, problem.inputs())
-    );
-    // No promise: every call recomputes, as an update loop needs.
-    reused.set_weights_generation(None);
-    for value in params.iter_mut() {
-        *value *= 0.5;
-    }
-    assert_eq!(
-        problem.outputs(&params, &mut reused, problem.inputs()),
-        fresh(&params, problem.inputs())
-    );
 }
 
 #[test]
-fn a_backward_pass_invalidates_the_reused_node_terms() {
-    let problem = tiny_problem(ModelKind::Gcn, 43);
-    let params = problem.model.initial_params(11);
-    let mut workspace = Workspace::new();
-    workspace.set_weights_generation(Some(5));
-    let before = problem.outputs(&params, &mut workspace, problem.inputs());
-    let mut grads = vec![0.0; params.len()];
-    problem.backward_into(&params, &mut workspace, &mut grads);
-    // The backward wrote gradients into the node buffers; the same generation must
-    // not act with them.
-    assert_eq!(
-        problem.outputs(&params, &mut workspace, problem.inputs()),
-        before
-    );
+fn a_backward_pass_invalidates_the_reused_weights_work() {
+    for kind in ModelKind::ALL {
+        let problem = tiny_problem(kind, 43);
+        let params = problem.model.initial_params(11);
+        let mut workspace = Workspace::new();
+        workspace.set_weights_generation(Some(5));
+        let before = problem.outputs(&params, &mut workspace, problem.inputs());
+        let mut grads = vec![0.0; params.len()];
+        problem.backward_into(&params, &mut workspace, &mut grads);
+        // The backward may write gradients into the reused buffers; the same
+        // generation must not act with them.
+        assert_eq!(
+            problem.outputs(&params, &mut workspace, problem.inputs()),
+            before,
+            "{kind}"
+        );
+    }
 }

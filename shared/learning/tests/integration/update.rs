@@ -337,7 +337,7 @@ fn a_batch_of_some_environments_keeps_their_columns() {
 /// to float rounding, for even and uneven splits and episodes that cross steps.
 #[test]
 fn data_parallel_updates_equal_the_single_threaded_one() {
-    for kind in [ModelKind::A3c, ModelKind::Gcn, ModelKind::TcGcn] {
+    for kind in ModelKind::ALL {
         let probe = Learner::new(model(kind), config(), 7);
         let mut full = bandit_batch(&probe, &mut ChaCha8Rng::seed_from_u64(11));
         for (i, done) in full.dones.iter_mut().enumerate() {
@@ -485,7 +485,7 @@ fn reusing_the_rollouts_forward_pass_equals_recomputing_it_for_every_model_kind(
 
 #[test]
 fn activations_of_other_weights_are_never_reused() {
-    for kind in [ModelKind::Gcn, ModelKind::TcGcn] {
+    for kind in ModelKind::ALL {
         let mut recomputing = Learner::new(model(kind), config(), 7);
         let mut reusing = Learner::new(model(kind), config(), 7);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
