@@ -360,20 +360,23 @@ TC-GCN-self compact forward+backward, products with Â dense or sparse (71 edges
     }
 }
 
-/// The reference GEMM shape (m, k, n) for a case.
+/// The reference GEMM shape (m, k, n) for a case: the product that dominates its kind
+/// of branch, read from the registry.
 fn reference_shape(kind: ModelKind, sizes: &ModelSizes, batch: usize) -> (usize, usize, usize) {
-    match kind {
-        ModelKind::Gcn => (batch * DIMS.num_nodes, sizes.gcn_hidden, sizes.gcn_hidden),
+    if kind.target_graph().is_some() {
         // The residual layers' feature transform, `[N B, G_t + 2] x [G_t + 2, G_t]`
         // (TC-GCN-self does it twice, for W and W_self).
-        ModelKind::TcGcn | ModelKind::TcGcnSelf => (
+        (
             batch * DIMS.num_nodes,
             sizes.node_hidden + 2,
             sizes.node_hidden,
-        ),
-        ModelKind::A3c | ModelKind::A3cBlind | ModelKind::A3cScores => {
-            (batch, DIMS.visual_len, sizes.embed)
-        }
+        )
+    } else if kind.uses_graph() {
+        // The GCN's second layer.
+        (batch * DIMS.num_nodes, sizes.gcn_hidden, sizes.gcn_hidden)
+    } else {
+        // The visual embedding.
+        (batch, DIMS.visual_len, sizes.embed)
     }
 }
 

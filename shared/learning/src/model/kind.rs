@@ -1,6 +1,6 @@
 //! The registry of model variants: [`ModelKind`], what each one is and reads, and the
-//! branch it adds to the A3C trunk ([`ModelKind::branch`], the one place that maps a
-//! kind to code).
+//! branch it adds to the A3C trunk (`ModelKind::branch`, the one place that maps a
+//! kind to code), all declared by one `registry!` entry per model.
 
 use serde::{Deserialize, Serialize};
 
@@ -11,32 +11,128 @@ use super::scores::ScoresBranch;
 use super::target_graph::TargetGraphBranch;
 use crate::scalar::Real;
 
-/// Which network.
-///
-/// This enum is the registry of model variants: every property that the trainer,
-/// evaluation, tables, plots and `model-info` need of a variant (its names, which
-/// inputs it reads) is a method here, and `ModelKind::branch` says which branch it
-/// adds to the A3C trunk, so a new variant is its branch's file and its rows here
-/// (docs/MODEL.md, "Adding a model").
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ModelKind {
+/// Declares [`ModelKind`] from the registry's entries, one per model in table order:
+/// the variant (with its doc), its [`ModelInfo`] row and the branch it adds to the A3C
+/// trunk. Generates the enum, [`ModelKind::ALL`], [`ModelKind::info`] and
+/// `ModelKind::branch`, so a model is registered by one entry.
+macro_rules! registry {
+    ($($(#[doc = $doc:literal])* $variant:ident => $info:expr, $branch:expr;)*) => {
+        /// Which network.
+        ///
+        /// This enum is the registry of model variants: every property that the
+        /// trainer, evaluation, tables, plots and `model-info` need of a variant (its
+        /// names, which inputs it reads) is a method here, and `ModelKind::branch`
+        /// says which branch it adds to the A3C trunk. A new variant is its branch's
+        /// file and one entry of the `registry!` table (docs/MODEL.md, "Adding a
+        /// model").
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        #[serde(rename_all = "kebab-case")]
+        pub enum ModelKind {
+            $($(#[doc = $doc])* $variant,)*
+        }
+
+        impl ModelKind {
+            /// Every kind, in table order.
+            pub const ALL: [ModelKind; [$(ModelKind::$variant),*].len()] =
+                [$(ModelKind::$variant),*];
+
+            /// The registry row of this kind.
+            pub const fn info(self) -> ModelInfo {
+                match self {
+                    $(ModelKind::$variant => $info,)*
+                }
+            }
+
+            /// The branch this kind adds to the A3C trunk beside the visual and
+            /// semantic embeddings: the only place that maps a kind to the code it runs.
+            pub(super) fn branch<T: Real>(self) -> DeclareBranch<T> {
+                match self {
+                    $(ModelKind::$variant => $branch,)*
+                }
+            }
+        }
+    };
+}
+
+// The registry: one entry per model, `Variant => ModelInfo row, branch;`.
+registry! {
     /// The A3C baseline without the graph *(paper §3.2)*.
-    A3c,
+    A3c => ModelInfo {
+        slug: "a3c",
+        label: "A3C",
+        description: "A3C",
+        uses_scores: false,
+        uses_graph: false,
+        knows_target: true,
+        node_order_free: true,
+        target_graph: None,
+    }, NoBranch::declare;
+
     /// Control: A3C with the target's word vector zeroed (what knowing the target buys).
-    A3cBlind,
+    A3cBlind => ModelInfo {
+        slug: "a3c-blind",
+        label: "A3C-blind",
+        description: "A3C-blind (no target word)",
+        uses_scores: false,
+        uses_graph: false,
+        knows_target: false,
+        node_order_free: true,
+        target_graph: None,
+    }, NoBranch::declare;
+
     /// Control: A3C plus the detector scores through `FC(C -> E)` into the joint layer,
     /// no graph (the GCN's extra input without the graph).
-    A3cScores,
+    A3cScores => ModelInfo {
+        slug: "a3c-scores",
+        label: "A3C-scores",
+        description: "A3C-scores (detector input, no graph)",
+        uses_scores: true,
+        uses_graph: false,
+        knows_target: true,
+        node_order_free: true,
+        target_graph: None,
+    }, ScoresBranch::declare;
+
     /// A3C plus the GCN over the knowledge graph *(paper §4)*.
-    Gcn,
+    Gcn => ModelInfo {
+        slug: "gcn",
+        label: "GCN",
+        description: "GCN (scene priors)",
+        uses_scores: true,
+        uses_graph: true,
+        knows_target: true,
+        node_order_free: false,
+        target_graph: None,
+    }, GcnBranch::declare;
+
     /// A3C plus a target-conditioned, permutation-equivariant graph branch: per-node
     /// detector evidence and the target flag in every node ([`target_graph`]).
-    TcGcn,
+    TcGcn => ModelInfo {
+        slug: "tc-gcn",
+        label: "TC-GCN",
+        description: "TC-GCN (target-conditioned graph)",
+        uses_scores: true,
+        uses_graph: true,
+        knows_target: true,
+        node_order_free: true,
+        target_graph: Some(NodeUpdate::Mixed),
+    }, |layout, dims, sizes| TargetGraphBranch::declare(layout, dims, sizes, NodeUpdate::Mixed);
+
     /// TC-GCN whose layers keep each node's own features on a path of their own,
     /// `Â (X W) + X W_self`, so that a neighbour's evidence cannot pass for the node's
     /// ([`NodeUpdate::SelfAndNeighbours`]).
-    TcGcnSelf,
+    TcGcnSelf => ModelInfo {
+        slug: "tc-gcn-self",
+        label: "TC-GCN-self",
+        description: "TC-GCN-self (own evidence on its own path)",
+        uses_scores: true,
+        uses_graph: true,
+        knows_target: true,
+        node_order_free: true,
+        target_graph: Some(NodeUpdate::SelfAndNeighbours),
+    }, |layout, dims, sizes| {
+        TargetGraphBranch::declare(layout, dims, sizes, NodeUpdate::SelfAndNeighbours)
+    };
 }
 
 /// How a layer of the target-conditioned graph branch combines a node's own features
@@ -79,98 +175,6 @@ pub struct ModelInfo {
 }
 
 impl ModelKind {
-    /// Every kind, in table order.
-    pub const ALL: [ModelKind; 6] = [
-        ModelKind::A3c,
-        ModelKind::A3cBlind,
-        ModelKind::A3cScores,
-        ModelKind::Gcn,
-        ModelKind::TcGcn,
-        ModelKind::TcGcnSelf,
-    ];
-
-    /// The branch this kind adds to the A3C trunk beside the visual and semantic
-    /// embeddings: the only place that maps a kind to the code it runs.
-    pub(super) fn branch<T: Real>(self) -> DeclareBranch<T> {
-        match self {
-            ModelKind::A3c | ModelKind::A3cBlind => NoBranch::declare,
-            ModelKind::A3cScores => ScoresBranch::declare,
-            ModelKind::Gcn => GcnBranch::declare,
-            ModelKind::TcGcn => |layout, dims, sizes| {
-                TargetGraphBranch::declare(layout, dims, sizes, NodeUpdate::Mixed)
-            },
-            ModelKind::TcGcnSelf => |layout, dims, sizes| {
-                TargetGraphBranch::declare(layout, dims, sizes, NodeUpdate::SelfAndNeighbours)
-            },
-        }
-    }
-
-    /// The registry row of this kind.
-    pub const fn info(self) -> ModelInfo {
-        match self {
-            ModelKind::A3c => ModelInfo {
-                slug: "a3c",
-                label: "A3C",
-                description: "A3C",
-                uses_scores: false,
-                uses_graph: false,
-                knows_target: true,
-                node_order_free: true,
-                target_graph: None,
-            },
-            ModelKind::A3cBlind => ModelInfo {
-                slug: "a3c-blind",
-                label: "A3C-blind",
-                description: "A3C-blind (no target word)",
-                uses_scores: false,
-                uses_graph: false,
-                knows_target: false,
-                node_order_free: true,
-                target_graph: None,
-            },
-            ModelKind::A3cScores => ModelInfo {
-                slug: "a3c-scores",
-                label: "A3C-scores",
-                description: "A3C-scores (detector input, no graph)",
-                uses_scores: true,
-                uses_graph: false,
-                knows_target: true,
-                node_order_free: true,
-                target_graph: None,
-            },
-            ModelKind::Gcn => ModelInfo {
-                slug: "gcn",
-                label: "GCN",
-                description: "GCN (scene priors)",
-                uses_scores: true,
-                uses_graph: true,
-                knows_target: true,
-                node_order_free: false,
-                target_graph: None,
-            },
-            ModelKind::TcGcn => ModelInfo {
-                slug: "tc-gcn",
-                label: "TC-GCN",
-                description: "TC-GCN (target-conditioned graph)",
-                uses_scores: true,
-                uses_graph: true,
-                knows_target: true,
-                node_order_free: true,
-                target_graph: Some(NodeUpdate::Mixed),
-            },
-            ModelKind::TcGcnSelf => ModelInfo {
-                slug: "tc-gcn-self",
-                label: "TC-GCN-self",
-                description: "TC-GCN-self (own evidence on its own path)",
-                uses_scores: true,
-                uses_graph: true,
-                knows_target: true,
-                node_order_free: true,
-                target_graph: Some(NodeUpdate::SelfAndNeighbours),
-            },
-        }
-    }
-
     /// Lower-case name (`a3c`, `a3c-blind`, `a3c-scores`, `gcn`), also the layout's
     /// kind tag.
     pub fn slug(self) -> &'static str {
