@@ -33,6 +33,14 @@ pub(super) struct ConstantsRead {
     pub(super) node_detectors: bool,
 }
 
+impl ConstantsRead {
+    /// The word table only.
+    pub(super) const WORDS_ONLY: ConstantsRead = ConstantsRead {
+        adjacency: false,
+        node_detectors: false,
+    };
+}
+
 /// What one forward or backward call gives a branch: the model (its constants, sizes
 /// and threads), the parameter buffer and the batch.
 #[derive(Clone, Copy)]
@@ -53,16 +61,24 @@ pub(super) trait Branch<T>: std::fmt::Debug + Send + Sync {
     /// Width of the block it writes into the joint input (E), 0 for none.
     fn joint_width(&self) -> usize;
 
-    /// The constants it reads ([`Model::new`] checks them).
-    fn constants_read(&self) -> ConstantsRead;
+    /// The constants it reads ([`Model::new`] checks them); by default the word
+    /// table only.
+    fn constants_read(&self) -> ConstantsRead {
+        ConstantsRead::WORDS_ONLY
+    }
 
     /// The widths it was declared with that must not be zero, by their
-    /// [`ModelSizes`] name.
-    fn nonzero_widths(&self) -> Vec<(&'static str, usize)>;
+    /// [`ModelSizes`] name; by default none beyond the trunk's.
+    fn nonzero_widths(&self) -> Vec<(&'static str, usize)> {
+        Vec::new()
+    }
 
     /// Whether forward passes under one weights promise reuse work computed from the
-    /// weights alone (see [`Branch::forward`]).
-    fn reuses_weights_work(&self) -> bool;
+    /// weights alone (see [`Branch::forward`]); by default not: everything is
+    /// recomputed in every call.
+    fn reuses_weights_work(&self) -> bool {
+        false
+    }
 
     /// Sizes its work for `batch` samples (called by [`Workspace::prepare`]).
     fn prepare(&self, model: &Model<T>, work: &mut BranchWork, batch: usize);
@@ -101,8 +117,10 @@ pub(super) trait Branch<T>: std::fmt::Debug + Send + Sync {
     fn flops_per_frame(&self, dims: &ModelDims) -> (u64, u64);
 
     /// FLOPs of its forward and backward passes done once per call whatever the batch
-    /// ([`flops_per_call`]).
-    fn flops_per_call(&self, dims: &ModelDims) -> (u64, u64);
+    /// ([`flops_per_call`]); by default none.
+    fn flops_per_call(&self, _dims: &ModelDims) -> (u64, u64) {
+        (0, 0)
+    }
 
     /// A boxed copy (a [`Model`] is `Clone`).
     fn clone_box(&self) -> Box<dyn Branch<T>>;

@@ -1,7 +1,7 @@
 //! No branch: the A3C baseline and A3C-blind, whose joint input is the visual and
 //! semantic embeddings alone *(paper §3.2)*.
 
-use super::branch::{Branch, BranchCall, ConstantsRead};
+use super::branch::{Branch, BranchCall};
 use super::reuse::NodeRows;
 use super::*;
 
@@ -22,21 +22,6 @@ impl NoBranch {
 impl<T: Real> Branch<T> for NoBranch {
     fn joint_width(&self) -> usize {
         0
-    }
-
-    fn constants_read(&self) -> ConstantsRead {
-        ConstantsRead {
-            adjacency: false,
-            node_detectors: false,
-        }
-    }
-
-    fn nonzero_widths(&self) -> Vec<(&'static str, usize)> {
-        Vec::new()
-    }
-
-    fn reuses_weights_work(&self) -> bool {
-        false
     }
 
     fn prepare(&self, _model: &Model<T>, _work: &mut BranchWork, _batch: usize) {}
@@ -64,10 +49,6 @@ impl<T: Real> Branch<T> for NoBranch {
     }
 
     fn flops_per_frame(&self, _dims: &ModelDims) -> (u64, u64) {
-        (0, 0)
-    }
-
-    fn flops_per_call(&self, _dims: &ModelDims) -> (u64, u64) {
         (0, 0)
     }
 

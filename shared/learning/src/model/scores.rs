@@ -2,7 +2,7 @@
 //! joint input's third block, the GCN's extra input without the graph (a control, so
 //! that a GCN gain can be attributed).
 
-use super::branch::{Branch, BranchCall, ConstantsRead};
+use super::branch::{Branch, BranchCall};
 use super::reuse::NodeRows;
 use super::*;
 
@@ -34,21 +34,6 @@ impl ScoresBranch {
 impl<T: Real> Branch<T> for ScoresBranch {
     fn joint_width(&self) -> usize {
         self.scores.out_dim
-    }
-
-    fn constants_read(&self) -> ConstantsRead {
-        ConstantsRead {
-            adjacency: false,
-            node_detectors: false,
-        }
-    }
-
-    fn nonzero_widths(&self) -> Vec<(&'static str, usize)> {
-        Vec::new()
-    }
-
-    fn reuses_weights_work(&self) -> bool {
-        false
     }
 
     fn prepare(&self, _model: &Model<T>, _work: &mut BranchWork, _batch: usize) {}
@@ -103,10 +88,6 @@ impl<T: Real> Branch<T> for ScoresBranch {
         // Its input is data: backward = weight gradient only, 1x forward.
         let scores = self.scores.forward_flops();
         (scores, scores)
-    }
-
-    fn flops_per_call(&self, _dims: &ModelDims) -> (u64, u64) {
-        (0, 0)
     }
 
     fn clone_box(&self) -> Box<dyn Branch<T>> {

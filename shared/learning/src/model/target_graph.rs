@@ -784,10 +784,6 @@ impl<T: Real> Branch<T> for TargetGraphBranch {
         vec![("node_hidden", self.hidden)]
     }
 
-    fn reuses_weights_work(&self) -> bool {
-        false
-    }
-
     fn prepare(&self, model: &Model<T>, work: &mut BranchWork, batch: usize) {
         work.get_mut::<TargetGraphWork<T>>()
             .prepare(self, model.dims.num_nodes, batch);
