@@ -14,7 +14,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::tls::CertifiedKey;
+use crate::certified_key::CertifiedKey;
 
 /// The user name every remote actor of a run authenticates as.
 pub const REMOTE_USER: &str = "priornav-actor";

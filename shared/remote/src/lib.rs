@@ -20,9 +20,11 @@
 //! - [`wire`]: the byte layout of both messages, decoding with named errors.
 //! - [`credentials`]: the run's credentials bundle (user, password, TLS material).
 //! - [`tls`]: the run's certificate authority and the certificates it issues.
+//!   Both carry a `CertifiedKey` (its own file, below them).
 //! - [`session`]: Zenoh configurations (listening peer, client), key expressions.
 //! - [`gateway`]: the learner's end. [`link`]: the actor's end.
 
+mod certified_key;
 pub mod credentials;
 pub mod gateway;
 pub mod link;

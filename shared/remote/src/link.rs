@@ -15,11 +15,9 @@
 
 use std::time::{Duration, Instant};
 
-use runtime::transport::actor_link::{
-    ActorLink, ActorMessages, NewestWeights, NoGradients, OutgoingTrajectory,
-};
+use runtime::transport::actor_link::{ActorLink, ActorMessages, NoGradients, OutgoingTrajectory};
 use runtime::transport::{
-    EpisodeSummary, MessageError, ShutdownFlag, TrajectoryHeader, TrajectoryLayout,
+    EpisodeSummary, MessageError, NewestWeights, ShutdownFlag, TrajectoryHeader, TrajectoryLayout,
     TrajectoryRegionsMut, WeightsExpectation, WeightsView,
 };
 use zenoh::Wait;

@@ -22,8 +22,8 @@
 use zenoh::Wait;
 
 use crate::RemoteError;
+use crate::certified_key::CertifiedKey;
 use crate::credentials::Credentials;
-use crate::tls::CertifiedKey;
 
 /// Trajectories, remote actors → learner.
 pub const TRAJECTORIES_KEY: &str = "priornav/trajectories";

@@ -24,6 +24,7 @@ use rcgen::{
     Issuer, KeyPair, KeyUsagePurpose,
 };
 
+pub use crate::certified_key::CertifiedKey;
 use crate::credentials::{CredentialsError, create_private};
 
 /// Why a certificate could not be made or read.
@@ -40,25 +41,6 @@ pub enum TlsError {
     /// The authority's key file could not be read or written.
     #[error(transparent)]
     File(#[from] CredentialsError),
-}
-
-/// A certificate and its private key, both PEM.
-#[derive(Clone, PartialEq, Eq)]
-pub struct CertifiedKey {
-    /// The certificate (PEM).
-    pub certificate: String,
-    /// Its private key (PKCS#8 PEM).
-    pub private_key: String,
-}
-
-impl std::fmt::Debug for CertifiedKey {
-    /// Never prints the key.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("CertifiedKey")
-            .field("certificate", &self.certificate)
-            .field("private_key", &"<hidden>")
-            .finish()
-    }
 }
 
 /// The run's certificate authority: its key (kept in the run directory) and the

@@ -1,10 +1,11 @@
 //! The task's value domain: what a received trajectory's finite values may be
-//! ([`ValueDomain`]), checked by [`super::validate`] after finiteness.
+//! ([`ValueDomain`]), checked by [`super::validate`] after finiteness (which turns an
+//! [`OutsideDomain`] into `MessageError::OutOfDomain`).
 
-use super::messages::{MessageError, Region, TrajectoryRegions};
+use super::region::Region;
 
 /// The values a trajectory of the task can hold, beyond being finite: a message
-/// outside them is refused ([`MessageError::OutOfDomain`]), so a buggy actor or a
+/// outside them is refused (`MessageError::OutOfDomain`), so a buggy actor or a
 /// holder of the remote credentials cannot feed the update a reward of 1e6.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ValueDomain {
@@ -38,47 +39,65 @@ impl ValueDomain {
     };
 }
 
-/// The checks of [`ValueDomain`] on values already known to be finite. Each is one
-/// branch-free pass; the search for the culprit only runs on a bad message.
-pub(super) fn check_domain(
-    regions: &TrajectoryRegions<'_>,
-    domain: &ValueDomain,
-) -> Result<(), MessageError> {
-    let first_outside =
-        |region: Region, values: &[f32], inside: &dyn Fn(f32) -> bool, allowed: String| {
-            if values.iter().all(|&v| inside(v)) {
-                return Ok(());
-            }
-            let (index, &value) = values
-                .iter()
-                .enumerate()
-                .find(|(_, v)| !inside(**v))
-                .unwrap_or((0, &f32::NAN));
-            Err(MessageError::OutOfDomain {
-                region,
-                index,
-                value,
-                allowed,
-            })
-        };
-    if let Some(rewards) = domain.rewards {
+/// The regions of a trajectory that [`ValueDomain::check`] reads.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct DomainValues<'a> {
+    pub(super) rewards: &'a [f32],
+    pub(super) visual: &'a [f32],
+    pub(super) scores: &'a [f32],
+    pub(super) behaviour_log_probs: &'a [f32],
+}
+
+/// The first value found outside the domain: its region, its index there, the value
+/// and what the domain allows.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct OutsideDomain {
+    pub(super) region: Region,
+    pub(super) index: usize,
+    pub(super) value: f32,
+    pub(super) allowed: String,
+}
+
+impl ValueDomain {
+    /// The checks of the domain on values already known to be finite. Each is one
+    /// branch-free pass; the search for the culprit only runs on a bad message.
+    pub(super) fn check(&self, values: DomainValues<'_>) -> Result<(), OutsideDomain> {
+        let first_outside =
+            |region: Region, values: &[f32], inside: &dyn Fn(f32) -> bool, allowed: String| {
+                if values.iter().all(|&v| inside(v)) {
+                    return Ok(());
+                }
+                let (index, &value) = values
+                    .iter()
+                    .enumerate()
+                    .find(|(_, v)| !inside(**v))
+                    .unwrap_or((0, &f32::NAN));
+                Err(OutsideDomain {
+                    region,
+                    index,
+                    value,
+                    allowed,
+                })
+            };
+        if let Some(rewards) = self.rewards {
+            first_outside(
+                Region::Rewards,
+                values.rewards,
+                &|v| rewards.contains(&v),
+                format!("one of {rewards:?}"),
+            )?;
+        }
+        let bound = self.observation_bound;
+        let within = |v: f32| v.abs() <= bound;
+        let allowed = || format!("within [-{bound}, {bound}]");
+        first_outside(Region::Visual, values.visual, &within, allowed())?;
+        first_outside(Region::Scores, values.scores, &within, allowed())?;
+        let floor = self.min_log_prob;
         first_outside(
-            Region::Rewards,
-            regions.rewards,
-            &|v| rewards.contains(&v),
-            format!("one of {rewards:?}"),
-        )?;
+            Region::BehaviourLogProbs,
+            values.behaviour_log_probs,
+            &|v| v >= floor,
+            format!("at least {floor}"),
+        )
     }
-    let bound = domain.observation_bound;
-    let within = |v: f32| v.abs() <= bound;
-    let allowed = || format!("within [-{bound}, {bound}]");
-    first_outside(Region::Visual, regions.visual, &within, allowed())?;
-    first_outside(Region::Scores, regions.scores, &within, allowed())?;
-    let floor = domain.min_log_prob;
-    first_outside(
-        Region::BehaviourLogProbs,
-        regions.behaviour_log_probs,
-        &|v| v >= floor,
-        format!("at least {floor}"),
-    )
 }

@@ -25,9 +25,10 @@
 use learning::loss::LossStats;
 
 use super::messages::{
-    EpisodeSummary, MessageError, Region, TrajectoryHeader, TrajectoryLayout, check_finite,
-    check_identity, check_rollout_header,
+    EpisodeSummary, MessageError, TrajectoryHeader, TrajectoryLayout, check_finite, check_identity,
+    check_rollout_header,
 };
+use super::region::Region;
 
 /// "PNAVGRAD" as little-endian bytes: a gradient message on the trajectory service.
 pub const GRADIENT_MAGIC: u64 = u64::from_le_bytes(*b"PNAVGRAD");

@@ -48,7 +48,8 @@
 //! | `len` | u64 | 1 | number of parameters P |
 //! | payload | f32 | [P] | the flat parameter buffer |
 
-use super::domain::ValueDomain;
+use super::domain::{DomainValues, OutsideDomain, ValueDomain};
+use super::region::Region;
 use iceoryx2::prelude::ZeroCopySend;
 use sim::catalog::RoomType;
 use sim::catalog::{Class, NUM_CATEGORIES};
@@ -289,48 +290,6 @@ impl WeightsHeader {
     }
 }
 
-/// Which payload region a problem was found in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Region {
-    /// [T+1][E][V] visual input.
-    Visual,
-    /// [T+1][E][C] detector scores.
-    Scores,
-    /// [T+1][E] target categories.
-    Targets,
-    /// [T][E] actions.
-    Actions,
-    /// [T][E] rewards.
-    Rewards,
-    /// [T][E] episode-end flags.
-    Dones,
-    /// [T][E] behaviour log-probabilities.
-    BehaviourLogProbs,
-    /// [P] flat weights.
-    Weights,
-    /// The loss terms of a gradient message.
-    LossTerms,
-    /// [P] a gradient message's gradient.
-    Gradient,
-}
-
-impl std::fmt::Display for Region {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Region::Visual => "visual",
-            Region::Scores => "scores",
-            Region::Targets => "targets",
-            Region::Actions => "actions",
-            Region::Rewards => "rewards",
-            Region::Dones => "dones",
-            Region::BehaviourLogProbs => "behaviour log-probs",
-            Region::Weights => "weights",
-            Region::LossTerms => "loss terms",
-            Region::Gradient => "gradient",
-        })
-    }
-}
-
 /// Why a message (or a layout) is refused. The receiver counts and drops such a
 /// message; it never reaches the learner or the weights.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -468,6 +427,17 @@ pub enum MessageError {
         /// What a valid value looks like.
         reason: &'static str,
     },
+}
+
+impl From<OutsideDomain> for MessageError {
+    fn from(outside: OutsideDomain) -> MessageError {
+        MessageError::OutOfDomain {
+            region: outside.region,
+            index: outside.index,
+            value: outside.value,
+            allowed: outside.allowed,
+        }
+    }
 }
 
 /// The shape of one trajectory message: T steps of E environments with V visual and C
@@ -922,7 +892,12 @@ pub fn validate<'a>(
             return Err(MessageError::PositiveLogProb { index, value });
         }
     }
-    super::domain::check_domain(&regions, &expected.domain)?;
+    expected.domain.check(DomainValues {
+        rewards: regions.rewards,
+        visual: regions.visual,
+        scores: regions.scores,
+        behaviour_log_probs: regions.behaviour_log_probs,
+    })?;
     Ok(TrajectoryView {
         header,
         layout,

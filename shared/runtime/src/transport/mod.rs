@@ -47,10 +47,13 @@
 //!
 //! # Layout
 //! - [`actor_link`]: the actor's side of any transport ([`actor_link::ActorLink`]), and
-//!   its shared-memory implementation.
+//!   its shared-memory implementation; [`newest_weights`]: the weights buffer every
+//!   actor transport's subscriber keeps (below both `actor_link` and `services`).
 //! - [`learner_link`]: the learner's side of any transport ([`learner_link::LearnerLink`]),
 //!   drop reasons and sequence gaps, and its shared-memory implementation.
-//! - [`messages`]: headers, payload layout, `TrajectoryView`, validation, `MessageError`.
+//! - [`messages`]: headers, payload layout, `TrajectoryView`, validation, `MessageError`;
+//!   [`region`] names the payload's regions, [`domain`] the values a task's
+//!   trajectory may hold (both below `messages`, which checks them).
 //! - [`gradient_message`]: what an actor of an actor-gradients run sends instead of
 //!   its trajectory (the rollout's gradient, on the trajectory service), its validation.
 //! - [`batch_mapping`]: message <-> batch, both directions (collect into a loaned
@@ -67,6 +70,8 @@ pub mod domain;
 pub mod gradient_message;
 pub mod learner_link;
 pub mod messages;
+pub mod newest_weights;
+pub mod region;
 pub mod services;
 pub mod shared_memory;
 pub mod shutdown;
@@ -79,10 +84,12 @@ pub use gradient_message::{
 };
 pub use messages::{
     EpisodeSummary, Expectation, MAX_ENV_STEPS_PER_MESSAGE, MAX_EPISODES_PER_MESSAGE,
-    MESSAGE_VERSION, MessageError, Region, TRAJECTORY_MAGIC, TrajectoryHeader, TrajectoryLayout,
+    MESSAGE_VERSION, MessageError, TRAJECTORY_MAGIC, TrajectoryHeader, TrajectoryLayout,
     TrajectoryRegionsMut, TrajectoryView, WEIGHTS_MAGIC, WeightsExpectation, WeightsHeader,
     WeightsView, decode_index, encode_index, validate, validate_weights,
 };
+pub use newest_weights::NewestWeights;
+pub use region::Region;
 pub use services::{
     DeadNodeCleanup, GradientLoan, Ipc, ReceivedTrajectory, ServiceNames, Services, TrajectoryLoan,
     TrajectoryPublisher, TrajectorySubscriber, TransportConfig, TransportNode, WeightsPublisher,

@@ -21,12 +21,12 @@ use iceoryx2::service::ipc_threadsafe;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use super::TransportError;
-use super::actor_link::NewestWeights;
 use super::messages::{
     EpisodeSummary, Expectation, MESSAGE_VERSION, MessageError, TRAJECTORY_MAGIC, TrajectoryHeader,
     TrajectoryLayout, TrajectoryRegionsMut, TrajectoryView, WeightsExpectation, WeightsHeader,
     validate,
 };
+use super::newest_weights::NewestWeights;
 use super::shutdown::ShutdownFlag;
 
 mod weights_ports;

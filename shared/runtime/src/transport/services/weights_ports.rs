@@ -7,10 +7,10 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use std::time::Duration;
 
 use super::super::TransportError;
-use super::super::actor_link::NewestWeights;
 use super::super::messages::{
     MessageError, WeightsExpectation, WeightsHeader, WeightsView, validate_weights,
 };
+use super::super::newest_weights::NewestWeights;
 use super::super::shutdown::ShutdownFlag;
 use super::{Ipc, Services, TransportNode, waited_until};
 
