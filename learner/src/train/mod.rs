@@ -5,7 +5,9 @@
 //!   resolution into the run's `RunConfig` (config.json). [`train_command`] runs it.
 //! - [`common`]: what both trainers share (episode window, learner config, progress line).
 //! - [`serial`]: the single-process trainer (reference and baseline).
-//! - [`serve`]: `learner serve`, the learner process of the multi-process system.
+//! - [`serve`]: `learner serve`, the learner process of the multi-process system:
+//!   set-up, the update step and a short event loop; [`intake`] turns the received
+//!   messages into update batches.
 //! - [`supervisor`]: `learner train`, starts and restarts the learner and actor processes.
 //! - [`persistence`]: resume, periodic checkpoints and selection snapshots (both trainers).
 
@@ -23,6 +25,7 @@ macro_rules! say {
 
 pub mod common;
 pub mod flags;
+pub mod intake;
 pub mod persistence;
 pub mod serial;
 pub mod serve;

@@ -4,13 +4,14 @@
 //! [`learning::update::Learner`]. One cycle:
 //!
 //! ```text
-//!   receive a round (every actor in turn) ──validate──> bad: counted by reason, dropped
-//!        │ valid
+//!   Intake (intake.rs): receive a round (every actor in turn) ──validate──> bad:
+//!        │ valid                                       counted by reason, dropped
 //!        v
 //!   copy_message_into_batch(view, slot)   M = messages_per_update slots of E columns
-//!        │ M slots filled
+//!        │ M slots filled (the rest of the round stays pending)
 //!        v
-//!   Learner::update(batch) ──> publish weights (version = policy_version)
+//!   LearnerProcess::update: Learner::update(batch) ──> publish weights
+//!                                                      (version = policy_version)
 //!
 //!   actor-gradients run: each message is a rollout's gradient (validated, summed,
 //!   weighted by environments); M of them ──> Learner::apply_gradient ──> publish
@@ -40,28 +41,24 @@
 //! next resume nor pruning ever considers them again.
 
 use crate::metrics_csv::{MetricsCsv, MetricsLog, MetricsRow};
-use crate::train::common::{EPISODE_WINDOW, learner_config, progress_line};
+use crate::train::common::{learner_config, progress_line};
+use crate::train::intake::{Intake, ReadyUpdate};
 use crate::train::persistence::{CheckpointSchedule, CheckpointWriter, resume};
 use anyhow::{Context, Result};
-use learning::loss::LossStats;
-use learning::model::ModelDims;
-use learning::trajectory::TrajectoryBatch;
 use learning::update::{Learner, UpdateStats};
 use remote::{LearnerGateway, RemoteLearnerLink};
 use runtime::run_config::RunConfig;
 use runtime::run_dir::RunDir;
 use runtime::setup;
 use runtime::timing::Stopwatch;
-use runtime::transport::learner_link::{DropCounts, DropReason, SequenceGaps};
+use runtime::transport::learner_link::{DropCounts, SequenceGaps};
 use runtime::transport::learner_link::{
-    LearnerLink, LinkActors, LocalLearnerLink, ReceivedMessage, Round, describe_actors,
+    LearnerLink, LinkActors, LocalLearnerLink, describe_actors,
 };
 use runtime::transport::{
-    Expectation, GradientExpectation, GradientView, LOSS_TERMS, ShutdownFlag, TrajectoryLayout,
-    ValueDomain, WeightsExpectation, copy_message_into_batch, loss_from_terms,
+    Expectation, GradientExpectation, ShutdownFlag, TrajectoryLayout, ValueDomain,
+    WeightsExpectation,
 };
-use sim::metrics::EpisodeWindow;
-use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -149,167 +146,9 @@ fn save_timing(watch: &Stopwatch, frames: u64, run_dir: &RunDir) {
     }
 }
 
-/// An actor-gradients run's next update, gathered from the gradient messages: the
-/// sum of their gradients and loss terms, each weighted by its environments (divided
-/// by all of them when the update is made: the loss averages over environments, so
-/// that is the gradient of all the rollouts at once), their frames, and the policy
-/// version each environment acted with.
-struct GradientSum {
-    gradient: Vec<f32>,
-    /// The loss terms in the message's order ([`runtime::transport::loss_terms`]).
-    loss_terms: [f64; LOSS_TERMS],
-    envs: usize,
-    frames: u64,
-    policy_versions: Vec<u64>,
-}
-
-impl GradientSum {
-    fn new(num_params: usize) -> GradientSum {
-        GradientSum {
-            gradient: vec![0.0; num_params],
-            loss_terms: [0.0; LOSS_TERMS],
-            envs: 0,
-            frames: 0,
-            policy_versions: Vec::new(),
-        }
-    }
-
-    fn add(&mut self, view: &GradientView<'_>) {
-        let envs = view.envs();
-        let weight = envs as f32;
-        for (sum, g) in self.gradient.iter_mut().zip(view.gradient()) {
-            *sum += weight * g;
-        }
-        for (sum, term) in self.loss_terms.iter_mut().zip(view.loss_terms()) {
-            *sum += envs as f64 * term;
-        }
-        self.envs += envs;
-        self.frames += view.frames();
-        self.policy_versions
-            .extend(std::iter::repeat_n(view.policy_version(), envs));
-    }
-
-    /// Turns the weighted sums into weighted means (once every message is in) and
-    /// returns the update's loss.
-    fn finish(&mut self) -> LossStats {
-        let envs = self.envs.max(1);
-        let share = 1.0 / envs as f32;
-        for g in &mut self.gradient {
-            *g *= share;
-        }
-        loss_from_terms(self.loss_terms.map(|term| term / envs as f64))
-    }
-
-    fn clear(&mut self) {
-        self.gradient.fill(0.0);
-        self.loss_terms = [0.0; LOSS_TERMS];
-        self.envs = 0;
-        self.frames = 0;
-        self.policy_versions.clear();
-    }
-}
-
-/// What the learner takes from its actors: trajectories, copied into the update's
-/// batch, or (an actor-gradients run) the gradients of them, summed.
-enum Incoming {
-    /// The update batch: `messages_per_update` slots of E columns.
-    Trajectories(TrajectoryBatch),
-    /// What every gradient message is checked against, and the update's sum so far.
-    Gradients(GradientExpectation, GradientSum),
-}
-
-/// The learner's intake: validated messages copied into the next update's batch (or
-/// summed into its gradient), with the episode window and the drop and gap counters
-/// they feed.
-struct Intake {
-    incoming: Incoming,
-    /// Slots of `batch` filled so far.
-    filled: usize,
-    messages_per_update: usize,
-    window: EpisodeWindow,
-    dropped: DropCounts,
-    gaps: SequenceGaps,
-    /// When the last message was taken (for the "waiting for trajectories" notice).
-    last_message: Instant,
-}
-
-impl Intake {
-    fn new(
-        cfg: &RunConfig,
-        dims: &ModelDims,
-        messages_per_update: usize,
-        gradients: Option<GradientExpectation>,
-    ) -> Intake {
-        let incoming = match gradients {
-            Some(expectation) => {
-                Incoming::Gradients(expectation, GradientSum::new(expectation.num_params))
-            }
-            None => Incoming::Trajectories(TrajectoryBatch::zeros(
-                cfg.rollout,
-                messages_per_update * cfg.envs,
-                dims,
-            )),
-        };
-        Intake {
-            incoming,
-            filled: 0,
-            messages_per_update,
-            window: EpisodeWindow::new(EPISODE_WINDOW),
-            dropped: DropCounts::default(),
-            gaps: SequenceGaps::default(),
-            last_message: Instant::now(),
-        }
-    }
-
-    /// Validates one received message (local or remote: the same validation) and
-    /// copies it into the next free slot (or counts why it was dropped); a local sample
-    /// is released at once. True when the batch is full (and the next message starts a
-    /// new one).
-    fn take(&mut self, received: Box<dyn ReceivedMessage>, expectation: &Expectation) -> bool {
-        let copied = match &mut self.incoming {
-            Incoming::Trajectories(batch) => match received.view(expectation) {
-                Ok(view) => {
-                    self.gaps.observe(view.actor_id(), view.sequence());
-                    for summary in view.episodes() {
-                        self.window.push(summary.record());
-                    }
-                    copy_message_into_batch(&view, self.filled, batch)
-                        .map_err(|_| DropReason::Shape)
-                }
-                Err(error) => Err(DropReason::of(&error)),
-            },
-            Incoming::Gradients(expectation, sum) => match received.gradient_view(expectation) {
-                Ok(view) => {
-                    self.gaps.observe(view.actor_id(), view.sequence());
-                    for summary in view.episodes() {
-                        self.window.push(summary.record());
-                    }
-                    sum.add(&view);
-                    Ok(())
-                }
-                Err(error) => Err(DropReason::of(&error)),
-            },
-        };
-        drop(received);
-        match copied {
-            Ok(()) => {
-                self.filled += 1;
-                self.last_message = Instant::now();
-            }
-            Err(reason) => self.dropped.count(reason),
-        }
-        if self.filled == self.messages_per_update {
-            self.filled = 0;
-            true
-        } else {
-            false
-        }
-    }
-}
-
 /// Writes the metrics row and the progress line of `stats` when one is due
 /// ([`MetricsLog`]), with the multi-process counters; true when it logged.
-fn log_if_due(
+fn log_row_if_due(
     log: &mut MetricsLog,
     cfg: &RunConfig,
     stats: &UpdateStats,
@@ -329,60 +168,321 @@ fn log_if_due(
     Ok(true)
 }
 
+/// The learner process once set up: the learner, its links to the actors, the intake
+/// and the schedules of checkpoints and metrics rows, with the clock that times them.
+struct LearnerProcess<'a> {
+    cfg: RunConfig,
+    run_dir: &'a RunDir,
+    learner: Learner,
+    links: Vec<Box<dyn LearnerLink>>,
+    expectation: Expectation,
+    intake: Intake,
+    checkpoints: CheckpointSchedule<'a>,
+    progress: MetricsLog,
+    watch: Stopwatch,
+    /// The last update's statistics (none before this process's first update).
+    last: Option<UpdateStats>,
+    start_updates: u64,
+    start_frames: u64,
+}
+
 /// `learner serve`: runs the learner process until the budget or a signal (see the
 /// module doc). Installs the signal handlers first.
 pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     let shutdown = ShutdownFlag::install()?;
-    let mut watch = Stopwatch::start("learner", "starting");
+    let watch = Stopwatch::start("learner", "starting");
     let run_dir = &RunDir::new(&args.run_dir);
     let cfg = run_dir.read_config()?;
-    std::fs::create_dir_all(run_dir.checkpoints_dir())
-        .with_context(|| format!("cannot create {}", run_dir.checkpoints_dir().display()))?;
     let config_json = serde_json::to_string_pretty(&cfg)?;
+    let mut process = LearnerProcess::start(cfg, &config_json, run_dir, watch)?;
+    let stop = process.run(&shutdown)?;
+    process.finish(stop)
+}
 
-    // Model, learner, resume.
-    let model = setup::model_for_run(&cfg)?;
-    let dims = *model.dims();
-    let layout_hash = model.layout().layout_hash();
-    let mut learner = Learner::new(model, learner_config(&cfg), cfg.seed);
-    // With the actors' gradients the learner makes only the optimizer step.
-    let update_threads = if cfg.runtime.actor_gradients {
-        1
-    } else {
-        cfg.update_threads(true)
-    };
-    learner.set_threads(update_threads);
-    // The learner process draws no random numbers: the state is carried unchanged
-    // from checkpoint to checkpoint.
-    let rng = resume(&mut learner, run_dir, cfg.seed)?;
-    tracing::debug!(
-        updates = learner.counters().updates,
-        frames = learner.counters().frames,
-        "learner state ready (resumed from a checkpoint when updates > 0)"
-    );
-    let writer = CheckpointWriter {
-        rng,
-        config_json: &config_json,
-        run_dir,
-        keep: cfg.runtime.keep_checkpoints,
-    };
-    let mut checkpoints =
-        CheckpointSchedule::start(writer, cfg.frames, &learner, cfg.runtime.checkpoint_every_s)?;
+impl<'a> LearnerProcess<'a> {
+    /// Restores the learner from the run's newest checkpoint, opens every link and
+    /// publishes the weights.
+    fn start(
+        cfg: RunConfig,
+        config_json: &'a str,
+        run_dir: &'a RunDir,
+        watch: Stopwatch,
+    ) -> Result<LearnerProcess<'a>> {
+        std::fs::create_dir_all(run_dir.checkpoints_dir())
+            .with_context(|| format!("cannot create {}", run_dir.checkpoints_dir().display()))?;
+        let model = setup::model_for_run(&cfg)?;
+        let dims = *model.dims();
+        let layout_hash = model.layout().layout_hash();
+        let mut learner = Learner::new(model, learner_config(&cfg), cfg.seed);
+        // With the actors' gradients the learner makes only the optimizer step.
+        let update_threads = if cfg.runtime.actor_gradients {
+            1
+        } else {
+            cfg.update_threads(true)
+        };
+        learner.set_threads(update_threads);
+        // The learner process draws no random numbers: the state is carried unchanged
+        // from checkpoint to checkpoint.
+        let rng = resume(&mut learner, run_dir, cfg.seed)?;
+        tracing::debug!(
+            updates = learner.counters().updates,
+            frames = learner.counters().frames,
+            "learner state ready (resumed from a checkpoint when updates > 0)"
+        );
+        let writer = CheckpointWriter {
+            rng,
+            config_json,
+            run_dir,
+            keep: cfg.runtime.keep_checkpoints,
+        };
+        let checkpoints = CheckpointSchedule::start(
+            writer,
+            cfg.frames,
+            &learner,
+            cfg.runtime.checkpoint_every_s,
+        )?;
 
-    // Transport: shared memory always (one node, the run's two services, our two
-    // ports), the network when the run listens; every link is handled alike below.
-    let layout = TrajectoryLayout::new(
-        cfg.rollout,
-        cfg.envs,
-        dims.visual_len,
-        dims.detections_len(),
-    )?;
-    let expectation = Expectation {
-        layout_hash,
-        layout,
-        num_actions: dims.num_actions as u32,
-        domain: ValueDomain::navigation(dims.num_actions as usize),
+        let layout = TrajectoryLayout::new(
+            cfg.rollout,
+            cfg.envs,
+            dims.visual_len,
+            dims.detections_len(),
+        )?;
+        let expectation = Expectation {
+            layout_hash,
+            layout,
+            num_actions: dims.num_actions as u32,
+            domain: ValueDomain::navigation(dims.num_actions),
+        };
+        let links = open_links(&cfg, config_json, run_dir, expectation, &learner)?;
+
+        let messages_per_update = cfg.runtime.messages_per_update.max(1);
+        let gradients = cfg.runtime.actor_gradients.then(|| GradientExpectation {
+            layout_hash,
+            layout,
+            num_actions: dims.num_actions as u32,
+            num_params: learner.params().len(),
+        });
+        let intake = Intake::new(
+            (cfg.rollout, cfg.envs),
+            &dims,
+            messages_per_update,
+            gradients,
+        );
+        let (csv, wall_offset_s) =
+            MetricsCsv::open_resumed(&run_dir.metrics_path(), learner.counters().frames)?;
+        let progress = MetricsLog::new((csv, wall_offset_s), learner.counters());
+        say!(
+            "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {}, {} frames; run {}",
+            cfg.room,
+            cfg.model.slug(),
+            cfg.preset,
+            learner.params().len(),
+            messages_per_update,
+            cfg.envs,
+            cfg.rollout,
+            if cfg.runtime.actor_gradients {
+                "gradients computed by the actors".to_string()
+            } else {
+                format!("{update_threads} update thread(s)")
+            },
+            cfg.frames,
+            cfg.runtime.run_id
+        );
+        let counters = learner.counters();
+        Ok(LearnerProcess {
+            cfg,
+            run_dir,
+            learner,
+            links,
+            expectation,
+            intake,
+            checkpoints,
+            progress,
+            watch,
+            last: None,
+            start_updates: counters.updates,
+            start_frames: counters.frames,
+        })
+    }
+
+    /// The event loop: until the budget or a signal, keep the actors' weights current,
+    /// work off what arrived into updates, log and checkpoint when due, and wait when
+    /// nothing came.
+    fn run(&mut self, shutdown: &ShutdownFlag) -> Result<StopReason> {
+        loop {
+            if shutdown.requested() {
+                return Ok(StopReason::Signal);
+            }
+            if self.learner.counters().frames >= self.cfg.frames {
+                return Ok(StopReason::BudgetReached);
+            }
+            // A (re)started actor gets the latest weights: a local one from history at
+            // once, a remote one from the next broadcast (repeated every second).
+            let policy_version = self.learner.counters().policy_version;
+            for link in &mut self.links {
+                link.keep_weights_current(policy_version, self.learner.params())?;
+            }
+            self.watch.switch("receiving");
+            let received_any = self.intake.receive(&mut self.links)?;
+            self.watch.switch("validating and copying");
+            if let Some(ready) = self.intake.next_update(&self.expectation) {
+                let update = update_step(&mut self.learner, ready, &mut self.watch);
+                self.after_update(update)?;
+            }
+            self.log_if_due()?;
+            self.checkpoint_if_due();
+            if !received_any {
+                self.watch.switch("waiting for trajectories");
+                // The first link (shared memory) waits: a signal ends it early.
+                self.links[0].wait(RECEIVE_CYCLE);
+            }
+        }
+    }
+
+    /// After an update: marks the process's progress once, publishes the weights and
+    /// writes a selection snapshot when one is due; a refused update drops its
+    /// messages.
+    fn after_update(&mut self, update: Result<UpdateStats>) -> Result<()> {
+        let stats = match update {
+            Ok(stats) => stats,
+            Err(error) => {
+                let messages = self.intake.messages_per_update();
+                eprintln!("dropped a batch of {messages} messages: {error}");
+                self.intake.count_rejected_update();
+                return Ok(());
+            }
+        };
+        if self.last.is_none() {
+            // The first update of this process: the supervisor counts a later death as
+            // an incident, not a failed start.
+            let marker = self.run_dir.progress_path("learner");
+            if let Err(error) = runtime::run_dir::mark_progress(&marker) {
+                eprintln!("cannot record progress at {}: {error}", marker.display());
+            }
+        }
+        self.last = Some(stats);
+        self.watch.switch("publishing weights");
+        for link in &mut self.links {
+            link.publish_weights(stats.counters.policy_version, self.learner.params())?;
+        }
+        if self.checkpoints.snapshot_due(&self.learner) {
+            self.watch.switch("checkpointing");
+            let path = self.checkpoints.snapshot(&self.learner)?;
+            tracing::debug!(path = %path.display(), "selection snapshot written");
+        }
+        Ok(())
+    }
+
+    /// The metrics row and progress line when one is due (with the time breakdown),
+    /// and the "waiting for trajectories" notice when none came for a while.
+    fn log_if_due(&mut self) -> Result<()> {
+        if let Some(stats) = &self.last {
+            self.watch.switch("logging");
+            let actors = actors_line(&self.links);
+            if log_row_if_due(&mut self.progress, &self.cfg, stats, &self.intake, &actors)? {
+                let frames = self.learner.counters().frames - self.start_frames;
+                save_timing(&self.watch, frames, self.run_dir);
+            }
+        }
+        if self.intake.last_message.elapsed().as_secs_f64() >= WAITING_NOTICE_S {
+            say!(
+                "waiting for trajectories: {} actor(s) connected, dropped {}",
+                actors_line(&self.links),
+                self.intake.dropped.total()
+            );
+            self.intake.last_message = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// Periodic checkpoint: a copy of the state here, the write on its own thread.
+    fn checkpoint_if_due(&mut self) {
+        if self.checkpoints.periodic_due(&self.learner) {
+            self.watch.switch("checkpointing");
+            self.checkpoints.offer(&self.learner);
+            tracing::debug!(
+                updates = self.learner.counters().updates,
+                "periodic checkpoint handed to the writer thread"
+            );
+        }
+    }
+
+    /// The final checkpoint, always (also on a signal: nothing newer than it is lost),
+    /// after the periodic write in flight; then every link is closed.
+    fn finish(mut self, stop: StopReason) -> Result<ServeSummary> {
+        self.watch.switch("checkpointing");
+        let checkpoint = self.checkpoints.finish(&self.learner)?;
+        let counters = self.learner.counters();
+        save_timing(
+            &self.watch,
+            counters.frames - self.start_frames,
+            self.run_dir,
+        );
+        say!(
+            "checkpoint {} ({})",
+            checkpoint.display(),
+            match stop {
+                StopReason::BudgetReached => "budget reached",
+                StopReason::Signal => "stopped by signal",
+            }
+        );
+        say!(
+            "final: updates {} frames {}",
+            counters.updates,
+            counters.frames
+        );
+        for link in self.links {
+            if let Some(line) = link.close() {
+                say!("{line}");
+            }
+        }
+        Ok(ServeSummary {
+            stop,
+            updates: counters.updates,
+            frames: counters.frames,
+            updates_this_process: counters.updates - self.start_updates,
+            dropped: self.intake.dropped,
+            checkpoint,
+        })
+    }
+}
+
+/// One update from a complete intake: the learner's update of the trajectory batch,
+/// or the optimizer step with the actors' summed gradients (cleared after).
+fn update_step(
+    learner: &mut Learner,
+    ready: ReadyUpdate<'_>,
+    watch: &mut Stopwatch,
+) -> Result<UpdateStats> {
+    let stats = match ready {
+        ReadyUpdate::Trajectories(batch) => learner.update_marked(batch, watch)?,
+        ReadyUpdate::Gradients(sum) => {
+            let loss = sum.finish();
+            let update = learner.apply_gradient(
+                &sum.gradient,
+                (sum.frames, loss),
+                &sum.policy_versions,
+                watch,
+            );
+            sum.clear();
+            update?
+        }
     };
+    Ok(stats)
+}
+
+/// Transport: shared memory always (one node, the run's two services, our two ports),
+/// the network when the run listens; every link is handled alike. Publishes the
+/// learner's weights on each.
+fn open_links(
+    cfg: &RunConfig,
+    config_json: &str,
+    run_dir: &RunDir,
+    expectation: Expectation,
+    learner: &Learner,
+) -> Result<Vec<Box<dyn LearnerLink>>> {
+    let layout_hash = expectation.layout_hash;
     let local = LocalLearnerLink::open(
         &cfg.runtime.run_id,
         &cfg.runtime.transport_config(),
@@ -398,8 +498,8 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
             endpoint,
             &cfg.runtime.run_id,
             &listener_files(run_dir),
-            &config_json,
-            layout.total_len(),
+            config_json,
+            expectation.layout.total_len(),
         )
         .with_context(|| format!("cannot listen for remote actors on {endpoint}"))?;
         let transport = remote::session::check_endpoint(gateway.endpoint())?;
@@ -416,189 +516,11 @@ pub fn serve(args: &ServeArgs) -> Result<ServeSummary> {
     for link in &mut links {
         link.publish_weights(learner.counters().policy_version, learner.params())?;
     }
-    let actors = |links: &[Box<dyn LearnerLink>]| {
-        let each: Vec<LinkActors> = links.iter().map(|link| link.actors()).collect();
-        describe_actors(&each)
-    };
+    Ok(links)
+}
 
-    // Buffers, reused for the whole run.
-    let messages_per_update = cfg.runtime.messages_per_update.max(1);
-    let gradients = cfg.runtime.actor_gradients.then(|| GradientExpectation {
-        layout_hash,
-        layout,
-        num_actions: dims.num_actions as u32,
-        num_params: learner.params().len(),
-    });
-    let mut intake = Intake::new(&cfg, &dims, messages_per_update, gradients);
-    let (csv, wall_offset_s) =
-        MetricsCsv::open_resumed(&run_dir.metrics_path(), learner.counters().frames)?;
-    let mut progress = MetricsLog::new((csv, wall_offset_s), learner.counters());
-
-    say!(
-        "learner: {} {} ({:?}, {} parameters), {} messages x {} envs x T={} per update, {}, {} frames; run {}",
-        cfg.room,
-        cfg.model.slug(),
-        cfg.preset,
-        learner.params().len(),
-        messages_per_update,
-        cfg.envs,
-        cfg.rollout,
-        if cfg.runtime.actor_gradients {
-            "gradients computed by the actors".to_string()
-        } else {
-            format!("{update_threads} update thread(s)")
-        },
-        cfg.frames,
-        cfg.runtime.run_id
-    );
-
-    let start_updates = learner.counters().updates;
-    let start_frames = learner.counters().frames;
-    let mut last: Option<UpdateStats> = None;
-    let mut pending: Round = VecDeque::new();
-
-    let stop = loop {
-        if shutdown.requested() {
-            break StopReason::Signal;
-        }
-        if learner.counters().frames >= cfg.frames {
-            break StopReason::BudgetReached;
-        }
-        // A (re)started actor gets the latest weights: a local one from history at
-        // once, a remote one from the next broadcast (repeated every second).
-        for link in &mut links {
-            link.keep_weights_current(learner.counters().policy_version, learner.params())?;
-        }
-
-        // Drain the queue until a batch is complete.
-        // A round takes turns between the actors (see receive_round); its samples stay
-        // borrowed until worked off, also across an update.
-        if pending.is_empty() {
-            watch.switch("receiving");
-            // At most what one update needs from a link with flow control: the rest
-            // waits unacknowledged, so remote actors keep few messages in flight
-            // (their policy lag stays low).
-            for link in &mut links {
-                link.receive(messages_per_update, &mut pending, &mut intake.dropped)?;
-            }
-        }
-        let received_any = !pending.is_empty();
-        while let Some(received) = pending.pop_front() {
-            watch.switch("validating and copying");
-            let batch_full = intake.take(received, &expectation);
-            if batch_full {
-                let update = match &mut intake.incoming {
-                    Incoming::Trajectories(batch) => learner.update_marked(batch, &mut watch),
-                    Incoming::Gradients(_, sum) => {
-                        let loss = sum.finish();
-                        let update = learner.apply_gradient(
-                            &sum.gradient,
-                            (sum.frames, loss),
-                            &sum.policy_versions,
-                            &mut watch,
-                        );
-                        sum.clear();
-                        update
-                    }
-                };
-                match update {
-                    Ok(stats) => {
-                        if last.is_none() {
-                            // The first update of this process: the supervisor counts
-                            // a later death as an incident, not a failed start.
-                            let marker = run_dir.progress_path("learner");
-                            if let Err(error) = runtime::run_dir::mark_progress(&marker) {
-                                eprintln!(
-                                    "cannot record progress at {}: {error}",
-                                    marker.display()
-                                );
-                            }
-                        }
-                        last = Some(stats);
-                        watch.switch("publishing weights");
-                        for link in &mut links {
-                            link.publish_weights(stats.counters.policy_version, learner.params())?;
-                        }
-                        if checkpoints.snapshot_due(&learner) {
-                            watch.switch("checkpointing");
-                            let path = checkpoints.snapshot(&learner)?;
-                            tracing::debug!(path = %path.display(), "selection snapshot written");
-                        }
-                    }
-                    Err(error) => {
-                        eprintln!("dropped a batch of {messages_per_update} messages: {error}");
-                        for _ in 0..messages_per_update {
-                            intake.dropped.count(DropReason::UpdateRejected);
-                        }
-                    }
-                }
-                break;
-            }
-        }
-
-        let counters = learner.counters();
-        if let Some(stats) = &last {
-            watch.switch("logging");
-            if log_if_due(&mut progress, &cfg, stats, &intake, &actors(&links))? {
-                save_timing(&watch, counters.frames - start_frames, run_dir);
-            }
-        }
-        if intake.last_message.elapsed().as_secs_f64() >= WAITING_NOTICE_S {
-            say!(
-                "waiting for trajectories: {} actor(s) connected, dropped {}",
-                actors(&links),
-                intake.dropped.total()
-            );
-            intake.last_message = Instant::now();
-        }
-
-        // Periodic checkpoint: a copy of the state here, the write on its own thread.
-        if checkpoints.periodic_due(&learner) {
-            watch.switch("checkpointing");
-            checkpoints.offer(&learner);
-            tracing::debug!(
-                updates = learner.counters().updates,
-                "periodic checkpoint handed to the writer thread"
-            );
-        }
-
-        if !received_any {
-            watch.switch("waiting for trajectories");
-            // The first link (shared memory) waits: a signal ends it early.
-            links[0].wait(RECEIVE_CYCLE);
-        }
-    };
-
-    // Final checkpoint, always (also on a signal: nothing newer than it is lost),
-    // after the periodic write in flight.
-    watch.switch("checkpointing");
-    let checkpoint = checkpoints.finish(&learner)?;
-    let counters = learner.counters();
-    save_timing(&watch, counters.frames - start_frames, run_dir);
-    say!(
-        "checkpoint {} ({})",
-        checkpoint.display(),
-        match stop {
-            StopReason::BudgetReached => "budget reached",
-            StopReason::Signal => "stopped by signal",
-        }
-    );
-    say!(
-        "final: updates {} frames {}",
-        counters.updates,
-        counters.frames
-    );
-    for link in links {
-        if let Some(line) = link.close() {
-            say!("{line}");
-        }
-    }
-    Ok(ServeSummary {
-        stop,
-        updates: counters.updates,
-        frames: counters.frames,
-        updates_this_process: counters.updates - start_updates,
-        dropped: intake.dropped,
-        checkpoint,
-    })
+/// The progress line's description of the connected actors, over every link.
+fn actors_line(links: &[Box<dyn LearnerLink>]) -> String {
+    let each: Vec<LinkActors> = links.iter().map(|link| link.actors()).collect();
+    describe_actors(&each)
 }
